@@ -1,0 +1,77 @@
+"""Exact, vectorised tests between points, segments and axis-aligned boxes.
+
+Boxes are closed: a point on a face is inside, a segment that grazes an edge hits. Arrays
+broadcast over leading axes; the last axis is x, y, z. Nothing here samples, so there is no
+step size to tune.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def points_in_boxes(points: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """True where ``points`` lies in the closed box ``[lo, hi]`` (broadcast, last axis xyz)."""
+    return np.all((points >= lo) & (points <= hi), axis=-1)
+
+
+def segments_hit_boxes(
+    p0: np.ndarray, p1: np.ndarray, lo: np.ndarray, hi: np.ndarray
+) -> np.ndarray:
+    """True where the closed segment ``p0-p1`` meets the closed box ``[lo, hi]``.
+
+    Slab method: clip the segment's parameter interval [0, 1] against each axis' slab; the
+    segment hits when the clipped interval is not empty. A zero component of the direction
+    means the segment runs parallel to that slab: then it is either inside the slab for all t
+    or for none.
+    """
+    p0 = np.asarray(p0, dtype=float)
+    d = np.asarray(p1, dtype=float) - p0
+    # Divide (not multiply by 1/d): then a segment ending exactly on a face gets t == 1 exactly.
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t_a = (lo - p0) / d
+        t_b = (hi - p0) / d
+    parallel = d == 0.0
+    inside_slab = (p0 >= lo) & (p0 <= hi)
+    t_near = np.where(parallel, np.where(inside_slab, -np.inf, np.inf), np.minimum(t_a, t_b))
+    t_far = np.where(parallel, np.where(inside_slab, np.inf, -np.inf), np.maximum(t_a, t_b))
+    enter = np.maximum(t_near.max(axis=-1), 0.0)
+    leave = np.minimum(t_far.min(axis=-1), 1.0)
+    return enter <= leave
+
+
+def signed_distance_to_boxes(points: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """Euclidean distance from ``points`` to the boxes; inside, minus the depth to the nearest face."""
+    below = lo - points
+    above = points - hi
+    outside = np.linalg.norm(np.maximum(np.maximum(below, above), 0.0), axis=-1)
+    depth = np.minimum(-below, -above).min(axis=-1)
+    return np.where(depth >= 0.0, -depth, outside)
+
+
+def segment_hits_box(p0, p1, lo, hi) -> bool:
+    """Scalar twin of :func:`segments_hit_boxes` for one segment and one box, in plain floats.
+
+    numpy's per-call overhead (microseconds) dwarfs the arithmetic for a single 3-vector pair,
+    and the planner asks this question one segment at a time; the vectorised version stays the
+    reference, and a test holds the two equal.
+    """
+    enter, leave = 0.0, 1.0
+    for axis in range(3):
+        a = p0[axis]
+        d = p1[axis] - a
+        if d == 0.0:
+            if a < lo[axis] or a > hi[axis]:
+                return False
+            continue
+        t_a = (lo[axis] - a) / d
+        t_b = (hi[axis] - a) / d
+        if t_a > t_b:
+            t_a, t_b = t_b, t_a
+        if t_a > enter:
+            enter = t_a
+        if t_b < leave:
+            leave = t_b
+        if enter > leave:
+            return False
+    return True

@@ -1,0 +1,417 @@
+"""Read and write qnav maps: the course text format and RotorPy/flightsim JSON worlds.
+
+A map is an axis-aligned ``boundary`` box and cuboid ``block`` obstacles, optionally with the
+mission's ``start`` and ``goal``. Coordinates are metres in the world frame (z up).
+
+Text format, one statement a line, ``#`` starting a comment anywhere::
+
+    boundary xmin ymin zmin xmax ymax zmax [r g b]     # exactly once, anywhere; colour ignored
+    block    xmin ymin zmin xmax ymax zmax [r g b]     # colour 0-255, default grey
+    start    x y z                                     # optional, at most once
+    goal     x y z                                     # optional, at most once
+    margin   m                                         # optional: inflation in metres
+
+JSON format (RotorPy, UPenn flightsim)::
+
+    {"bounds": {"extents": [xmin, xmax, ymin, ymax, zmin, zmax]},
+     "blocks": [{"extents": [xmin, xmax, ymin, ymax, zmin, zmax], "color": [r, g, b]}],
+     "start": [x, y, z], "goal": [x, y, z], "margin": m}      # colours 0-1; last three optional
+
+Every malformed input raises :class:`MapError`, whose message names the file, the line and the
+problem, so that the command line can print it as one line.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+DEFAULT_COLOR = (128.0, 128.0, 128.0)
+"""Grey, 0-255, for blocks written without a colour."""
+
+_BOX_NAMES = ("xmin", "ymin", "zmin", "xmax", "ymax", "zmax")
+_KEYWORDS = ("boundary", "block", "start", "goal", "margin")
+
+
+class MapError(ValueError):
+    """A map file that cannot be read; ``str(err)`` is ``FILE:LINE: problem``."""
+
+    def __init__(self, source: str, line: int | None, problem: str):
+        self.source = source
+        self.line = line
+        self.problem = problem
+        where = f"{source}:{line}" if line is not None else source
+        super().__init__(f"{where}: {problem}")
+
+
+@dataclass(frozen=True, eq=False)
+class Map:
+    """A parsed map. Boxes are rows ``(xmin, ymin, zmin, xmax, ymax, zmax)`` in metres.
+
+    ``colors`` are 0-255 floats, one row per block. ``block_lines`` remembers where each block
+    was written (1-based line numbers, 0 where unknown) so that later messages can point at it;
+    it is bookkeeping, not part of equality. ``margin`` is the inflation a JSON world asked for,
+    or None.
+    """
+
+    boundary: np.ndarray
+    blocks: np.ndarray
+    colors: np.ndarray
+    start: np.ndarray | None = None
+    goal: np.ndarray | None = None
+    margin: float | None = None
+    source: str = "<map>"
+    block_lines: tuple[int, ...] = field(default=())
+
+    def __post_init__(self) -> None:
+        for name in ("boundary", "blocks", "colors", "start", "goal"):
+            value = getattr(self, name)
+            if value is not None:
+                array = np.array(value, dtype=float)
+                array.setflags(write=False)
+                object.__setattr__(self, name, array)
+        if self.blocks.size == 0:
+            object.__setattr__(self, "blocks", _frozen(np.zeros((0, 6))))
+            object.__setattr__(self, "colors", _frozen(np.zeros((0, 3))))
+        if len(self.block_lines) != len(self.blocks):
+            object.__setattr__(self, "block_lines", (0,) * len(self.blocks))
+
+    @property
+    def n_blocks(self) -> int:
+        return len(self.blocks)
+
+    def block_label(self, index: int) -> str:
+        """Name a block for messages: its index and, when known, the line it came from."""
+        line = self.block_lines[index] if index < len(self.block_lines) else 0
+        return f"block {index}" + (f" (line {line})" if line else "")
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Map):
+            return NotImplemented
+        return (
+            np.array_equal(self.boundary, other.boundary)
+            and np.array_equal(self.blocks, other.blocks)
+            # Colours pass through a 0-1 scale in JSON: equal to well under 1e-9 of a unit.
+            and self.colors.shape == other.colors.shape
+            and bool(np.allclose(self.colors, other.colors, rtol=0.0, atol=1e-9))
+            and _optional_equal(self.start, other.start)
+            and _optional_equal(self.goal, other.goal)
+            and self.margin == other.margin
+        )
+
+    __hash__ = None  # type: ignore[assignment]
+
+    def with_mission(self, start=None, goal=None) -> Map:
+        """A copy with start and/or goal replaced (None keeps the map's own)."""
+        return Map(
+            boundary=self.boundary,
+            blocks=self.blocks,
+            colors=self.colors,
+            start=self.start if start is None else np.asarray(start, dtype=float),
+            goal=self.goal if goal is None else np.asarray(goal, dtype=float),
+            margin=self.margin,
+            source=self.source,
+            block_lines=self.block_lines,
+        )
+
+
+def _frozen(array: np.ndarray) -> np.ndarray:
+    array.setflags(write=False)
+    return array
+
+
+def _optional_equal(a: np.ndarray | None, b: np.ndarray | None) -> bool:
+    if a is None or b is None:
+        return a is None and b is None
+    return np.array_equal(a, b)
+
+
+# ----------------------------------------------------------------------------------- reading
+
+
+def read_map(path: str | Path) -> Map:
+    """Read a map file, text or JSON (chosen by a ``.json`` suffix or a leading ``{``)."""
+    path = Path(path)
+    source = str(path)
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        raise MapError(source, None, "no such file") from None
+    except IsADirectoryError:
+        raise MapError(source, None, "is a directory, not a map file") from None
+    except OSError as err:
+        raise MapError(source, None, f"cannot read: {err.strerror or err}") from None
+    text = _decode(data, source)
+    if path.suffix.lower() == ".json" or text.lstrip().startswith("{"):
+        return parse_json(text, source)
+    return parse_text(text, source)
+
+
+def _decode(data: bytes, source: str) -> str:
+    if b"\x00" in data:
+        line = data[: data.index(b"\x00")].count(b"\n") + 1
+        raise MapError(source, line, "not a text file (contains NUL bytes)")
+    try:
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError as err:
+        line = data[: err.start].count(b"\n") + 1
+        raise MapError(source, line, "not a text file (invalid UTF-8)") from None
+    return text
+
+
+def _number(token: str, source: str, line: int, what: str) -> float:
+    try:
+        value = float(token)
+    except ValueError:
+        raise MapError(source, line, f"{what}: {token!r} is not a number") from None
+    if not math.isfinite(value):
+        raise MapError(source, line, f"{what}: {token!r} is not a finite number")
+    return value
+
+
+def _check_box(box: list[float], source: str, line: int | None, what: str) -> None:
+    for axis in range(3):
+        lo, hi = box[axis], box[axis + 3]
+        if lo > hi:
+            raise MapError(
+                source,
+                line,
+                f"{what}: {_BOX_NAMES[axis]} {lo:g} > {_BOX_NAMES[axis + 3]} {hi:g}",
+            )
+        if lo == hi:
+            raise MapError(
+                source,
+                line,
+                f"{what} has zero volume: {_BOX_NAMES[axis]} == {_BOX_NAMES[axis + 3]} == {lo:g}",
+            )
+
+
+def _check_color(rgb: list[float], scale: float, source: str, line: int | None, what: str):
+    for value in rgb:
+        if not 0.0 <= value <= scale:
+            raise MapError(source, line, f"{what}: colour {value:g} out of range 0-{scale:g}")
+
+
+def parse_text(text: str, source: str = "<text>") -> Map:
+    """Parse the course text format; see the module docstring."""
+    boundary: list[float] | None = None
+    boundary_line = 0
+    points: dict[str, tuple[list[float], int]] = {}
+    blocks: list[list[float]] = []
+    colors: list[list[float]] = []
+    lines: list[int] = []
+    margin: float | None = None
+    margin_line = 0
+    n_lines = 0
+    # Split on "\n" only (not every Unicode line break) so numbers match what editors show.
+    rows = text.removeprefix("\ufeff").split("\n")
+    if rows[-1] == "":
+        rows.pop()
+    for n_lines, raw in enumerate(rows, start=1):
+        words = raw.split("#", 1)[0].split()
+        if not words:
+            continue
+        keyword, args = words[0].lower(), words[1:]
+        if keyword not in _KEYWORDS:
+            raise MapError(
+                source,
+                n_lines,
+                f"unknown keyword {words[0]!r} (expected one of: {', '.join(_KEYWORDS)})",
+            )
+        if keyword == "margin":
+            if len(args) != 1:
+                raise MapError(source, n_lines, f"margin needs 1 number (metres), got {len(args)}")
+            if margin_line:
+                raise MapError(source, n_lines, f"second margin line (the first is on line {margin_line})")
+            margin, margin_line = _number(args[0], source, n_lines, "margin"), n_lines
+            if margin < 0:
+                raise MapError(source, n_lines, f"margin: {margin:g} is negative")
+            continue
+        if keyword in ("start", "goal"):
+            if len(args) != 3:
+                raise MapError(source, n_lines, f"{keyword} needs 3 numbers (x y z), got {len(args)}")
+            if keyword in points:
+                raise MapError(
+                    source, n_lines, f"second {keyword} line (the first is on line {points[keyword][1]})"
+                )
+            xyz = [_number(a, source, n_lines, keyword) for a in args]
+            points[keyword] = (xyz, n_lines)
+            continue
+        if len(args) not in (6, 9):
+            raise MapError(
+                source,
+                n_lines,
+                f"{keyword} needs 6 numbers (xmin ymin zmin xmax ymax zmax) and an optional"
+                f" r g b, got {len(args)}",
+            )
+        values = [_number(a, source, n_lines, keyword) for a in args]
+        box, rgb = values[:6], values[6:]
+        _check_box(box, source, n_lines, keyword)
+        if rgb:
+            _check_color(rgb, 255.0, source, n_lines, keyword)
+        if keyword == "boundary":
+            if boundary is not None:
+                raise MapError(
+                    source, n_lines, f"second boundary line (the first is on line {boundary_line})"
+                )
+            boundary, boundary_line = box, n_lines
+        else:
+            blocks.append(box)
+            colors.append(rgb or list(DEFAULT_COLOR))
+            lines.append(n_lines)
+    if n_lines == 0 or (boundary is None and not blocks and not points):
+        raise MapError(source, max(n_lines, 1), "empty map: no boundary and no blocks")
+    if boundary is None:
+        raise MapError(source, n_lines, f"no boundary line in {n_lines} lines (exactly one needed)")
+    return Map(
+        boundary=np.array(boundary),
+        blocks=np.array(blocks).reshape(-1, 6),
+        colors=np.array(colors).reshape(-1, 3),
+        start=np.array(points["start"][0]) if "start" in points else None,
+        goal=np.array(points["goal"][0]) if "goal" in points else None,
+        margin=margin,
+        source=source,
+        block_lines=tuple(lines),
+    )
+
+
+def _json_numbers(value, count: int, source: str, where: str) -> list[float]:
+    if not isinstance(value, list) or len(value) != count:
+        raise MapError(source, None, f"{where}: expected a list of {count} numbers")
+    out = []
+    for item in value:
+        number = None
+        if isinstance(item, (int, float)) and not isinstance(item, bool):
+            try:
+                number = float(item)
+            except OverflowError:
+                number = None
+        if number is None or not math.isfinite(number):
+            raise MapError(source, None, f"{where}: {str(item)[:40]} is not a finite number")
+        out.append(number)
+    return out
+
+
+def _extents_to_box(extents: list[float]) -> list[float]:
+    xmin, xmax, ymin, ymax, zmin, zmax = extents
+    return [xmin, ymin, zmin, xmax, ymax, zmax]
+
+
+def parse_json(text: str, source: str = "<json>") -> Map:
+    """Parse a RotorPy/flightsim JSON world; see the module docstring.
+
+    Syntax errors carry JSON's own line number; problems of content name the offending key
+    (e.g. ``blocks[3].extents``), since the standard decoder does not keep positions.
+    """
+    if not text.strip():
+        raise MapError(source, 1, "empty map: no boundary and no blocks")
+    try:
+        data = json.loads(text, parse_constant=lambda c: float(c))
+    except json.JSONDecodeError as err:
+        raise MapError(source, err.lineno, f"invalid JSON: {err.msg} (column {err.colno})") from None
+    except RecursionError:
+        raise MapError(source, None, "invalid JSON: nested too deeply") from None
+    if not isinstance(data, dict):
+        raise MapError(source, 1, "a JSON world must be an object with 'bounds' and 'blocks'")
+    unknown = sorted(set(data) - {"bounds", "blocks", "start", "goal", "margin", "resolution"})
+    if unknown:
+        raise MapError(source, None, f"unknown key {unknown[0]!r} in the JSON world")
+    bounds = data.get("bounds")
+    if not isinstance(bounds, dict) or "extents" not in bounds:
+        raise MapError(source, None, "no 'bounds': {'extents': [...]} in the JSON world")
+    boundary = _extents_to_box(_json_numbers(bounds["extents"], 6, source, "bounds.extents"))
+    _check_box(boundary, source, None, "bounds.extents")
+    raw_blocks = data.get("blocks", [])
+    if not isinstance(raw_blocks, list):
+        raise MapError(source, None, "'blocks' must be a list")
+    blocks, colors = [], []
+    for i, item in enumerate(raw_blocks):
+        where = f"blocks[{i}]"
+        if not isinstance(item, dict) or "extents" not in item:
+            raise MapError(source, None, f"{where}: expected an object with 'extents'")
+        box = _extents_to_box(_json_numbers(item["extents"], 6, source, f"{where}.extents"))
+        _check_box(box, source, None, f"{where}.extents")
+        if "color" in item:
+            rgb = _json_numbers(item["color"], 3, source, f"{where}.color")
+            _check_color(rgb, 1.0, source, None, f"{where}.color")
+            rgb = [c * 255.0 for c in rgb]
+        else:
+            rgb = list(DEFAULT_COLOR)
+        blocks.append(box)
+        colors.append(rgb)
+    points = {}
+    for key in ("start", "goal"):
+        if key in data:
+            points[key] = np.array(_json_numbers(data[key], 3, source, key))
+    margin = data.get("margin")
+    if margin is not None:
+        margin = _json_numbers([margin], 1, source, "margin")[0]
+        if margin < 0:
+            raise MapError(source, None, f"margin: {margin:g} is negative")
+    return Map(
+        boundary=np.array(boundary),
+        blocks=np.array(blocks).reshape(-1, 6),
+        colors=np.array(colors).reshape(-1, 3),
+        start=points.get("start"),
+        goal=points.get("goal"),
+        margin=margin,
+        source=source,
+    )
+
+
+# ----------------------------------------------------------------------------------- writing
+
+
+def _fmt(values) -> str:
+    # repr() of a float is the shortest string that reads back to the same float.
+    return " ".join(repr(float(v)) for v in values)
+
+
+def to_text(m: Map) -> str:
+    """The map in the course text format; ``parse_text(to_text(m)) == m``."""
+    out = ["# qnav map", f"boundary {_fmt(m.boundary)}"]
+    for box, rgb in zip(m.blocks, m.colors):
+        out.append(f"block {_fmt(box)} {_fmt(rgb)}")
+    if m.start is not None:
+        out.append(f"start {_fmt(m.start)}")
+    if m.goal is not None:
+        out.append(f"goal {_fmt(m.goal)}")
+    if m.margin is not None:
+        out.append(f"margin {_fmt([m.margin])}")
+    return "\n".join(out) + "\n"
+
+
+def _box_to_extents(box) -> list[float]:
+    xmin, ymin, zmin, xmax, ymax, zmax = (float(v) for v in box)
+    return [xmin, xmax, ymin, ymax, zmin, zmax]
+
+
+def to_json(m: Map) -> str:
+    """The map as a RotorPy/flightsim JSON world; ``parse_json(to_json(m)) == m``."""
+    data: dict = {
+        "bounds": {"extents": _box_to_extents(m.boundary)},
+        "blocks": [
+            {"extents": _box_to_extents(box), "color": [float(c) / 255.0 for c in rgb]}
+            for box, rgb in zip(m.blocks, m.colors)
+        ],
+    }
+    if m.start is not None:
+        data["start"] = [float(v) for v in m.start]
+    if m.goal is not None:
+        data["goal"] = [float(v) for v in m.goal]
+    if m.margin is not None:
+        data["margin"] = float(m.margin)
+    return json.dumps(data, indent=1) + "\n"
+
+
+def write_map(m: Map, path: str | Path, *, overwrite: bool = False) -> Path:
+    """Write ``m`` as JSON (``.json`` suffix) or text; refuses to replace a file unless asked."""
+    path = Path(path)
+    text = to_json(m) if path.suffix.lower() == ".json" else to_text(m)
+    with open(path, "w" if overwrite else "x", encoding="utf-8") as handle:
+        handle.write(text)
+    return path

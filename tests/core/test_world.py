@@ -1,0 +1,191 @@
+"""World geometry against brute force: dense sampling and all-pairs distances, written here."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from qnav_core.maps import Map, parse_text
+from qnav_core.world import DEFAULT_MARGIN_M, World, WorldError
+
+SAMPLE_STEP = 1e-3
+
+
+def random_map(rng: np.random.Generator, n_blocks: int, size: float = 10.0) -> Map:
+    lo = rng.uniform(-1.0, size, size=(n_blocks, 3))
+    sides = rng.uniform(0.05, 2.0, size=(n_blocks, 3))
+    blocks = np.c_[lo, lo + sides]
+    return Map(np.array([0, 0, 0, size, size, size]), blocks, np.full((n_blocks, 3), 100.0))
+
+
+def brute_inside(points, lo, hi):
+    """Reference: is each point in any closed box? (points (N,3), boxes (B,3))."""
+    inside = np.zeros(len(points), dtype=bool)
+    for box_lo, box_hi in zip(lo, hi):
+        inside |= np.all((points >= box_lo) & (points <= box_hi), axis=1)
+    return inside
+
+
+def brute_distance(points, lo, hi):
+    """Reference: Euclidean distance from each point to the nearest closed box (0 inside)."""
+    best = np.full(len(points), np.inf)
+    for box_lo, box_hi in zip(lo, hi):
+        gap = np.maximum(np.maximum(box_lo - points, points - box_hi), 0.0)
+        best = np.minimum(best, np.sqrt((gap**2).sum(axis=1)))
+    return best
+
+
+def dense_samples(a, b):
+    n = int(np.ceil(np.linalg.norm(b - a) / SAMPLE_STEP)) + 1
+    return a + np.linspace(0.0, 1.0, n)[:, None] * (b - a)
+
+
+@pytest.mark.parametrize("broad_phase", [True, False])
+def test_segments_against_dense_sampling(broad_phase):
+    rng = np.random.default_rng(1)
+    world = World(random_map(rng, 40), margin=0.1, broad_phase=broad_phase)
+    a = rng.uniform(0.2, 9.8, size=(400, 3))
+    b = a + rng.normal(size=(400, 3)) * rng.uniform(0.05, 2.5, size=(400, 1))
+    b = np.clip(b, 0.15, 9.85)
+    free = world.segments_free(a, b)
+    assert 0.2 < free.mean() < 0.95  # both answers are exercised
+    for i in range(len(a)):
+        samples = dense_samples(a[i], b[i])
+        if free[i]:
+            # Free: no sample of the segment lies in a box, all inside the shrunk boundary.
+            assert not brute_inside(samples, world.lo, world.hi).any()
+            assert np.all((samples > world.bound_lo) & (samples < world.bound_hi))
+        else:
+            # Blocked: some sample comes within half a step of a box (or the boundary).
+            near_box = brute_distance(samples, world.lo, world.hi).min() <= SAMPLE_STEP
+            outside = not (np.all(a[i] > world.bound_lo) and np.all(b[i] < world.bound_hi)
+                           and np.all(b[i] > world.bound_lo) and np.all(a[i] < world.bound_hi))
+            assert near_box or outside
+
+
+def test_broad_phase_agrees_with_all_pairs():
+    rng = np.random.default_rng(2)
+    m = random_map(rng, 300, size=30.0)
+    fast, slow = World(m, 0.2), World(m, 0.2, broad_phase=False)
+    a = rng.uniform(0, 30, size=(3000, 3))
+    b = a + rng.normal(size=(3000, 3)) * rng.choice([0.3, 3.0, 20.0], size=(3000, 1))
+    assert np.array_equal(fast.segments_free(a, b), slow.segments_free(a, b))
+    assert np.array_equal(fast.points_free(a), slow.points_free(a))
+
+
+def test_points_against_brute_force():
+    rng = np.random.default_rng(3)
+    world = World(random_map(rng, 60), margin=0.15)
+    p = rng.uniform(-0.5, 10.5, size=(20000, 3))
+    expected = ~brute_inside(p, world.lo, world.hi)
+    expected &= np.all((p > world.bound_lo) & (p < world.bound_hi), axis=1)
+    assert np.array_equal(world.points_free(p), expected)
+
+
+def test_touching_counts_as_collision():
+    world = World(parse_text("boundary 0 0 0 10 10 10\nblock 4 4 4 6 6 6\n"), margin=0.5)
+    # Inflated block is [3.5, 6.5]^3; the shrunk boundary is [0.5, 9.5]^3.
+    assert not world.point_free([3.5, 5, 5])  # on a face
+    assert not world.point_free([3.5, 3.5, 3.5])  # on a corner
+    assert world.point_free([3.4999, 5, 5])
+    assert not world.point_free([0.5, 5, 5])  # on the shrunk boundary
+    assert not world.segment_free([1, 5, 5], [3.5, 5, 5])  # ends on a face
+    assert world.segment_free([1, 5, 5], [3.49, 5, 5])
+    assert not world.segment_free([3.5, 1, 5], [3.5, 9, 5])  # slides along a face
+    assert not world.segment_free([1, 3.5, 3.5], [9, 3.5, 3.5])  # along an edge
+    assert world.segment_free([1, 3.49, 3.5], [9, 3.49, 3.5])
+    assert not world.segment_free([1, 2, 5], [8, 9, 5])  # diagonal through the corner region
+    assert not world.segment_free([5, 5, 1], [5, 5, 9])  # axis-parallel, straight through
+    assert not world.segment_free([1, 1, 1], [1, 1, 9.5])  # ends on the boundary
+
+
+def test_clearance_against_brute_force():
+    rng = np.random.default_rng(4)
+    m = random_map(rng, 200, size=20.0)
+    # One huge block, to exercise the "big boxes" path.
+    m = Map(m.boundary, np.r_[m.blocks, [[0, 0, -1, 20, 20, 0.5]]], np.r_[m.colors, [[0, 0, 0]]])
+    world = World(m, margin=0.2)
+    p = rng.uniform(0, 20, size=(3000, 3))
+    for inflated, (lo, hi) in ((False, (m.blocks[:, :3], m.blocks[:, 3:])), (True, (world.lo, world.hi))):
+        distance, block = world.nearest_obstacle(p, inflated=inflated)
+        reference = brute_distance(p, lo, hi)
+        outside = reference > 0
+        assert np.allclose(distance[outside], reference[outside], atol=1e-12)
+        assert np.all(distance[~outside] <= 0)
+        # The named block really is at that distance.
+        assert np.allclose(brute_distance_single(p, lo[block], hi[block])[outside], reference[outside])
+
+
+def brute_distance_single(points, lo, hi):
+    gap = np.maximum(np.maximum(lo - points, points - hi), 0.0)
+    return np.sqrt((gap**2).sum(axis=1))
+
+
+def test_penetration_depth_inside():
+    world = World(parse_text("boundary 0 0 0 10 10 10\nblock 4 4 4 6 6 6\n"), margin=0)
+    distance, block = world.nearest_obstacle(np.array([[5, 5, 5], [4.2, 5, 5]]))
+    assert np.allclose(distance, [-1.0, -0.2]) and np.array_equal(block, [0, 0])
+
+
+def test_broad_phase_touches_few_boxes_on_a_5000_block_map():
+    rng = np.random.default_rng(5)
+    lo = rng.uniform(0, 100, size=(5000, 3)) * [1, 1, 0.2]
+    blocks = np.c_[lo, lo + rng.uniform(0.3, 1.5, size=(5000, 3))]
+    world = World(Map(np.array([0, 0, 0, 102, 102, 22]), blocks, np.zeros((5000, 3))), 0.2)
+    a = rng.uniform(5, 95, size=(200, 3)) * [1, 1, 0.2]
+    b = a + rng.normal(size=(200, 3)) * 0.4
+    counts = [len(world.segment_candidates(p, q)) for p, q in zip(a, b)]
+    assert max(counts) < 60 and np.mean(counts) < 20  # against 5,000 for all pairs
+    # ... and the answers equal the all-pairs ones.
+    slow = World(world.map, 0.2, broad_phase=False)
+    assert np.array_equal(world.segments_free(a, b), slow.segments_free(a, b))
+
+
+def test_margin_defaults_and_errors():
+    m = parse_text("boundary 0 0 0 1 1 1\n")
+    assert World(m).margin == DEFAULT_MARGIN_M == pytest.approx(0.25)
+    assert World(parse_text("boundary 0 0 0 1 1 1\nmargin 0.1\n")).margin == 0.1
+    assert World(parse_text("boundary 0 0 0 1 1 1\nmargin 0.1\n"), 0.2).margin == 0.2
+    with pytest.raises(WorldError, match="leaves no free space"):
+        World(m, 0.5)
+    with pytest.raises(WorldError, match=">= 0"):
+        World(m, -1)
+
+
+def test_classify_start_and_goal():
+    world = World(parse_text("boundary 0 0 0 10 10 10\n# c\nblock 4 4 0 6 6 10\n"), 0.25)
+    assert world.classify([1, 1, 1], "start").ok
+    outside = world.classify([11, 1, 1], "start")
+    assert outside.status == "outside" and "outside the boundary" in outside.message
+    inside = world.classify([5, 5, 5], "goal")
+    assert inside.status == "in_obstacle" and "block 0 (line 3)" in inside.message
+    margin = world.classify([3.9, 5, 5], "goal")
+    assert margin.status == "in_margin"
+    assert "0.1 m from block 0 (line 3)" in margin.message and "by 0.15 m" in margin.message
+    wall = world.classify([0.1, 1, 1], "start")
+    assert wall.status == "in_margin" and "the boundary" in wall.message
+    assert world.classify([np.nan, 1, 1]).status == "outside"
+
+
+def test_empty_world():
+    world = World(parse_text("boundary 0 0 0 10 10 10\n"), 0.25)
+    assert world.segment_free([1, 1, 1], [9, 9, 9])
+    assert not world.segment_free([1, 1, 1], [9.8, 9, 9])
+    distance, block = world.nearest_obstacle(np.array([[1.0, 1, 1]]))
+    assert distance[0] == np.inf and block[0] == -1
+
+
+def test_scalar_fast_paths_equal_vectorised():
+    rng = np.random.default_rng(6)
+    world = World(random_map(rng, 150, size=12.0), margin=0.1)
+    a = rng.uniform(-0.5, 12.5, size=(3000, 3))
+    b = a + rng.normal(size=(3000, 3)) * rng.choice([0.05, 0.6, 4.0], size=(3000, 1))
+    batch = world.segments_free(a, b)
+    assert 0.1 < batch.mean() < 0.9
+    assert [world.segment_free(p, q) for p, q in zip(a, b)] == batch.tolist()
+    assert [world.point_free(p) for p in a] == world.points_free(a).tolist()
+    # Boxes that touch exactly: segments ending on faces and running along them.
+    faces = world.lo[:50] + (world.hi[:50] - world.lo[:50]) * rng.integers(0, 2, size=(50, 3))
+    starts = faces + rng.normal(size=(50, 3))
+    batch = world.segments_free(starts, faces)
+    assert [world.segment_free(p, q) for p, q in zip(starts, faces)] == batch.tolist()
