@@ -1,0 +1,15 @@
+"""Path planning: RRT* with the connect strategy (plain or informed), RRT-Connect, shortcutting."""
+
+from .problem import PlanningError, PlanResult, escape_leg, plan, plan_auto_margin
+from .search import PLANNERS, PlannerOptions, path_length
+
+__all__ = [
+    "PLANNERS",
+    "PlanResult",
+    "PlannerOptions",
+    "PlanningError",
+    "escape_leg",
+    "path_length",
+    "plan",
+    "plan_auto_margin",
+]
