@@ -217,36 +217,54 @@ def plan_auto_margin(
 ) -> PlanResult:
     """The largest margin between the drone's half-size and ``world.margin`` that admits a path.
 
-    Bisection over the margin, each probe a quick RRT-Connect with an eighth of the budget (so a
-    margin can be judged blocked when it is merely hard: the answer is a lower bound), then the
-    chosen planner with the full budget at the margin found.
+    Bisection over the margin (``probes`` halvings), each probe up to four RRT-Connect restarts
+    sharing a quarter of the budget (at least 0.25 s), so a margin can be judged blocked when it
+    is merely hard: the answer is a lower bound. Then the chosen planner runs with the full
+    budget at that margin.
     """
     options = options or PlannerOptions()
+    restarts = 4
     probe_options = replace(
         options, planner="rrtconnect",
-        time_budget=(options.time_budget or 2.0) / 8,
-        max_iterations=(options.max_iterations // 8 if options.max_iterations else None),
+        time_budget=max(0.25, (options.time_budget or 2.0) / 4) / restarts,
+        max_iterations=(max(500, options.max_iterations // 4) // restarts
+                        if options.max_iterations else None),
     )
 
-    def feasible(margin: float) -> bool:
-        try:
-            return plan(World(world.map, margin), start, goal, probe_options,
-                        body_half_size=body_half_size).ok
-        except PlanningError:
-            return False
+    found: dict[float, PlanResult] = {}
 
+    def feasible(margin: float) -> bool:
+        # RRT-Connect's time to a solution is heavy-tailed in narrow gaps: restarts with new
+        # seeds beat one long run.
+        try:
+            probe_world = World(world.map, margin)
+        except ValueError:
+            return False
+        for k in range(restarts):
+            try:
+                result = plan(probe_world, start, goal, replace(probe_options, seed=options.seed + k),
+                              body_half_size=body_half_size)
+            except PlanningError:
+                return False
+            if result.ok:
+                found[margin] = result
+                return True
+        return False
+
+    # Invariant: ``high`` failed. ``low`` is the floor, taken as workable without a probe (a
+    # probe's failure there would prove nothing): the final run has the full budget.
     high, low = world.margin, body_half_size
     if feasible(high):
-        chosen = high
-    elif not feasible(low):
-        chosen = low
+        low = high
     else:
         for _ in range(probes):
             middle = 0.5 * (low + high)
             low, high = (middle, high) if feasible(middle) else (low, middle)
-        chosen = low
+    chosen = low
     result = plan(World(world.map, chosen), start, goal, options, progress,
                   body_half_size=body_half_size)
+    if not result.ok and chosen in found:
+        result = found[chosen]  # the probe's path at this margin beats none at all
     note = (f"--margin auto: {chosen:.3f} m, the largest in [{body_half_size:g}, {world.margin:g}] m"
             " found to admit a path")
     return replace(result, notes=result.notes + (note,))

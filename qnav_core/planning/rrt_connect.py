@@ -11,6 +11,9 @@ from .sampling import FreeSampler
 from .search import Budget, PlannerOptions, Progress, SearchRecord, connect, path_length
 from .tree import Tree
 
+RESTART_AFTER = 2000
+"""Iterations before the first restart of an unsuccessful RRT-Connect (then 4000 more, ...)."""
+
 
 def rrt_connect(
     world: World,
@@ -19,13 +22,19 @@ def rrt_connect(
     options: PlannerOptions,
     rng: np.random.Generator,
     progress: Progress | None = None,
+    budget: Budget | None = None,
 ) -> SearchRecord:
-    budget = Budget(options, progress)
+    """Grow both trees until they meet or ``budget`` (default: from ``options``) ends."""
+    budget = budget or Budget(options, progress)
     trees = [Tree(start), Tree(goal)]  # trees[0] grows from the start
     sampler = FreeSampler(world, rng, options.bridge_fraction)
     grow, other = 0, 1
     iteration = 0
     path = None
+    # Time to a solution through a narrow gap is heavy-tailed: trees that grew into dead ends
+    # stay there. Restart from scratch after RESTART_AFTER iterations, doubling each time.
+    span = RESTART_AFTER
+    restart_at = span
 
     def status() -> str:
         return f"rrtconnect: {trees[0].n + trees[1].n:,} nodes, no path yet"
@@ -43,6 +52,10 @@ def rrt_connect(
                 tail = trees[1].path_to(ends[1])[::-1]
                 path = np.vstack([head, tail[1:]])
         grow, other = other, grow
+        if path is None and iteration >= restart_at:
+            trees = [Tree(start), Tree(goal)]
+            span *= 2
+            restart_at = iteration + span
     elapsed = budget.elapsed()
     offset = trees[0].n
     parents = np.concatenate(

@@ -5,7 +5,8 @@ Each iteration samples a free point, finds the nearest node, and *connects*: lay
 node takes the cheapest visible parent within the RRT* radius r(n) = min(gamma (log n / n)^(1/3),
 eta), then rewires its neighbours through itself where that is cheaper (Karaman & Frazzoli 2011).
 After the first solution it keeps refining until the budget ends; with ``informed`` it then samples
-only the prolate spheroid that can still improve the path (Gammell et al. 2014).
+only the prolate spheroid that can still improve the path (Gammell et al. 2014), and it finds
+its first solution with RRT-Connect, whose path then enters the RRT* tree node by node.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import math
 import numpy as np
 
 from ..world import World
+from .rrt_connect import rrt_connect
 from .sampling import FreeSampler, InformedSampler
 from .search import (
     Budget,
@@ -24,6 +26,7 @@ from .search import (
     connect,
     rrt_star_gamma,
 )
+from .shortcut import resample
 from .tree import Tree
 
 _EPS = 1e-9
@@ -39,17 +42,31 @@ def rrt_star(
 ) -> SearchRecord:
     """Search from ``start`` to ``goal`` (both free); see the module docstring."""
     budget = Budget(options, progress)
-    goal = [float(v) for v in goal]
-    tree = Tree(start)
-    sampler = FreeSampler(world, rng, options.bridge_fraction)
-    informed = InformedSampler(world, rng, start, goal) if options.planner == "informed" else None
     gamma = rrt_star_gamma(world, rng, options.rewire_factor)
     eta, step = options.eta, options.step
+    goal = [float(v) for v in goal]
+    tree = Tree(start)
+    seed_path = None
+    if options.planner == "informed":
+        # First solution by RRT-Connect (fastest), then refine it as RRT*: the path's points
+        # enter the tree as a chain, each choosing its parent and rewiring like any new node.
+        seed = rrt_connect(world, start, goal, options, rng, budget=budget)
+        seed_path = seed.path
+    sampler = FreeSampler(world, rng, options.bridge_fraction)
+    informed = InformedSampler(world, rng, start, goal) if options.planner == "informed" else None
     goal_node = -1
     history: list[tuple[float, int, float]] = []
     time_to_first = None
     best = math.inf
-    iteration = 0
+    iteration = seed.iterations if options.planner == "informed" else 0
+    if seed_path is not None:
+        previous = 0
+        for point in resample(seed_path, step)[1:].tolist():
+            previous = _insert(world, tree, point, previous, gamma, eta)
+        goal_node = previous
+        best = float(tree.cost[goal_node])
+        time_to_first = seed.time_to_first_s
+        history.append((budget.elapsed(), iteration, best))
 
     def status() -> str:
         cost = f"best {best:.2f} m" if goal_node >= 0 else "no path yet"

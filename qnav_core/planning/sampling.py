@@ -38,8 +38,19 @@ class FreeSampler:
 
     def _refill_bridge(self) -> None:
         w = self.world
+        # The first point of a bridge must be in collision: draw it inside the inflated blocks
+        # (clipped to the boundary) directly, a block chosen by volume, instead of rejecting
+        # uniform draws. Same distribution over the obstacles, far higher yield.
+        lo = np.maximum(w.lo, w.map.boundary[:3])
+        hi = np.minimum(w.hi, w.map.boundary[3:])
+        volume = np.prod(np.maximum(hi - lo, 0.0), axis=1)
+        if volume.sum() <= 0:
+            self.bridge_fraction = 0.0
+            return
+        weights = volume / volume.sum()
         for _ in range(20):  # a map may have no narrow gaps at all: then give up quietly
-            a = self.rng.uniform(w.map.boundary[:3], w.map.boundary[3:], size=(4 * BATCH, 3))
+            box = self.rng.choice(len(weights), size=4 * BATCH, p=weights)
+            a = lo[box] + self.rng.random((4 * BATCH, 3)) * (hi[box] - lo[box])
             b = a + self.rng.normal(scale=self.bridge_sigma, size=a.shape)
             mid = 0.5 * (a + b)
             keep = ~w.points_free(a) & ~w.points_free(b) & w.points_free(mid)

@@ -10,6 +10,12 @@ import numpy as np
 
 from ..world import World
 
+RELAX_TOLERANCE_M = 1e-3
+"""``relax`` stops once a sweep shortens the path by less than this."""
+
+MAX_RESAMPLED = 1500
+"""Most points a resampled path may have in the taut-pulling rounds."""
+
 
 def shortcut_greedy(world: World, path: np.ndarray) -> np.ndarray:
     """From each kept waypoint, jump to the farthest later waypoint still in line of sight."""
@@ -57,9 +63,87 @@ def _drop_duplicates(path: np.ndarray) -> np.ndarray:
     return path[keep]
 
 
-def shorten(world: World, path: np.ndarray, rng: np.random.Generator, attempts: int) -> np.ndarray:
-    """Greedy pass, random shortcuts, then a last greedy pass to drop what became redundant."""
+def resample(path: np.ndarray, spacing: float) -> np.ndarray:
+    """The same polyline with extra vertices so that no leg is longer than ``spacing``."""
+    pieces = [path[:1]]
+    for a, b in zip(path[:-1], path[1:]):
+        k = max(1, int(np.ceil(np.linalg.norm(b - a) / spacing)))
+        t = np.arange(1, k + 1)[:, None] / k
+        pieces.append(a * (1.0 - t) + b * t)  # exactly b at t = 1
+    return np.vstack(pieces)
+
+
+def shorten(
+    world: World,
+    path: np.ndarray,
+    rng: np.random.Generator,
+    attempts: int,
+    spacing: float = 0.05,
+    rounds: int = 3,
+) -> np.ndarray:
+    """The original greedy pass, random-pair shortcuts, ``rounds`` of greedy passes over the path
+    resampled every ``spacing`` metres (coarser on very long paths), which let line of sight cut
+    corners at centimetre resolution, and a last relaxation that slides the remaining bends
+    along the obstacles to their taut positions."""
     path = shortcut_greedy(world, path)
     if attempts > 0:
         path = shortcut_greedy(world, shortcut_random(world, path, rng, attempts))
+    # Cap the resampled size: greedy passes cost O(kept x points) segment tests.
+    spacing = max(spacing, _length(path) / MAX_RESAMPLED)
+    for _ in range(rounds):
+        shorter = shortcut_greedy(world, resample(path, spacing))
+        if _length(shorter) >= _length(path) - 1e-9:
+            break
+        path = shorter
+    return shortcut_greedy(world, relax(world, path))
+
+
+_MOVES = [
+    (alpha, np.array(mask, dtype=float))
+    for alpha in (1.0, 0.5, 0.25, 0.125)
+    for mask in ((1, 1, 1), (1, 1, 0), (1, 0, 1), (0, 1, 1), (1, 0, 0), (0, 1, 0), (0, 0, 1))
+]
+"""(step fraction, axes) pairs tried in order by ``relax``."""
+
+
+def relax(world: World, path: np.ndarray, sweeps: int = 40) -> np.ndarray:
+    """Slide interior vertices toward the midpoint of their neighbours while both legs stay free
+    and the path gets shorter: an elastic band that lets a vertex glide along the obstacle edge
+    it bends over (line-of-sight passes can only delete vertices, never move them).
+
+    Vertices of one parity move together (their neighbours stay fixed meanwhile). Where the full
+    move collides, the step is halved down to 1/8, and the move is also tried along one or two
+    axes only: obstacles are axis-aligned boxes, so that is a slide along a face or an edge.
+    """
+    path = np.asarray(path, dtype=float).copy()
+    if len(path) < 3:
+        return path
+    for _ in range(sweeps):
+        gained = 0.0
+        for parity in (1, 2):
+            idx = np.arange(parity, len(path) - 1, 2)
+            if idx.size == 0:
+                continue
+            prev, here, nxt = path[idx - 1], path[idx], path[idx + 1]
+            before = np.linalg.norm(here - prev, axis=1) + np.linalg.norm(nxt - here, axis=1)
+            todo = np.ones(len(idx), dtype=bool)
+            for alpha, mask in _MOVES:
+                if not todo.any():
+                    break
+                k = np.flatnonzero(todo)
+                candidate = here[k] + alpha * mask * (0.5 * (prev[k] + nxt[k]) - here[k])
+                after = (np.linalg.norm(candidate - prev[k], axis=1)
+                         + np.linalg.norm(nxt[k] - candidate, axis=1))
+                ok = after < before[k] - 1e-7
+                ok[ok] = (world.segments_free(prev[k][ok], candidate[ok])
+                          & world.segments_free(candidate[ok], nxt[k][ok]))
+                path[idx[k[ok]]] = candidate[ok]
+                todo[k[ok]] = False
+                gained += float((before[k[ok]] - after[ok]).sum())
+        if gained < RELAX_TOLERANCE_M:
+            break
     return path
+
+
+def _length(path: np.ndarray) -> float:
+    return float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())

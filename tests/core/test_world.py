@@ -1,14 +1,15 @@
-"""World geometry against brute force: dense sampling and all-pairs distances, written here."""
+"""World geometry against brute force: dense sampling and all-pairs distances (tests/brute.py)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
+from brute import brute_distance, brute_inside, dense_samples
 
 from qnav_core.maps import Map, parse_text
 from qnav_core.world import DEFAULT_MARGIN_M, World, WorldError
 
-SAMPLE_STEP = 1e-3
+SAMPLE_STEP = 1e-3  # dense_samples' default spacing
 
 
 def random_map(rng: np.random.Generator, n_blocks: int, size: float = 10.0) -> Map:
@@ -16,28 +17,6 @@ def random_map(rng: np.random.Generator, n_blocks: int, size: float = 10.0) -> M
     sides = rng.uniform(0.05, 2.0, size=(n_blocks, 3))
     blocks = np.c_[lo, lo + sides]
     return Map(np.array([0, 0, 0, size, size, size]), blocks, np.full((n_blocks, 3), 100.0))
-
-
-def brute_inside(points, lo, hi):
-    """Reference: is each point in any closed box? (points (N,3), boxes (B,3))."""
-    inside = np.zeros(len(points), dtype=bool)
-    for box_lo, box_hi in zip(lo, hi):
-        inside |= np.all((points >= box_lo) & (points <= box_hi), axis=1)
-    return inside
-
-
-def brute_distance(points, lo, hi):
-    """Reference: Euclidean distance from each point to the nearest closed box (0 inside)."""
-    best = np.full(len(points), np.inf)
-    for box_lo, box_hi in zip(lo, hi):
-        gap = np.maximum(np.maximum(box_lo - points, points - box_hi), 0.0)
-        best = np.minimum(best, np.sqrt((gap**2).sum(axis=1)))
-    return best
-
-
-def dense_samples(a, b):
-    n = int(np.ceil(np.linalg.norm(b - a) / SAMPLE_STEP)) + 1
-    return a + np.linspace(0.0, 1.0, n)[:, None] * (b - a)
 
 
 @pytest.mark.parametrize("broad_phase", [True, False])

@@ -1,0 +1,349 @@
+"""qnav's planners against OMPL's, side by side, on every bundled map.
+
+    python benchmarks/planners.py [--maps forest,window] [--seeds 10 | --quick] [--budget 2.0]
+                                  [--early 0.5] [--json FILE] [--reference-cache FILE]
+
+Planners: qnav's informed, rrtstar and rrtconnect, and OMPL's (PyPI ``ompl`` 2.0) RRTstar,
+InformedRRTstar, BITstar and RRTConnect. OMPL is given qnav's problem exactly: the shrunk free box
+as the state space bounds, ``World.point_free`` as the state validity checker, ``World.segment_free``
+as an exact motion validator (no sampling at a resolution), path length as the objective, and
+qnav's 0.6 m step as the range of every OMPL planner that has one (BITstar has none). Other
+settings are each library's defaults.
+
+Each (map, planner, seed) is one run of ``--budget`` seconds in a fresh process of its own, run
+one after another: OMPL's random generator can only be seeded before its first use, and a fresh
+process also keeps every run's timing clean. OMPL gets seed + 1, as it refuses a seed of 0.
+
+Measured per run: success (an exact solution by the end of the budget), the time to the first
+solution, the best raw (tree) cost at ``--early`` seconds and at the end of the budget, and the
+final cost after qnav's shortcutting or, for OMPL, ``PathSimplifier.simplifyMax`` (both run after
+the budget, for every planner). The table gives per map and planner the success rate and medians
+over the seeds; a run without a solution counts as infinitely slow and costly, so a median shows
+"-" when half or more of the runs lack one. "final/ref" is the median final cost over the
+reference length: a near-optimal path from ``tests/reference_paths.py`` (a grid Dijkstra pulled
+taut), computed once per map and cached in ``--reference-cache``. RRT-Connect (both libraries)
+stops at its first solution, so its raw costs are that solution's.
+
+A default run (7 maps, 7 planners, 10 seeds, 2 s) takes about 15 minutes on a 2-core machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO))
+sys.path.insert(0, str(REPO / "tests"))
+
+from qnav_core.maps import read_map  # noqa: E402
+from qnav_core.planning import PlannerOptions, plan  # noqa: E402
+from qnav_core.resources import bundled_maps  # noqa: E402
+from qnav_core.world import World  # noqa: E402
+
+QNAV_PLANNERS = {"qnav informed": "informed", "qnav rrtstar": "rrtstar", "qnav rrtconnect": "rrtconnect"}
+OMPL_PLANNERS = {
+    "OMPL RRTstar": "RRTstar",
+    "OMPL InformedRRTstar": "InformedRRTstar",
+    "OMPL BITstar": "BITstar",
+    "OMPL RRTConnect": "RRTConnect",
+}
+PLANNERS = [*QNAV_PLANNERS, *OMPL_PLANNERS]
+STOPS_AT_FIRST = {"qnav rrtconnect", "OMPL RRTConnect"}
+
+OMPL_RANGE_M = 0.6
+"""qnav's connect step, given to every OMPL planner with a range."""
+REFERENCE_CELLS = {"city": 1_000_000}
+"""Grid cells for the reference path where the default 300,000 is too coarse (city is 163 m wide)."""
+DEFAULT_REFERENCE_CELLS = 300_000
+RESULT_PREFIX = "TRIAL-RESULT "
+"""Marks the child's result line on its stdout (OMPL may print there too)."""
+
+
+# ---------------------------------------------------------------------------------------- one run
+
+
+def _outcome(
+    success: bool,
+    history: list[tuple[float, float]],
+    early: float,
+    cost_raw: float | None,
+    cost_final: float | None,
+    valid: bool,
+) -> dict:
+    """The measured quantities of a run from its cost history: (seconds, best cost) at each drop."""
+    at_early = [cost for t, cost in history if t <= early]
+    return {
+        "success": success,
+        "time_to_first_s": history[0][0] if success and history else None,
+        "cost_early_m": at_early[-1] if success and at_early else None,
+        "cost_raw_m": cost_raw if success else None,
+        "cost_final_m": cost_final if success else None,
+        "path_valid": valid if success else None,
+    }
+
+
+def run_qnav(world: World, start, goal, planner: str, seed: int, budget: float, early: float) -> dict:
+    """One run of a qnav planner (``informed``, ``rrtstar`` or ``rrtconnect``)."""
+    r = plan(world, start, goal, PlannerOptions(planner=planner, time_budget=budget, seed=seed))
+    history = [(float(t), float(cost)) for t, _, cost in r.cost_history]
+    out = _outcome(r.ok, history, early, r.cost_m, r.shortcut_cost_m, r.ok and world.path_free(r.waypoints))
+    out["time_to_first_s"] = r.time_to_first_s
+    out["iterations"] = r.iterations
+    return out
+
+
+def run_ompl(world: World, start, goal, planner: str, seed: int, budget: float, early: float) -> dict:
+    """One run of an OMPL geometric planner (its class name in ``ompl.geometric``).
+
+    Must run in a fresh process: OMPL's global random generator is seeded here, which only
+    works before anything in the process has drawn from it.
+    """
+    import ompl.base as ob
+    import ompl.geometric as og
+    import ompl.util as ou
+
+    ou.setLogLevel(ou.LOG_WARN)
+    ou.RNG.setSeed(seed + 1)  # OMPL refuses 0
+
+    class ExactMotionValidator(ob.MotionValidator):
+        """A motion is valid when qnav's exact segment test says so."""
+
+        def checkMotion(self, s1, s2) -> bool:
+            return world.segment_free((s1[0], s1[1], s1[2]), (s2[0], s2[1], s2[2]))
+
+    space = ob.RealVectorStateSpace(3)
+    bounds = ob.RealVectorBounds(3)
+    for axis in range(3):
+        bounds.setLow(axis, float(world.bound_lo[axis]))
+        bounds.setHigh(axis, float(world.bound_hi[axis]))
+    space.setBounds(bounds)
+    si = ob.SpaceInformation(space)
+    si.setStateValidityChecker(lambda s: world.point_free((s[0], s[1], s[2])))
+    validator = ExactMotionValidator(si)  # OMPL keeps a raw pointer: hold the object
+    si.setMotionValidator(validator)
+    si.setup()
+
+    start_state, goal_state = space.allocState(), space.allocState()
+    for axis in range(3):
+        start_state[axis] = float(start[axis])
+        goal_state[axis] = float(goal[axis])
+    pdef = ob.ProblemDefinition(si)
+    pdef.setStartAndGoalStates(start_state, goal_state)
+    pdef.setOptimizationObjective(ob.PathLengthOptimizationObjective(si))
+    algorithm = getattr(og, planner)(si)
+    if hasattr(algorithm, "setRange"):
+        algorithm.setRange(OMPL_RANGE_M)
+    algorithm.setProblemDefinition(pdef)
+    algorithm.setup()
+
+    # The intermediate-solution callback does not take Python callables, so the termination
+    # condition, polled every iteration, records the best cost each time it drops.
+    history: list[tuple[float, float]] = []
+    best_cost: Callable[[], float] | None = (
+        (lambda: algorithm.bestCost().value()) if hasattr(algorithm, "bestCost") else None
+    )
+    t0 = time.perf_counter()
+
+    def done() -> bool:
+        elapsed = time.perf_counter() - t0
+        if best_cost is not None:
+            cost = best_cost()
+            if np.isfinite(cost) and (not history or cost < history[-1][1]):
+                history.append((elapsed, cost))
+        return elapsed >= budget
+
+    algorithm.solve(ob.PlannerTerminationCondition(done))
+    solve_s = time.perf_counter() - t0
+    success = pdef.hasExactSolution()
+    cost_raw = cost_final = None
+    valid = False
+    if success:
+        path = pdef.getSolutionPath()
+        cost_raw = path.length()
+        if best_cost is None:  # RRT-Connect: solve() returns at the first solution
+            history = [(solve_s, cost_raw)]
+        og.PathSimplifier(si).simplifyMax(path)
+        cost_final = path.length()
+        valid = world.path_free(np.array([[s[0], s[1], s[2]] for s in path.getStates()]))
+    out = _outcome(success, history, early, cost_raw, cost_final, valid)
+    out["iterations"] = algorithm.numIterations() if hasattr(algorithm, "numIterations") else None
+    return out
+
+
+def run_trial(spec: dict) -> dict:
+    """One (map, planner, seed) run in this process: ``spec`` has map (a path), planner (a label
+    of PLANNERS), seed, budget and early."""
+    m = read_map(spec["map"])
+    world = World(m)
+    label = spec["planner"]
+    if label in QNAV_PLANNERS:
+        runner, name = run_qnav, QNAV_PLANNERS[label]
+    else:
+        runner, name = run_ompl, OMPL_PLANNERS[label]
+    return runner(world, m.start, m.goal, name, spec["seed"], spec["budget"], spec["early"])
+
+
+def run_trial_in_child(spec: dict) -> dict:
+    """``run_trial`` in a fresh Python process (this script with ``--one-trial``)."""
+    command = [sys.executable, str(Path(__file__).resolve()), "--one-trial", json.dumps(spec)]
+    try:
+        done = subprocess.run(command, capture_output=True, text=True, timeout=spec["budget"] + 300)
+    except subprocess.TimeoutExpired:
+        return {"success": False, "error": "timed out"}
+    for line in reversed(done.stdout.splitlines()):
+        if line.startswith(RESULT_PREFIX):
+            return json.loads(line[len(RESULT_PREFIX):])
+    # No result: the child failed. Its stderr also carries nanobind's harmless exit-time leak
+    # report, so it is only shown here.
+    sys.stderr.write(done.stderr)
+    return {"success": False, "error": f"child exited with {done.returncode}"}
+
+
+# ------------------------------------------------------------------------------------ references
+
+
+def reference_lengths(paths: list[Path], cache: Path) -> dict[str, float | None]:
+    """A near-optimal path length per map, from the cache when the map and settings match."""
+    from reference_paths import reference_length
+
+    stored = json.loads(cache.read_text()) if cache.exists() else {}
+    out: dict[str, float | None] = {}
+    for path in paths:
+        m = read_map(path)
+        world = World(m)
+        key = {
+            "sha1": hashlib.sha1(path.read_bytes()).hexdigest(),
+            "margin": world.margin,
+            "max_cells": REFERENCE_CELLS.get(path.stem, DEFAULT_REFERENCE_CELLS),
+        }
+        entry = stored.get(path.stem)
+        if entry is None or any(entry.get(k) != v for k, v in key.items()):
+            t0 = time.perf_counter()
+            length = reference_length(world, m.start, m.goal, max_cells=key["max_cells"])
+            print(f"reference {path.stem}: {length} m in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
+            entry = stored[path.stem] = {**key, "length": length}
+            cache.write_text(json.dumps(stored, indent=1))
+        out[path.stem] = entry["length"]
+    return out
+
+
+# ------------------------------------------------------------------------------------------ table
+
+
+def median(values: list[float | None]) -> float:
+    """Median with missing values (no solution) counted as +inf."""
+    return float(np.median([np.inf if v is None else v for v in values])) if values else np.inf
+
+
+def summary_row(trials: list[dict], reference: float | None) -> list[str]:
+    """The table cells for one map and planner."""
+
+    def fmt(value: float, spec: str) -> str:
+        return format(value, spec) if np.isfinite(value) else "-"
+
+    final = median([t.get("cost_final_m") for t in trials])
+    ratio = final / reference if reference else np.inf
+    return [
+        f"{sum(bool(t['success']) for t in trials)}/{len(trials)}",
+        fmt(median([t.get("time_to_first_s") for t in trials]), ".3f"),
+        fmt(median([t.get("cost_early_m") for t in trials]), ".2f"),
+        fmt(median([t.get("cost_raw_m") for t in trials]), ".2f"),
+        fmt(final, ".2f"),
+        fmt(ratio, ".3f"),
+    ]
+
+
+def print_table(
+    results: list[dict], references: dict[str, float | None], budget: float, early: float
+) -> None:
+    """One row per map and planner, the map's name and reference length on its first row."""
+    headers = ["map", "ref m", "planner", "success", "first s", f"raw@{early:g}s", f"raw@{budget:g}s",
+               "final m", "final/ref"]
+    widths = [9, 7, 22, 8, 8, 9, 9, 8, 9]
+    aligns = ["<", ">", "<", ">", ">", ">", ">", ">", ">"]
+
+    def line(cells: list[str]) -> str:
+        return " ".join(f"{c:{a}{w}}" for c, a, w in zip(cells, aligns, widths)).rstrip()
+
+    print(line(headers))
+    print("-" * (sum(widths) + len(widths) - 1))
+    for map_name, reference in references.items():
+        for i, label in enumerate(PLANNERS):
+            trials = [r for r in results if r["map"] == map_name and r["planner"] == label]
+            if not trials:
+                continue
+            ref = "" if i else ("-" if reference is None else f"{reference:.2f}")
+            name = label + (" *" if label in STOPS_AT_FIRST else "")
+            print(line([map_name if not i else "", ref, name, *summary_row(trials, reference)]))
+    print()
+    print("Medians over seeds; a run without a solution counts as +inf ('-' when half or more lack one).")
+    print(f"raw@: best tree cost at {early:g} s and at the end of the {budget:g} s budget; final: after")
+    print("qnav's shortcutting or OMPL's PathSimplifier.simplifyMax; ref: near-optimal length (grid + taut).")
+    print("* stops at its first solution, so its raw costs are that solution's.")
+
+
+# ------------------------------------------------------------------------------------------- main
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--maps", help="comma-separated map names (default: every bundled map)")
+    parser.add_argument("--seeds", type=int, default=10, help="seeds 0..N-1 per map and planner")
+    parser.add_argument("--quick", action="store_true", help="3 seeds")
+    parser.add_argument("--budget", type=float, default=2.0, help="seconds per run")
+    parser.add_argument("--early", type=float, default=0.5, help="time of the early cost reading, s")
+    parser.add_argument("--json", type=Path, help="write every run's results here")
+    parser.add_argument("--reference-cache", type=Path,
+                        default=Path(tempfile.gettempdir()) / "qnav_reference_lengths.json",
+                        help="JSON cache of reference path lengths")
+    parser.add_argument("--one-trial", help=argparse.SUPPRESS)
+    return parser.parse_args(argv)
+
+
+def main(argv: list[str] | None = None) -> None:
+    args = parse_args(argv)
+    if args.one_trial:
+        print(RESULT_PREFIX + json.dumps(run_trial(json.loads(args.one_trial))), flush=True)
+        return
+    available = {p.stem: p for p in bundled_maps()}
+    names = args.maps.split(",") if args.maps else list(available)
+    unknown = [n for n in names if n not in available]
+    if unknown:
+        sys.exit(f"unknown map(s) {', '.join(unknown)}; bundled: {', '.join(available)}")
+    seeds = range(3 if args.quick else args.seeds)
+    references = reference_lengths([available[n] for n in names], args.reference_cache)
+
+    results = []
+    t_start = time.perf_counter()
+    for name in names:
+        for label in PLANNERS:
+            t0 = time.perf_counter()
+            for seed in seeds:
+                spec = {"map": str(available[name]), "planner": label, "seed": seed,
+                        "budget": args.budget, "early": args.early}
+                result = run_trial_in_child(spec)
+                if result.get("success") and not result.get("path_valid"):
+                    print(f"warning: {name} {label} seed {seed}: path not collision-free", file=sys.stderr)
+                results.append({"map": name, "planner": label, "seed": seed, **result})
+            print(f"{name:<9} {label:<22} {len(seeds)} runs in {time.perf_counter() - t0:6.1f} s"
+                  f"  (total {time.perf_counter() - t_start:6.0f} s)", file=sys.stderr)
+
+    print(f"{len(seeds)} seeds, {args.budget:g} s budget per run\n")
+    print_table(results, references, args.budget, args.early)
+    if args.json:
+        args.json.write_text(json.dumps({"budget_s": args.budget, "early_s": args.early,
+                                         "references_m": references, "runs": results}, indent=1))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,38 @@
+"""Brute-force references for tests: dense sampling and all-pairs box checks, plain numpy."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def brute_inside(points: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """Is each point in any closed box? (points (N,3), boxes (B,3))."""
+    inside = np.zeros(len(points), dtype=bool)
+    for box_lo, box_hi in zip(lo, hi):
+        inside |= np.all((points >= box_lo) & (points <= box_hi), axis=1)
+    return inside
+
+
+def brute_distance(points: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """Euclidean distance from each point to the nearest closed box (0 inside)."""
+    best = np.full(len(points), np.inf)
+    for box_lo, box_hi in zip(lo, hi):
+        gap = np.maximum(np.maximum(box_lo - points, points - box_hi), 0.0)
+        best = np.minimum(best, np.sqrt((gap**2).sum(axis=1)))
+    return best
+
+
+def dense_samples(a: np.ndarray, b: np.ndarray, step: float = 1e-3) -> np.ndarray:
+    n = int(np.ceil(np.linalg.norm(b - a) / step)) + 1
+    return a + np.linspace(0.0, 1.0, n)[:, None] * (b - a)
+
+
+def polyline_collides(world, path: np.ndarray, step: float = 2e-3) -> bool:
+    """Dense check of a polyline against the inflated boxes and the shrunk boundary."""
+    for a, b in zip(path[:-1], path[1:]):
+        samples = dense_samples(a, b, step)
+        if brute_inside(samples, world.lo, world.hi).any():
+            return True
+        if not np.all((samples > world.bound_lo) & (samples < world.bound_hi)):
+            return True
+    return False
