@@ -71,6 +71,7 @@ class UniformGrid:
         n_cells = int(np.prod(self.shape))
         self._origin_list = self.origin.tolist()
         self._shape_list = self.shape.tolist()
+        self._top_list = (self.shape - 1).tolist()
         if len(self.lo) == 0:
             self.cell_start = np.zeros(n_cells + 1, dtype=np.int64)
             self.cell_boxes = np.zeros(0, dtype=np.int64)
@@ -96,37 +97,34 @@ class UniformGrid:
         starts = self.cell_start.tolist()
         self._cell_lists = {c: tuple(boxes[starts[c] : starts[c + 1]]) for c in occupied.tolist()}
 
-    def boxes_near(self, lo, hi) -> set[int]:
+    def boxes_near(self, lo, hi, max_cells: int) -> set[int] | None:
         """Scalar query: ids of boxes registered in the cells that the box ``[lo, hi]`` overlaps
-        (padded by the rounding allowance). Plain Python, for one small query at a time."""
-        pad, h, origin, shape = self._pad, self.cell_size, self._origin_list, self._shape_list
-        ranges = []
+        (padded by the rounding allowance), or None if that is more than ``max_cells`` cells
+        (then a batch query is cheaper). Plain Python, for one small query at a time."""
+        pad, h, origin, top = self._pad, self.cell_size, self._origin_list, self._top_list
+        first, last = [0, 0, 0], [0, 0, 0]
+        count = 1
         for axis in range(3):
-            first = int((lo[axis] - pad - origin[axis]) // h)
-            last = int((hi[axis] + pad - origin[axis]) // h)
-            top = shape[axis] - 1
-            ranges.append((min(max(first, 0), top), min(max(last, 0), top)))
-        (x0, x1), (y0, y1), (z0, z1) = ranges
-        sy, sz = shape[1] * shape[2], shape[2]
+            a = int((lo[axis] - pad - origin[axis]) // h)
+            b = int((hi[axis] + pad - origin[axis]) // h)
+            t = top[axis]
+            a = 0 if a < 0 else (t if a > t else a)
+            b = 0 if b < 0 else (t if b > t else b)
+            first[axis], last[axis] = a, b
+            count *= b - a + 1
+        if count > max_cells:
+            return None
+        sy, sz = self._shape_list[1] * self._shape_list[2], self._shape_list[2]
         lists = self._cell_lists
         found: set[int] = set()
-        for i in range(x0, x1 + 1):
-            for j in range(y0, y1 + 1):
+        for i in range(first[0], last[0] + 1):
+            for j in range(first[1], last[1] + 1):
                 base = i * sy + j * sz
-                for k in range(z0, z1 + 1):
+                for k in range(first[2], last[2] + 1):
                     ids = lists.get(base + k)
                     if ids:
                         found.update(ids)
         return found
-
-    def cells_spanned(self, lo, hi) -> int:
-        """How many cells the box ``[lo, hi]`` overlaps (to choose the scalar or batch path)."""
-        count = 1
-        for axis in range(3):
-            first = (lo[axis] - self._origin_list[axis]) // self.cell_size
-            last = (hi[axis] - self._origin_list[axis]) // self.cell_size
-            count *= int(min(last, self._shape_list[axis] - 1) - max(first, 0)) + 1
-        return count
 
     def boxes_in_cells(self, cells: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """For flat cell ids, the (position in ``cells``, box id) pairs of every box they hold."""

@@ -41,6 +41,9 @@ DEFAULT_MARGIN_M = DRONE_HALF_SIZE_M + SAFETY_DISTANCE_M
 _SCALAR_MAX_CELLS = 64
 """Above this many grid cells a single segment goes to the vectorised path instead."""
 
+_SCALAR_ALL_BOXES = 8
+"""With this few blocks, the scalar paths test them all (cheaper than asking the grid)."""
+
 _PAIR_CHUNK = 200_000
 """Segment/box pairs tested at once when no broad phase prunes them (bounds memory)."""
 
@@ -145,7 +148,9 @@ class World:
         if self.grid is None:
             return bool(self.points_free(np.array([p]))[0])
         lo, hi = self._box_lists
-        for box in self.grid.boxes_near(p, p):
+        candidates = (range(self.n_blocks) if self.n_blocks <= _SCALAR_ALL_BOXES
+                      else self.grid.boxes_near(p, p, 8))
+        for box in candidates:
             if all(lo[box][i] <= p[i] <= hi[box][i] for i in range(3)):
                 return False
         return True
@@ -201,12 +206,16 @@ class World:
             return True
         if self.grid is None:
             return bool(self.segments_free(np.array([a]), np.array([b]))[0])
-        seg_lo = [min(a[i], b[i]) for i in range(3)]
-        seg_hi = [max(a[i], b[i]) for i in range(3)]
-        if self.grid.cells_spanned(seg_lo, seg_hi) > _SCALAR_MAX_CELLS:
-            return bool(self.segments_free(np.array([a]), np.array([b]))[0])
+        if self.n_blocks <= _SCALAR_ALL_BOXES:
+            candidates = range(self.n_blocks)
+        else:
+            seg_lo = [a[i] if a[i] < b[i] else b[i] for i in range(3)]
+            seg_hi = [b[i] if a[i] < b[i] else a[i] for i in range(3)]
+            candidates = self.grid.boxes_near(seg_lo, seg_hi, _SCALAR_MAX_CELLS)
+            if candidates is None:
+                return bool(self.segments_free(np.array([a]), np.array([b]))[0])
         lo, hi = self._box_lists
-        for box in self.grid.boxes_near(seg_lo, seg_hi):
+        for box in candidates:
             if segment_hits_box(a, b, lo[box], hi[box]):
                 return False
         return True

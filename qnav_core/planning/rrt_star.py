@@ -43,7 +43,7 @@ def rrt_star(
     """Search from ``start`` to ``goal`` (both free); see the module docstring."""
     budget = Budget(options, progress)
     gamma = rrt_star_gamma(world, rng, options.rewire_factor)
-    eta, step = options.eta, options.step
+    eta, step = options.eta(world), options.step
     goal = [float(v) for v in goal]
     tree = Tree(start)
     seed_path = None

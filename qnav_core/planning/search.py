@@ -35,7 +35,8 @@ class PlannerOptions:
     rewire_factor: float = 1.1
     """Multiplies the RRT* radius constant gamma* (Karaman & Frazzoli 2011), as OMPL does."""
     radius_max: float | None = None
-    """Cap eta on the RRT* radius; default 2.5 steps."""
+    """Cap eta on the RRT* radius; default the larger of 2.5 steps and 1/20 of the free box's
+    diagonal (on a 160 m city a 1.5 m cap rewires too locally to converge in seconds)."""
     shortcut_iterations: int = 300
     """Random-pair shortcut attempts after the greedy line-of-sight pass."""
     seed: int = 0
@@ -50,9 +51,11 @@ class PlannerOptions:
         if self.time_budget is not None and not self.time_budget > 0:
             raise ValueError(f"time budget must be > 0 s, got {self.time_budget}")
 
-    @property
-    def eta(self) -> float:
-        return self.radius_max if self.radius_max is not None else 2.5 * self.step
+    def eta(self, world: World) -> float:
+        if self.radius_max is not None:
+            return self.radius_max
+        diagonal = float(np.linalg.norm(world.bound_hi - world.bound_lo))
+        return max(2.5 * self.step, diagonal / 20.0)
 
 
 PLANNERS = ("rrtstar", "informed", "rrtconnect")

@@ -16,16 +16,20 @@ RELAX_TOLERANCE_M = 1e-3
 MAX_RESAMPLED = 1500
 """Most points a resampled path may have in the taut-pulling rounds."""
 
+RESAMPLED_HORIZON = 400
+"""How many resampled points ahead a taut-pulling pass looks (the raw pass looks at all)."""
 
-def shortcut_greedy(world: World, path: np.ndarray) -> np.ndarray:
-    """From each kept waypoint, jump to the farthest later waypoint still in line of sight."""
+
+def shortcut_greedy(world: World, path: np.ndarray, horizon: int | None = None) -> np.ndarray:
+    """From each kept waypoint, jump to the farthest later waypoint still in line of sight
+    (looking at most ``horizon`` waypoints ahead, if given)."""
     path = np.asarray(path, dtype=float)
     if len(path) <= 2:
         return path.copy()
     kept = [0]
     i = 0
     while i < len(path) - 1:
-        later = path[i + 1 :]
+        later = path[i + 1 : None if horizon is None else i + 1 + horizon]
         visible = world.segments_free(np.broadcast_to(path[i], later.shape), later)
         hits = np.flatnonzero(visible)
         # The next waypoint is always reachable along the path itself.
@@ -91,7 +95,7 @@ def shorten(
     # Cap the resampled size: greedy passes cost O(kept x points) segment tests.
     spacing = max(spacing, _length(path) / MAX_RESAMPLED)
     for _ in range(rounds):
-        shorter = shortcut_greedy(world, resample(path, spacing))
+        shorter = shortcut_greedy(world, resample(path, spacing), horizon=RESAMPLED_HORIZON)
         if _length(shorter) >= _length(path) - 1e-9:
             break
         path = shorter
