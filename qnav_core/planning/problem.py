@@ -161,21 +161,20 @@ def plan(
     notes = tuple(n for n in (s_note, g_note) if n)
     record = search(world, s_free, g_free, options, progress)
     t0 = time.perf_counter()
-    empty = np.zeros((0, 3))
+    common = dict(
+        planner=options.planner, seed=options.seed, margin=world.margin, start=start, goal=goal,
+        tree_nodes=record.tree_nodes, tree_parents=record.tree_parents,
+        iterations=record.iterations, notes=notes,
+    )
     if record.path is None:
-        budget = []
-        if options.time_budget is not None:
-            budget.append(f"{options.time_budget:g} s")
+        budget = [f"{options.time_budget:g} s"] if options.time_budget is not None else []
         budget.append(f"{record.iterations:,} samples")
+        empty = np.zeros((0, 3))
         return PlanResult(
-            status="no_path",
-            message=f"no path found within {', '.join(budget)}",
-            planner=options.planner, seed=options.seed, margin=world.margin,
-            start=start, goal=goal, waypoints_raw=empty, waypoints=empty,
-            tree_nodes=record.tree_nodes, tree_parents=record.tree_parents,
-            iterations=record.iterations, planning_time_s=record.time_s,
+            status="no_path", message=f"no path found within {', '.join(budget)}",
+            waypoints_raw=empty, waypoints=empty, planning_time_s=record.time_s,
             time_to_first_s=None, cost_m=None, shortcut_cost_m=None,
-            cost_history=np.zeros((0, 3)), notes=notes,
+            cost_history=np.zeros((0, 3)), **common,
         )
     rng = np.random.default_rng([options.seed, 1])
     short = shorten(world, record.path, rng, options.shortcut_iterations)
@@ -184,15 +183,11 @@ def plan(
     return PlanResult(
         status="success",
         message=f"path of {path_length(waypoints):.2f} m through {len(waypoints)} waypoints",
-        planner=options.planner, seed=options.seed, margin=world.margin,
-        start=start, goal=goal, waypoints_raw=raw, waypoints=waypoints,
-        tree_nodes=record.tree_nodes, tree_parents=record.tree_parents,
-        iterations=record.iterations,
+        waypoints_raw=raw, waypoints=waypoints,
         planning_time_s=record.time_s + (time.perf_counter() - t0),
         time_to_first_s=record.time_to_first_s,
         cost_m=path_length(raw), shortcut_cost_m=path_length(waypoints),
-        cost_history=np.asarray(record.cost_history, dtype=float).reshape(-1, 3),
-        notes=notes,
+        cost_history=np.asarray(record.cost_history, dtype=float).reshape(-1, 3), **common,
     )
 
 
