@@ -1,0 +1,121 @@
+"""From waypoints to a feasible, collision-free trajectory: the pipeline the mission calls.
+
+1. minimum-snap through the waypoints with optimised segment times (``timing``);
+2. one uniform time scale so that speed, acceleration, thrust and tilt limits hold everywhere;
+3. a collision check of the sampled trajectory (at most 1 cm apart) against the inflated world;
+   where a segment's curve leaves free space, the midpoint of that segment's straight leg
+   becomes a new waypoint and everything is solved again (Richter, Bry & Roy 2013), until the
+   trajectory is clean or ``max_repairs`` rounds are spent: then ``TrajectoryError``, never a
+   silently colliding trajectory.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..world import World
+from .minsnap import minimum_snap
+from .polynomial import Trajectory
+from .timing import Limits, allocate_times, scale_to_limits
+from .yaw import YAW_MODES, YawProfile
+
+CHECK_SPACING_M = 0.01
+"""Largest distance between consecutive collision-check samples of the trajectory."""
+
+
+class TrajectoryError(ValueError):
+    """No trajectory within the limits and free space could be made."""
+
+
+@dataclass(frozen=True)
+class TrajectoryOptions:
+    limits: Limits = Limits()
+    time_method: str = "lbfgs"
+    k_time: float = 1.0
+    """Weight of total time against snap (sets only the pace before scaling: see ``timing``)."""
+    yaw: str = "constant"
+    """``constant`` (``yaw0``) or ``follow`` (face along the path)."""
+    yaw0: float = 0.0
+    max_repairs: int = 12
+    """Rounds of midpoint insertion before giving up."""
+
+    def __post_init__(self) -> None:
+        if self.yaw not in YAW_MODES:
+            raise ValueError(f"unknown yaw mode {self.yaw!r} (expected {', '.join(YAW_MODES)})")
+
+
+def clean_waypoints(waypoints: np.ndarray, tolerance: float = 1e-9) -> np.ndarray:
+    """Drop exact repeats (a zero-length leg has no direction or time); nothing else is dropped."""
+    waypoints = np.asarray(waypoints, dtype=float).reshape(-1, 3)
+    keep = np.r_[True, np.linalg.norm(np.diff(waypoints, axis=0), axis=1) > tolerance]
+    return waypoints[keep]
+
+
+def fit(waypoints: np.ndarray, options: TrajectoryOptions) -> Trajectory:
+    """Minimum snap with optimised, limit-scaled times; no collision check."""
+    times, info = allocate_times(waypoints, options.limits, options.k_time, options.time_method)
+    times, factor = scale_to_limits(waypoints, times, options.limits)
+    coeffs, cost = minimum_snap(waypoints, times)
+    knots = np.r_[0.0, np.cumsum(times)]
+    if options.yaw == "follow":
+        yaw = YawProfile.follow(knots, waypoints)
+    else:
+        yaw = YawProfile.constant(knots, options.yaw0)
+    return Trajectory(knots, coeffs, waypoints, yaw, cost, {**info, "time_scale": factor})
+
+
+def colliding_segments(trajectory: Trajectory, world: World, relaxed: np.ndarray | None = None,
+                       relaxed_world: World | None = None) -> np.ndarray:
+    """Indices of segments whose sampled curve (spacing <= 1 cm) is not free. Segments marked in
+    ``relaxed`` are checked against ``relaxed_world`` instead (e.g. legs leaving the margin)."""
+    bad = []
+    for i in range(trajectory.n_segments):
+        t0, t1 = trajectory.knots[i], trajectory.knots[i + 1]
+        coarse = trajectory.evaluate(np.linspace(t0, t1, 33)).pos
+        path_len = np.linalg.norm(np.diff(coarse, axis=0), axis=1).sum()
+        n = max(2, int(np.ceil(1.5 * path_len / CHECK_SPACING_M)) + 1)
+        pos = trajectory.evaluate(np.linspace(t0, t1, n)).pos
+        check = relaxed_world if relaxed is not None and relaxed[i] else world
+        if not check.segments_free(pos[:-1], pos[1:]).all():
+            bad.append(i)
+    return np.asarray(bad, dtype=np.int64)
+
+
+def build_trajectory(
+    waypoints: np.ndarray,
+    world: World | None = None,
+    options: TrajectoryOptions | None = None,
+    *,
+    relaxed_legs: np.ndarray | None = None,
+    relaxed_world: World | None = None,
+) -> Trajectory:
+    """The whole pipeline (see the module docstring). ``relaxed_legs`` marks legs (e.g. the way
+    out of the margin at the start) that are checked against ``relaxed_world`` instead."""
+    options = options or TrajectoryOptions()
+    waypoints = clean_waypoints(waypoints)
+    if len(waypoints) < 2:
+        raise TrajectoryError("a trajectory needs at least two distinct waypoints")
+    relaxed = (np.zeros(len(waypoints) - 1, dtype=bool) if relaxed_legs is None
+               else np.asarray(relaxed_legs, dtype=bool).copy())
+    inserted = 0
+    for round_ in range(options.max_repairs + 1):
+        trajectory = fit(waypoints, options)
+        if world is None:
+            return trajectory
+        bad = colliding_segments(trajectory, world, relaxed, relaxed_world)
+        if bad.size == 0:
+            trajectory.info.update(repair_rounds=round_, inserted_waypoints=inserted)
+            return trajectory
+        if round_ == options.max_repairs:
+            break
+        mids = 0.5 * (waypoints[bad] + waypoints[bad + 1])
+        waypoints = np.insert(waypoints, bad + 1, mids, axis=0)
+        relaxed = np.insert(relaxed, bad + 1, relaxed[bad])
+        inserted += len(bad)
+    raise TrajectoryError(
+        f"the trajectory still leaves free space in {len(bad)} segment(s) after"
+        f" {options.max_repairs} rounds of waypoint insertion ({inserted} waypoints added);"
+        f" first at t = {trajectory.knots[bad[0]]:.2f} s near {np.round(waypoints[bad[0]], 3).tolist()}"
+    )

@@ -1,0 +1,130 @@
+"""Minimum-snap coefficients in closed form (Richter, Bry & Roy 2013), linear in the segments.
+
+Each segment is a degree-7 polynomial fixed by its end states (position, velocity,
+acceleration, jerk at both ends). With positions pinned at every waypoint and the end states at
+rest, the free variables are the velocity, acceleration and jerk at the interior knots; the
+snap integral is a quadratic form in them with a block-tridiagonal (banded) Hessian, since a
+segment couples only its two knots. One banded Cholesky solve gives them, for all three axes
+at once. Optimality then makes derivatives 4 to 6 continuous too (the Euler-Lagrange
+conditions of the unconstrained problem), which the tests check.
+
+Per segment of duration T, in normalised time s = tau / T, the polynomial a(s) = A^-1 (S d),
+with d the end states in physical units, S = diag(T^j) scaling derivative j, and A the constant
+8 x 8 map from coefficients to end states at s = 0 and 1. The cost is T^-7 d' S K S d with the
+constant K = A^-T Q A^-1, Q the snap Gram matrix on [0, 1].
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+from math import factorial
+
+import numpy as np
+from scipy.linalg import solveh_banded
+
+N = 8  # coefficients per segment
+ORDERS = np.array([0, 1, 2, 3, 0, 1, 2, 3])  # derivative order of each end-state entry
+
+
+@lru_cache(maxsize=1)
+def _constants() -> tuple[np.ndarray, np.ndarray]:
+    """(A^-1, K): end states -> normalised coefficients, and the normalised cost matrix."""
+    a = np.zeros((N, N))
+    for row, (order, s) in enumerate([(j, 0.0) for j in range(4)] + [(j, 1.0) for j in range(4)]):
+        for k in range(order, N):
+            a[row, k] = factorial(k) / factorial(k - order) * s ** (k - order)
+    q = np.zeros((N, N))
+    for k in range(4, N):
+        for m in range(4, N):
+            ck = factorial(k) / factorial(k - 4)
+            cm = factorial(m) / factorial(m - 4)
+            q[k, m] = ck * cm / (k + m - 7)
+    a_inv = np.linalg.inv(a)
+    return a_inv, a_inv.T @ q @ a_inv
+
+
+def segment_cost_matrices(durations: np.ndarray) -> np.ndarray:
+    """(M, 8, 8) matrices W_i with snap cost_i = d_i' W_i d_i (d_i: end states, physical units)."""
+    _, k = _constants()
+    t = np.asarray(durations, dtype=float)[:, None, None]
+    power = ORDERS[:, None] + ORDERS[None, :] - 7
+    return k[None] * t**power
+
+
+def segment_cost_gradients(durations: np.ndarray) -> np.ndarray:
+    """(M, 8, 8): dW_i / dT_i."""
+    _, k = _constants()
+    t = np.asarray(durations, dtype=float)[:, None, None]
+    power = ORDERS[:, None] + ORDERS[None, :] - 7
+    return k[None] * power * t ** (power - 1)
+
+
+def solve_end_states(waypoints: np.ndarray, durations: np.ndarray) -> np.ndarray:
+    """End states D (M + 1, 4, 3): derivative 0-3 at every knot per axis, minimising snap."""
+    waypoints = np.asarray(waypoints, dtype=float)
+    m = len(durations)
+    states = np.zeros((m + 1, 4, 3))
+    states[:, 0, :] = waypoints
+    if m == 1:
+        return states
+    w = segment_cost_matrices(durations)
+    # Unknowns: derivatives 1-3 at interior knots 1..m-1, ordered knot-major, 3 per knot.
+    n = 3 * (m - 1)
+    # Hessian blocks: knot k's own block gets W_{k-1}[4:,4:] + W_k[:4,:4] (rows/cols 1-3);
+    # knots k and k+1 couple through W_k[:4, 4:].
+    diag = w[:-1, 5:8, 5:8] + w[1:, 1:4, 1:4]  # (m-1, 3, 3) for knots 1..m-1
+    off = w[1:-1, 1:4, 5:8]  # (m-2, 3, 3): knot k (rows) with knot k+1 (cols), k = 1..m-2
+    bands = 6  # upper bandwidth 5 (a 3x3 block and its right neighbour)
+    ab = np.zeros((bands, n))
+    for i in range(3):
+        for j in range(i, 3):
+            # Within-knot entries (i, j), j >= i: offset j - i.
+            ab[bands - 1 - (j - i), np.arange(m - 1) * 3 + j] = diag[:, i, j]
+    for i in range(3):
+        for j in range(3):
+            offset = 3 + j - i  # row 3k+i, column 3(k+1)+j
+            if m > 2:
+                ab[bands - 1 - offset, np.arange(m - 2) * 3 + 3 + j] = off[:, i, j]
+    # Right-hand side: minus the coupling of the unknowns to the pinned positions.
+    x = waypoints
+    rhs = np.zeros((m - 1, 3, 3))  # (knot, derivative 1-3, axis)
+    rhs -= np.einsum("kd,ka->kda", w[:-1, 5:8, 0], x[:-2])  # previous knot's position
+    rhs -= np.einsum("kd,ka->kda", w[:-1, 5:8, 4] + w[1:, 1:4, 0], x[1:-1])  # own position
+    rhs -= np.einsum("kd,ka->kda", w[1:, 1:4, 4], x[2:])  # next knot's position
+    free = solveh_banded(ab, rhs.reshape(n, 3), check_finite=False)
+    states[1:-1, 1:4, :] = free.reshape(m - 1, 3, 3)
+    return states
+
+
+def coefficients(states: np.ndarray, durations: np.ndarray) -> np.ndarray:
+    """(M, 3, 8) ascending coefficients in local time from the end states."""
+    a_inv, _ = _constants()
+    t = np.asarray(durations, dtype=float)
+    d = np.concatenate([states[:-1], states[1:]], axis=1)  # (M, 8, 3)
+    scaled = d * (t[:, None] ** ORDERS[None, :])[:, :, None]
+    normalised = np.einsum("kj,mja->mak", a_inv, scaled)  # (M, 3, 8)
+    return normalised / t[:, None, None] ** np.arange(N)[None, None, :]
+
+
+def snap_cost(states: np.ndarray, durations: np.ndarray) -> float:
+    """Integral of squared snap, summed over the three axes."""
+    d = np.concatenate([states[:-1], states[1:]], axis=1)  # (M, 8, 3)
+    return float(np.einsum("mja,mjk,mka->", d, segment_cost_matrices(durations), d))
+
+
+def snap_cost_gradient(states: np.ndarray, durations: np.ndarray) -> np.ndarray:
+    """d(optimal snap cost)/dT_i. By the envelope theorem the optimal free end states do not
+    move the cost to first order, so only each segment's own W_i(T_i) is differentiated."""
+    d = np.concatenate([states[:-1], states[1:]], axis=1)
+    return np.einsum("mja,mjk,mka->m", d, segment_cost_gradients(durations), d)
+
+
+def minimum_snap(waypoints: np.ndarray, durations: np.ndarray) -> tuple[np.ndarray, float]:
+    """Coefficients (M, 3, 8) and snap cost of the minimum-snap trajectory, rest to rest."""
+    durations = np.asarray(durations, dtype=float)
+    if len(waypoints) != len(durations) + 1:
+        raise ValueError(f"{len(waypoints)} waypoints need {len(waypoints) - 1} durations")
+    if np.any(durations <= 0):
+        raise ValueError("segment durations must be > 0")
+    states = solve_end_states(waypoints, durations)
+    return coefficients(states, durations), snap_cost(states, durations)

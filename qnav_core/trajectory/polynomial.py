@@ -1,0 +1,114 @@
+"""Piecewise polynomial trajectories: the ``Trajectory`` object and its vectorised evaluation.
+
+Frames and units: world frame, z up; metres, seconds, radians. Segment ``i`` spans
+``[knots[i], knots[i+1]]`` and is a polynomial in the local time ``tau = t - knots[i]`` with
+coefficients in ascending powers (``coeffs[i, axis, k]`` multiplies ``tau**k``), the form the
+Crazyflie's trajectory format also uses. Outside ``[0, duration]`` the trajectory holds its end
+states (zero velocity and higher derivatives), so a controller can track it past the end.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from math import factorial
+
+import numpy as np
+
+from .yaw import YawProfile
+
+DEGREE = 7
+N_COEFFS = DEGREE + 1
+
+
+def derivative_coeffs(coeffs: np.ndarray, order: int) -> np.ndarray:
+    """Coefficients (..., N_COEFFS) of the ``order``-th derivative, same layout, zero padded."""
+    k = np.arange(N_COEFFS)
+    falling = np.array([factorial(i) // factorial(i - order) if i >= order else 0 for i in k])
+    out = np.zeros_like(coeffs)
+    out[..., : N_COEFFS - order] = (coeffs * falling)[..., order:]
+    return out
+
+
+def horner(coeffs: np.ndarray, tau: np.ndarray) -> np.ndarray:
+    """Evaluate polynomials (N, ..., C) at local times (N,), ascending powers."""
+    result = coeffs[..., -1].copy()
+    shape = (len(tau),) + (1,) * (coeffs.ndim - 2)
+    t = tau.reshape(shape)
+    for k in range(coeffs.shape[-1] - 2, -1, -1):
+        result = result * t + coeffs[..., k]
+    return result
+
+
+@dataclass(frozen=True)
+class FlatOutputs:
+    """The flat outputs at sample times: position and its derivatives (N, 3), yaw and rate (N,)."""
+
+    t: np.ndarray
+    pos: np.ndarray
+    vel: np.ndarray
+    acc: np.ndarray
+    jerk: np.ndarray
+    snap: np.ndarray
+    yaw: np.ndarray
+    yaw_rate: np.ndarray
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """A minimum-snap (or any degree-7 piecewise) trajectory through ``waypoints``."""
+
+    knots: np.ndarray
+    """(M + 1,) segment start times, from 0 to ``duration``."""
+    coeffs: np.ndarray
+    """(M, 3, 8) ascending-power coefficients in each segment's local time."""
+    waypoints: np.ndarray
+    """(M + 1, 3) the points the trajectory passes at the knots."""
+    yaw_profile: YawProfile
+    snap_cost: float = 0.0
+    """Integral of squared snap over the trajectory, summed over axes (m^2 / s^7)."""
+    info: dict = field(default_factory=dict)
+    """How it was made: time allocation, scaling, repairs (for reports)."""
+
+    def __post_init__(self) -> None:
+        derivs = [derivative_coeffs(self.coeffs, order) for order in range(5)]
+        object.__setattr__(self, "_derivs", np.stack(derivs))  # (5, M, 3, 8)
+
+    @property
+    def duration(self) -> float:
+        return float(self.knots[-1])
+
+    @property
+    def durations(self) -> np.ndarray:
+        return np.diff(self.knots)
+
+    @property
+    def n_segments(self) -> int:
+        return len(self.coeffs)
+
+    def evaluate(self, t) -> FlatOutputs:
+        """Flat outputs at time(s) ``t`` (a scalar gives arrays without the sample axis)."""
+        scalar = np.ndim(t) == 0
+        times = np.atleast_1d(np.asarray(t, dtype=float))
+        clamped = np.clip(times, 0.0, self.duration)
+        seg = np.clip(np.searchsorted(self.knots, clamped, side="right") - 1, 0, self.n_segments - 1)
+        tau = clamped - self.knots[seg]
+        values = [horner(self._derivs[order][seg], tau) for order in range(5)]
+        outside = (times < 0.0) | (times > self.duration)
+        for order in range(1, 5):
+            values[order][outside] = 0.0
+        yaw, yaw_rate = self.yaw_profile.evaluate(times)
+        out = FlatOutputs(times, *values, yaw, yaw_rate)
+        if scalar:
+            out = FlatOutputs(*(np.asarray(v)[0] for v in out.__dict__.values()))
+        return out
+
+    def sample(self, rate_hz: float = 100.0) -> FlatOutputs:
+        """Evenly spaced samples from 0 to ``duration`` inclusive, at least ``rate_hz``."""
+        n = max(2, int(np.ceil(self.duration * rate_hz)) + 1)
+        return self.evaluate(np.linspace(0.0, self.duration, n))
+
+    def update(self, t: float) -> dict:
+        """RotorPy's trajectory interface: a dict of flat outputs at time ``t``."""
+        f = self.evaluate(float(t))
+        return {"x": f.pos, "x_dot": f.vel, "x_ddot": f.acc, "x_dddot": f.jerk,
+                "x_ddddot": f.snap, "yaw": float(f.yaw), "yaw_dot": float(f.yaw_rate)}

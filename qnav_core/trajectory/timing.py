@@ -1,0 +1,174 @@
+"""Segment times: optimise J(T) = snap(T) + k_T sum(T), then scale to the drone's limits.
+
+Time allocation minimises the original work's objective subject to T_i >= L_i / v_max (its
+minimum time from the velocity limit). Two methods:
+
+- ``lbfgs`` (the default): L-BFGS-B with the exact analytic gradient of the closed form (by the
+  envelope theorem, dJ/dT_i needs only segment i's own cost matrix), in log T so that steps stay
+  positive and well scaled. Chosen as the default because it reaches the same optimum as COBYLA
+  in a fraction of the evaluations (see ``benchmarks/trajectory.py``).
+- ``cobyla``: the original work's derivative-free COBYLA with the bounds as constraints.
+
+Note that snap(T) is homogeneous of degree -7 in T, so k_T only sets the overall pace: the ratios
+between segment times are what the optimisation decides. The overall pace is then set by
+``scale_to_limits``: one uniform factor on all times, found by bisection on a dense sampling,
+makes the tightest of speed, acceleration, thrust and tilt limits hold with equality.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import minimize
+
+from .minsnap import coefficients, snap_cost, snap_cost_gradient, solve_end_states
+
+GRAVITY = 9.81
+"""m/s^2, standard gravity rounded as in RotorPy."""
+
+TIME_METHODS = ("lbfgs", "cobyla")
+
+
+@dataclass(frozen=True)
+class Limits:
+    """What the trajectory may ask of the drone. Defaults suit the simulated quadrotors (a
+    Tello-class drone or a Crazyflie 2.0, thrust-to-weight about 2) with room left for control."""
+
+    v_max: float = 2.0
+    """Speed, m/s."""
+    a_max: float = 4.0
+    """Acceleration magnitude, m/s^2."""
+    tilt_max_deg: float = 35.0
+    """Angle between the thrust direction (a + g) and world z, degrees."""
+    thrust_accel_max: float = 13.0
+    """|a + g| in m/s^2, i.e. thrust per unit mass: about 70 % of a thrust-to-weight of 1.9."""
+
+    def __post_init__(self) -> None:
+        for name in ("v_max", "a_max", "tilt_max_deg", "thrust_accel_max"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+        if self.thrust_accel_max <= GRAVITY:
+            raise ValueError(f"thrust_accel_max {self.thrust_accel_max} m/s^2 cannot hold a hover")
+
+
+def minimum_times(waypoints: np.ndarray, v_max: float, floor: float = 1e-3) -> np.ndarray:
+    """The original work's bound: each leg at most at v_max (and never below ``floor`` s)."""
+    lengths = np.linalg.norm(np.diff(waypoints, axis=0), axis=1)
+    return np.maximum(lengths / v_max, floor)
+
+
+def allocate_times(
+    waypoints: np.ndarray,
+    limits: Limits,
+    k_time: float = 1.0,
+    method: str = "lbfgs",
+    max_iterations: int = 200,
+) -> tuple[np.ndarray, dict]:
+    """Segment durations minimising snap + k_time * total time, with T_i >= L_i / v_max."""
+    if method not in TIME_METHODS:
+        raise ValueError(f"unknown time method {method!r} (expected {', '.join(TIME_METHODS)})")
+    t_min = minimum_times(waypoints, limits.v_max)
+    # Start from a trapezoid-like guess: legs flown at about half the speed limit.
+    t0 = 2.0 * t_min
+    evaluations = 0
+
+    def objective(times: np.ndarray) -> float:
+        nonlocal evaluations
+        evaluations += 1
+        states = solve_end_states(waypoints, times)
+        return snap_cost(states, times) + k_time * times.sum()
+
+    if method == "lbfgs":
+        scale = objective(t0)  # keep J near 1 for the optimiser's tolerances
+
+        def in_logs(log_t: np.ndarray) -> tuple[float, np.ndarray]:
+            nonlocal evaluations
+            evaluations += 1
+            times = np.exp(log_t)
+            states = solve_end_states(waypoints, times)
+            value = snap_cost(states, times) + k_time * times.sum()
+            grad = (snap_cost_gradient(states, times) + k_time) * times
+            return value / scale, grad / scale
+
+        result = minimize(
+            in_logs, np.log(t0), jac=True, method="L-BFGS-B",
+            bounds=[(np.log(lo), None) for lo in t_min],
+            options={"maxiter": max_iterations, "ftol": 1e-12, "gtol": 1e-9},
+        )
+        times = np.maximum(np.exp(result.x), t_min)
+    else:
+        constraints = [{"type": "ineq", "fun": lambda t, i=i: t[i] - t_min[i]}
+                       for i in range(len(t_min))]
+
+        def guarded(times: np.ndarray) -> float:
+            # COBYLA may step outside its constraints on the way: evaluate at the nearest
+            # admissible times (the closed form needs T > 0) plus a penalty for the excursion.
+            clipped = np.maximum(times, t_min)
+            return objective(clipped) + 1e3 * float(np.sum(clipped - times))
+
+        result = minimize(guarded, t0, method="COBYLA", constraints=constraints,
+                          options={"maxiter": max_iterations * 10, "rhobeg": 0.5 * float(t_min.min())})
+        times = np.maximum(result.x, t_min)
+    return times, {"time_method": method, "k_time": k_time, "evaluations": evaluations,
+                   "objective": float(objective(times))}
+
+
+def peak_demands(waypoints: np.ndarray, durations: np.ndarray,
+                 samples_per_segment: int = 64) -> tuple[np.ndarray, np.ndarray]:
+    """Velocity and acceleration (N, 3) on a dense, even-in-each-segment sampling, ends included."""
+    from .polynomial import derivative_coeffs, horner
+
+    states = solve_end_states(waypoints, durations)
+    coeffs = coefficients(states, durations)
+    u = np.linspace(0.0, 1.0, samples_per_segment)
+    seg = np.repeat(np.arange(len(durations)), len(u))
+    tau = np.tile(u, len(durations)) * durations[seg]
+    vel = horner(derivative_coeffs(coeffs, 1)[seg], tau)
+    acc = horner(derivative_coeffs(coeffs, 2)[seg], tau)
+    return vel, acc
+
+
+def _violation(vel: np.ndarray, acc: np.ndarray, alpha: float, limits: Limits) -> float:
+    """Largest ratio demand / limit with all times multiplied by alpha (<= 1 means feasible)."""
+    v = np.linalg.norm(vel, axis=1).max() / alpha
+    a_vec = acc / alpha**2
+    a = np.linalg.norm(a_vec, axis=1).max()
+    thrust = a_vec + np.array([0.0, 0.0, GRAVITY])
+    magnitude = np.linalg.norm(thrust, axis=1)
+    tilt = np.degrees(np.arccos(np.clip(thrust[:, 2] / magnitude, -1.0, 1.0))).max()
+    return max(v / limits.v_max, a / limits.a_max, tilt / limits.tilt_max_deg,
+               magnitude.max() / limits.thrust_accel_max)
+
+
+def scale_to_limits(waypoints: np.ndarray, durations: np.ndarray, limits: Limits,
+                    samples_per_segment: int = 64) -> tuple[np.ndarray, float]:
+    """Multiply all durations by one factor so that the tightest limit holds with equality.
+
+    Speed falls as 1/alpha and acceleration as 1/alpha^2; thrust and tilt have no closed form
+    (gravity does not scale), so the factor is found by bisection on the sampled demands.
+    Returns the new durations and the factor (> 1 slows down, < 1 speeds up).
+    """
+    factor = 1.0
+    # Bisect on a sampling, then make sure on one four times denser (peaks between samples).
+    for density in (samples_per_segment, 4 * samples_per_segment):
+        vel, acc = peak_demands(waypoints, durations * factor, density)
+        if density > samples_per_segment and _violation(vel, acc, 1.0, limits) <= 1.0:
+            break
+        factor *= _bisect_factor(vel, acc, limits)
+    return durations * factor, float(factor)
+
+
+def _bisect_factor(vel: np.ndarray, acc: np.ndarray, limits: Limits) -> float:
+    lo, hi = 1e-3, 1.0
+    while _violation(vel, acc, hi, limits) > 1.0:
+        lo, hi = hi, hi * 2.0
+        if hi > 1e6:
+            raise ValueError("no time scaling makes this trajectory feasible")
+    for _ in range(60):
+        mid = np.sqrt(lo * hi)
+        if _violation(vel, acc, mid, limits) > 1.0:
+            lo = mid
+        else:
+            hi = mid
+    return hi
