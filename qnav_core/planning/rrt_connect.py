@@ -1,6 +1,7 @@
-"""RRT-Connect (Kuffner & LaValle 2000): two trees, from the start and from the goal, each
-extended by the connect strategy toward a sample and then toward the other tree's newest node.
-Fastest to a first solution; not asymptotically optimal (shortcutting does the smoothing)."""
+"""RRT-Connect (Kuffner & LaValle 2000): two trees, from the start and from the goal. Each
+iteration EXTENDs one tree by a single step toward a sample and then CONNECTs the other tree
+toward the new node (steps until blocked or reached), the trees swapping roles. Fastest to a
+first solution; not asymptotically optimal (shortcutting does the smoothing)."""
 
 from __future__ import annotations
 
@@ -29,6 +30,7 @@ def rrt_connect(
     trees = [Tree(start), Tree(goal)]  # trees[0] grows from the start
     sampler = FreeSampler(world, rng, options.bridge_fraction)
     grow, other = 0, 1
+    reach = options.connect_reach(world)
     iteration = 0
     path = None
     # Time to a solution through a narrow gap is heavy-tailed: trees that grew into dead ends
@@ -42,10 +44,10 @@ def rrt_connect(
     while path is None and not budget.exhausted(iteration, status):
         iteration += 1
         target = sampler.sample()
-        new = _extend(world, trees[grow], target, options.step)
+        new = _extend_once(world, trees[grow], target, reach)
         if new >= 0:
             reached = trees[grow].pos[new].tolist()
-            meet = _extend(world, trees[other], reached, options.step)
+            meet = _extend(world, trees[other], reached, reach)
             if meet >= 0 and trees[other].pos[meet].tolist() == reached:
                 ends = {grow: new, other: meet}
                 head = trees[0].path_to(ends[0])
@@ -70,6 +72,21 @@ def rrt_connect(
         time_to_first_s=elapsed if path is not None else None,
         cost_history=[(elapsed, iteration, path_length(path))] if path is not None else [],
     )
+
+
+def _extend_once(world: World, tree: Tree, target, reach: float) -> int:
+    """EXTEND: one step of at most ``reach`` from the nearest node toward ``target``, added if
+    free; the new node, or -1."""
+    node = tree.nn.nearest(target)
+    origin = tree.pos[node]
+    delta = np.asarray(target, dtype=float) - origin
+    distance = float(np.linalg.norm(delta))
+    if distance == 0.0:
+        return -1
+    point = (origin + delta * (reach / distance)).tolist() if distance > reach else list(target)
+    if not world.segment_free(origin, point):
+        return -1
+    return tree.add(point, node, 0.0)
 
 
 def _extend(world: World, tree: Tree, target, step: float) -> int:

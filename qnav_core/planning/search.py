@@ -51,6 +51,14 @@ class PlannerOptions:
         if self.time_budget is not None and not self.time_budget > 0:
             raise ValueError(f"time budget must be > 0 s, got {self.time_budget}")
 
+    connect_reach_fraction: float = 0.2
+    """RRT-Connect's step, as a fraction of the free box's diagonal (never below ``step``):
+    OMPL's default range. Long steps keep its trees sparse; RRT* keeps the 0.6 m step."""
+
+    def connect_reach(self, world: World) -> float:
+        diagonal = float(np.linalg.norm(world.bound_hi - world.bound_lo))
+        return max(self.step, self.connect_reach_fraction * diagonal)
+
     def eta(self, world: World) -> float:
         if self.radius_max is not None:
             return self.radius_max
