@@ -1,0 +1,243 @@
+"""Minimum snap against an independent dense KKT solve; continuity, rest, interpolation, limits,
+collision repair, time allocation and yaw."""
+
+from __future__ import annotations
+
+from math import factorial
+
+import numpy as np
+import pytest
+from brute import brute_inside
+
+from qnav_core.maps import parse_text
+from qnav_core.trajectory import (
+    GRAVITY,
+    Limits,
+    TrajectoryError,
+    TrajectoryOptions,
+    allocate_times,
+    build_trajectory,
+    colliding_segments,
+    fit,
+    minimum_snap,
+)
+from qnav_core.trajectory.minsnap import snap_cost, snap_cost_gradient, solve_end_states
+from qnav_core.world import World
+
+
+def dense_minimum_snap(waypoints: np.ndarray, durations: np.ndarray):
+    """Reference: the constrained QP over all 8M coefficients per axis, solved as one dense KKT
+    system (passes every waypoint, rest at both ends, derivatives 1-6 continuous)."""
+    m, n = len(durations), 8 * len(durations)
+    q = np.zeros((n, n))
+    for i, t in enumerate(durations):
+        for k in range(4, 8):
+            for j in range(4, 8):
+                ck, cj = factorial(k) / factorial(k - 4), factorial(j) / factorial(j - 4)
+                q[8 * i + k, 8 * i + j] = ck * cj * t ** (k + j - 7) / (k + j - 7)
+
+    def row(seg: int, order: int, tau: float) -> np.ndarray:
+        r = np.zeros(n)
+        for k in range(order, 8):
+            r[8 * seg + k] = factorial(k) / factorial(k - order) * tau ** (k - order)
+        return r
+
+    coeffs = []
+    for axis in range(3):
+        rows, rhs = [], []
+        for i in range(m):
+            rows += [row(i, 0, 0.0), row(i, 0, durations[i])]
+            rhs += [waypoints[i, axis], waypoints[i + 1, axis]]
+        for order in (1, 2, 3):
+            rows += [row(0, order, 0.0), row(m - 1, order, durations[-1])]
+            rhs += [0.0, 0.0]
+        for i in range(m - 1):
+            for order in range(1, 7):
+                rows.append(row(i, order, durations[i]) - row(i + 1, order, 0.0))
+                rhs.append(0.0)
+        a = np.array(rows)
+        kkt = np.block([[2 * q, a.T], [a, np.zeros((len(a), len(a)))]])
+        solution = np.linalg.solve(kkt, np.r_[np.zeros(n), rhs])
+        coeffs.append(solution[:n].reshape(m, 8))
+    c = np.stack(coeffs, axis=1)
+    cost = sum(c[:, a, :].ravel() @ q @ c[:, a, :].ravel() for a in range(3))
+    return c, cost
+
+
+def random_case(rng, segments: int):
+    waypoints = np.cumsum(rng.normal(size=(segments + 1, 3)) * 2.0, axis=0)
+    return waypoints, rng.uniform(0.4, 3.0, size=segments)
+
+
+@pytest.mark.parametrize("segments", [1, 2, 3, 5, 8, 13, 21, 30])
+def test_matches_dense_kkt_solution(segments):
+    rng = np.random.default_rng(segments)
+    waypoints, durations = random_case(rng, segments)
+    coeffs, cost = minimum_snap(waypoints, durations)
+    ref_coeffs, ref_cost = dense_minimum_snap(waypoints, durations)
+    scale = np.abs(ref_coeffs).max()
+    assert np.abs(coeffs - ref_coeffs).max() <= 1e-6 * scale
+    assert cost == pytest.approx(ref_cost, rel=1e-6)
+
+
+def poly_derivative_at(c: np.ndarray, order: int, tau: float) -> np.ndarray:
+    """Independent evaluation of the order-th derivative of ascending coefficients (3, 8)."""
+    return np.array([np.polynomial.polynomial.polyval(tau, np.polynomial.polynomial.polyder(ci, order))
+                     for ci in c])
+
+
+def test_continuity_rest_and_interpolation():
+    rng = np.random.default_rng(0)
+    waypoints, durations = random_case(rng, 12)
+    coeffs, _ = minimum_snap(waypoints, durations)
+    for i in range(12):
+        assert np.allclose(poly_derivative_at(coeffs[i], 0, 0.0), waypoints[i], atol=1e-9)
+        assert np.allclose(poly_derivative_at(coeffs[i], 0, durations[i]), waypoints[i + 1], atol=1e-9)
+    for i in range(11):
+        for order in range(0, 7):
+            left = poly_derivative_at(coeffs[i], order, durations[i])
+            right = poly_derivative_at(coeffs[i + 1], order, 0.0)
+            scale = max(1.0, np.abs(left).max())
+            assert np.allclose(left, right, atol=1e-6 * scale), (i, order)
+    for order in (1, 2, 3):
+        assert np.allclose(poly_derivative_at(coeffs[0], order, 0.0), 0.0, atol=1e-9)
+        assert np.allclose(poly_derivative_at(coeffs[-1], order, durations[-1]), 0.0, atol=1e-9)
+
+
+def test_cost_gradient_matches_finite_differences():
+    rng = np.random.default_rng(3)
+    waypoints, durations = random_case(rng, 7)
+
+    def optimal_cost(t):
+        return snap_cost(solve_end_states(waypoints, t), t)
+
+    grad = snap_cost_gradient(solve_end_states(waypoints, durations), durations)
+    for i in range(7):
+        h = 1e-4 * durations[i]  # smaller steps drown in the solve's rounding (cost ~ T^-7)
+        up, down = durations.copy(), durations.copy()
+        up[i] += h
+        down[i] -= h
+        numeric = (optimal_cost(up) - optimal_cost(down)) / (2 * h)
+        assert grad[i] == pytest.approx(numeric, rel=1e-4)
+
+
+def test_time_allocation_methods_agree_and_respect_the_bound():
+    rng = np.random.default_rng(4)
+    waypoints, _ = random_case(rng, 6)
+    limits = Limits(v_max=1.5)
+    t_min = np.linalg.norm(np.diff(waypoints, axis=0), axis=1) / 1.5
+    lbfgs, info_l = allocate_times(waypoints, limits, method="lbfgs")
+    cobyla, info_c = allocate_times(waypoints, limits, method="cobyla")
+    assert np.all(lbfgs >= t_min - 1e-12) and np.all(cobyla >= t_min - 1e-12)
+    assert info_l["objective"] <= info_c["objective"] * (1 + 1e-3)
+
+    def objective(t):
+        return snap_cost(solve_end_states(waypoints, t), t) + t.sum()
+
+    # A local optimum: no small admissible perturbation improves on it.
+    for trial in range(20):
+        bumped = np.maximum(lbfgs * (1 + 0.01 * rng.normal(size=6)), t_min)
+        assert objective(bumped) >= info_l["objective"] - 1e-9
+
+
+def test_limits_hold_everywhere_after_scaling():
+    rng = np.random.default_rng(5)
+    waypoints, _ = random_case(rng, 9)
+    limits = Limits(v_max=1.7, a_max=2.5, tilt_max_deg=20.0, thrust_accel_max=11.0)
+    trajectory = fit(waypoints, TrajectoryOptions(limits=limits))
+    f = trajectory.evaluate(np.linspace(0, trajectory.duration, 20_001))
+    speed = np.linalg.norm(f.vel, axis=1).max()
+    accel = np.linalg.norm(f.acc, axis=1).max()
+    thrust = f.acc + [0, 0, GRAVITY]
+    tilt = np.degrees(np.arccos(thrust[:, 2] / np.linalg.norm(thrust, axis=1))).max()
+    ratios = [speed / 1.7, accel / 2.5, tilt / 20.0, np.linalg.norm(thrust, axis=1).max() / 11.0]
+    assert max(ratios) <= 1.0 + 1e-6
+    assert max(ratios) >= 0.99  # the tightest limit is met: no time wasted
+
+
+L_MAP = """boundary 0 0 0 10 10 3
+# an L-shaped corridor 1 m wide: along x at y 0-1, then up y at x 9-10
+block 0 1 0 9 10 3
+"""
+
+
+def leaves_free_space(world: World, samples: np.ndarray) -> bool:
+    outside = ~np.all((samples > world.bound_lo) & (samples < world.bound_hi), axis=1)
+    return bool(brute_inside(samples, world.lo, world.hi).any() or outside.any())
+
+
+def test_collision_repair_on_an_l_shaped_corridor():
+    world = World(parse_text(L_MAP), 0.25)  # free: y 0.25-0.75, then x 9.25-9.75
+    waypoints = np.array([[1.0, 0.5, 1.5], [9.5, 0.5, 1.5], [9.5, 9.0, 1.5]])
+    assert world.path_free(waypoints)
+    naive = fit(waypoints, TrajectoryOptions())
+    assert colliding_segments(naive, world).size > 0  # the polynomial swings wide of the corner
+    assert leaves_free_space(world, naive.evaluate(np.linspace(0, naive.duration, 5000)).pos)
+    repaired = build_trajectory(waypoints, world)
+    assert repaired.info["inserted_waypoints"] > 0
+    samples = repaired.evaluate(np.linspace(0, repaired.duration, 20_000)).pos
+    assert not leaves_free_space(world, samples)
+    for p in waypoints:  # still passes every original waypoint
+        assert np.min(np.linalg.norm(repaired.waypoints - p, axis=1)) < 1e-12
+    with pytest.raises(TrajectoryError, match="after 0 rounds"):
+        build_trajectory(waypoints, world, TrajectoryOptions(max_repairs=0))
+
+
+def test_evaluate_api_and_holding_past_the_end():
+    rng = np.random.default_rng(6)
+    waypoints, _ = random_case(rng, 3)
+    trajectory = fit(waypoints, TrajectoryOptions())
+    one = trajectory.evaluate(trajectory.duration / 3)
+    many = trajectory.evaluate(np.array([trajectory.duration / 3]))
+    assert one.pos.shape == (3,) and np.allclose(one.pos, many.pos[0])
+    assert np.allclose(trajectory.evaluate(0.0).pos, waypoints[0])
+    late = trajectory.evaluate(trajectory.duration + 5.0)
+    assert np.allclose(late.pos, waypoints[-1]) and np.allclose(late.vel, 0.0)
+    flat = trajectory.update(1.0)
+    assert set(flat) == {"x", "x_dot", "x_ddot", "x_dddot", "x_ddddot", "yaw", "yaw_dot"}
+    # Finite differences of position give the velocity (independent of the derivative table).
+    t = np.linspace(0.1, trajectory.duration - 0.1, 50)
+    h = 1e-6
+    numeric = (trajectory.evaluate(t + h).pos - trajectory.evaluate(t - h).pos) / (2 * h)
+    assert np.allclose(numeric, trajectory.evaluate(t).vel, atol=1e-5)
+
+
+def test_yaw_modes():
+    waypoints = np.array([[0.0, 0, 1], [2, 0, 1], [2, 2, 1], [0, 2, 1], [0, 2, 3]])
+    constant = fit(waypoints, TrajectoryOptions(yaw="constant", yaw0=0.5))
+    assert np.allclose(constant.evaluate(np.linspace(0, constant.duration, 50)).yaw, 0.5)
+    follow = fit(waypoints, TrajectoryOptions(yaw="follow"))
+    knots_yaw = follow.evaluate(follow.knots).yaw
+    # Each knot faces along the next leg: 0, +90, 180 degrees; the vertical leg keeps 180.
+    assert np.allclose(knots_yaw, [0, np.pi / 2, np.pi, np.pi, np.pi])
+    t = np.linspace(0.01, follow.duration - 0.01, 400)
+    h = 1e-6
+    numeric = (follow.evaluate(t + h).yaw - follow.evaluate(t - h).yaw) / (2 * h)
+    assert np.allclose(numeric, follow.evaluate(t).yaw_rate, atol=1e-5)
+    assert np.all(np.abs(np.diff(follow.evaluate(t).yaw)) < 0.1)  # smooth, no jumps
+    with pytest.raises(ValueError, match="yaw mode"):
+        TrajectoryOptions(yaw="spin")
+
+
+def test_bad_inputs():
+    with pytest.raises(TrajectoryError, match="two distinct"):
+        build_trajectory(np.array([[1.0, 1, 1], [1.0, 1, 1]]))
+    with pytest.raises(ValueError, match="durations"):
+        minimum_snap(np.zeros((3, 3)), np.array([1.0]))
+    with pytest.raises(ValueError, match="hover"):
+        Limits(thrust_accel_max=9.0)
+
+
+@pytest.mark.parametrize("name", ["window", "forest", "maze"])
+def test_planned_paths_become_clean_trajectories(name):
+    from qnav_core.maps import read_map
+    from qnav_core.planning import PlannerOptions, plan
+    from qnav_core.resources import maps_dir
+
+    world = World(read_map(maps_dir() / f"{name}.txt"))
+    result = plan(world, world.map.start, world.map.goal,
+                  PlannerOptions(time_budget=None, max_iterations=3000, seed=2))
+    trajectory = build_trajectory(result.waypoints, world)
+    samples = trajectory.evaluate(np.linspace(0, trajectory.duration, 40_000)).pos
+    assert not leaves_free_space(world, samples)
+    assert np.allclose(samples[0], world.map.start) and np.allclose(samples[-1], world.map.goal)
