@@ -135,7 +135,7 @@ def test_time_allocation_methods_agree_and_respect_the_bound():
         return snap_cost(solve_end_states(waypoints, t), t) + t.sum()
 
     # A local optimum: no small admissible perturbation improves on it.
-    for trial in range(20):
+    for _ in range(20):
         bumped = np.maximum(lbfgs * (1 + 0.01 * rng.normal(size=6)), t_min)
         assert objective(bumped) >= info_l["objective"] - 1e-9
 
