@@ -1,0 +1,154 @@
+"""The flight loop: trajectory -> cascaded PID -> rigid-body dynamics, with optional wind.
+
+The drone starts hovering at the trajectory's first point, tracks it, and holds at its end until
+it has stayed within ``settle_tolerance`` of the goal (and nearly still) for ``hold_s`` seconds,
+or until ``timeout_s``. The controller's inner loops run at the simulation rate, its outer loops
+at their own (slower) rate; states are logged every step.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .control import CascadedPID, Gains, Reference
+from .dynamics import Quadrotor, hover_state
+from .vehicles import Vehicle, load_vehicle
+
+WIND_DRAG = 0.02
+"""N per m/s of air-relative speed, per axis, when wind is on and the vehicle has no drag of
+its own: the order of a small quadrotor's linear drag (RotorPy's hummingbird: c_D ~ 0.5e-2 to
+1e-2 quadratic, at 2-4 m/s)."""
+
+
+@dataclass(frozen=True)
+class Wind:
+    """Constant wind plus gusts: an Ornstein-Uhlenbeck process per axis (seeded), world frame."""
+
+    mean: tuple = (0.0, 0.0, 0.0)
+    gust_std: float = 0.0
+    """Standard deviation of the gusts, m/s."""
+    gust_time_constant: float = 1.0
+    seed: int = 0
+
+    def series(self, n: int, dt: float) -> np.ndarray:
+        """(n, 3) wind velocity at steps of ``dt``."""
+        rng = np.random.default_rng(self.seed)
+        out = np.empty((n, 3))
+        gust = np.zeros(3)
+        decay = math.exp(-dt / self.gust_time_constant)
+        kick = self.gust_std * math.sqrt(1.0 - decay**2)
+        for i in range(n):
+            out[i] = gust
+            gust = decay * gust + kick * rng.normal(size=3)
+        return out + np.asarray(self.mean, dtype=float)
+
+
+@dataclass(frozen=True)
+class FlightLog:
+    """The flown states at every simulation step, with what was asked of the drone."""
+
+    t: np.ndarray
+    pos: np.ndarray
+    vel: np.ndarray
+    quat: np.ndarray
+    """(N, 4) w, x, y, z."""
+    omega: np.ndarray
+    rotor_speeds: np.ndarray
+    pos_des: np.ndarray
+    vel_des: np.ndarray
+    yaw_des: np.ndarray
+    wind: np.ndarray
+    held: bool
+    """True if the drone settled at the goal before the timeout."""
+    hold_start_s: float | None
+    """When the final hold at the goal began (the flight time)."""
+    wall_time_s: float
+    saturation: dict = field(default_factory=dict)
+
+    @property
+    def tracking_error(self) -> np.ndarray:
+        return np.linalg.norm(self.pos - self.pos_des, axis=1)
+
+    @property
+    def tilt_deg(self) -> np.ndarray:
+        qw, qx, qy, qz = self.quat.T
+        return np.degrees(np.arccos(np.clip(1 - 2 * (qx**2 + qy**2), -1.0, 1.0)))
+
+
+def simulate(
+    trajectory,
+    vehicle: Vehicle | None = None,
+    gains: Gains | None = None,
+    *,
+    sim_rate_hz: float | None = None,
+    wind: Wind | None = None,
+    hold_s: float = 1.0,
+    settle_tolerance: float = 0.05,
+    timeout_s: float | None = None,
+    progress=None,
+) -> FlightLog:
+    """Fly ``trajectory`` (anything with ``duration`` and ``evaluate(t)``, e.g. a ``Trajectory``)
+    from hover at its start. ``progress(fraction, text)`` is called a few times a second."""
+    vehicle = vehicle or load_vehicle()
+    controller = CascadedPID(vehicle, gains)
+    rate = sim_rate_hz or controller.gains.inner_rate_hz
+    if abs(rate - controller.gains.inner_rate_hz) > 1e-9:
+        controller = CascadedPID(vehicle, controller.gains.with_(inner_rate_hz=rate))
+    dt = 1.0 / rate
+    duration = float(trajectory.duration)
+    timeout = timeout_s if timeout_s is not None else duration + 10.0
+    n_max = int(math.ceil(timeout * rate)) + 1
+    times = np.arange(n_max) * dt
+    ref = trajectory.evaluate(times)
+    ref_pos, ref_vel, ref_acc = ref.pos.tolist(), ref.vel.tolist(), ref.acc.tolist()
+    ref_jerk, ref_yaw, ref_rate = ref.jerk.tolist(), ref.yaw.tolist(), ref.yaw_rate.tolist()
+    goal = ref_pos[-1]
+    drag = None
+    wind_series = np.zeros((n_max, 3))
+    if wind is not None:
+        wind_series = wind.series(n_max, dt)
+        drag = vehicle.drag if np.any(vehicle.drag) else np.full(3, WIND_DRAG)
+    winds = wind_series.tolist()
+    quad = Quadrotor(vehicle, drag)
+    state = hover_state(vehicle, ref_pos[0], ref_yaw[0])
+    states = [state]
+    settled_since = None
+    hold_start = None
+    step = 0
+    start = time.perf_counter()
+    next_report = start
+    while step < n_max - 1:
+        reference = Reference(ref_pos[step], ref_vel[step], ref_acc[step], ref_jerk[step],
+                              ref_yaw[step], ref_rate[step])
+        command = controller.update(times[step], state, reference)
+        state = quad.step(state, command, dt, winds[step])
+        states.append(state)
+        step += 1
+        t = step * dt
+        if t >= duration:
+            error = math.dist(state[0:3], goal)
+            speed = math.sqrt(state[3] ** 2 + state[4] ** 2 + state[5] ** 2)
+            if error < settle_tolerance and speed < 0.1:
+                if settled_since is None:
+                    settled_since = t
+                if t - settled_since >= hold_s:
+                    hold_start = settled_since
+                    break
+            else:
+                settled_since = None
+        if progress is not None and (now := time.perf_counter()) >= next_report:
+            next_report = now + 0.1
+            progress(min(1.0, t / (duration + hold_s)), f"flight: {t:.1f} of {duration:.1f} s")
+    wall = time.perf_counter() - start
+    log = np.asarray(states)
+    n = len(log)
+    return FlightLog(
+        t=times[:n], pos=log[:, 0:3], vel=log[:, 3:6], quat=log[:, 6:10], omega=log[:, 10:13],
+        rotor_speeds=log[:, 13:17], pos_des=ref.pos[:n], vel_des=ref.vel[:n],
+        yaw_des=ref.yaw[:n], wind=wind_series[:n], held=hold_start is not None,
+        hold_start_s=hold_start, wall_time_s=wall, saturation=dict(controller.saturation),
+    )
