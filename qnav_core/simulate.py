@@ -18,10 +18,10 @@ from .control import CascadedPID, Gains, Reference
 from .dynamics import Quadrotor, hover_state
 from .vehicles import Vehicle, load_vehicle
 
-WIND_DRAG = 0.02
-"""N per m/s of air-relative speed, per axis, when wind is on and the vehicle has no drag of
-its own: the order of a small quadrotor's linear drag (RotorPy's hummingbird: c_D ~ 0.5e-2 to
-1e-2 quadratic, at 2-4 m/s)."""
+WIND_DRAG_PER_KG = 0.25
+"""Linear drag against the air-relative velocity, N per m/s per kg of vehicle, used when wind is
+on and the vehicle file gives no drag: the Crazyflie's rotor drag in RotorPy (k_d = 1.03e-6
+N s/m per rad/s, times 4 rotors at the 1789 rad/s hover speed: 7.3e-3 N/(m/s), over 0.030 kg)."""
 
 
 @dataclass(frozen=True)
@@ -111,7 +111,7 @@ def simulate(
     wind_series = np.zeros((n_max, 3))
     if wind is not None:
         wind_series = wind.series(n_max, dt)
-        drag = vehicle.drag if np.any(vehicle.drag) else np.full(3, WIND_DRAG)
+        drag = vehicle.drag if np.any(vehicle.drag) else np.full(3, WIND_DRAG_PER_KG * vehicle.mass)
     winds = wind_series.tolist()
     quad = Quadrotor(vehicle, drag)
     state = hover_state(vehicle, ref_pos[0], ref_yaw[0])

@@ -9,8 +9,9 @@ Frames: world z up, body FLU; quaternions (w, x, y, z) body to world.
 3. from the acceleration and yaw: collective thrust and the desired attitude (body z along
    a + g, body x as close to the yaw heading as that allows), with body-rate feed-forward from
    the trajectory's jerk (differential flatness) when it is given;
-4. attitude loop on the quaternion error gives desired body rates; the rate loop (PID) gives an
-   angular acceleration, times the inertia plus the gyroscopic term: body torques;
+4. attitude loop on the quaternion error gives desired body rates, tilt first and yaw with a
+   smaller weight (PX4's reduced attitude); the rate loop (PID) gives an angular acceleration,
+   times the inertia plus the gyroscopic term: body torques;
 5. the mixer turns thrust and torques into rotor speeds (``mixer.py``).
 
 Gains are normalised (accelerations per metre, angular accelerations per radian), so one gains
@@ -220,18 +221,11 @@ class CascadedPID:
             self._outer(s, ref)
         self._tick += 1
         g, dt = self.gains, self.inner_dt
-        qw, qx, qy, qz = s[6:10]
-        dw, dx, dy, dz = self.q_des
-        # Error quaternion q_e = conj(q) * q_des, in the body frame.
-        ew = qw * dw + qx * dx + qy * dy + qz * dz
-        ex = qw * dx - qx * dw - qy * dz + qz * dy
-        ey = qw * dy + qx * dz - qy * dw - qz * dx
-        ez = qw * dz - qx * dy + qy * dx - qz * dw
-        if ew < 0.0:
-            ex, ey, ez = -ex, -ey, -ez
+        q = tuple(s[6:10])
+        ew, ex, ey, ez = _prioritised_error(q, self.q_des, g.att_p_z / g.att_p_xy)
         rates_des = [2.0 * g.att_p_xy * ex + self.rate_ff[0],
                      2.0 * g.att_p_xy * ey + self.rate_ff[1],
-                     2.0 * g.att_p_z * ez + self.rate_ff[2]]
+                     2.0 * g.att_p_xy * ez + self.rate_ff[2]]
         for i in range(3):
             if abs(rates_des[i]) > g.rate_max:
                 rates_des[i] = _clamp(rates_des[i], g.rate_max)
@@ -259,6 +253,45 @@ class CascadedPID:
         if self.mixer.thrust_limited:
             self.saturation["mixer_thrust"] += 1
         return command
+
+
+def _qmul(a, b) -> tuple[float, float, float, float]:
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return (aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw)
+
+
+def _prioritised_error(q, q_des, yaw_weight: float) -> tuple[float, float, float, float]:
+    """Attitude error (body frame) that corrects tilt fully and yaw only by ``yaw_weight`` of
+    the way (PX4's AttitudeControl): a large yaw error then never tilts the drone."""
+    qw, qx, qy, qz = q
+    dw, dx, dy, dz = q_des
+    # Body z axes, in the world, of the current and the desired attitude.
+    e = (2 * (qx * qz + qw * qy), 2 * (qy * qz - qw * qx), 1 - 2 * (qx * qx + qy * qy))
+    d = (2 * (dx * dz + dw * dy), 2 * (dy * dz - dw * dx), 1 - 2 * (dx * dx + dy * dy))
+    dot = e[0] * d[0] + e[1] * d[1] + e[2] * d[2]
+    cross = (e[1] * d[2] - e[2] * d[1], e[2] * d[0] - e[0] * d[2], e[0] * d[1] - e[1] * d[0])
+    if dot > -0.99999:
+        red = (1.0 + dot, *cross)
+        n = math.sqrt(sum(c * c for c in red))
+        red = tuple(c / n for c in red)
+        q_red = _qmul(red, q)  # the current attitude with only its tilt corrected
+    else:
+        q_red = q_des  # upside-down target: no meaningful reduced attitude, take it whole
+    # The remaining rotation is about body z: keep yaw_weight of it.
+    rw, rx, ry, rz = q_red
+    mix = _qmul((rw, -rx, -ry, -rz), q_des)
+    mw = max(-1.0, min(1.0, mix[0]))
+    mz = max(-1.0, min(1.0, mix[3]))
+    if mw < 0.0:
+        mw, mz = -mw, -mz
+    w = min(max(yaw_weight, 0.0), 1.0)
+    target = _qmul(q_red, (math.cos(w * math.acos(mw)), 0.0, 0.0, math.sin(w * math.asin(mz))))
+    err = _qmul((qw, -qx, -qy, -qz), target)
+    if err[0] < 0.0:
+        err = tuple(-c for c in err)
+    return err
 
 
 def _quat_from_axes(x, y, z) -> tuple[float, float, float, float]:

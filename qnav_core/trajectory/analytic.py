@@ -67,7 +67,7 @@ class Helix:
         times = np.atleast_1d(np.asarray(t, dtype=float))
         per_radian = math.hypot(self.radius, self.pitch / (2 * math.pi))
         s, s1, s2, s3, s4 = self._arc(times)
-        th, t1, t2, t3, t4 = s / per_radian, s1 / per_radian, s2 / per_radian, s3 / per_radian, s4 / per_radian
+        th, t1, t2, t3, t4 = (a / per_radian for a in (s, s1, s2, s3, s4))
         r, c = self.radius, self.pitch / (2 * math.pi)
         cos, sin = np.cos(th), np.sin(th)
         zero = np.zeros_like(th)

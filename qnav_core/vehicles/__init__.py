@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import tomllib
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cache
 from pathlib import Path
 
 import numpy as np
@@ -73,7 +73,7 @@ class Vehicle:
         }
 
 
-@lru_cache(maxsize=None)
+@cache
 def _table() -> dict:
     with open(DATA_FILE, "rb") as handle:
         return tomllib.load(handle)
