@@ -4,6 +4,7 @@ the helix (with and without wind) and every saturation."""
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import replace
 
 import numpy as np
@@ -98,7 +99,10 @@ def test_torque_free_tumbling_conserves_angular_momentum():
 
 
 def test_against_rotorpy_multirotor():
-    rotorpy = pytest.importorskip("rotorpy.vehicles.multirotor")
+    if os.environ.get("CI"):  # CI installs RotorPy: there the cross-check must run, not skip
+        import rotorpy.vehicles.multirotor as rotorpy
+    else:
+        rotorpy = pytest.importorskip("rotorpy.vehicles.multirotor")
     vehicle = load_vehicle("crazyflie")
     params = vehicle.rotorpy_params()
     w = vehicle.hover_rotor_speed
