@@ -1,23 +1,36 @@
 """The ``qnav`` command line: argparse front end, and the only place that prints or exits.
 
 Exit codes: 0 success, 2 bad input (a one-line message on stderr, never a traceback),
-3 no path found, 130 interrupted.
+3 no path found (or no feasible trajectory), 4 collision or timeout in flight, 130 interrupted.
 """
 
 from __future__ import annotations
 
-import argparse
-import json
-import sys
-from collections.abc import Sequence
-from pathlib import Path
+import os
 
-from . import __version__
-from .console import ProgressBar
-from .maps import MapError, read_map
-from .planning import PLANNERS, PlannerOptions, PlanningError, plan, plan_auto_margin
-from .resources import default_map_path
-from .world import World, WorldError, format_point
+# qnav's linear algebra is small; BLAS worker threads only spin against each other (L-BFGS-B
+# ran 6x slower with them on a loaded 2-core machine). Set before numpy loads.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import argparse  # noqa: E402
+import csv  # noqa: E402
+import json  # noqa: E402
+import statistics  # noqa: E402
+import sys  # noqa: E402
+from collections.abc import Sequence  # noqa: E402
+from dataclasses import fields  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+from . import __version__  # noqa: E402
+from .console import ProgressBar  # noqa: E402
+from .executor import make_executor  # noqa: E402
+from .maps import MapError, read_map  # noqa: E402
+from .mission import MissionOptions, run_mission  # noqa: E402
+from .planning import PLANNERS, PlannerOptions, PlanningError, plan, plan_auto_margin  # noqa: E402
+from .report import prepare_directory, write_outputs  # noqa: E402
+from .resources import default_map_path  # noqa: E402
+from .vehicles import DEFAULT_VEHICLE, vehicle_names  # noqa: E402
+from .world import World, WorldError, format_point  # noqa: E402
 
 EXIT_BAD_INPUT = 2
 EXIT_NO_PATH = 3
@@ -182,6 +195,130 @@ def cmd_plan(args: argparse.Namespace) -> int:
     return 0
 
 
+FLY_TIME_BUDGET_S = 1.0
+"""``qnav fly``'s planning budget: after shortening, 1 s of informed RRT* is within a percent of
+2 s on the course maps, and the whole mission stays near 3 s of wall time."""
+
+
+def add_mission_arguments(parser: argparse.ArgumentParser) -> None:
+    add_planner_arguments(parser)
+    defaults = MissionOptions()
+    parser.add_argument("--v-max", type=_positive, default=defaults.v_max, metavar="V",
+                        help=f"speed limit, m/s (default: {defaults.v_max:g})")
+    parser.add_argument("--a-max", type=_positive, default=defaults.a_max, metavar="A",
+                        help=f"acceleration limit, m/s^2 (default: {defaults.a_max:g})")
+    parser.add_argument("--drone", choices=vehicle_names(), default=DEFAULT_VEHICLE,
+                        help=f"vehicle parameters (default: {DEFAULT_VEHICLE})")
+    parser.add_argument("--yaw", choices=("constant", "follow"), default="constant",
+                        help="yaw: constant, or facing along the path")
+    parser.add_argument("--wind", nargs=3, type=_point, metavar=("VX", "VY", "VZ"),
+                        help="mean wind, m/s, world frame (default: none)")
+    parser.add_argument("--gusts", type=_margin, default=0.0, metavar="STD",
+                        help="gust strength (standard deviation, m/s), seeded by --seed")
+
+
+def mission_options(args: argparse.Namespace) -> MissionOptions:
+    budget = args.time_budget
+    if budget is None and args.iterations is None:
+        budget = FLY_TIME_BUDGET_S
+    return MissionOptions(
+        seed=args.seed, planner=args.planner, time_budget=budget, iterations=args.iterations,
+        margin=args.margin, step=args.step, v_max=args.v_max, a_max=args.a_max,
+        drone=args.drone, yaw=args.yaw, wind_mean=tuple(args.wind or (0.0, 0.0, 0.0)),
+        wind_gust_std=args.gusts,
+    )
+
+
+def cmd_fly(args: argparse.Namespace) -> int:
+    """The whole mission; writes report.json, mission.npz and plots into --out."""
+    out = Path(args.out)
+    try:
+        prepare_directory(out, args.force)
+    except (FileExistsError, OSError) as err:
+        raise CommandError(str(err)) from None
+    options = mission_options(args)
+    with ProgressBar("fly") as bar:
+        mission = run_mission(args.map or default_map_path(), options, start=args.start,
+                              goal=args.goal, progress=bar)
+    notes = write_outputs(mission, out, plots=not args.no_plots)
+    r = mission.report
+    for note in mission.notes + notes:
+        print(f"note: {note}", file=sys.stderr)
+    if mission.status == "success":
+        print(f"qnav fly: success: {r['message']}; path {r['path_length_m']:.2f} m, flight"
+              f" {r['flight_time_s']:.2f} s, min clearance {r['min_clearance_m']:.3f} m -> {out}",
+              file=sys.stderr)
+    else:
+        print(f"qnav fly: {mission.status}: {r.get('message', '')} -> {out}", file=sys.stderr)
+    return mission.exit_code
+
+
+BENCH_FIELDS = ("map", "seed", "status", "planning_time_s", "trajectory_time_s",
+                "simulation_wall_time_s", "path_length_m", "trajectory_duration_s",
+                "flight_time_s", "point_mass_time_s", "flight_vs_point_mass", "tracking_rms_m",
+                "tracking_max_m", "min_clearance_m", "collision", "goal_error_m", "max_speed_mps",
+                "max_tilt_deg", "margin_m", "message")
+
+
+def _bench_one(job: tuple) -> dict:
+    """One mission of ``qnav bench``, in a worker: never raises (a crash becomes a row)."""
+    path, options = job
+    try:
+        return run_mission(path, options).report
+    except Exception as err:  # noqa: BLE001 - one failing mission must not stop the others
+        return {"map": str(path), "seed": options.seed, "status": "error",
+                "message": f"{type(err).__name__}: {err}"}
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    """Many missions in parallel; one CSV row each and a summary table."""
+    out = Path(args.out)
+    refuse_overwrite(out, args.force)
+    base = mission_options(args)
+    maps = args.maps or [str(default_map_path())]
+    jobs = [(m, MissionOptions(**{**{f.name: getattr(base, f.name) for f in fields(base)},
+                                  "seed": seed}))
+            for m in maps for seed in range(args.seeds)]
+    rows = []
+    with ProgressBar("bench") as bar:
+        bar(0.0, f"0 of {len(jobs)} missions")
+        for _, report in make_executor(args.jobs).submit_all(_bench_one, jobs):
+            rows.append(report)
+            bar(len(rows) / len(jobs), f"{len(rows)} of {len(jobs)} missions")
+    rows.sort(key=lambda r: (r.get("map", ""), r.get("seed", 0)))
+    with open(out, "w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=BENCH_FIELDS, extrasaction="ignore")
+        writer.writeheader()
+        writer.writerows(rows)
+    print(bench_summary(rows))
+    print(f"wrote {len(rows)} rows to {out}")
+    return 0 if all(r.get("status") == "success" for r in rows) else 1
+
+
+def bench_summary(rows: list[dict]) -> str:
+    """Per map: success rate and medians of the main figures."""
+    def median(values):
+        values = [v for v in values if isinstance(v, (int, float)) and v == v]
+        return statistics.median(values) if values else float("nan")
+
+    header = (f"{'map':<16} {'success':>8} {'plan s':>7} {'traj s':>7} {'sim s':>7} "
+              f"{'flight s':>9} {'vs pm':>6} {'rms cm':>7} {'clear m':>8}")
+    lines = [header, "-" * len(header)]
+    for name in sorted({r.get("map", "") for r in rows}):
+        group = [r for r in rows if r.get("map") == name]
+        ok = sum(r.get("status") == "success" for r in group)
+        lines.append(
+            f"{Path(name).stem:<16} {ok:>4}/{len(group):<3} "
+            f"{median(r.get('planning_time_s') for r in group):>7.2f} "
+            f"{median(r.get('trajectory_time_s') for r in group):>7.2f} "
+            f"{median(r.get('simulation_wall_time_s') for r in group):>7.2f} "
+            f"{median(r.get('flight_time_s') for r in group):>9.2f} "
+            f"{median(r.get('flight_vs_point_mass') for r in group):>6.2f} "
+            f"{median(r.get('tracking_rms_m') for r in group) * 100:>7.2f} "
+            f"{median(r.get('min_clearance_m') for r in group):>8.3f}")
+    return "\n".join(lines)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="qnav",
@@ -209,6 +346,34 @@ def build_parser() -> argparse.ArgumentParser:
     plan_cmd.add_argument("--out", required=True, metavar="FILE", help="plan file to write (JSON)")
     plan_cmd.add_argument("--force", action="store_true", help="replace FILE if it exists")
     plan_cmd.set_defaults(run=cmd_plan)
+
+    fly = sub.add_parser(
+        "fly", help="plan, smooth and fly a mission; write report.json, mission.npz and plots",
+        description="The whole mission: plan, shorten, build the trajectory, fly it in the"
+                    " simulation and judge it. Exit codes: 0 success, 2 invalid input, 3 no path"
+                    " or infeasible, 4 collision or timeout.",
+    )
+    add_map_arguments(fly, auto_margin=True)
+    add_mission_arguments(fly)
+    fly.add_argument("--out", required=True, metavar="DIR", help="folder for the mission's files")
+    fly.add_argument("--force", action="store_true", help="write into a non-empty DIR")
+    fly.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    fly.set_defaults(run=cmd_fly)
+
+    bench = sub.add_parser(
+        "bench", help="fly many maps and seeds in parallel; CSV rows and a summary",
+        description="Fly every MAP with seeds 0..N-1 in parallel worker processes. One failing"
+                    " mission never stops the others. Exit code 1 if any mission failed.",
+    )
+    bench.add_argument("maps", nargs="*", metavar="MAP", help="map files (default: the default map)")
+    bench.add_argument("--seeds", type=_count, default=3, metavar="N", help="seeds per map (default 3)")
+    bench.add_argument("--jobs", type=_count, default=os.cpu_count() or 1, metavar="J",
+                       help="worker processes (default: one per core)")
+    bench.add_argument("--margin", type=_margin_or_auto, metavar="M", help="as for qnav fly")
+    add_mission_arguments(bench)
+    bench.add_argument("--out", required=True, metavar="FILE", help="CSV file to write")
+    bench.add_argument("--force", action="store_true", help="replace FILE if it exists")
+    bench.set_defaults(run=cmd_bench)
     return parser
 
 

@@ -41,7 +41,7 @@ class Helix:
         v, tr, total = self.speed, self.ramp_s, self.duration
         s = np.empty((5, len(t)))
 
-        def ramp(u):  # smootherstep S(u), its integral and derivatives
+        def ramp(u: np.ndarray) -> tuple:  # smootherstep S(u), its integral and derivatives
             return (u**6 - 3 * u**5 + 2.5 * u**4, 6 * u**5 - 15 * u**4 + 10 * u**3,
                     30 * u**4 - 60 * u**3 + 30 * u**2, 120 * u**3 - 180 * u**2 + 60 * u,
                     360 * u**2 - 360 * u + 60)

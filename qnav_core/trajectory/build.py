@@ -1,8 +1,10 @@
 """From waypoints to a feasible, collision-free trajectory: the pipeline the mission calls.
 
-1. minimum-snap through the waypoints with optimised segment times (``timing``);
-2. one uniform time scale so that speed, acceleration, thrust and tilt limits hold everywhere;
-3. a collision check of the sampled trajectory (at most 1 cm apart) against the inflated world;
+1. long legs split evenly (one polynomial cannot accelerate, cruise and brake);
+2. minimum-snap through the waypoints with optimised segment times (``timing``), balanced so
+   that every segment uses the limits about equally;
+3. one uniform time scale so that speed, acceleration, thrust and tilt limits hold everywhere;
+4. a collision check of the sampled trajectory (at most 1 cm apart) against the inflated world;
    where a segment's curve leaves free space, the midpoint of that segment's straight leg
    becomes a new waypoint and everything is solved again (Richter, Bry & Roy 2013), until the
    trajectory is clean or ``max_repairs`` rounds are spent: then ``TrajectoryError``, never a
@@ -18,7 +20,7 @@ import numpy as np
 from ..world import World
 from .minsnap import minimum_snap
 from .polynomial import Trajectory
-from .timing import Limits, allocate_times, scale_to_limits
+from .timing import Limits, allocate_times, balance_times, scale_to_limits
 from .yaw import YAW_MODES, YawProfile
 
 CHECK_SPACING_M = 0.01
@@ -40,6 +42,11 @@ class TrajectoryOptions:
     yaw0: float = 0.0
     max_repairs: int = 12
     """Rounds of midpoint insertion before giving up."""
+    max_leg: float | None = 1.0
+    """Legs longer than this (metres) are split evenly first: one polynomial per long straight
+    leg cannot accelerate, cruise and brake; several can. None keeps the legs as given."""
+    balance: bool = True
+    """Even out the segments' use of the limits (``timing.balance_times``) before scaling."""
 
     def __post_init__(self) -> None:
         if self.yaw not in YAW_MODES:
@@ -53,9 +60,24 @@ def clean_waypoints(waypoints: np.ndarray, tolerance: float = 1e-9) -> np.ndarra
     return waypoints[keep]
 
 
+def split_long_legs(waypoints: np.ndarray, flags: np.ndarray,
+                    max_leg: float) -> tuple[np.ndarray, np.ndarray]:
+    """Split every leg longer than ``max_leg`` into equal pieces; each piece keeps its leg's
+    flag. The path itself is unchanged (the new points lie on it)."""
+    points, out_flags = [waypoints[:1]], []
+    for a, b, flag in zip(waypoints[:-1], waypoints[1:], flags):
+        k = max(1, int(np.ceil(np.linalg.norm(b - a) / max_leg)))
+        t = np.arange(1, k + 1)[:, None] / k
+        points.append(a * (1.0 - t) + b * t)
+        out_flags.extend([flag] * k)
+    return np.vstack(points), np.asarray(out_flags, dtype=bool)
+
+
 def fit(waypoints: np.ndarray, options: TrajectoryOptions) -> Trajectory:
     """Minimum snap with optimised, limit-scaled times; no collision check."""
     times, info = allocate_times(waypoints, options.limits, options.k_time, options.time_method)
+    if options.balance:
+        times = balance_times(waypoints, times, options.limits)
     times, factor = scale_to_limits(waypoints, times, options.limits)
     coeffs, cost = minimum_snap(waypoints, times)
     knots = np.r_[0.0, np.cumsum(times)]
@@ -99,6 +121,8 @@ def build_trajectory(
         raise TrajectoryError("a trajectory needs at least two distinct waypoints")
     relaxed = (np.zeros(len(waypoints) - 1, dtype=bool) if relaxed_legs is None
                else np.asarray(relaxed_legs, dtype=bool).copy())
+    if options.max_leg is not None:
+        waypoints, relaxed = split_long_legs(waypoints, relaxed, options.max_leg)
     inserted = 0
     for round_ in range(options.max_repairs + 1):
         trajectory = fit(waypoints, options)
