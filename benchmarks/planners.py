@@ -7,8 +7,9 @@ Planners: qnav's informed, rrtstar and rrtconnect, and OMPL's (PyPI ``ompl`` 2.0
 InformedRRTstar, BITstar and RRTConnect. OMPL is given qnav's problem exactly: the shrunk free box
 as the state space bounds, ``World.point_free`` as the state validity checker, ``World.segment_free``
 as an exact motion validator (no sampling at a resolution), path length as the objective, and
-qnav's 0.6 m step as the range of every OMPL planner that has one (BITstar has none). Other
-settings are each library's defaults.
+qnav's 0.6 m RRT* step as the range of OMPL's RRTstar and InformedRRTstar (BITstar has none).
+RRTConnect keeps OMPL's default range, a fifth of the space's diagonal, which qnav's RRT-Connect
+also uses. Other settings are each library's defaults.
 
 Each (map, planner, seed) is one run of ``--budget`` seconds in a fresh process of its own, run
 one after another: OMPL's random generator can only be seeded before its first use, and a fresh
@@ -24,7 +25,8 @@ reference length: a near-optimal path from ``tests/reference_paths.py`` (a grid 
 taut), computed once per map and cached in ``--reference-cache``. RRT-Connect (both libraries)
 stops at its first solution, so its raw costs are that solution's.
 
-A default run (7 maps, 7 planners, 10 seeds, 2 s) takes about 15 minutes on a 2-core machine.
+A default run (7 maps, 7 planners, 10 seeds, 2 s) takes about 16 minutes on a 2-core machine,
+half a minute of it the references when they are not cached yet.
 """
 
 from __future__ import annotations
@@ -60,8 +62,8 @@ OMPL_PLANNERS = {
 PLANNERS = [*QNAV_PLANNERS, *OMPL_PLANNERS]
 STOPS_AT_FIRST = {"qnav rrtconnect", "OMPL RRTConnect"}
 
-OMPL_RANGE_M = 0.6
-"""qnav's connect step, given to every OMPL planner with a range."""
+OMPL_RANGE_M = {"RRTstar": 0.6, "InformedRRTstar": 0.6}
+"""qnav's RRT* step as the range of OMPL's RRT* planners; others keep OMPL's default."""
 REFERENCE_CELLS = {"city": 1_000_000}
 """Grid cells for the reference path where the default 300,000 is too coarse (city is 163 m wide)."""
 DEFAULT_REFERENCE_CELLS = 300_000
@@ -129,7 +131,7 @@ def run_ompl(world: World, start, goal, planner: str, seed: int, budget: float, 
     space.setBounds(bounds)
     si = ob.SpaceInformation(space)
     si.setStateValidityChecker(lambda s: world.point_free((s[0], s[1], s[2])))
-    validator = ExactMotionValidator(si)  # OMPL keeps a raw pointer: hold the object
+    validator = ExactMotionValidator(si)  # keep the Python object alive while OMPL uses it
     si.setMotionValidator(validator)
     si.setup()
 
@@ -141,8 +143,8 @@ def run_ompl(world: World, start, goal, planner: str, seed: int, budget: float, 
     pdef.setStartAndGoalStates(start_state, goal_state)
     pdef.setOptimizationObjective(ob.PathLengthOptimizationObjective(si))
     algorithm = getattr(og, planner)(si)
-    if hasattr(algorithm, "setRange"):
-        algorithm.setRange(OMPL_RANGE_M)
+    if planner in OMPL_RANGE_M:
+        algorithm.setRange(OMPL_RANGE_M[planner])
     algorithm.setProblemDefinition(pdef)
     algorithm.setup()
 
@@ -213,9 +215,11 @@ def run_trial_in_child(spec: dict) -> dict:
 
 
 def reference_lengths(paths: list[Path], cache: Path) -> dict[str, float | None]:
-    """A near-optimal path length per map, from the cache when the map and settings match."""
+    """A near-optimal path length per map, from the cache when the map, the margin, the grid size
+    and the reference code all match."""
     from reference_paths import reference_length
 
+    code = hashlib.sha1((REPO / "tests" / "reference_paths.py").read_bytes()).hexdigest()
     stored = json.loads(cache.read_text()) if cache.exists() else {}
     out: dict[str, float | None] = {}
     for path in paths:
@@ -223,6 +227,7 @@ def reference_lengths(paths: list[Path], cache: Path) -> dict[str, float | None]
         world = World(m)
         key = {
             "sha1": hashlib.sha1(path.read_bytes()).hexdigest(),
+            "code_sha1": code,
             "margin": world.margin,
             "max_cells": REFERENCE_CELLS.get(path.stem, DEFAULT_REFERENCE_CELLS),
         }
