@@ -297,7 +297,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 def bench_summary(rows: list[dict]) -> str:
     """Per map: success rate and medians of the main figures."""
-    def median(values):
+    def median(values) -> float:
         values = [v for v in values if isinstance(v, (int, float)) and v == v]
         return statistics.median(values) if values else float("nan")
 

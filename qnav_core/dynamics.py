@@ -9,8 +9,8 @@ speeds follow their commands (clipped to the speed limits) with a first-order la
 optionally linear drag against the air-relative velocity (which is how wind acts).
 
 numpy's per-call overhead (microseconds) dwarfs the arithmetic of one 17-element state, so the
-derivative and the RK4 step are plain Python float arithmetic: about 20x faster than the same
-with small arrays, measured by ``benchmarks/flight.py``.
+derivative and the RK4 step are plain Python float arithmetic: faster than the same
+with small arrays, 7-12x measured by ``benchmarks/flight.py``.
 """
 
 from __future__ import annotations

@@ -33,8 +33,8 @@ from .world import World, WorldError
 TRACKING_ALLOWANCE_M = 0.03
 """Extra inflation for planning and the trajectory, on top of the judged margin: a taut path
 touches the inflated obstacles at its bends, and the tracked flight deviates by millimetres
-(several times the controller's helix RMS error), so the plan keeps this much room. Dropped,
-with a note, when no path exists with it."""
+(several times the controller's helix RMS error), so the plan keeps this much room. Halved,
+then dropped, with a note, when no path exists with it."""
 
 STATUSES = ("success", "no_path", "infeasible", "collision", "timeout", "invalid_input")
 EXIT_CODES = {"success": 0, "invalid_input": 2, "no_path": 3, "infeasible": 3,
@@ -182,21 +182,21 @@ def run_mission(
         planner = plan_auto_margin if options.margin == "auto" else plan
         limits = Limits(v_max=options.v_max, a_max=options.a_max)
         traj_options = TrajectoryOptions(limits=limits, yaw=options.yaw)
-        allowance = TRACKING_ALLOWANCE_M
-        try:
-            world = World(map_, judged.margin + allowance)
-            result = planner(world, map_.start, map_.goal, planner_options, stage("plan"),
-                             body_half_size=vehicle.half_size)
-        except (WorldError, PlanningError):
-            result = None
-        if result is None or not result.ok:
-            allowance = 0.0
-            world = judged
-            result = planner(world, map_.start, map_.goal, planner_options, stage("plan"),
-                             body_half_size=vehicle.half_size)
+        # Full allowance, then half, then none: narrow gaps may admit only a thinner one.
+        for allowance in (TRACKING_ALLOWANCE_M, TRACKING_ALLOWANCE_M / 2, 0.0):
+            try:
+                world = World(map_, judged.margin + allowance)
+                result = planner(world, map_.start, map_.goal, planner_options, stage("plan"),
+                                 body_half_size=vehicle.half_size)
+            except (WorldError, PlanningError):
+                if allowance == 0.0:
+                    raise
+                continue
             if result.ok:
-                mission.notes.append(f"no path with the {TRACKING_ALLOWANCE_M:g} m tracking"
-                                     " allowance: planned at the bare margin")
+                break
+        if result.ok and allowance < TRACKING_ALLOWANCE_M:
+            mission.notes.append(f"no path with the {TRACKING_ALLOWANCE_M:g} m tracking allowance:"
+                                 f" planned with {allowance:g} m")
     except (MapError, WorldError, PlanningError, ValueError) as err:
         report["message"] = str(err)
         return mission

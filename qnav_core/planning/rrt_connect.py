@@ -1,7 +1,9 @@
 """RRT-Connect (Kuffner & LaValle 2000): two trees, from the start and from the goal. Each
 iteration EXTENDs one tree by a single step toward a sample and then CONNECTs the other tree
 toward the new node (steps until blocked or reached), the trees swapping roles. Fastest to a
-first solution; not asymptotically optimal (shortcutting does the smoothing)."""
+first solution; not asymptotically optimal (shortcutting does the smoothing). Gap samples
+from the bridge test also yield *passages* (see ``FreeSampler.passages``) that a tree reaching
+either end takes whole."""
 
 from __future__ import annotations
 
@@ -11,6 +13,9 @@ from ..world import World
 from .sampling import FreeSampler
 from .search import Budget, PlannerOptions, Progress, SearchRecord, connect, path_length
 from .tree import Tree
+
+MAX_PASSAGES = 64
+"""Passages kept waiting for a tree at once."""
 
 RESTART_AFTER = 2000
 """Iterations before the first restart of an unsuccessful RRT-Connect (then 4000 more, ...)."""
@@ -41,21 +46,45 @@ def rrt_connect(
     def status() -> str:
         return f"rrtconnect: {trees[0].n + trees[1].n:,} nodes, no path yet"
 
+    # Passages: free straight runs through narrow gaps, found from bridge samples. A tree that
+    # reaches one end of a passage takes it whole (its nodes are grafted on), which is how the
+    # trees get through gaps that random extensions almost never thread.
+    passages: list[list[list[float]]] = []
+
+    def meet(a: int, node: int) -> np.ndarray | None:
+        """CONNECT the other tree toward node ``node`` of tree ``a``; the path if they meet."""
+        b = 1 - a
+        reached = trees[a].pos[node].tolist()
+        joined = _extend(world, trees[b], reached, reach)
+        if joined < 0 or trees[b].pos[joined].tolist() != reached:
+            return None
+        ends = {a: node, b: joined}
+        head = trees[0].path_to(ends[0])
+        tail = trees[1].path_to(ends[1])[::-1]
+        return np.vstack([head, tail[1:]])
+
     while path is None and not budget.exhausted(iteration, status):
         iteration += 1
         target = sampler.sample()
+        if sampler.last_gap is not None and len(passages) < MAX_PASSAGES:
+            passages.extend(sampler.passages(target, sampler.last_gap))
         new = _extend_once(world, trees[grow], target, reach)
         if new >= 0:
-            reached = trees[grow].pos[new].tolist()
-            meet = _extend(world, trees[other], reached, reach)
-            if meet >= 0 and trees[other].pos[meet].tolist() == reached:
-                ends = {grow: new, other: meet}
-                head = trees[0].path_to(ends[0])
-                tail = trees[1].path_to(ends[1])[::-1]
-                path = np.vstack([head, tail[1:]])
+            path = meet(grow, new)
+        if path is None and passages:
+            k = int(rng.integers(len(passages)))
+            for chain in (passages[k], passages[k][::-1]):
+                node = _extend(world, trees[grow], chain[0], reach)
+                if node >= 0 and trees[grow].pos[node].tolist() == chain[0]:
+                    for point in chain[1:]:
+                        node = trees[grow].add(point, node, 0.0)
+                    passages.pop(k)
+                    path = meet(grow, node)
+                    break
         grow, other = other, grow
         if path is None and iteration >= restart_at:
             trees = [Tree(start), Tree(goal)]
+            passages.clear()
             span *= 2
             restart_at = iteration + span
     elapsed = budget.elapsed()

@@ -12,6 +12,9 @@ from ..world import World
 
 BATCH = 256
 
+PASSAGE_REACH = 2.0
+"""How far (metres) a passage run through a gap sample may extend each way."""
+
 
 class FreeSampler:
     """Samples of the world's free space from ``rng``.
@@ -29,6 +32,7 @@ class FreeSampler:
         self.bridge_sigma = bridge_sigma or max(2.0 * world.margin, 0.2)
         self._uniform: list = []
         self._bridge: list = []
+        self.last_gap = None
 
     def _refill_uniform(self) -> None:
         w = self.world
@@ -54,20 +58,47 @@ class FreeSampler:
             b = a + self.rng.normal(scale=self.bridge_sigma, size=a.shape)
             mid = 0.5 * (a + b)
             keep = ~w.points_free(a) & ~w.points_free(b) & w.points_free(mid)
-            self._bridge = mid[keep].tolist()
+            self._bridge = list(zip(mid[keep].tolist(), (b - a)[keep].tolist()))
             if self._bridge:
                 return
         self.bridge_fraction = 0.0
 
     def sample(self) -> list[float]:
+        """The next sample; ``last_gap`` is the bridge's direction across the gap when it came
+        from the bridge test, else None."""
+        self.last_gap = None
         if self.bridge_fraction and self.rng.random() < self.bridge_fraction:
             if not self._bridge:
                 self._refill_bridge()
             if self._bridge:
-                return self._bridge.pop()
+                point, self.last_gap = self._bridge.pop()
+                return point
         if not self._uniform:
             self._refill_uniform()
         return self._uniform.pop()
+
+    def passages(self, point, gap) -> list[list[list[float]]]:
+        """Free straight runs through a gap sample: along each principal axis across which the
+        gap is not (the obstacles are axis-aligned boxes), the longest free segment through
+        ``point`` (at most ``PASSAGE_REACH`` each way), as [end, point, end]. A run that leaves
+        the gap on both sides is a ready-made way through it."""
+        w = self.world
+        p = np.asarray(point, dtype=float)
+        step = max(0.02, 0.25 * w.margin)
+        offsets = np.arange(1, int(PASSAGE_REACH / step) + 1) * step
+        out = []
+        for axis in np.argsort(np.abs(gap))[:2]:
+            u = np.zeros(3)
+            u[axis] = 1.0
+            ends = []
+            for sign in (1.0, -1.0):
+                free = w.points_free(p + sign * offsets[:, None] * u)
+                run = int(np.argmin(free)) if not free.all() else len(free)
+                ends.append(p + sign * offsets[run - 1] * u if run > 0 else None)
+            if ends[0] is None or ends[1] is None or not w.segment_free(ends[0], ends[1]):
+                continue
+            out.append([ends[0].tolist(), p.tolist(), ends[1].tolist()])
+        return out
 
 
 class InformedSampler:

@@ -32,6 +32,9 @@ GRAVITY = 9.81
 
 TIME_METHODS = ("lbfgs", "cobyla")
 
+SAMPLING_ALLOWANCE = 2e-4
+"""Relative slack on the scale factor for peaks between samples (256 per segment)."""
+
 
 @dataclass(frozen=True)
 class Limits:
@@ -119,22 +122,27 @@ def allocate_times(
 
 def balance_times(waypoints: np.ndarray, durations: np.ndarray, limits: Limits,
                   iterations: int = 25, samples_per_segment: int = 24) -> np.ndarray:
-    """Even out how hard each segment works: stretch segments whose peak speed (or square root
-    of peak acceleration) is above the limit and shrink those below, by the square root of that
-    ratio (clamped to [0.5, 2] per round), and repeat. Uniform scaling alone lets the one
-    segment that accelerates from rest set the pace of all; balanced, the trajectory cruises
-    near v_max wherever the path allows (about 1.05x the point-mass time on the forest map)."""
+    """Even out how hard each segment works: shrink the segments whose peak demand (speed, or
+    the square root of acceleration, over its limit) is below the busiest one's, by the square
+    root of that ratio, and repeat; keep the times that give the shortest trajectory once scaled
+    to the limits (sum(T) times the largest demand ratio, since both measures scale as 1/T).
+    Uniform scaling alone lets the one segment that accelerates from rest set the pace of all;
+    balanced, the trajectory cruises near v_max wherever the path allows."""
     times = np.asarray(durations, dtype=float).copy()
     n = samples_per_segment
+    best, best_duration = times.copy(), np.inf
     for _ in range(iterations):
         vel, acc = peak_demands(waypoints, times, n)
         speed = np.linalg.norm(vel, axis=1).reshape(len(times), n).max(axis=1) / limits.v_max
         accel = np.sqrt(np.linalg.norm(acc, axis=1).reshape(len(times), n).max(axis=1) / limits.a_max)
-        ratio = np.clip(np.maximum(speed, accel), 0.5, 2.0)
-        if np.all(np.abs(ratio - ratio.mean()) < 0.02 * ratio.mean()):
-            break
-        times *= np.sqrt(ratio)
-    return times
+        ratio = np.maximum(np.maximum(speed, accel), 1e-9)
+        scaled = times.sum() * ratio.max()
+        if scaled < best_duration * (1.0 - 1e-4):
+            best, best_duration = times.copy(), scaled
+        elif scaled > best_duration:
+            break  # got worse: the previous times were the best this can do
+        times = times * np.sqrt(np.clip(ratio / ratio.max(), 0.25, 1.0))
+    return best
 
 
 def peak_demands(waypoints: np.ndarray, durations: np.ndarray,
@@ -179,6 +187,8 @@ def scale_to_limits(waypoints: np.ndarray, durations: np.ndarray, limits: Limits
         if density > samples_per_segment and _violation(vel, acc, 1.0, limits) <= 1.0:
             break
         factor *= _bisect_factor(vel, acc, limits)
+    # A peak between the dense samples can exceed theirs by ~(pi/n)^2/2 relative: keep room.
+    factor *= 1.0 + SAMPLING_ALLOWANCE
     return durations * factor, float(factor)
 
 

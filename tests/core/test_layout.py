@@ -9,6 +9,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 ALLOWED = {"numpy", "scipy", "qnav_core"}
+OPTIONAL = {"report.py": {"matplotlib", "mpl_toolkits"}}
+"""The plots' optional dependency (the ``plot`` extra), imported lazily by report.py only."""
 
 
 def core_modules():
@@ -27,7 +29,8 @@ def test_core_imports_only_numpy_scipy_and_stdlib():
                 continue
             for name in names:
                 top = name.split(".")[0]
-                if top not in ALLOWED and top not in sys.stdlib_module_names:
+                allowed = ALLOWED | OPTIONAL.get(path.name, set())
+                if top not in allowed and top not in sys.stdlib_module_names:
                     offenders.append(f"{path.relative_to(ROOT)}: {name}")
     assert offenders == []
 

@@ -170,17 +170,20 @@ def test_collision_repair_on_an_l_shaped_corridor():
     world = World(parse_text(L_MAP), 0.25)  # free: y 0.25-0.75, then x 9.25-9.75
     waypoints = np.array([[1.0, 0.5, 1.5], [9.5, 0.5, 1.5], [9.5, 9.0, 1.5]])
     assert world.path_free(waypoints)
-    naive = fit(waypoints, TrajectoryOptions())
+    naive = fit(waypoints, TrajectoryOptions(max_leg=None))
     assert colliding_segments(naive, world).size > 0  # the polynomial swings wide of the corner
     assert leaves_free_space(world, naive.evaluate(np.linspace(0, naive.duration, 5000)).pos)
-    repaired = build_trajectory(waypoints, world)
+    repaired = build_trajectory(waypoints, world, TrajectoryOptions(max_leg=None))
     assert repaired.info["inserted_waypoints"] > 0
     samples = repaired.evaluate(np.linspace(0, repaired.duration, 20_000)).pos
     assert not leaves_free_space(world, samples)
     for p in waypoints:  # still passes every original waypoint
         assert np.min(np.linalg.norm(repaired.waypoints - p, axis=1)) < 1e-12
     with pytest.raises(TrajectoryError, match="after 0 rounds"):
-        build_trajectory(waypoints, world, TrajectoryOptions(max_repairs=0))
+        build_trajectory(waypoints, world, TrajectoryOptions(max_repairs=0, max_leg=None))
+    # Split legs (the default) keep the curve close to the path: clean here without repairs.
+    split = build_trajectory(waypoints, world)
+    assert not leaves_free_space(world, split.evaluate(np.linspace(0, split.duration, 20_000)).pos)
 
 
 def test_evaluate_api_and_holding_past_the_end():
