@@ -83,15 +83,11 @@ class Helix:
         snap = (d4 * col(t1**4) + 6 * d3 * col(t1**2 * t2) + d2 * col(3 * t2**2 + 4 * t1 * t3)
                 + d1 * col(t4))
         out = FlatOutputs(times, pos, vel, acc, jerk, snap, zero, zero.copy())
-        if scalar:
-            out = FlatOutputs(*(np.asarray(v)[0] for v in out.__dict__.values()))
-        return out
+        return out.single() if scalar else out
 
     def update(self, t: float) -> dict:
         """RotorPy's trajectory interface."""
-        f = self.evaluate(float(t))
-        return {"x": f.pos, "x_dot": f.vel, "x_ddot": f.acc, "x_dddot": f.jerk,
-                "x_ddddot": f.snap, "yaw": 0.0, "yaw_dot": 0.0}
+        return self.evaluate(float(t)).rotorpy()
 
 
 @dataclass(frozen=True)
@@ -112,6 +108,4 @@ class Setpoint:
         zeros = np.zeros((n, 3))
         yaw = np.where(times <= 0.0, 0.0, self.yaw) if self.start is not None else np.full(n, self.yaw)
         out = FlatOutputs(times, pos, zeros, zeros, zeros, zeros, yaw, np.zeros(n))
-        if scalar:
-            out = FlatOutputs(*(np.asarray(v)[0] for v in out.__dict__.values()))
-        return out
+        return out.single() if scalar else out

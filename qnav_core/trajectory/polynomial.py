@@ -52,6 +52,15 @@ class FlatOutputs:
     yaw: np.ndarray
     yaw_rate: np.ndarray
 
+    def single(self) -> FlatOutputs:
+        """The first sample without the sample axis (for a scalar time)."""
+        return FlatOutputs(*(np.asarray(v)[0] for v in self.__dict__.values()))
+
+    def rotorpy(self) -> dict:
+        """RotorPy's flat-output dict of a single sample."""
+        return {"x": self.pos, "x_dot": self.vel, "x_ddot": self.acc, "x_dddot": self.jerk,
+                "x_ddddot": self.snap, "yaw": float(self.yaw), "yaw_dot": float(self.yaw_rate)}
+
 
 @dataclass(frozen=True)
 class Trajectory:
@@ -98,9 +107,7 @@ class Trajectory:
             values[order][outside] = 0.0
         yaw, yaw_rate = self.yaw_profile.evaluate(times)
         out = FlatOutputs(times, *values, yaw, yaw_rate)
-        if scalar:
-            out = FlatOutputs(*(np.asarray(v)[0] for v in out.__dict__.values()))
-        return out
+        return out.single() if scalar else out
 
     def sample(self, rate_hz: float = 100.0) -> FlatOutputs:
         """Evenly spaced samples from 0 to ``duration`` inclusive, at least ``rate_hz``."""
@@ -109,6 +116,4 @@ class Trajectory:
 
     def update(self, t: float) -> dict:
         """RotorPy's trajectory interface: a dict of flat outputs at time ``t``."""
-        f = self.evaluate(float(t))
-        return {"x": f.pos, "x_dot": f.vel, "x_ddot": f.acc, "x_dddot": f.jerk,
-                "x_ddddot": f.snap, "yaw": float(f.yaw), "yaw_dot": float(f.yaw_rate)}
+        return self.evaluate(float(t)).rotorpy()
