@@ -217,8 +217,9 @@ def run_mission(
     try:
         trajectory = build_trajectory(result.waypoints, world, traj_options,
                                       relaxed_legs=legs, relaxed_world=body)
-    except TrajectoryError as err:
-        report.update(status="infeasible", message=str(err),
+    except (TrajectoryError, ValueError, np.linalg.LinAlgError) as err:
+        # ValueError: no time scaling meets the limits; LinAlgError: degenerate segment times.
+        report.update(status="infeasible", message=f"no feasible trajectory: {err}",
                       trajectory_time_s=time.perf_counter() - t0)
         return mission
     mission.trajectory = trajectory

@@ -32,6 +32,9 @@ GRAVITY = 9.81
 
 TIME_METHODS = ("lbfgs", "cobyla")
 
+MAX_TIME_STRETCH = 1e3
+"""No segment may take more than this many times its minimum (v_max) time."""
+
 SAMPLING_ALLOWANCE = 2e-4
 """Relative slack on the scale factor for peaks between samples (256 per segment)."""
 
@@ -92,14 +95,18 @@ def allocate_times(
             nonlocal evaluations
             evaluations += 1
             times = np.exp(log_t)
-            states = solve_end_states(waypoints, times)
+            try:
+                states = solve_end_states(waypoints, times)
+            except np.linalg.LinAlgError:  # a degenerate trial point: steer the search away
+                return 1e12, -np.ones_like(log_t)
             value = snap_cost(states, times) + k_time * times.sum()
             grad = (snap_cost_gradient(states, times) + k_time) * times
             return value / scale, grad / scale
 
+        # Upper bounds keep the line search from exp-overflowing into degenerate times.
         result = minimize(
             in_logs, np.log(t0), jac=True, method="L-BFGS-B",
-            bounds=[(np.log(lo), None) for lo in t_min],
+            bounds=[(np.log(lo), np.log(lo * MAX_TIME_STRETCH)) for lo in t_min],
             options={"maxiter": max_iterations, "ftol": 1e-10, "gtol": 1e-7},
         )
         times = np.maximum(np.exp(result.x), t_min)
