@@ -36,6 +36,9 @@ touches the inflated obstacles at its bends, and the tracked flight deviates by 
 (several times the controller's helix RMS error), so the plan keeps this much room. Halved,
 then dropped, with a note, when no path exists with it."""
 
+MAX_FLIGHT_S = 3600.0
+"""Longest flight simulated (an hour: far beyond any bundled map's few minutes)."""
+
 STATUSES = ("success", "no_path", "infeasible", "collision", "timeout", "invalid_input")
 EXIT_CODES = {"success": 0, "invalid_input": 2, "no_path": 3, "infeasible": 3,
               "collision": 4, "timeout": 4}
@@ -220,6 +223,11 @@ def run_mission(
     except (TrajectoryError, ValueError, np.linalg.LinAlgError) as err:
         # ValueError: no time scaling meets the limits; LinAlgError: degenerate segment times.
         report.update(status="infeasible", message=f"no feasible trajectory: {err}",
+                      trajectory_time_s=time.perf_counter() - t0)
+        return mission
+    if trajectory.duration > MAX_FLIGHT_S:
+        report.update(status="infeasible", message=f"the trajectory would take"
+                      f" {trajectory.duration:.0f} s, over the {MAX_FLIGHT_S:.0f} s a flight may last",
                       trajectory_time_s=time.perf_counter() - t0)
         return mission
     mission.trajectory = trajectory

@@ -24,6 +24,10 @@ on and the vehicle file gives no drag: the Crazyflie's rotor drag in RotorPy (k_
 N s/m per rad/s, times 4 rotors at the 1789 rad/s hover speed: 7.3e-3 N/(m/s), over 0.030 kg)."""
 
 
+MAX_STEPS = 5_000_000
+"""Most simulation steps in one flight (2.8 hours at 500 Hz): bounds the logs' memory."""
+
+
 @dataclass(frozen=True)
 class Wind:
     """Constant wind plus gusts: an Ornstein-Uhlenbeck process per axis (seeded), world frame."""
@@ -102,6 +106,8 @@ def simulate(
     duration = float(trajectory.duration)
     timeout = timeout_s if timeout_s is not None else duration + 10.0
     n_max = int(math.ceil(timeout * rate)) + 1
+    if n_max > MAX_STEPS:
+        raise ValueError(f"a {timeout:.0f} s flight at {rate:g} Hz is over {MAX_STEPS:,} steps")
     times = np.arange(n_max) * dt
     ref = trajectory.evaluate(times)
     ref_pos, ref_vel, ref_acc = ref.pos.tolist(), ref.vel.tolist(), ref.acc.tolist()

@@ -91,7 +91,14 @@ def solve_end_states(waypoints: np.ndarray, durations: np.ndarray) -> np.ndarray
     rhs -= np.einsum("kd,ka->kda", w[:-1, 5:8, 0], x[:-2])  # previous knot's position
     rhs -= np.einsum("kd,ka->kda", w[:-1, 5:8, 4] + w[1:, 1:4, 0], x[1:-1])  # own position
     rhs -= np.einsum("kd,ka->kda", w[1:, 1:4, 4], x[2:])  # next knot's position
-    free = solveh_banded(ab, rhs.reshape(n, 3), check_finite=False)
+    # Symmetric Jacobi scaling: the cost scales as T^-7, so with very uneven segment times the
+    # raw Hessian's entries span dozens of orders of magnitude and Cholesky can lose definiteness.
+    scale = 1.0 / np.sqrt(ab[-1])
+    for row in range(bands - 1):
+        offset = bands - 1 - row
+        ab[row, offset:] *= scale[offset:] * scale[:-offset]
+    ab[-1] = 1.0
+    free = scale[:, None] * solveh_banded(ab, scale[:, None] * rhs.reshape(n, 3), check_finite=False)
     states[1:-1, 1:4, :] = free.reshape(m - 1, 3, 3)
     return states
 

@@ -97,8 +97,8 @@ def allocate_times(
             times = np.exp(log_t)
             try:
                 states = solve_end_states(waypoints, times)
-            except np.linalg.LinAlgError:  # a degenerate trial point: steer the search away
-                return 1e12, -np.ones_like(log_t)
+            except np.linalg.LinAlgError:  # a degenerate trial point: steer back to the start
+                return 1e12, 1e12 * (log_t - np.log(t0))
             value = snap_cost(states, times) + k_time * times.sum()
             grad = (snap_cost_gradient(states, times) + k_time) * times
             return value / scale, grad / scale
