@@ -27,6 +27,11 @@ CHECK_SPACING_M = 0.01
 """Largest distance between consecutive collision-check samples of the trajectory."""
 
 
+WILD_CURVE_FACTOR = 20.0
+"""A segment whose curve is this many times longer than its straight leg counts as colliding
+(and is repaired) without sampling it at 1 cm."""
+
+
 class TrajectoryError(ValueError):
     """No trajectory within the limits and free space could be made."""
 
@@ -97,6 +102,10 @@ def colliding_segments(trajectory: Trajectory, world: World, relaxed: np.ndarray
         t0, t1 = trajectory.knots[i], trajectory.knots[i + 1]
         coarse = trajectory.evaluate(np.linspace(t0, t1, 33)).pos
         path_len = np.linalg.norm(np.diff(coarse, axis=0), axis=1).sum()
+        leg = np.linalg.norm(trajectory.waypoints[i + 1] - trajectory.waypoints[i])
+        if path_len > WILD_CURVE_FACTOR * leg + 1.0:
+            bad.append(i)  # a curve this much longer than its leg is a defect, not a path
+            continue
         n = max(2, int(np.ceil(1.5 * path_len / CHECK_SPACING_M)) + 1)
         pos = trajectory.evaluate(np.linspace(t0, t1, n)).pos
         check = relaxed_world if relaxed is not None and relaxed[i] else world

@@ -51,14 +51,6 @@ def segment_cost_matrices(durations: np.ndarray) -> np.ndarray:
     return k[None] * t**power
 
 
-def segment_cost_gradients(durations: np.ndarray) -> np.ndarray:
-    """(M, 8, 8): dW_i / dT_i."""
-    _, k = _constants()
-    t = np.asarray(durations, dtype=float)[:, None, None]
-    power = ORDERS[:, None] + ORDERS[None, :] - 7
-    return k[None] * power * t ** (power - 1)
-
-
 def solve_end_states(waypoints: np.ndarray, durations: np.ndarray) -> np.ndarray:
     """End states D (M + 1, 4, 3): derivative 0-3 at every knot per axis, minimising snap."""
     waypoints = np.asarray(waypoints, dtype=float)
@@ -113,17 +105,45 @@ def coefficients(states: np.ndarray, durations: np.ndarray) -> np.ndarray:
     return normalised / t[:, None, None] ** np.arange(N)[None, None, :]
 
 
-def snap_cost(states: np.ndarray, durations: np.ndarray) -> float:
-    """Integral of squared snap, summed over the three axes."""
+def _snap_factor() -> np.ndarray:
+    """R with R'R = Q (the snap Gram matrix on [0, 1]), so that a cost is a sum of squares."""
+    q = np.zeros((N, N))
+    for k in range(4, N):
+        for m in range(4, N):
+            q[k, m] = (factorial(k) / factorial(k - 4)) * (factorial(m) / factorial(m - 4)) / (k + m - 7)
+    r = np.zeros((N, N))
+    r[4:, 4:] = np.linalg.cholesky(q[4:, 4:]).T
+    return r
+
+
+_R = _snap_factor()
+
+
+def _normalised(states: np.ndarray, durations: np.ndarray, order: int = 0) -> np.ndarray:
+    """Normalised coefficients (M, 8, 3) of each segment, or (order 1) their derivative in T."""
+    a_inv, _ = _constants()
+    t = np.asarray(durations, dtype=float)[:, None]
     d = np.concatenate([states[:-1], states[1:]], axis=1)  # (M, 8, 3)
-    return float(np.einsum("mja,mjk,mka->", d, segment_cost_matrices(durations), d))
+    scale = t**ORDERS if order == 0 else ORDERS * t ** np.maximum(ORDERS - 1, 0)
+    return np.einsum("kj,mja->mka", a_inv, d * scale[:, :, None])
+
+
+def snap_cost(states: np.ndarray, durations: np.ndarray) -> float:
+    """Integral of squared snap, summed over the three axes: sum_i T_i^-7 |R a_i|^2, a sum of
+    squares of well-scaled normalised coefficients (never negative, no cancellation)."""
+    t = np.asarray(durations, dtype=float)
+    ra = np.einsum("kj,mja->mka", _R, _normalised(states, t))
+    return float((t**-7 * (ra**2).sum(axis=(1, 2))).sum())
 
 
 def snap_cost_gradient(states: np.ndarray, durations: np.ndarray) -> np.ndarray:
     """d(optimal snap cost)/dT_i. By the envelope theorem the optimal free end states do not
-    move the cost to first order, so only each segment's own W_i(T_i) is differentiated."""
-    d = np.concatenate([states[:-1], states[1:]], axis=1)
-    return np.einsum("mja,mjk,mka->m", d, segment_cost_gradients(durations), d)
+    move the cost to first order, so only each segment's own dependence on T_i counts:
+    d/dT [T^-7 |R a(T)|^2] = -7 T^-8 |R a|^2 + 2 T^-7 (R a).(R a')."""
+    t = np.asarray(durations, dtype=float)
+    ra = np.einsum("kj,mja->mka", _R, _normalised(states, t))
+    rda = np.einsum("kj,mja->mka", _R, _normalised(states, t, order=1))
+    return -7.0 * t**-8 * (ra**2).sum(axis=(1, 2)) + 2.0 * t**-7 * (ra * rda).sum(axis=(1, 2))
 
 
 def minimum_snap(waypoints: np.ndarray, durations: np.ndarray) -> tuple[np.ndarray, float]:
