@@ -26,6 +26,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 from .minsnap import coefficients, snap_cost, snap_cost_gradient, solve_end_states
+from .polynomial import derivative_coeffs, horner
 
 GRAVITY = 9.81
 """m/s^2, standard gravity rounded as in RotorPy."""
@@ -155,8 +156,6 @@ def balance_times(waypoints: np.ndarray, durations: np.ndarray, limits: Limits,
 def peak_demands(waypoints: np.ndarray, durations: np.ndarray,
                  samples_per_segment: int = 64) -> tuple[np.ndarray, np.ndarray]:
     """Velocity and acceleration (N, 3) on a dense, even-in-each-segment sampling, ends included."""
-    from .polynomial import derivative_coeffs, horner
-
     states = solve_end_states(waypoints, durations)
     coeffs = coefficients(states, durations)
     u = np.linspace(0.0, 1.0, samples_per_segment)
