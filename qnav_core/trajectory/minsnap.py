@@ -20,9 +20,10 @@ from functools import lru_cache
 from math import factorial
 
 import numpy as np
-from scipy.linalg import solveh_banded
+from scipy.linalg import get_lapack_funcs
 
 N = 8  # coefficients per segment
+_PBSV = get_lapack_funcs("pbsv", dtype=np.float64)
 ORDERS = np.array([0, 1, 2, 3, 0, 1, 2, 3])  # derivative order of each end-state entry
 
 
@@ -51,6 +52,33 @@ def segment_cost_matrices(durations: np.ndarray) -> np.ndarray:
     return k[None] * t**power
 
 
+BANDS = 6
+"""Upper bandwidth 5 plus the diagonal: a knot's 3 x 3 block and its right neighbour's."""
+
+
+@lru_cache(maxsize=128)
+def _band_layout(m: int) -> tuple[np.ndarray, ...]:
+    """Where the Hessian blocks go in the upper banded storage, for m segments: (row, column,
+    source index) for the within-knot blocks (upper triangle) and the knot-to-next-knot blocks.
+    Entry (r, c) of the Hessian sits at ab[BANDS - 1 + r - c, c]."""
+    knots = np.arange(m - 1)
+    d_rows, d_cols, d_src = [], [], []
+    for i in range(3):
+        for j in range(i, 3):
+            d_rows.append(np.full(m - 1, BANDS - 1 - (j - i)))
+            d_cols.append(knots * 3 + j)
+            d_src.append(knots * 9 + i * 3 + j)
+    o_rows, o_cols, o_src = [], [], []
+    pairs = np.arange(m - 2)
+    for i in range(3):
+        for j in range(3):
+            o_rows.append(np.full(m - 2, BANDS - 1 - (3 + j - i)))
+            o_cols.append(pairs * 3 + 3 + j)
+            o_src.append(pairs * 9 + i * 3 + j)
+    return tuple(np.concatenate(a).astype(np.int64) if a else np.zeros(0, np.int64)
+                 for a in (d_rows, d_cols, d_src, o_rows, o_cols, o_src))
+
+
 def solve_end_states(waypoints: np.ndarray, durations: np.ndarray) -> np.ndarray:
     """End states D (M + 1, 4, 3): derivative 0-3 at every knot per axis, minimising snap."""
     waypoints = np.asarray(waypoints, dtype=float)
@@ -66,23 +94,17 @@ def solve_end_states(waypoints: np.ndarray, durations: np.ndarray) -> np.ndarray
     # knots k and k+1 couple through W_k[:4, 4:].
     diag = w[:-1, 5:8, 5:8] + w[1:, 1:4, 1:4]  # (m-1, 3, 3) for knots 1..m-1
     off = w[1:-1, 1:4, 5:8]  # (m-2, 3, 3): knot k (rows) with knot k+1 (cols), k = 1..m-2
-    bands = 6  # upper bandwidth 5 (a 3x3 block and its right neighbour)
-    ab = np.zeros((bands, n))
-    for i in range(3):
-        for j in range(i, 3):
-            # Within-knot entries (i, j), j >= i: offset j - i.
-            ab[bands - 1 - (j - i), np.arange(m - 1) * 3 + j] = diag[:, i, j]
-    for i in range(3):
-        for j in range(3):
-            offset = 3 + j - i  # row 3k+i, column 3(k+1)+j
-            if m > 2:
-                ab[bands - 1 - offset, np.arange(m - 2) * 3 + 3 + j] = off[:, i, j]
+    ab = np.zeros((BANDS, n))
+    d_rows, d_cols, d_src, o_rows, o_cols, o_src = _band_layout(m)
+    ab[d_rows, d_cols] = diag.reshape(-1)[d_src]
+    ab[o_rows, o_cols] = off.reshape(-1)[o_src]
+    bands = BANDS
     # Right-hand side: minus the coupling of the unknowns to the pinned positions.
     x = waypoints
-    rhs = np.zeros((m - 1, 3, 3))  # (knot, derivative 1-3, axis)
-    rhs -= np.einsum("kd,ka->kda", w[:-1, 5:8, 0], x[:-2])  # previous knot's position
-    rhs -= np.einsum("kd,ka->kda", w[:-1, 5:8, 4] + w[1:, 1:4, 0], x[1:-1])  # own position
-    rhs -= np.einsum("kd,ka->kda", w[1:, 1:4, 4], x[2:])  # next knot's position
+    # (knot, derivative 1-3, axis): previous knot's, own and next knot's positions.
+    rhs = -(w[:-1, 5:8, 0, None] * x[:-2, None, :]
+            + (w[:-1, 5:8, 4] + w[1:, 1:4, 0])[:, :, None] * x[1:-1, None, :]
+            + w[1:, 1:4, 4, None] * x[2:, None, :])
     # Symmetric Jacobi scaling: the cost scales as T^-7, so with very uneven segment times the
     # raw Hessian's entries span dozens of orders of magnitude and Cholesky can lose definiteness.
     scale = 1.0 / np.sqrt(ab[-1])
@@ -90,19 +112,19 @@ def solve_end_states(waypoints: np.ndarray, durations: np.ndarray) -> np.ndarray
         offset = bands - 1 - row
         ab[row, offset:] *= scale[offset:] * scale[:-offset]
     ab[-1] = 1.0
-    free = scale[:, None] * solveh_banded(ab, scale[:, None] * rhs.reshape(n, 3), check_finite=False)
+    # LAPACK's banded Cholesky solve directly (scipy's solveh_banded wraps the same dpbsv).
+    _, solution, info = _PBSV(ab, scale[:, None] * rhs.reshape(n, 3), lower=0)
+    if info != 0:
+        raise np.linalg.LinAlgError(f"minimum snap: banded Cholesky failed (dpbsv info {info})")
+    free = scale[:, None] * solution
     states[1:-1, 1:4, :] = free.reshape(m - 1, 3, 3)
     return states
 
 
 def coefficients(states: np.ndarray, durations: np.ndarray) -> np.ndarray:
     """(M, 3, 8) ascending coefficients in local time from the end states."""
-    a_inv, _ = _constants()
     t = np.asarray(durations, dtype=float)
-    d = np.concatenate([states[:-1], states[1:]], axis=1)  # (M, 8, 3)
-    scaled = d * (t[:, None] ** ORDERS[None, :])[:, :, None]
-    normalised = np.einsum("kj,mja->mak", a_inv, scaled)  # (M, 3, 8)
-    return normalised / t[:, None, None] ** np.arange(N)[None, None, :]
+    return np.swapaxes(_normalised(states, t), 1, 2) / t[:, None, None] ** np.arange(N)
 
 
 def _snap_factor() -> np.ndarray:
@@ -132,8 +154,12 @@ def snap_cost(states: np.ndarray, durations: np.ndarray) -> float:
     """Integral of squared snap, summed over the three axes: sum_i T_i^-7 |R a_i|^2, a sum of
     squares of well-scaled normalised coefficients (never negative, no cancellation)."""
     t = np.asarray(durations, dtype=float)
-    ra = np.einsum("kj,mja->mka", _R, _normalised(states, t))
-    return float((t**-7 * (ra**2).sum(axis=(1, 2))).sum())
+    return _cost_of_normalised(_normalised(states, t), t)
+
+
+def _cost_of_normalised(normalised: np.ndarray, durations: np.ndarray) -> float:
+    ra = np.einsum("kj,mja->mka", _R, normalised)
+    return float((durations**-7 * (ra**2).sum(axis=(1, 2))).sum())
 
 
 def snap_cost_gradient(states: np.ndarray, durations: np.ndarray) -> np.ndarray:
@@ -154,4 +180,6 @@ def minimum_snap(waypoints: np.ndarray, durations: np.ndarray) -> tuple[np.ndarr
     if np.any(durations <= 0):
         raise ValueError("segment durations must be > 0")
     states = solve_end_states(waypoints, durations)
-    return coefficients(states, durations), snap_cost(states, durations)
+    normalised = _normalised(states, durations)  # once, for both the coefficients and the cost
+    coeffs = np.swapaxes(normalised, 1, 2) / durations[:, None, None] ** np.arange(N)
+    return coeffs, _cost_of_normalised(normalised, durations)
