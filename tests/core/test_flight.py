@@ -210,3 +210,11 @@ def test_every_saturation_is_exercised():
     for _ in range(50):
         controller.update(0.0, state, Reference(pos=(0, 0, 1), yaw=3.0))
     assert controller.saturation["mixer_yaw"] > 0
+
+
+@pytest.mark.parametrize(("inner", "outer"), [(1000, 100), (250, 50)])
+def test_loop_rates_are_settings(inner, outer):
+    gains = Gains.load().with_(outer_rate_hz=outer)
+    log = simulate(Helix(), load_vehicle("crazyflie"), gains, sim_rate_hz=inner, hold_s=0.5)
+    assert np.allclose(np.diff(log.t), 1.0 / inner)
+    assert log.held and np.sqrt(np.mean(log.tracking_error**2)) < 0.03
