@@ -1,15 +1,28 @@
-"""qnav's Blender side: scene builders, operators and the Plan & Fly panel (everything using bpy).
+"""qnav's Blender side: scene settings, the Plan & Fly panel and its operators, and the scene
+builders (everything that touches bpy). The core (``qnav_core``) never imports from here.
 
-A stub until the add-on issue: it registers nothing yet. The core (``qnav_core``) never imports
-from here.
+Registration collects each module's ``CLASSES``; ``unregister`` undoes exactly what
+``register`` did, so the add-on can be enabled and disabled any number of times.
 """
 
-CLASSES: tuple = ()
+from __future__ import annotations
+
+from . import ops, panels, props
+
+CLASSES = props.CLASSES + ops.CLASSES + panels.CLASSES
 
 
 def register() -> None:
-    """Register the add-on's classes with Blender (none yet)."""
+    import bpy
+
+    for cls in CLASSES:
+        bpy.utils.register_class(cls)
+    props.register()
 
 
 def unregister() -> None:
-    """Unregister what ``register`` registered (nothing yet)."""
+    import bpy
+
+    props.unregister()
+    for cls in reversed(CLASSES):
+        bpy.utils.unregister_class(cls)

@@ -1,0 +1,32 @@
+"""The few places where Blender's Python API differs between the versions qnav supports.
+
+Blender 4.4 introduced slotted actions (``action.fcurve_ensure_for_datablock``) and 5.0 drops
+``action.fcurves``; Debian's Blender 3.4 has only the latter. EEVEE's engine id changed in 4.2
+and again in 5.0. Everything version-dependent goes through here.
+"""
+
+from __future__ import annotations
+
+import bpy
+
+
+def new_fcurve(action: bpy.types.Action, owner: bpy.types.ID, data_path: str, index: int):
+    """An F-curve of ``action`` for ``owner.data_path[index]``, on any supported Blender."""
+    if hasattr(action, "fcurve_ensure_for_datablock"):  # 4.4+: slotted actions
+        return action.fcurve_ensure_for_datablock(owner, data_path, index=index)
+    return action.fcurves.new(data_path, index=index)
+
+
+def action_fcurves(action: bpy.types.Action, owner: bpy.types.ID) -> list:
+    """Every F-curve of ``action`` that animates ``owner``."""
+    if hasattr(action, "layers") and action.layers and owner.animation_data is not None:
+        slot = owner.animation_data.action_slot
+        strip = action.layers[0].strips[0]
+        bag = strip.channelbag(slot) if slot is not None else None
+        return list(bag.fcurves) if bag is not None else []
+    return list(action.fcurves)
+
+
+def eevee_engine() -> str:
+    """EEVEE's engine id in this Blender."""
+    return "BLENDER_EEVEE_NEXT" if (4, 2, 0) <= bpy.app.version < (5, 0, 0) else "BLENDER_EEVEE"

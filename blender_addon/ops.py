@@ -1,0 +1,117 @@
+"""Operators: thin shells over ``work``. Plan & Fly runs the mission in a worker thread; a timer
+hands its progress and result to the main thread (Blender's data may only change there)."""
+
+from __future__ import annotations
+
+import threading
+
+import bpy
+
+from qnav_core.mission import run_mission
+
+from . import scene as builders
+from . import work
+
+
+class _Cancelled(Exception):
+    pass
+
+
+class QNAV_OT_plan_fly(bpy.types.Operator):
+    bl_idname = "qnav.plan_fly"
+    bl_label = "Plan & Fly"
+    bl_description = "Plan, smooth and fly the mission, then draw it (Esc cancels)"
+
+    _timer = None
+    _thread = None
+
+    def execute(self, context):
+        settings = context.scene.qnav
+        try:
+            work.map_arrays(work.bpy_path(settings.map_path), settings.margin)
+        except work.QnavError as err:
+            self.report({"ERROR"}, str(err))
+            return {"CANCELLED"}
+        self._state = {"fraction": 0.0, "text": "starting", "mission": None, "error": None,
+                       "cancel": False}
+        state = self._state
+        options = work.mission_options(settings)
+        path = work.bpy_path(settings.map_path)
+        start = goal = None
+        if not settings.use_map_mission:
+            start, goal = tuple(settings.start), tuple(settings.goal)
+
+        def progress(fraction, text):
+            if state["cancel"]:
+                raise _Cancelled
+            state["fraction"], state["text"] = fraction, text
+
+        def run():
+            try:
+                state["mission"] = run_mission(path, options, start=start, goal=goal,
+                                               progress=progress)
+            except _Cancelled:
+                state["error"] = "cancelled"
+            except Exception as err:  # noqa: BLE001 - reported in the UI, never a traceback
+                state["error"] = f"{type(err).__name__}: {err}"
+
+        self._thread = threading.Thread(target=run, daemon=True)
+        self._thread.start()
+        wm = context.window_manager
+        self._timer = wm.event_timer_add(0.1, window=context.window)
+        wm.progress_begin(0, 100)
+        wm.modal_handler_add(self)
+        return {"RUNNING_MODAL"}
+
+    def modal(self, context, event):
+        state = self._state
+        if event.type == "ESC":
+            state["cancel"] = True
+        if event.type != "TIMER":
+            return {"PASS_THROUGH"}
+        wm = context.window_manager
+        wm.progress_update(int(100 * state["fraction"]))
+        context.scene.qnav.status = state["text"]
+        if self._thread.is_alive():
+            return {"PASS_THROUGH"}
+        wm.event_timer_remove(self._timer)
+        wm.progress_end()
+        mission = state["mission"]
+        if state["error"] or mission is None or mission.status != "success":
+            message = state["error"] or f"{mission.status}: {mission.report.get('message', '')}"
+            context.scene.qnav.status = message
+            self.report({"ERROR"}, message)
+            return {"CANCELLED"}
+        context.scene.qnav.status = "scene"
+        builders.build_scene(context.scene, mission.arrays(), tree=context.scene.qnav.draw_tree,
+                             inflated=context.scene.qnav.draw_inflated)
+        context.scene.qnav.status = mission.report["message"]
+        self.report({"INFO"}, mission.report["message"])
+        return {"FINISHED"}
+
+
+class QNAV_OT_load_map(bpy.types.Operator):
+    bl_idname = "qnav.load_map"
+    bl_label = "Load Map"
+    bl_description = "Draw the map only"
+
+    def execute(self, context):
+        try:
+            work.load_map(context.scene, context.scene.qnav)
+        except work.QnavError as err:
+            self.report({"ERROR"}, str(err))
+            return {"CANCELLED"}
+        return {"FINISHED"}
+
+
+class QNAV_OT_clear(bpy.types.Operator):
+    bl_idname = "qnav.clear"
+    bl_label = "Clear"
+    bl_description = "Remove everything qnav drew (and nothing else)"
+
+    def execute(self, context):
+        builders.clear(context.scene)
+        return {"FINISHED"}
+
+
+CLASSES = (QNAV_OT_plan_fly, QNAV_OT_load_map, QNAV_OT_clear)

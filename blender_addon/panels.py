@@ -1,0 +1,36 @@
+"""The 3D View sidebar panel, tab "qnav"."""
+
+from __future__ import annotations
+
+import bpy
+
+
+class VIEW3D_PT_qnav(bpy.types.Panel):
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = "qnav"
+    bl_label = "qnav"
+
+    def draw(self, context):
+        layout = self.layout
+        s = context.scene.qnav
+        layout.prop(s, "map_path")
+        layout.prop(s, "use_map_mission")
+        if not s.use_map_mission:
+            layout.prop(s, "start")
+            layout.prop(s, "goal")
+        col = layout.column(align=True)
+        for name in ("seed", "planner", "step", "margin", "time_budget", "v_max", "a_max", "drone"):
+            col.prop(s, name)
+        row = layout.row(align=True)
+        row.prop(s, "draw_tree")
+        row.prop(s, "draw_inflated")
+        layout.operator("qnav.plan_fly", icon="PLAY")
+        row = layout.row(align=True)
+        row.operator("qnav.load_map")
+        row.operator("qnav.clear")
+        if s.status:
+            layout.label(text=s.status)
+
+
+CLASSES = (VIEW3D_PT_qnav,)

@@ -1,0 +1,63 @@
+"""The add-on's work as plain functions: what the operators run, and what tests call directly
+(in the ``bpy`` module timers never fire, so nothing here may depend on one)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from qnav_core.maps import MapError, read_map
+from qnav_core.mission import MissionOptions, run_mission
+
+from . import scene as builders
+
+
+class QnavError(Exception):
+    """A problem to report in Blender's info area, as one line."""
+
+
+def mission_options(settings) -> MissionOptions:
+    return MissionOptions(seed=settings.seed, planner=settings.planner, step=settings.step,
+                          margin=settings.margin, time_budget=settings.time_budget,
+                          v_max=settings.v_max, a_max=settings.a_max, drone=settings.drone)
+
+
+def map_arrays(path: str, margin: float) -> dict:
+    try:
+        m = read_map(path)
+    except MapError as err:
+        raise QnavError(str(err)) from None
+    return {"boundary": m.boundary, "blocks": m.blocks, "colors": m.colors,
+            "margin": np.array(margin), "start": m.start, "goal": m.goal}
+
+
+def load_map(scene, settings) -> dict:
+    """Just the map (and its start and goal markers); raises QnavError on a bad map."""
+    data = map_arrays(bpy_path(settings.map_path), settings.margin)
+    builders.clear(scene)
+    built = builders.build_map(scene, data, inflated=settings.draw_inflated)
+    builders.build_cameras(scene, data)
+    return built
+
+
+def plan_and_fly(scene, settings, progress=None) -> dict:
+    """Run the mission and build its scene; raises QnavError (nothing changed) on failure."""
+    path = bpy_path(settings.map_path)
+    map_arrays(path, settings.margin)  # a bad map fails here, before anything changes
+    start = goal = None
+    if not settings.use_map_mission:
+        start, goal = tuple(settings.start), tuple(settings.goal)
+    mission = run_mission(path, mission_options(settings), start=start, goal=goal,
+                          progress=progress)
+    if mission.status != "success":
+        raise QnavError(f"{mission.status}: {mission.report.get('message', '')}")
+    built = builders.build_scene(scene, mission.arrays(), tree=settings.draw_tree,
+                                 inflated=settings.draw_inflated)
+    built["report"] = mission.report
+    return built
+
+
+def bpy_path(path: str) -> str:
+    """Blender's relative paths (//...) made absolute."""
+    import bpy
+
+    return bpy.path.abspath(path)

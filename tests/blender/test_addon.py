@@ -1,0 +1,100 @@
+"""The add-on with the bpy module: registration, the work functions and the scene they build."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+
+import blender_addon  # noqa: E402
+from blender_addon import scene as builders  # noqa: E402
+from blender_addon import work  # noqa: E402
+from qnav_core.resources import maps_dir  # noqa: E402
+
+
+@pytest.fixture
+def fresh_scene():
+    """Blender's factory scene before and after each test (the user's cube, camera, light)."""
+    bpy.ops.wm.read_factory_settings(use_empty=False)
+    yield bpy.context.scene
+    bpy.ops.wm.read_factory_settings(use_empty=False)
+
+
+@pytest.fixture
+def registered(fresh_scene):
+    blender_addon.register()
+    yield fresh_scene
+    blender_addon.unregister()
+
+
+def test_register_unregister_ten_times(fresh_scene):
+    for _ in range(10):
+        blender_addon.register()
+        assert hasattr(bpy.types.Scene, "qnav")
+        assert hasattr(bpy.types, "VIEW3D_PT_qnav")
+        assert hasattr(bpy.ops.qnav, "plan_fly") and hasattr(bpy.ops.qnav, "clear")
+        blender_addon.unregister()
+        assert not hasattr(bpy.types.Scene, "qnav")
+        assert not hasattr(bpy.types, "VIEW3D_PT_qnav")
+
+
+def test_plan_and_fly_builds_the_mission(registered):
+    scene = registered
+    settings = scene.qnav
+    settings.map_path = str(maps_dir() / "window.txt")
+    user_objects = {o.name for o in bpy.data.objects}
+    built = work.plan_and_fly(scene, settings)
+    report = built["report"]
+    blocks = [o for o in bpy.data.objects if o.name.startswith("qnav block ")]
+    assert len(blocks) == 4  # one cube per block of the window map
+    tree = bpy.data.objects["qnav tree"]
+    assert len(tree.data.edges) == built["tree_edges"] > 100
+    # The drone's animation matches the flown states at sampled frames.
+    drone = bpy.data.objects["qnav drone"]
+    fps = scene.render.fps
+    assert scene.frame_end == pytest.approx(1 + report["flight_time_s"] * fps, abs=fps * 2)
+    for frame in (1, scene.frame_end // 2, scene.frame_end):
+        scene.frame_set(frame)
+        assert np.isfinite(np.array(drone.matrix_world.translation)).all()
+    scene.frame_set(scene.frame_end)
+    goal = np.array(report["goal"])
+    assert np.linalg.norm(np.array(drone.matrix_world.translation) - goal) < 0.06
+    # Twice: the same objects; the user's own objects are untouched.
+    count = len(bpy.data.objects)
+    work.plan_and_fly(scene, settings)
+    assert len(bpy.data.objects) == count
+    assert user_objects <= {o.name for o in bpy.data.objects}
+    # Clear: only the user's objects remain, and no qnav data-block is left behind.
+    bpy.ops.qnav.clear()
+    assert {o.name for o in bpy.data.objects} == user_objects
+    for kind in ("meshes", "curves", "materials", "actions", "cameras", "collections"):
+        assert not [b for b in getattr(bpy.data, kind) if b.get(builders.TAG)], kind
+
+
+def test_drone_keyframes_follow_the_flight(fresh_scene):
+    t = np.linspace(0, 2, 1001)
+    pos = np.c_[t, 2 * t, np.ones_like(t)]
+    quat = np.tile([1.0, 0, 0, 0], (len(t), 1))
+    data = {"boundary": np.array([0, 0, 0, 10, 10, 3.0]), "blocks": np.zeros((0, 6)),
+            "margin": np.array(0.25), "t": t, "pos": pos, "quat": quat}
+    builders.clear(fresh_scene)
+    drone = builders.build_drone(fresh_scene, data, fps=30)
+    for frame in (1, 16, 31, 61):
+        fresh_scene.frame_set(frame)
+        expected = pos[min(np.searchsorted(t, (frame - 1) / 30), len(t) - 1)]
+        assert np.allclose(np.array(drone.matrix_world.translation), expected, atol=1e-3)
+
+
+def test_malformed_map_is_reported_and_changes_nothing(registered, tmp_path):
+    scene = registered
+    bad = tmp_path / "bad.txt"
+    bad.write_text("boundary 0 0 0 1 1 1\nblok 0 0 0 1 1 1\n")
+    scene.qnav.map_path = str(bad)
+    before = {o.name for o in bpy.data.objects}
+    with pytest.raises(work.QnavError, match="bad.txt:2: unknown keyword 'blok'"):
+        work.plan_and_fly(scene, scene.qnav)
+    # The operator reports the same one line as an error (from a script, Blender raises it).
+    with pytest.raises(RuntimeError, match="bad.txt:2: unknown keyword 'blok'"):
+        bpy.ops.qnav.load_map()
+    assert {o.name for o in bpy.data.objects} == before
