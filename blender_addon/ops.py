@@ -28,18 +28,16 @@ class QNAV_OT_plan_fly(bpy.types.Operator):
     def execute(self, context):
         settings = context.scene.qnav
         try:
-            work.map_arrays(work.bpy_path(settings.map_path), settings.margin)
+            data = work.map_arrays(work.bpy_path(settings.map_path), settings.margin)
         except work.QnavError as err:
             self.report({"ERROR"}, str(err))
             return {"CANCELLED"}
+        start, goal = work.mission_points(settings, data)
         self._state = {"fraction": 0.0, "text": "starting", "mission": None, "error": None,
                        "cancel": False}
         state = self._state
         options = work.mission_options(settings)
         path = work.bpy_path(settings.map_path)
-        start = goal = None
-        if not settings.use_map_mission:
-            start, goal = tuple(settings.start), tuple(settings.goal)
 
         def progress(fraction, text):
             if state["cancel"]:

@@ -2,16 +2,21 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import bpy
 
 from qnav_core.planning import PLANNERS
-from qnav_core.resources import default_map_path
+from qnav_core.resources import DEFAULT_MAP
 from qnav_core.vehicles import DEFAULT_VEHICLE, vehicle_names
+
+MAPS = Path(__file__).resolve().parent.parent / "maps"
+"""The bundled maps: beside the add-on in the repository and in the built extension alike."""
 
 
 class QnavSettings(bpy.types.PropertyGroup):
     map_path: bpy.props.StringProperty(name="Map", subtype="FILE_PATH",
-                                       default=str(default_map_path()))
+                                       default=str(MAPS / DEFAULT_MAP))
     use_map_mission: bpy.props.BoolProperty(
         name="Map's start and goal", default=True,
         description="Use the map file's start and goal lines (else the markers below)")

@@ -18,7 +18,9 @@ from mathutils import Vector
 from .compat import new_fcurve
 
 COLLECTION = "qnav"
-PARTS = ("map", "inflated", "tree", "path", "trajectory", "drone", "cameras")
+PARTS = ("map", "inflated", "tree", "path", "trajectory", "drone", "cameras", "markers")
+MARKERS = {"start": (0.9, 0.1, 0.1, 1.0), "goal": (0.1, 0.8, 0.1, 1.0)}
+"""Start in red, goal in green: spheres the user may drag, read back before planning."""
 TAG = "qnav"
 FPS = 30
 SPEED_BINS = 8
@@ -348,6 +350,28 @@ def build_cameras(scene, data: dict) -> dict:
     return cams
 
 
+def build_markers(scene, start, goal, radius: float = 0.15) -> dict:
+    """The start and goal as draggable spheres ("qnav start", "qnav goal")."""
+    part = collection(scene, "markers")
+    out = {}
+    for name, point in (("start", start), ("goal", goal)):
+        if point is None:
+            continue
+        mesh = _sphere_mesh(f"qnav {name} marker", radius)
+        mesh.materials.append(_material(name, MARKERS[name]))
+        obj = _link(bpy.data.objects.new(f"qnav {name}", mesh), part)
+        obj.location = tuple(float(v) for v in point)
+        obj.color = MARKERS[name]
+        out[name] = obj
+    return out
+
+
+def marker_positions() -> dict:
+    """Where the user left the start and goal spheres (only those that exist)."""
+    return {name: tuple(obj.location) for name in MARKERS
+            if (obj := bpy.data.objects.get(f"qnav {name}")) is not None}
+
+
 def build_scene(scene, data: dict, *, tree: bool = True, inflated: bool = True,
                 drone: bool = True) -> dict:
     """Replace qnav's scene content with the mission in ``data``; returns what it built."""
@@ -362,6 +386,8 @@ def build_scene(scene, data: dict, *, tree: bool = True, inflated: bool = True,
     if drone and "pos" in data:
         build_drone(scene, data)
     build_cameras(scene, data)
+    if data.get("start") is not None:
+        build_markers(scene, data.get("start"), data.get("goal"))
     if hasattr(scene.display, "shading"):
         scene.display.shading.color_type = "OBJECT"
     return built

@@ -30,22 +30,35 @@ def map_arrays(path: str, margin: float) -> dict:
             "margin": np.array(margin), "start": m.start, "goal": m.goal}
 
 
+def mission_points(settings, data: dict) -> tuple:
+    """Start and goal: the map's own lines, or (unticked) the settings, updated from the
+    spheres if the user dragged them."""
+    if settings.use_map_mission:
+        return data.get("start"), data.get("goal")
+    dragged = builders.marker_positions()
+    if "start" in dragged:
+        settings.start = dragged["start"]
+    if "goal" in dragged:
+        settings.goal = dragged["goal"]
+    return tuple(settings.start), tuple(settings.goal)
+
+
 def load_map(scene, settings) -> dict:
-    """Just the map (and its start and goal markers); raises QnavError on a bad map."""
+    """Just the map and its start and goal spheres; raises QnavError on a bad map."""
     data = map_arrays(bpy_path(settings.map_path), settings.margin)
+    start, goal = mission_points(settings, data)
     builders.clear(scene)
     built = builders.build_map(scene, data, inflated=settings.draw_inflated)
     builders.build_cameras(scene, data)
+    builders.build_markers(scene, start, goal)
     return built
 
 
 def plan_and_fly(scene, settings, progress=None) -> dict:
     """Run the mission and build its scene; raises QnavError (nothing changed) on failure."""
     path = bpy_path(settings.map_path)
-    map_arrays(path, settings.margin)  # a bad map fails here, before anything changes
-    start = goal = None
-    if not settings.use_map_mission:
-        start, goal = tuple(settings.start), tuple(settings.goal)
+    data = map_arrays(path, settings.margin)  # a bad map fails here, before anything changes
+    start, goal = mission_points(settings, data)
     mission = run_mission(path, mission_options(settings), start=start, goal=goal,
                           progress=progress)
     if mission.status != "success":

@@ -102,6 +102,8 @@ class Mission:
         if self.map is not None:
             out.update(boundary=self.map.boundary, blocks=self.map.blocks,
                        colors=self.map.colors, margin=np.array(self.report.get("margin_m", np.nan)))
+            if self.map.start is not None and self.map.goal is not None:
+                out.update(start=self.map.start, goal=self.map.goal)
         if self.plan is not None:
             out.update(tree_nodes=self.plan.tree_nodes, tree_parents=self.plan.tree_parents,
                        waypoints_raw=self.plan.waypoints_raw)

@@ -98,3 +98,19 @@ def test_malformed_map_is_reported_and_changes_nothing(registered, tmp_path):
     with pytest.raises(RuntimeError, match="bad.txt:2: unknown keyword 'blok'"):
         bpy.ops.qnav.load_map()
     assert {o.name for o in bpy.data.objects} == before
+
+
+def test_dragged_markers_are_read_back(registered):
+    scene = registered
+    settings = scene.qnav
+    settings.map_path = str(maps_dir() / "window.txt")
+    settings.use_map_mission = False
+    settings.start, settings.goal = (1.0, 2.0, 1.0), (9.0, 2.0, 1.0)
+    work.load_map(scene, settings)
+    start = bpy.data.objects["qnav start"]
+    assert tuple(start.location) == pytest.approx((1.0, 2.0, 1.0))
+    start.location = (1.5, 3.0, 2.0)  # the user drags the red sphere
+    built = work.plan_and_fly(scene, settings)
+    assert tuple(settings.start) == pytest.approx((1.5, 3.0, 2.0))
+    assert built["report"]["start"] == pytest.approx([1.5, 3.0, 2.0])
+    assert tuple(bpy.data.objects["qnav start"].location) == pytest.approx((1.5, 3.0, 2.0))
