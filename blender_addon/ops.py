@@ -7,8 +7,6 @@ import threading
 
 import bpy
 
-from qnav_core.mission import run_mission
-
 from . import scene as builders
 from . import work
 
@@ -26,18 +24,13 @@ class QNAV_OT_plan_fly(bpy.types.Operator):
     _thread = None
 
     def execute(self, context):
-        settings = context.scene.qnav
         try:
-            data = work.map_arrays(work.bpy_path(settings.map_path), settings.margin)
+            job = work.prepare(context.scene.qnav)
         except work.QnavError as err:
             self.report({"ERROR"}, str(err))
             return {"CANCELLED"}
-        start, goal = work.mission_points(settings, data)
-        self._state = {"fraction": 0.0, "text": "starting", "mission": None, "error": None,
-                       "cancel": False}
-        state = self._state
-        options = work.mission_options(settings)
-        path = work.bpy_path(settings.map_path)
+        self._state = state = {"fraction": 0.0, "text": "plan", "mission": None, "error": None,
+                               "cancel": False}
 
         def progress(fraction, text):
             if state["cancel"]:
@@ -46,8 +39,7 @@ class QNAV_OT_plan_fly(bpy.types.Operator):
 
         def run():
             try:
-                state["mission"] = run_mission(path, options, start=start, goal=goal,
-                                               progress=progress)
+                state["mission"] = work.fly(*job, progress=progress)
             except _Cancelled:
                 state["error"] = "cancelled"
             except Exception as err:  # noqa: BLE001 - reported in the UI, never a traceback
@@ -74,17 +66,17 @@ class QNAV_OT_plan_fly(bpy.types.Operator):
             return {"PASS_THROUGH"}
         wm.event_timer_remove(self._timer)
         wm.progress_end()
-        mission = state["mission"]
-        if state["error"] or mission is None or mission.status != "success":
-            message = state["error"] or f"{mission.status}: {mission.report.get('message', '')}"
-            context.scene.qnav.status = message
-            self.report({"ERROR"}, message)
+        try:
+            if state["error"]:
+                raise work.QnavError(state["error"])
+            context.scene.qnav.status = "scene"
+            built = work.draw(context.scene, context.scene.qnav, state["mission"])
+        except work.QnavError as err:
+            context.scene.qnav.status = str(err)
+            self.report({"ERROR"}, str(err))
             return {"CANCELLED"}
-        context.scene.qnav.status = "scene"
-        builders.build_scene(context.scene, mission.arrays(), tree=context.scene.qnav.draw_tree,
-                             inflated=context.scene.qnav.draw_inflated)
-        context.scene.qnav.status = mission.report["message"]
-        self.report({"INFO"}, mission.report["message"])
+        context.scene.qnav.status = built["report"]["message"]
+        self.report({"INFO"}, built["report"]["message"])
         return {"FINISHED"}
 
 

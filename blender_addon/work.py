@@ -54,19 +54,33 @@ def load_map(scene, settings) -> dict:
     return built
 
 
-def plan_and_fly(scene, settings, progress=None) -> dict:
-    """Run the mission and build its scene; raises QnavError (nothing changed) on failure."""
+def prepare(settings) -> tuple:
+    """Read everything the mission needs from Blender (main thread only): (path, options,
+    start, goal). Raises QnavError on a bad map, before anything changes."""
     path = bpy_path(settings.map_path)
-    data = map_arrays(path, settings.margin)  # a bad map fails here, before anything changes
+    data = map_arrays(path, settings.margin)
     start, goal = mission_points(settings, data)
-    mission = run_mission(path, mission_options(settings), start=start, goal=goal,
-                          progress=progress)
+    return path, mission_options(settings), start, goal
+
+
+def fly(path: str, options: MissionOptions, start, goal, progress=None):
+    """The mission itself: no Blender data touched, so it may run in a worker thread."""
+    return run_mission(path, options, start=start, goal=goal, progress=progress)
+
+
+def draw(scene, settings, mission) -> dict:
+    """Build the mission's scene (main thread); raises QnavError if the mission failed."""
     if mission.status != "success":
         raise QnavError(f"{mission.status}: {mission.report.get('message', '')}")
     built = builders.build_scene(scene, mission.arrays(), tree=settings.draw_tree,
                                  inflated=settings.draw_inflated)
-    built["report"] = mission.report
+    built.update(report=mission.report, mission=mission)
     return built
+
+
+def plan_and_fly(scene, settings, progress=None) -> dict:
+    """Prepare, fly and draw, synchronously (what Plan & Fly does, without the thread)."""
+    return draw(scene, settings, fly(*prepare(settings), progress=progress))
 
 
 def bpy_path(path: str) -> str:

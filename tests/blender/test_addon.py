@@ -49,14 +49,20 @@ def test_plan_and_fly_builds_the_mission(registered):
     blocks = [o for o in bpy.data.objects if o.name.startswith("qnav block ")]
     assert len(blocks) == 4  # one cube per block of the window map
     tree = bpy.data.objects["qnav tree"]
-    assert len(tree.data.edges) == built["tree_edges"] > 100
+    plan = built["mission"].plan
+    assert len(tree.data.edges) == int((plan.tree_parents >= 0).sum()) > 100  # the planner's
+    assert len(tree.data.vertices) == len(plan.tree_nodes)
     # The drone's animation matches the flown states at sampled frames.
     drone = bpy.data.objects["qnav drone"]
     fps = scene.render.fps
     assert scene.frame_end == pytest.approx(1 + report["flight_time_s"] * fps, abs=fps * 2)
-    for frame in (1, scene.frame_end // 2, scene.frame_end):
+    flight = built["mission"].flight
+    for frame in (1, scene.frame_end // 3, scene.frame_end // 2, scene.frame_end):
         scene.frame_set(frame)
-        assert np.isfinite(np.array(drone.matrix_world.translation)).all()
+        k = min(np.searchsorted(flight.t, (frame - 1) / fps), len(flight.t) - 1)
+        assert np.allclose(np.array(drone.matrix_world.translation), flight.pos[k], atol=1e-4)
+        q = np.array(drone.matrix_world.to_quaternion())
+        assert min(np.abs(q - flight.quat[k]).max(), np.abs(q + flight.quat[k]).max()) < 1e-3
     scene.frame_set(scene.frame_end)
     goal = np.array(report["goal"])
     assert np.linalg.norm(np.array(drone.matrix_world.translation) - goal) < 0.06
