@@ -1,5 +1,6 @@
 """Operators: thin shells over ``work``. Plan & Fly runs the mission in a worker thread; a timer
-hands its progress and result to the main thread (Blender's data may only change there)."""
+hands its progress and result to the main thread (Blender's data may only change there). Without
+a window (``blender -b``, the bpy module) timers never fire, so it then runs synchronously."""
 
 from __future__ import annotations
 
@@ -26,6 +27,10 @@ class QNAV_OT_plan_fly(bpy.types.Operator):
     def execute(self, context):
         try:
             job = work.prepare(context.scene.qnav)
+            if bpy.app.background or context.window is None:  # headless: no timers fire
+                built = work.draw(context.scene, context.scene.qnav, work.fly(*job))
+                self.report({"INFO"}, built["report"]["message"])
+                return {"FINISHED"}
         except work.QnavError as err:
             self.report({"ERROR"}, str(err))
             return {"CANCELLED"}

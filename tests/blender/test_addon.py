@@ -120,3 +120,12 @@ def test_dragged_markers_are_read_back(registered):
     assert tuple(settings.start) == pytest.approx((1.5, 3.0, 2.0))
     assert built["report"]["start"] == pytest.approx([1.5, 3.0, 2.0])
     assert tuple(bpy.data.objects["qnav start"].location) == pytest.approx((1.5, 3.0, 2.0))
+
+
+def test_plan_fly_operator_headless(registered):
+    scene = registered
+    scene.qnav.map_path = str(maps_dir() / "window.txt")
+    assert bpy.ops.qnav.plan_fly() == {"FINISHED"}
+    assert "qnav drone" in bpy.data.objects
+    assert bpy.ops.qnav.clear() == {"FINISHED"}
+    assert "qnav drone" not in bpy.data.objects
