@@ -56,17 +56,15 @@ def clear(scene: bpy.types.Scene) -> None:
     """Remove every qnav object, collection and data-block; nothing of the user's."""
     root = bpy.data.collections.get(COLLECTION)
     if root is not None:
-        for sub in list(root.children_recursive) + [root]:
-            for obj in list(sub.objects):
-                bpy.data.objects.remove(obj, do_unlink=True)
-        for sub in list(root.children_recursive):
-            bpy.data.collections.remove(sub)
-        bpy.data.collections.remove(root)
-    for kind in ("meshes", "curves", "materials", "actions", "cameras"):
-        blocks = getattr(bpy.data, kind)
-        for block in list(blocks):
-            if block.get(TAG) and block.users == 0:
-                blocks.remove(block)
+        objects = {obj for sub in list(root.children_recursive) + [root] for obj in sub.objects}
+        # One batch call: removing thousands of objects one by one is quadratic.
+        bpy.data.batch_remove(list(objects) + list(root.children_recursive) + [root])
+    # Data first, then the materials it used (they only lose their users once it is gone).
+    for kinds in (("meshes", "curves", "actions", "cameras"), ("materials",)):
+        leftovers = [block for kind in kinds for block in getattr(bpy.data, kind)
+                     if block.get(TAG) and block.users == 0]
+        if leftovers:
+            bpy.data.batch_remove(leftovers)
 
 
 def _material(name: str, rgba, from_object: bool = False) -> bpy.types.Material:
