@@ -17,16 +17,6 @@ def new_fcurve(action: bpy.types.Action, owner: bpy.types.ID, data_path: str, in
     return action.fcurves.new(data_path, index=index)
 
 
-def action_fcurves(action: bpy.types.Action, owner: bpy.types.ID) -> list:
-    """Every F-curve of ``action`` that animates ``owner``."""
-    if hasattr(action, "layers") and action.layers and owner.animation_data is not None:
-        slot = owner.animation_data.action_slot
-        strip = action.layers[0].strips[0]
-        bag = strip.channelbag(slot) if slot is not None else None
-        return list(bag.fcurves) if bag is not None else []
-    return list(action.fcurves)
-
-
 def eevee_engine() -> str:
     """EEVEE's engine id in this Blender."""
     return "BLENDER_EEVEE_NEXT" if (4, 2, 0) <= bpy.app.version < (5, 0, 0) else "BLENDER_EEVEE"

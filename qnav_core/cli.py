@@ -115,11 +115,8 @@ def add_planner_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def planner_options(args: argparse.Namespace) -> PlannerOptions:
-    time_budget = args.time_budget
-    if time_budget is None and args.iterations is None:
-        time_budget = PlannerOptions().time_budget
-    return PlannerOptions(planner=args.planner, seed=args.seed, step=args.step,
-                          time_budget=time_budget, max_iterations=args.iterations)
+    return MissionOptions(seed=args.seed, planner=args.planner, step=args.step,
+                          time_budget=args.time_budget, iterations=args.iterations).planner_options()
 
 
 def refuse_overwrite(path: Path, force: bool) -> None:

@@ -39,9 +39,9 @@ then dropped, with a note, when no path exists with it."""
 MAX_FLIGHT_S = 3600.0
 """Longest flight simulated (an hour: far beyond any bundled map's few minutes)."""
 
-STATUSES = ("success", "no_path", "infeasible", "collision", "timeout", "invalid_input")
 EXIT_CODES = {"success": 0, "invalid_input": 2, "no_path": 3, "infeasible": 3,
               "collision": 4, "timeout": 4}
+"""Every status a mission can end with, and the exit code ``qnav fly`` gives it."""
 DESIRED_RATE_HZ = 100.0
 """Sampling rate of the desired trajectory in ``mission.npz``."""
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..world import World
+from .search import path_length
 
 RELAX_TOLERANCE_M = 1e-3
 """``relax`` stops once a sweep shortens the path by less than this."""
@@ -93,10 +94,10 @@ def shorten(
     if attempts > 0:
         path = shortcut_greedy(world, shortcut_random(world, path, rng, attempts))
     # Cap the resampled size: greedy passes cost O(kept x points) segment tests.
-    spacing = max(spacing, _length(path) / MAX_RESAMPLED)
+    spacing = max(spacing, path_length(path) / MAX_RESAMPLED)
     for _ in range(rounds):
         shorter = shortcut_greedy(world, resample(path, spacing), horizon=RESAMPLED_HORIZON)
-        if _length(shorter) >= _length(path) - 1e-9:
+        if path_length(shorter) >= path_length(path) - 1e-9:
             break
         path = shorter
     return shortcut_greedy(world, relax(world, path))
@@ -147,7 +148,3 @@ def relax(world: World, path: np.ndarray, sweeps: int = 40) -> np.ndarray:
         if gained < RELAX_TOLERANCE_M:
             break
     return path
-
-
-def _length(path: np.ndarray) -> float:
-    return float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
