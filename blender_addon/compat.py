@@ -10,7 +10,8 @@ from __future__ import annotations
 import bpy
 
 
-def new_fcurve(action: bpy.types.Action, owner: bpy.types.ID, data_path: str, index: int):
+def new_fcurve(action: bpy.types.Action, owner: bpy.types.ID, data_path: str,
+               index: int) -> bpy.types.FCurve:
     """An F-curve of ``action`` for ``owner.data_path[index]``, on any supported Blender."""
     if hasattr(action, "fcurve_ensure_for_datablock"):  # 4.4+: slotted actions
         return action.fcurve_ensure_for_datablock(owner, data_path, index=index)

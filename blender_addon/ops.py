@@ -24,7 +24,7 @@ class QNAV_OT_plan_fly(bpy.types.Operator):
     _timer = None
     _thread = None
 
-    def execute(self, context):
+    def execute(self, context) -> set[str]:
         try:
             job = work.prepare(context.scene.qnav)
             if bpy.app.background or context.window is None:  # headless: no timers fire
@@ -37,12 +37,12 @@ class QNAV_OT_plan_fly(bpy.types.Operator):
         self._state = state = {"fraction": 0.0, "text": "plan", "mission": None, "error": None,
                                "cancel": False}
 
-        def progress(fraction, text):
+        def progress(fraction: float, text: str) -> None:
             if state["cancel"]:
                 raise _Cancelled
             state["fraction"], state["text"] = fraction, text
 
-        def run():
+        def run() -> None:
             try:
                 state["mission"] = work.fly(*job, progress=progress)
             except _Cancelled:
@@ -58,7 +58,7 @@ class QNAV_OT_plan_fly(bpy.types.Operator):
         wm.modal_handler_add(self)
         return {"RUNNING_MODAL"}
 
-    def modal(self, context, event):
+    def modal(self, context, event) -> set[str]:
         state = self._state
         if event.type == "ESC":
             state["cancel"] = True
@@ -90,7 +90,7 @@ class QNAV_OT_load_map(bpy.types.Operator):
     bl_label = "Load Map"
     bl_description = "Draw the map only"
 
-    def execute(self, context):
+    def execute(self, context) -> set[str]:
         try:
             work.load_map(context.scene, context.scene.qnav)
         except work.QnavError as err:
@@ -104,7 +104,7 @@ class QNAV_OT_clear(bpy.types.Operator):
     bl_label = "Clear"
     bl_description = "Remove everything qnav drew (and nothing else)"
 
-    def execute(self, context):
+    def execute(self, context) -> set[str]:
         builders.clear(context.scene)
         return {"FINISHED"}
 

@@ -11,7 +11,7 @@ class VIEW3D_PT_qnav(bpy.types.Panel):
     bl_category = "qnav"
     bl_label = "qnav"
 
-    def draw(self, context):
+    def draw(self, context) -> None:
         layout = self.layout
         s = context.scene.qnav
         layout.prop(s, "map_path")

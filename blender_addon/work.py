@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from qnav_core.maps import MapError, read_map
-from qnav_core.mission import MissionOptions, run_mission
+from qnav_core.mission import Mission, MissionOptions, run_mission
 
 from . import scene as builders
 
@@ -63,7 +63,7 @@ def prepare(settings) -> tuple:
     return path, mission_options(settings), start, goal
 
 
-def fly(path: str, options: MissionOptions, start, goal, progress=None):
+def fly(path: str, options: MissionOptions, start, goal, progress=None) -> Mission:
     """The mission itself: no Blender data touched, so it may run in a worker thread."""
     return run_mission(path, options, start=start, goal=goal, progress=progress)
 

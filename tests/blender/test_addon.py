@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy.spatial import cKDTree
 
 bpy = pytest.importorskip("bpy")
 
@@ -50,8 +51,15 @@ def test_plan_and_fly_builds_the_mission(registered):
     assert len(blocks) == 4  # one cube per block of the window map
     tree = bpy.data.objects["qnav tree"]
     plan = built["mission"].plan
-    assert len(tree.data.edges) == int((plan.tree_parents >= 0).sum()) > 100  # the planner's
-    assert len(tree.data.vertices) == len(plan.tree_nodes)
+    # A curve (loose mesh edges would not render): one segment per edge of the planner's tree.
+    segments = sum(len(spline.points) - 1 for spline in tree.data.splines)
+    assert segments == int((plan.tree_parents >= 0).sum()) > 100
+    drawn = np.concatenate([[tuple(p.co)[:3] for p in spline.points] for spline in tree.data.splines])
+    child = np.flatnonzero(plan.tree_parents >= 0)
+    in_edges = np.unique(np.r_[child, plan.tree_parents[child]])
+    expected = plan.tree_nodes[in_edges]
+    assert cKDTree(expected).query(drawn)[0].max() < 1e-5  # every drawn point is a node
+    assert cKDTree(drawn).query(expected)[0].max() < 1e-5  # every node is drawn
     # The drone's animation matches the flown states at sampled frames.
     drone = bpy.data.objects["qnav drone"]
     fps = scene.render.fps
@@ -74,7 +82,8 @@ def test_plan_and_fly_builds_the_mission(registered):
     # Clear: only the user's objects remain, and no qnav data-block is left behind.
     bpy.ops.qnav.clear()
     assert {o.name for o in bpy.data.objects} == user_objects
-    for kind in ("meshes", "curves", "materials", "actions", "cameras", "collections"):
+    for kind in ("meshes", "curves", "materials", "actions", "cameras", "lights", "worlds",
+                 "collections"):
         assert not [b for b in getattr(bpy.data, kind) if b.get(builders.TAG)], kind
 
 
@@ -90,6 +99,20 @@ def test_drone_keyframes_follow_the_flight(fresh_scene):
         fresh_scene.frame_set(frame)
         expected = pos[min(np.searchsorted(t, (frame - 1) / 30), len(t) - 1)]
         assert np.allclose(np.array(drone.matrix_world.translation), expected, atol=1e-3)
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_tree_chains_cover_every_edge_once(seed):
+    rng = np.random.default_rng(seed)
+    n = 300
+    parents = np.array([-1] + [int(rng.integers(0, i)) for i in range(1, n)])
+    parents[rng.choice(np.arange(1, n), 3, replace=False)] = -1  # a forest of trees
+    edges = []
+    for chain in builders.tree_chains(parents):
+        assert all(parents[b] == a for a, b in zip(chain[:-1], chain[1:]))  # parent to child
+        edges += list(zip(chain[:-1].tolist(), chain[1:].tolist()))
+    expected = [(int(parents[i]), i) for i in range(n) if parents[i] >= 0]
+    assert sorted(edges) == sorted(expected)  # every edge, none twice
 
 
 def test_malformed_map_is_reported_and_changes_nothing(registered, tmp_path):

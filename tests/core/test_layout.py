@@ -1,4 +1,5 @@
-"""The core's promise: pure Python on numpy and scipy, never Blender; every public function typed."""
+"""The core's promise: pure Python on numpy and scipy, never Blender; every public function typed
+(the core's, the add-on's and the scripts')."""
 
 from __future__ import annotations
 
@@ -37,7 +38,9 @@ def test_core_imports_only_numpy_scipy_and_stdlib():
 
 def test_public_functions_have_return_annotations():
     missing = []
-    for path in core_modules():
+    typed = core_modules() + sorted((ROOT / "blender_addon").glob("*.py")) + sorted(
+        (ROOT / "scripts").glob("*.py"))
+    for path in typed:
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, ast.FunctionDef) and not node.name.startswith("_"):
                 if node.returns is None:

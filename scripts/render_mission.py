@@ -1,0 +1,216 @@
+"""Render a qnav mission headless: stills of the four figures and an MP4 of the flight.
+
+Runs the same two ways, with the same arguments:
+
+    blender -b --python-exit-code 1 --python scripts/render_mission.py -- MAP [options] --out DIR
+    python scripts/render_mission.py MAP [options] --out DIR        (the bpy module, 4.5 LTS)
+
+It flies the mission (the options of ``qnav fly``) or loads one that ``qnav fly`` wrote
+(``--from-npz``), builds the scene with the add-on's builders, and writes into DIR:
+``<figure>_<camera>.png`` for each of the four figures and the oblique and top cameras,
+``flight_<camera>.mp4`` (H.264), and, when it flew the mission, ``report.json`` and
+``mission.npz``. Exit codes: 0 done, 2 bad input (one line on stderr), 3/4 the mission's own
+(no path, infeasible, collision, timeout: what exists is still rendered), 1 an internal error.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import traceback
+from pathlib import Path
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+ROOT = Path(__file__).resolve().parent.parent
+if str(ROOT) not in sys.path:  # a Blender binary knows nothing of the checkout
+    sys.path.insert(0, str(ROOT))
+
+PROG = "render_mission.py"
+
+
+class RenderError(Exception):
+    """Bad input or an unusable output: one line, exit code 2."""
+
+
+def _resolution(text: str) -> tuple[int, int]:
+    try:
+        width, height = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not WIDTHxHEIGHT, e.g. 1280x720") from None
+    if width < 16 or height < 16 or width % 2 or height % 2:
+        raise argparse.ArgumentTypeError(f"{text}: width and height must be even (H.264) and >= 16")
+    return width, height
+
+
+def _frames(text: str) -> tuple[int, int]:
+    try:
+        first, last = (int(v) for v in text.split("-"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a frame range A-B, e.g. 1-48") from None
+    if not 1 <= first <= last:
+        raise argparse.ArgumentTypeError(f"{text}: need 1 <= A <= B")
+    return first, last
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {text}")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from blender_addon.render import CAMERAS, ENGINES
+    from qnav_core.cli import _positive, add_map_arguments, add_mission_arguments
+
+    parser = argparse.ArgumentParser(
+        prog=PROG, description="Fly (or load) a qnav mission and render its figures and a video.")
+    add_map_arguments(parser, auto_margin=True)
+    add_mission_arguments(parser)
+    parser.add_argument("--out", required=True, metavar="DIR", help="folder for the renders")
+    parser.add_argument("--force", action="store_true", help="write into a non-empty DIR")
+    parser.add_argument("--from-npz", metavar="FILE",
+                        help="render the mission.npz that qnav fly wrote instead of flying MAP")
+    parser.add_argument("--engine", choices=ENGINES, default="workbench",
+                        help="render engine (default: workbench; cycles for quality)")
+    parser.add_argument("--samples", type=_positive_int, default=16, metavar="N",
+                        help="Cycles samples per pixel (default 16)")
+    parser.add_argument("--resolution", type=_resolution, default=(1280, 720), metavar="WxH",
+                        help="image size in pixels (default 1280x720)")
+    parser.add_argument("--fps", type=_positive_int, default=30, metavar="N",
+                        help="video frame rate (default 30)")
+    parser.add_argument("--speed", type=_positive, default=1.0, metavar="F",
+                        help="playback speed, x real time (default 1)")
+    parser.add_argument("--frames", type=_frames, metavar="A-B",
+                        help="render only video frames A to B (default: the whole flight)")
+    parser.add_argument("--camera", choices=CAMERAS, default="oblique",
+                        help="video camera (default: oblique)")
+    parser.add_argument("--no-stills", action="store_true", help="skip the figure stills")
+    parser.add_argument("--no-video", action="store_true", help="skip the video")
+    return parser
+
+
+def script_arguments(argv: list[str]) -> list[str]:
+    """Blender passes everything after ``--`` to the script; the bpy module passes it all."""
+    return argv[argv.index("--") + 1 :] if "--" in argv else argv[1:]
+
+
+def log(text: str) -> None:
+    print(f"{PROG}: {text}", file=sys.stderr, flush=True)
+
+
+def load_npz(path: str) -> dict:
+    import numpy as np
+
+    try:
+        with np.load(path, allow_pickle=False) as npz:
+            data = {key: npz[key] for key in npz.files}
+    except FileNotFoundError:
+        raise RenderError(f"{path}: no such file") from None
+    except (OSError, ValueError) as err:
+        raise RenderError(f"{path}: not a mission.npz ({err})") from None
+    missing = [key for key in ("boundary", "blocks", "margin") if key not in data]
+    if missing:
+        raise RenderError(f"{path}: not a mission.npz of qnav fly (no {', '.join(missing)})")
+    return data
+
+
+def fly(args: argparse.Namespace, out: Path) -> tuple[dict, int, str]:
+    """The mission's arrays, its exit code and its one-line outcome; its files written to out."""
+    from qnav_core.cli import mission_options
+    from qnav_core.console import ProgressBar
+    from qnav_core.mission import run_mission
+    from qnav_core.report import write_outputs
+    from qnav_core.resources import default_map_path
+
+    with ProgressBar("fly") as bar:
+        mission = run_mission(args.map or default_map_path(), mission_options(args),
+                              start=args.start, goal=args.goal, progress=bar)
+    message = f"{mission.status}: {mission.report.get('message', '')}"
+    if mission.status == "invalid_input":
+        raise RenderError(mission.report.get("message", "invalid input"))
+    write_outputs(mission, out, plots=False)
+    return mission.arrays(), mission.exit_code, message
+
+
+def render(args: argparse.Namespace) -> int:
+    import bpy
+
+    from blender_addon import render as renders
+    from blender_addon import scene as builders
+    from qnav_core.report import prepare_directory
+
+    out = Path(args.out)
+    try:
+        prepare_directory(out, args.force)
+    except FileExistsError as err:
+        raise RenderError(str(err)) from None
+    except OSError as err:
+        raise RenderError(f"{out}: cannot write there ({err.strerror or err})") from None
+    if not os.access(out, os.W_OK):
+        raise RenderError(f"{out}: cannot write there (no permission)")
+    if args.from_npz:
+        data, code, outcome = load_npz(args.from_npz), 0, f"loaded {args.from_npz}"
+    else:
+        data, code, outcome = fly(args, out)
+    log(outcome)
+    bpy.ops.wm.read_factory_settings(use_empty=True)  # no startup cube, light or camera
+    scene = bpy.context.scene
+    builders.build_scene(scene, data, fps=args.fps, speed=args.speed)
+    has_flight = "pos" in data
+    frames = args.frames
+    if has_flight and frames is not None and frames[1] > scene.frame_end:
+        raise RenderError(f"--frames {frames[0]}-{frames[1]}: the flight has frames"
+                          f" 1-{scene.frame_end} at {args.fps} fps and speed {args.speed:g}")
+    if args.camera == "chase" and has_flight:
+        builders.build_chase_camera(scene, data, fps=args.fps, speed=args.speed)
+    settings = renders.RenderSettings(engine=args.engine, samples=args.samples,
+                                      resolution=args.resolution, fps=args.fps)
+    renders.configure(scene, settings, data["boundary"])
+    written: list[Path] = []
+    if not args.no_stills:
+        clock = renders.FrameClock()
+        figures = renders.available_figures()
+        skipped = sorted(set(renders.FIGURES) - set(figures))
+        if skipped:
+            log(f"no data for figure(s) {', '.join(skipped)}: skipped")
+        written += renders.render_stills(
+            scene, out, figures,
+            progress=lambda i, n, what: log(f"still {clock.line(i, n)}: {what}"))
+    if not args.no_video and not has_flight:
+        log("no flight to film: video skipped")
+    elif not args.no_video:
+        clock = renders.FrameClock()
+        written.append(renders.render_video(
+            scene, out / f"flight_{args.camera}.mp4", args.camera, frames,
+            progress=lambda i, n, what: log(f"video frame {clock.line(i, n)} ({what})")))
+    for path in written:
+        print(path, flush=True)
+    log(f"wrote {len(written)} file(s) to {out}")
+    return code
+
+
+def main(argv: list[str]) -> int:
+    try:
+        args = build_parser().parse_args(script_arguments(argv))
+        return render(args)
+    except RenderError as err:
+        log(f"error: {err}")
+        return 2
+    except KeyboardInterrupt:
+        log("interrupted")
+        return 130
+    except SystemExit as exit_:  # argparse: its message is already printed
+        return int(exit_.code or 0)
+    except Exception:  # a bug: say so and fail, even if Blender was not told --python-exit-code
+        traceback.print_exc()
+        log("internal error (the traceback above); please report it")
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv))

@@ -1,0 +1,177 @@
+"""Headless renders, both ways: the bpy module (this Python) and a real Blender binary (Debian's
+3.4, which CI installs). MP4s are read back by ffprobe/ffmpeg and by Blender's own movie-clip
+loader, never trusted from the script's word."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+
+ROOT = Path(__file__).resolve().parents[2]
+SCRIPT = ROOT / "scripts" / "render_mission.py"
+BATCH = ROOT / "scripts" / "render_batch.py"
+WINDOW = ROOT / "maps" / "window.txt"
+SIZE = (160, 96)
+MISSION = ["--iterations", "300", "--resolution", f"{SIZE[0]}x{SIZE[1]}"]
+
+
+def _needs(tool: str) -> str:
+    """A tool's path; CI installs it, so there a missing one fails instead of skipping."""
+    path = shutil.which(tool)
+    if path is None:
+        if os.environ.get("CI"):
+            pytest.fail(f"{tool} is not installed, but CI must have it (.ci/run installs it)")
+        pytest.skip(f"{tool} is not installed")
+    return path
+
+
+def run_module(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, str(SCRIPT), *args], capture_output=True, text=True,
+                          timeout=600)
+
+
+def run_blender(*args: str) -> subprocess.CompletedProcess:
+    blender = _needs("blender")
+    return subprocess.run([blender, "-b", "--python-exit-code", "1", "--python", str(SCRIPT),
+                           "--", *args], capture_output=True, text=True, timeout=600)
+
+
+RUNNERS = {"module": run_module, "blender": run_blender}
+
+
+def probe(mp4: Path) -> dict:
+    """Codec, size and the number of frames actually decodable, from ffprobe."""
+    out = subprocess.run([_needs("ffprobe"), "-v", "error", "-count_frames", "-select_streams",
+                          "v:0", "-show_entries", "stream=codec_name,width,height,nb_read_frames",
+                          "-of", "json", str(mp4)], capture_output=True, text=True, check=True)
+    return json.loads(out.stdout)["streams"][0]
+
+
+def decode(mp4: Path) -> np.ndarray:
+    """Every frame as an (n, h, w, 3) uint8 array, decoded by ffmpeg."""
+    info = probe(mp4)
+    raw = subprocess.run([_needs("ffmpeg"), "-v", "error", "-i", str(mp4), "-f", "rawvideo",
+                          "-pix_fmt", "rgb24", "-"], capture_output=True, check=True).stdout
+    return np.frombuffer(raw, np.uint8).reshape(-1, info["height"], info["width"], 3)
+
+
+def png_pixels(path: Path) -> np.ndarray:
+    """An image's RGBA pixels (h, w, 4), loaded by Blender."""
+    image = bpy.data.images.load(str(path))
+    try:
+        pixels = np.empty(image.size[0] * image.size[1] * 4, dtype=np.float32)
+        image.pixels.foreach_get(pixels)
+        return pixels.reshape(image.size[1], image.size[0], 4)
+    finally:
+        bpy.data.images.remove(image)
+
+
+@pytest.mark.parametrize("mode", ["module", "blender"])
+def test_short_render_writes_stills_and_a_playable_video(mode, tmp_path):
+    out = tmp_path / "render"
+    frames = (40, 47)  # mid-flight at 4x speed: the drone crosses the view
+    done = RUNNERS[mode](str(WINDOW), *MISSION, "--speed", "4", "--camera", "top", "--frames",
+                         f"{frames[0]}-{frames[1]}", "--out", str(out))
+    assert done.returncode == 0, done.stderr[-3000:]
+    count = frames[1] - frames[0] + 1
+    assert f"video frame {count} of {count}" in done.stderr  # progress, frame by frame
+    assert "still 8 of 8" in done.stderr
+    stills = sorted(out.glob("*.png"))
+    assert [p.stem for p in stills] == [f"{f}_{c}" for f in ("1_inflated", "2_tree", "3_path",
+                                                              "4_flown") for c in ("oblique", "top")]
+    for still in stills:
+        pixels = png_pixels(still)
+        assert pixels.shape == (SIZE[1], SIZE[0], 4)
+        assert pixels[..., :3].std() > 0.03, still.name  # not a blank image
+    # Each figure shows something the others do not.
+    oblique = {p.stem: png_pixels(p)[..., :3] for p in stills if "oblique" in p.stem}
+    names = sorted(oblique)
+    for i, a in enumerate(names):
+        for b in names[i + 1 :]:
+            differ = np.abs(oblique[a] - oblique[b]).max(axis=2) > 0.05
+            assert differ.sum() >= 10, (a, b, differ.sum())
+    mp4 = out / "flight_top.mp4"  # seen from above, the drone is never behind the wall
+    info = probe(mp4)
+    assert (info["codec_name"], info["width"], info["height"]) == ("h264", *SIZE)
+    assert int(info["nb_read_frames"]) == count
+    clip = bpy.data.movieclips.load(str(mp4))  # Blender's own reader agrees
+    try:
+        assert tuple(clip.size) == SIZE and clip.frame_duration == count
+    finally:
+        bpy.data.movieclips.remove(clip)
+    video = decode(mp4).astype(int)
+    assert len(video) == count and video.std() > 5
+    # The drone moves: frames differ, but only in a small region (the drone and its trail).
+    changed = (np.abs(video[-1] - video[0]).max(axis=2) > 40)
+    assert 0 < changed.mean() < 0.05
+    assert json.loads((out / "report.json").read_text())["status"] == "success"
+
+
+def test_chase_camera_cycles_and_from_npz(tmp_path):
+    first = tmp_path / "first"
+    done = run_module(str(WINDOW), *MISSION, "--no-video", "--out", str(first))
+    assert done.returncode == 0, done.stderr[-3000:]
+    again = tmp_path / "again"
+    done = run_module("--from-npz", str(first / "mission.npz"), "--resolution", "96x64",
+                      "--no-stills", "--camera", "chase", "--frames", "1-4", "--engine", "cycles",
+                      "--samples", "2", "--out", str(again))
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert sorted(p.name for p in again.iterdir()) == ["flight_chase.mp4"]  # nothing re-flown
+    info = probe(again / "flight_chase.mp4")
+    assert (info["width"], info["height"], int(info["nb_read_frames"])) == (96, 64, 4)
+    assert decode(again / "flight_chase.mp4").std() > 5  # Cycles lit something
+
+
+BAD_INPUTS = {
+    "bad map": (["BAD", "--out", "OUT"], "bad.txt:2: unknown keyword 'blok'"),
+    "unwritable out": ([str(WINDOW), "--out", "FILE/sub"], "a_file/sub: cannot write there"),
+    "unknown engine": ([str(WINDOW), "--engine", "povray", "--out", "OUT"], "invalid choice"),
+    "odd resolution": ([str(WINDOW), "--resolution", "101x50", "--out", "OUT"], "must be even"),
+    "frames past the end": ([str(WINDOW), *MISSION, "--frames", "1-99999", "--no-stills",
+                             "--out", "OUT"], "the flight has frames 1-"),
+    "not an npz": (["--from-npz", "FILE", "--out", "OUT"], "not a mission.npz"),
+}
+
+
+# The module runs every case; the binary the two kinds of message (ours, argparse's).
+@pytest.mark.parametrize(("mode", "case"), [("module", case) for case in sorted(BAD_INPUTS)]
+                         + [("blender", "bad map"), ("blender", "unknown engine")])
+def test_bad_input_is_one_line_and_exit_2(mode, case, tmp_path):
+    args, expected = BAD_INPUTS[case]
+    bad = tmp_path / "bad.txt"
+    bad.write_text("boundary 0 0 0 1 1 1\nblok 0 0 0 1 1 1\n")
+    a_file = tmp_path / "a_file"
+    a_file.write_text("not a directory, not an npz\n")
+    subs = {"BAD": str(bad), "OUT": str(tmp_path / "out"), "FILE": str(a_file)}
+    args = [subs.get(a, a.replace("FILE", str(a_file))) for a in args]
+    done = RUNNERS[mode](*args)
+    assert done.returncode == 2, done.stderr[-2000:]
+    assert "Traceback" not in done.stderr
+    ours = [line for line in done.stderr.splitlines() if "error" in line]
+    assert len(ours) == 1 and expected in ours[0], done.stderr[-2000:]
+
+
+def test_batch_continues_past_a_failing_mission(tmp_path):
+    bad = tmp_path / "bad.txt"
+    bad.write_text("boundary 0 0 0 1 1 1\nblok 0 0 0 1 1 1\n")
+    out = tmp_path / "batch"
+    done = subprocess.run([sys.executable, str(BATCH), str(WINDOW), str(bad), "--seeds", "2",
+                           "--jobs", "2", "--out", str(out), "--iterations", "200",
+                           "--resolution", "64x48", "--frames", "1-3", "--no-stills"],
+                          capture_output=True, text=True, timeout=600)
+    assert done.returncode == 1, done.stderr[-3000:]
+    assert "2 of 4 rendered, 2 failed" in done.stdout
+    for seed in (0, 1):
+        assert probe(out / f"window_seed{seed}" / "flight_oblique.mp4")["nb_read_frames"] == "3"
+        assert "unknown keyword 'blok'" in (out / f"bad_seed{seed}.log").read_text()
+    reports = [json.loads((out / f"window_seed{s}" / "report.json").read_text()) for s in (0, 1)]
+    assert [r["seed"] for r in reports] == [0, 1]
