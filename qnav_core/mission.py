@@ -113,7 +113,8 @@ class Mission:
             samples = self.trajectory.sample(DESIRED_RATE_HZ)
             out.update(t_des=samples.t, pos_des=samples.pos, vel_des=samples.vel,
                        acc_des=samples.acc, yaw_des=samples.yaw,
-                       knots=self.trajectory.knots, coeffs=self.trajectory.coeffs)
+                       knots=self.trajectory.knots, coeffs=self.trajectory.coeffs,
+                       yaw_knots=self.trajectory.yaw_profile.values)
         if self.flight is not None:
             f = self.flight
             out.update(t=f.t, pos=f.pos, vel=f.vel, quat=f.quat, omega=f.omega,

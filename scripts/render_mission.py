@@ -53,19 +53,9 @@ def _frames(text: str) -> tuple[int, int]:
     return first, last
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1, got {text}")
-    return value
-
-
 def build_parser() -> argparse.ArgumentParser:
     from blender_addon.render import CAMERAS, ENGINES
-    from qnav_core.cli import _positive, add_map_arguments, add_mission_arguments
+    from qnav_core.cli import _count, _positive, add_map_arguments, add_mission_arguments
 
     parser = argparse.ArgumentParser(
         prog=PROG, description="Fly (or load) a qnav mission and render its figures and a video.")
@@ -77,11 +67,11 @@ def build_parser() -> argparse.ArgumentParser:
                         help="render the mission.npz that qnav fly wrote instead of flying MAP")
     parser.add_argument("--engine", choices=ENGINES, default="workbench",
                         help="render engine (default: workbench; cycles for quality)")
-    parser.add_argument("--samples", type=_positive_int, default=16, metavar="N",
+    parser.add_argument("--samples", type=_count, default=16, metavar="N",
                         help="Cycles samples per pixel (default 16)")
     parser.add_argument("--resolution", type=_resolution, default=(1280, 720), metavar="WxH",
                         help="image size in pixels (default 1280x720)")
-    parser.add_argument("--fps", type=_positive_int, default=30, metavar="N",
+    parser.add_argument("--fps", type=_count, default=30, metavar="N",
                         help="video frame rate (default 30)")
     parser.add_argument("--speed", type=_positive, default=1.0, metavar="F",
                         help="playback speed, x real time (default 1)")
