@@ -21,15 +21,30 @@ from collections.abc import Sequence  # noqa: E402
 from dataclasses import fields  # noqa: E402
 from pathlib import Path  # noqa: E402
 
+import numpy as np  # noqa: E402
+
 from . import __version__  # noqa: E402
 from .console import ProgressBar  # noqa: E402
 from .executor import make_executor  # noqa: E402
+from .export import (  # noqa: E402
+    FIRMWARE_MAX_PIECES,
+    ExportError,
+    MissionFiles,
+    TelloOptions,
+    crazyflie_rows,
+    load_mission_files,
+    tello_moves,
+    tello_script,
+    write_crazyflie_csv,
+)
+from .export.refit import refit, yaw_at_knots  # noqa: E402
+from .export.tello import lift_ground_points  # noqa: E402
 from .maps import MapError, read_map  # noqa: E402
 from .mission import MissionOptions, run_mission  # noqa: E402
 from .planning import PLANNERS, PlannerOptions, PlanningError, plan, plan_auto_margin  # noqa: E402
 from .report import prepare_directory, write_outputs  # noqa: E402
 from .resources import default_map_path  # noqa: E402
-from .vehicles import DEFAULT_VEHICLE, vehicle_names  # noqa: E402
+from .vehicles import DEFAULT_VEHICLE, load_vehicle, vehicle_names  # noqa: E402
 from .world import World, WorldError, format_point  # noqa: E402
 
 EXIT_BAD_INPUT = 2
@@ -197,7 +212,7 @@ FLY_TIME_BUDGET_S = 1.0
 2 s on the course maps, and the whole mission stays near 3 s of wall time."""
 
 
-def add_mission_arguments(parser: argparse.ArgumentParser) -> None:
+def add_mission_arguments(parser: argparse.ArgumentParser, *, yaw: bool = True) -> None:
     add_planner_arguments(parser)
     defaults = MissionOptions()
     parser.add_argument("--v-max", type=_positive, default=defaults.v_max, metavar="V",
@@ -206,8 +221,9 @@ def add_mission_arguments(parser: argparse.ArgumentParser) -> None:
                         help=f"acceleration limit, m/s^2 (default: {defaults.a_max:g})")
     parser.add_argument("--drone", choices=vehicle_names(), default=DEFAULT_VEHICLE,
                         help=f"vehicle parameters (default: {DEFAULT_VEHICLE})")
-    parser.add_argument("--yaw", choices=("constant", "follow"), default="constant",
-                        help="yaw: constant, or facing along the path")
+    if yaw:
+        parser.add_argument("--yaw", choices=("constant", "follow"), default="constant",
+                            help="yaw: constant, or facing along the path")
     parser.add_argument("--wind", nargs=3, type=_point, metavar=("VX", "VY", "VZ"),
                         help="mean wind, m/s, world frame (default: none)")
     parser.add_argument("--gusts", type=_margin, default=0.0, metavar="STD",
@@ -265,6 +281,89 @@ def _bench_one(job: tuple) -> dict:
     except Exception as err:  # noqa: BLE001 - one failing mission must not stop the others
         return {"map": str(path), "seed": options.seed, "status": "error",
                 "message": f"{type(err).__name__}: {err}"}
+
+
+def _yaw_choice(text: str) -> str:
+    if text in ("mission", "follow"):
+        return text
+    _point(text)
+    return text
+
+
+def tello_options(args: argparse.Namespace) -> TelloOptions:
+    if not 10 <= args.tello_max_speed <= 100:
+        raise CommandError(f"--tello-max-speed {args.tello_max_speed}: must be 10..100 cm/s")
+    return TelloOptions(takeoff_height=args.takeoff_height, cruise_height=args.cruise_height,
+                        max_speed_cm_s=args.tello_max_speed)
+
+
+def export_source(args: argparse.Namespace) -> MissionFiles:
+    """The mission to export: a folder of qnav fly, or a map flown here and now."""
+    source = Path(args.source)
+    if source.is_dir():
+        return load_mission_files(source)
+    if not source.exists():
+        raise CommandError(f"{source}: no such mission folder or map")
+    fly_args = argparse.Namespace(**{**vars(args), "yaw": "follow" if args.yaw == "follow"
+                                     else "constant"})
+    try:
+        map_ = read_map(source).with_mission(start=args.start, goal=args.goal)
+    except MapError as err:
+        raise CommandError(str(err)) from None
+    start, goal = lift_ground_points(map_.start, map_.goal, map_.boundary, tello_options(args))
+    with ProgressBar("fly") as bar:
+        mission = run_mission(map_, mission_options(fly_args), start=start, goal=goal,
+                              progress=bar)
+    if mission.status == "invalid_input":
+        raise CommandError(mission.report.get("message", "invalid input"))
+    return MissionFiles.from_mission(mission, str(source))
+
+
+def cmd_export(args: argparse.Namespace) -> int:
+    """Write a Crazyswarm CSV and/or a Tello SDK script of a successful mission."""
+    if not (args.crazyflie or args.tello):
+        raise CommandError("nothing to export: give --crazyflie FILE.csv and/or --tello FILE.txt")
+    for path in (args.crazyflie, args.tello):
+        if path:
+            refuse_overwrite(Path(path), args.force)
+    try:
+        files = export_source(args)
+        outputs = []
+        if args.crazyflie:
+            trajectory = files.trajectory
+            if args.refit and trajectory.n_segments > args.max_pieces:
+                trajectory = refit(files, args.max_pieces)
+                print(f"note: re-fitted to {trajectory.n_segments} pieces (from"
+                      f" {files.trajectory.n_segments}), {trajectory.duration:.2f} s; flown in"
+                      " simulation without collision", file=sys.stderr)
+            rows = crazyflie_rows(trajectory.knots, trajectory.coeffs,
+                                  yaw_at_knots(trajectory, args.yaw), args.frame_origin)
+            if not np.all(np.isfinite(rows)) or not np.all(rows[:, 0] > 0):
+                raise ExportError("the trajectory has a non-finite coefficient or an empty piece")
+            outputs.append((Path(args.crazyflie), rows))
+        if args.tello:
+            options = tello_options(args)
+            body = World(files.map, load_vehicle(files.report.get("drone", DEFAULT_VEHICLE)).half_size)
+            moves, reached = tello_moves(files.trajectory.waypoints, files.trajectory.knots,
+                                         files.world, body, options)
+            outputs.append((Path(args.tello), tello_script(moves, reached, files.source, options)))
+    except ExportError as err:
+        raise CommandError(str(err)) from None
+    for path, content in outputs:  # everything validated: now write
+        if isinstance(content, str):
+            path.write_text(content)
+            print(f"qnav export: {path}: Tello script, {content.count(chr(10) + 'go ')} moves",
+                  file=sys.stderr)
+        else:
+            write_crazyflie_csv(path, content)
+            print(f"qnav export: {path}: {len(content)} pieces, {content[:, 0].sum():.2f} s,"
+                  f" origin {format_point(args.frame_origin)}", file=sys.stderr)
+            if len(content) > args.max_pieces:
+                print(f"qnav export: warning: {len(content)} pieces, but the Crazyflie's trajectory"
+                      f" memory holds {FIRMWARE_MAX_PIECES} (4096 bytes, 132 a piece): upload"
+                      f" will fail; rerun with --refit to fit it in {args.max_pieces}",
+                      file=sys.stderr)
+    return 0
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
@@ -356,6 +455,45 @@ def build_parser() -> argparse.ArgumentParser:
     fly.add_argument("--force", action="store_true", help="write into a non-empty DIR")
     fly.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     fly.set_defaults(run=cmd_fly)
+
+    export = sub.add_parser(
+        "export", help="write a mission for a real drone: Crazyflie CSV, Tello SDK script",
+        description="Export a successful mission (a folder of qnav fly, or a map flown now with"
+                    " the usual options) as Crazyswarm's uav_trajectory CSV (one row per"
+                    " polynomial piece: duration, then x, y, z and yaw coefficients in ascending"
+                    " powers of local time) and/or a DJI Tello SDK 2.0 command script.",
+    )
+    export.add_argument("source", metavar="MISSION", help="folder written by qnav fly, or a map")
+    export.add_argument("--start", nargs=3, type=_point, metavar=("X", "Y", "Z"),
+                        help="with a map: start position (default: the map's)")
+    export.add_argument("--goal", nargs=3, type=_point, metavar=("X", "Y", "Z"),
+                        help="with a map: goal position (default: the map's)")
+    export.add_argument("--margin", type=_margin_or_auto, metavar="M", help="with a map: as for qnav fly")
+    add_mission_arguments(export, yaw=False)
+    export.add_argument("--crazyflie", metavar="FILE.csv", help="write the Crazyswarm CSV here")
+    export.add_argument("--tello", metavar="FILE.txt", help="write the Tello command script here")
+    export.add_argument("--frame-origin", nargs=3, type=_point, default=(0.0, 0.0, 0.0),
+                        metavar=("X", "Y", "Z"),
+                        help="the room's origin in qnav's world frame, m (CSV positions are"
+                             " relative to it; default 0 0 0)")
+    export.add_argument("--yaw", type=_yaw_choice, default="mission", metavar="mission|follow|DEG",
+                        help="CSV yaw: the mission's (default), facing along the path, or a"
+                             " constant angle in degrees (a map is flown with yaw following the"
+                             " path for 'follow', else constant)")
+    export.add_argument("--max-pieces", type=_count, default=FIRMWARE_MAX_PIECES, metavar="N",
+                        help=f"pieces the Crazyflie holds (default {FIRMWARE_MAX_PIECES}, the"
+                             " firmware's 4 KB trajectory memory)")
+    export.add_argument("--refit", action="store_true",
+                        help="if over --max-pieces, re-fit with fewer, longer pieces (flown in"
+                             " simulation before it is written)")
+    export.add_argument("--takeoff-height", type=_positive, default=TelloOptions().takeoff_height,
+                        metavar="M", help="where Tello's takeoff leaves it (default 0.8 m)")
+    export.add_argument("--cruise-height", type=_positive, metavar="M",
+                        help="height flown over a ground start or goal (default: take-off height)")
+    export.add_argument("--tello-max-speed", type=_count, default=100, metavar="CM_S",
+                        help="cap on Tello move speeds, 10..100 cm/s (default 100)")
+    export.add_argument("--force", action="store_true", help="replace existing files")
+    export.set_defaults(run=cmd_export)
 
     bench = sub.add_parser(
         "bench", help="fly many maps and seeds in parallel; CSV rows and a summary",

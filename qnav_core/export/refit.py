@@ -1,0 +1,61 @@
+"""Fewer pieces for the Crazyflie's memory: re-fit the minimum-snap trajectory through the
+path's corners with longer pieces, then fly the result in the simulation and judge it as a
+mission would (a re-fit that has not been flown is not exported)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..mission import judge
+from ..simulate import simulate
+from ..trajectory import Limits, Trajectory, TrajectoryError, TrajectoryOptions, build_trajectory
+from ..trajectory.yaw import YawProfile
+from ..vehicles import DEFAULT_VEHICLE, load_vehicle
+from ..world import World
+from .mission_files import ExportError, MissionFiles
+from .tello import drop_collinear
+
+MAX_LEGS_M = (2.0, 4.0, 8.0, 16.0, None)
+"""Longest piece tried, shortest first (None: one piece per straight leg of the path)."""
+
+
+def refit(files: MissionFiles, max_pieces: int) -> Trajectory:
+    """The smoothest trajectory of at most ``max_pieces`` pieces that still flies the mission."""
+    params = files.report.get("parameters", {})
+    corners = files.trajectory.waypoints[drop_collinear(files.trajectory.waypoints)]
+    if len(corners) - 1 > max_pieces:
+        raise ExportError(f"the path has {len(corners) - 1} straight legs, so even unsplit the"
+                          f" trajectory needs more than {max_pieces} pieces")
+    vehicle = load_vehicle(files.report.get("drone", params.get("drone", DEFAULT_VEHICLE)))
+    planning = World(files.map, float(files.report.get("planning_margin_m", files.margin)))
+    body = World(files.map, vehicle.half_size)
+    relaxed = ~planning.segments_free(corners[:-1], corners[1:])
+    limits = Limits(v_max=float(params.get("v_max", 2.0)), a_max=float(params.get("a_max", 4.0)))
+    for max_leg in MAX_LEGS_M:
+        options = TrajectoryOptions(limits=limits, yaw=params.get("yaw", "constant"),
+                                    max_leg=max_leg)
+        try:
+            trajectory = build_trajectory(corners, planning, options, relaxed_legs=relaxed,
+                                          relaxed_world=body)
+        except (TrajectoryError, ValueError, np.linalg.LinAlgError):
+            continue
+        if trajectory.n_segments <= max_pieces:
+            break
+    else:
+        raise ExportError(f"no collision-free re-fit with at most {max_pieces} pieces")
+    flight = simulate(trajectory, vehicle)
+    verdict = judge(files.world, body, flight, vehicle.half_size)
+    if verdict["collision"] or not flight.held:
+        raise ExportError(f"the re-fit with {trajectory.n_segments} pieces does not fly the mission"
+                          f" safely in simulation (min clearance {verdict['min_clearance_m']:.3f} m)")
+    return trajectory
+
+
+def yaw_at_knots(trajectory: Trajectory, choice: str) -> np.ndarray:
+    """Yaw (rad) at the knots: ``mission`` (the trajectory's own), ``follow`` (face along the
+    path) or a constant angle in degrees."""
+    if choice == "mission":
+        return trajectory.yaw_profile.values
+    if choice == "follow":
+        return YawProfile.follow(trajectory.knots, trajectory.waypoints).values
+    return np.full(len(trajectory.knots), np.radians(float(choice)))

@@ -1,0 +1,204 @@
+"""The path as a DJI Tello SDK 2.0 command script: ``command``, ``takeoff``, straight
+``go x y z speed`` moves, ``land``.
+
+Frame: a ``go`` move is relative, in centimetres, in the drone's own frame at that moment (x
+forward, y left, z up). The script never turns the drone, so when it starts on the floor below
+qnav's start *facing +x*, its frame is qnav's world frame shifted to the take-off point.
+
+Limits (Tello SDK 2.0 User Guide, ``go x y z speed``): each of x, y, z in -500..500, "x, y and z
+cannot be set between -20 and 20 simultaneously", speed 10..100 cm/s. Long moves are split into
+equal parts; a move under 20 cm on every axis is merged into its neighbour (its point skipped),
+and the straight move that replaces two is checked for collisions again.
+
+Take-off and landing, as the course does it: the Tello takes off from the floor below the start
+(to about ``takeoff_height``), climbs or descends to the start, flies the path and lands straight
+down from the goal. A start or goal on the floor (z at the boundary's bottom) means take-off or
+landing there, and the mission is planned at ``cruise_height`` above it (``lift_ground_points``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..world import World
+from .mission_files import ExportError
+
+TELLO_MAX_CM = 500
+TELLO_MIN_CM = 20
+TELLO_SPEED_CM_S = (10, 100)
+TAKEOFF_HEIGHT_M = 0.8
+"""Where ``takeoff`` leaves a Tello: about 0.8 m above the floor. The SDK guide does not say;
+this is the commonly measured height (it varies with the floor's texture and light), so the
+first move is planned from here and ``--takeoff-height`` changes it."""
+GROUND_TOLERANCE_M = 1e-6
+
+
+@dataclass(frozen=True)
+class TelloOptions:
+    takeoff_height: float = TAKEOFF_HEIGHT_M
+    cruise_height: float | None = None
+    """Height above the floor (m) at which a ground start or goal is planned; None: the take-off
+    height (so the first move need not climb)."""
+    max_speed_cm_s: int = TELLO_SPEED_CM_S[1]
+
+
+@dataclass(frozen=True)
+class TelloMove:
+    dx: int
+    dy: int
+    dz: int
+    speed: int
+    """cm/s"""
+
+    def command(self) -> str:
+        return f"go {self.dx} {self.dy} {self.dz} {self.speed}"
+
+
+def drop_collinear(points: np.ndarray, tol: float = 1e-6) -> np.ndarray:
+    """Indices of the points that are corners (or ends) of the polyline."""
+    keep = [0]
+    for i in range(1, len(points) - 1):
+        a, b, c = points[keep[-1]], points[i], points[i + 1]
+        ac = c - a
+        length = float(np.linalg.norm(ac))
+        t = float(np.dot(b - a, ac)) / length**2 if length > 0 else 0.0
+        if length == 0 or not 0.0 <= t <= 1.0 or np.linalg.norm(a + t * ac - b) > tol:
+            keep.append(i)
+    keep.append(len(points) - 1)
+    return np.array(keep)
+
+
+def _tiny(d: np.ndarray) -> bool:
+    return bool(np.all(np.abs(d) <= TELLO_MIN_CM))
+
+
+def tello_route(waypoints: np.ndarray, knots: np.ndarray, world: World,
+                options: TelloOptions) -> tuple[np.ndarray, np.ndarray]:
+    """The points the Tello flies to, in metres (world frame): the take-off point above the
+    start's floor (unless that is within a go's 20 cm of the start: then the start itself),
+    then the path's corners; and the trajectory's time at each (NaN at take-off)."""
+    zmin = float(world.map.boundary[2])
+    corners = drop_collinear(waypoints)
+    start = waypoints[0]
+    times = np.asarray(knots, dtype=float)[corners]
+    if abs(start[2] - (zmin + options.takeoff_height)) * 100.0 <= TELLO_MIN_CM:
+        return waypoints[corners], times  # take-off leaves it at the start, as near as a go can
+    takeoff = np.array([start[0], start[1], zmin + options.takeoff_height])
+    return np.vstack([takeoff, waypoints[corners]]), np.r_[np.nan, times]
+
+
+def lift_ground_points(start, goal, boundary, options: TelloOptions) -> tuple:
+    """A start or goal on the floor (z at the boundary's bottom) means take-off or landing
+    there: the mission is planned at the cruise height above it instead."""
+    zmin = float(boundary[2])
+    cruise = options.takeoff_height if options.cruise_height is None else options.cruise_height
+    lifted = []
+    for point in (start, goal):
+        if point is not None and point[2] <= zmin + GROUND_TOLERANCE_M:
+            point = np.array([point[0], point[1], zmin + cruise])
+        lifted.append(point)
+    return tuple(lifted)
+
+
+def tello_moves(waypoints: np.ndarray, knots: np.ndarray, world: World, body: World,
+                options: TelloOptions | None = None) -> tuple[list[TelloMove], np.ndarray]:
+    """The ``go`` moves, and the points they reach (metres, world frame, after rounding).
+
+    Every straight move is checked against ``world`` (the judged inflation), except a first move
+    from a take-off point inside the margin and the descent to land, which pass through the
+    floor's margin and are checked against ``body`` (the drone's own size)."""
+    options = options or TelloOptions()
+    route, times = tello_route(np.asarray(waypoints, float), knots, world, options)
+    origin = route[0]
+    cm = np.rint((route - origin) * 100.0).astype(int)
+    # Merge moves under 20 cm on every axis: skip the point (the last one: skip the one before).
+    kept = [0]
+    for k in range(1, len(cm)):
+        if _tiny(cm[k] - cm[kept[-1]]):
+            if k < len(cm) - 1:
+                continue
+            while len(kept) > 1 and _tiny(cm[k] - cm[kept[-1]]):
+                kept.pop()
+            if _tiny(cm[k] - cm[kept[-1]]):
+                raise ExportError("the whole flight moves under 20 cm on every axis: a Tello"
+                                  " cannot fly it (the SDK refuses such a go)")
+        kept.append(k)
+    reached = origin + cm[kept] / 100.0
+    lengths = np.linalg.norm(np.diff(route, axis=0), axis=1)
+    duration = float(np.nanmax(times) - np.nanmin(times)) if np.isfinite(times).sum() >= 2 else 0.0
+    mean_speed = float(lengths.sum()) / duration if duration > 0 else 0.5
+    moves = []
+    for leg, (a, b) in enumerate(zip(kept[:-1], kept[1:])):
+        # The first move may start inside the floor's margin (a low take-off): then the drone's
+        # own size is what must clear.
+        start_free = bool(world.points_free(reached[leg : leg + 1])[0])
+        check = world if leg > 0 or start_free else body
+        if not check.segments_free(reached[leg : leg + 1], reached[leg + 1 : leg + 2])[0]:
+            raise ExportError(f"the straight move from {_fmt(reached[leg])} to"
+                              f" {_fmt(reached[leg + 1])} m would touch an obstacle's margin"
+                              " (after merging a move under 20 cm): no safe Tello script")
+        span = times[b] - times[a]
+        speed = (np.linalg.norm(route[b] - route[a]) / span if np.isfinite(span) and span > 0
+                 else mean_speed)
+        speed_cm = int(np.clip(round(speed * 100.0), TELLO_SPEED_CM_S[0],
+                               min(options.max_speed_cm_s, TELLO_SPEED_CM_S[1])))
+        delta = cm[b] - cm[a]
+        parts = max(1, math.ceil(np.abs(delta).max() / TELLO_MAX_CM))
+        marks = np.rint(np.outer(np.arange(parts + 1), delta) / parts).astype(int)
+        for d in np.diff(marks, axis=0):
+            moves.append(TelloMove(int(d[0]), int(d[1]), int(d[2]), speed_cm))
+    # Down to just above the floor, as far as the body's own free space reaches.
+    floor = world.map.boundary[2] + body.margin + 1e-3
+    landing = np.array([reached[-1], [*reached[-1][:2], floor]])
+    if not body.segments_free(landing[:1], landing[1:])[0]:
+        raise ExportError(f"landing straight down from {_fmt(reached[-1])} m would touch an"
+                          " obstacle")
+    for move in moves:
+        validate(move)
+    return moves, reached
+
+
+def validate(move: TelloMove) -> None:
+    """Raise ExportError unless the SDK accepts the move."""
+    d = (move.dx, move.dy, move.dz)
+    if max(abs(v) for v in d) > TELLO_MAX_CM:
+        raise ExportError(f"{move.command()}: x, y, z must be within -500..500 cm")
+    if _tiny(np.array(d)):
+        raise ExportError(f"{move.command()}: x, y, z must not all be within -20..20 cm")
+    if not TELLO_SPEED_CM_S[0] <= move.speed <= TELLO_SPEED_CM_S[1]:
+        raise ExportError(f"{move.command()}: speed must be within 10..100 cm/s")
+
+
+def _fmt(p) -> str:
+    return "(" + ", ".join(f"{v:.2f}" for v in p) + ")"
+
+
+def tello_script(moves: list[TelloMove], reached: np.ndarray, source: str,
+                 options: TelloOptions | None = None) -> str:
+    """The command script, with comments (lines starting with #) saying the frame and setup."""
+    options = options or TelloOptions()
+    takeoff = reached[0]
+    length = sum(math.hypot(m.dx, m.dy, m.dz) for m in moves) / 100.0
+    seconds = sum(math.hypot(m.dx, m.dy, m.dz) / m.speed for m in moves)
+    lines = [
+        f"# qnav: DJI Tello SDK 2.0 command script for {source}",
+        "# Send each line that does not start with # to the Tello (UDP 192.168.10.1:8889), one at a",
+        "# time, waiting for its 'ok'.",
+        "# Setup: put the Tello on the floor below the start, at world (x, y) ="
+        f" ({takeoff[0]:.2f}, {takeoff[1]:.2f}) m, FACING +x. The script never turns it.",
+        "# Frame: 'go x y z speed' moves are relative, in cm, in the drone's frame (x forward, y"
+        " left, z up),",
+        "# which is qnav's world frame (z up) shifted to the take-off point, while it faces +x.",
+        f"# Take-off to about {options.takeoff_height:.2f} m above the floor (the SDK does not fix"
+        " it); the moves start from there at world"
+        f" ({takeoff[0]:.2f}, {takeoff[1]:.2f}, {takeoff[2]:.2f}) m.",
+        f"# {len(moves)} moves, {length:.2f} m, about {seconds:.0f} s, then land straight down.",
+        "command",
+        "takeoff",
+        *(m.command() for m in moves),
+        "land",
+    ]
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,226 @@
+"""Exports to real drones, checked by independent readers written here: a Horner evaluator of
+the Crazyswarm CSV's 33 columns, and a replay of the Tello script's relative moves."""
+
+from __future__ import annotations
+
+import csv
+import math
+
+import numpy as np
+import pytest
+
+from qnav_core.cli import main
+from qnav_core.export import ExportError, TelloOptions, tello_moves
+from qnav_core.maps import Map
+from qnav_core.mission import MissionOptions, run_mission
+from qnav_core.report import write_outputs
+from qnav_core.resources import maps_dir
+from qnav_core.world import World
+
+ORIGIN = (2.0, -1.0, 0.5)
+
+
+@pytest.fixture(scope="module")
+def flown(tmp_path_factory):
+    """A window mission with yaw following the path (so the yaw polynomials are not trivial)."""
+    mission = run_mission(maps_dir() / "window.txt",
+                          MissionOptions(iterations=300, time_budget=None, yaw="follow"))
+    assert mission.status == "success"
+    folder = tmp_path_factory.mktemp("window")
+    write_outputs(mission, folder, plots=False)
+    return mission, folder
+
+
+def read_csv(path):
+    """Header and rows, with the csv module (not qnav's writer)."""
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f))
+    return rows[0], np.array(rows[1:], dtype=float)
+
+
+def horner(c, tau):
+    out = np.zeros_like(tau)
+    for k in range(7, -1, -1):
+        out = out * tau + c[k]
+    return out
+
+
+def evaluate_csv(rows, t):
+    """x, y, z, yaw at times t from the CSV alone: find the piece, Horner on its columns."""
+    ends = np.cumsum(rows[:, 0])
+    piece = np.minimum(np.searchsorted(ends, t, side="right"), len(rows) - 1)
+    tau = t - (ends[piece] - rows[piece, 0])
+    out = np.empty((len(t), 4))
+    for axis in range(4):
+        for i in range(len(t)):
+            out[i, axis] = horner(rows[piece[i], 1 + 8 * axis : 9 + 8 * axis], tau[i])
+    return out
+
+
+def test_crazyflie_csv_reproduces_the_trajectory(flown, tmp_path, capsys):
+    mission, folder = flown
+    out = tmp_path / "traj.csv"
+    assert main([
+        "export", str(folder), "--crazyflie", str(out), "--frame-origin", *map(str, ORIGIN),
+    ]) == 0
+    header, rows = read_csv(out)
+    assert header == ["Duration"] + [f"{a}^{k}" for a in ("x", "y", "z", "yaw") for k in range(8)]
+    assert rows.shape == (mission.trajectory.n_segments, 33)
+    traj = mission.trajectory
+    assert rows[:, 0].sum() == pytest.approx(traj.duration, abs=1e-9)
+    t = np.linspace(0.0, traj.duration, 1000)
+    got = evaluate_csv(rows, t)
+    want = traj.evaluate(t)
+    assert np.abs(got[:, :3] - (want.pos - ORIGIN)).max() < 1e-3  # at most 1 mm
+    assert np.abs(got[:, :3] - (want.pos - ORIGIN)).max() < 1e-9  # (the same polynomials)
+    assert np.abs(want.yaw).max() > 0.1  # the yaw really turns
+    assert np.abs(got[:, 3] - want.yaw).max() < 1e-9
+    assert f"{len(rows)} pieces" in capsys.readouterr().err
+
+
+def test_constant_yaw_and_refusing_to_overwrite(flown, tmp_path, capsys):
+    _, folder = flown
+    out = tmp_path / "traj.csv"
+    out.write_text("mine\n")
+    assert main(["export", str(folder), "--crazyflie", str(out), "--yaw", "90"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "exists; pass --force" in err[0]
+    assert out.read_text() == "mine\n"  # untouched
+    assert main(["export", str(folder), "--crazyflie", str(out), "--yaw", "90", "--force"]) == 0
+    _, rows = read_csv(out)
+    assert np.allclose(rows[:, 25], math.pi / 2) and np.allclose(rows[:, 26:], 0.0)
+
+
+def test_too_many_pieces_warns_and_refit_fits(flown, tmp_path, capsys):
+    mission, folder = flown
+    pieces = mission.trajectory.n_segments
+    limit = pieces - 3
+    out = tmp_path / "long.csv"
+    assert main(["export", str(folder), "--crazyflie", str(out), "--max-pieces", str(limit)]) == 0
+    err = capsys.readouterr().err
+    assert "warning" in err and "--refit" in err and "31" in err
+    assert len(read_csv(out)[1]) == pieces  # written as it is, with the warning
+    fitted = tmp_path / "fitted.csv"
+    assert main(["export", str(folder), "--crazyflie", str(fitted), "--max-pieces", str(limit),
+                 "--refit"]) == 0
+    assert "re-fitted" in capsys.readouterr().err
+    _, rows = read_csv(fitted)
+    assert len(rows) <= limit
+    ends = evaluate_csv(rows, np.array([0.0, rows[:, 0].sum()]))[:, :3]
+    assert np.allclose(ends, [mission.map.start, mission.map.goal], atol=1e-9)
+
+
+def replay(script: str):
+    """The commands, and the points the Tello reaches, from the take-off point at 0."""
+    commands = [line for line in script.splitlines() if line and not line.startswith("#")]
+    assert commands[:2] == ["command", "takeoff"] and commands[-1] == "land"
+    moves = []
+    for line in commands[2:-1]:
+        word, *numbers = line.split()
+        assert word == "go" and len(numbers) == 4
+        x, y, z, speed = (int(v) for v in numbers)
+        assert all(-500 <= v <= 500 for v in (x, y, z))
+        assert not all(-20 <= v <= 20 for v in (x, y, z))
+        assert 10 <= speed <= 100
+        moves.append((x, y, z))
+    return np.cumsum(np.array(moves, dtype=float), axis=0) / 100.0
+
+
+def corners_of(points, tol=1e-6):
+    """The polyline's corners: drop every point on the straight line of its neighbours."""
+    out = [points[0]]
+    for i in range(1, len(points) - 1):
+        a, b, c = out[-1], points[i], points[i + 1]
+        if np.linalg.norm(np.cross(b - a, c - a)) > tol * max(np.linalg.norm(c - a), 1e-12):
+            out.append(b)
+    return np.array(out + [points[-1]])
+
+
+def distance_to_polyline(p, poly):
+    best = np.inf
+    for a, b in zip(poly[:-1], poly[1:]):
+        t = np.clip(np.dot(p - a, b - a) / max(np.dot(b - a, b - a), 1e-18), 0, 1)
+        best = min(best, np.linalg.norm(a + t * (b - a) - p))
+    return best
+
+
+def test_tello_script_replays_the_shortcut_path(flown, tmp_path):
+    mission, folder = flown
+    out = tmp_path / "tello.txt"
+    assert main(["export", str(folder), "--tello", str(out), "--takeoff-height", "0.8"]) == 0
+    script = out.read_text()
+    assert "FACING +x" in script and "frame" in script.lower()
+    start = mission.map.start
+    assert abs(start[2] - 0.8) <= 0.2  # take-off leaves the Tello within a go's 20 cm of it
+    visited = start + replay(script)  # so the moves start at the start
+    path = corners_of(mission.trajectory.waypoints)
+    rounding = math.sqrt(3) * 0.005 + 1e-9  # each axis rounded to the centimetre
+    # Every point reached lies on the path; every corner (after the start) is reached.
+    assert max(distance_to_polyline(p, path) for p in visited) <= rounding
+    for corner in path[1:]:
+        assert np.linalg.norm(visited - corner, axis=1).min() <= rounding
+    assert np.linalg.norm(visited[-1] - mission.map.goal) <= rounding
+
+
+def hook_world():
+    """A block whose inflated face (x = 5.1) lies between a corner and the line that skips it."""
+    m = Map(np.array([0, 0, 0, 10, 10, 3.0]), np.array([[3.0, 2.0, 0.0, 4.85, 4.0, 3.0]]),
+            np.array([[128.0, 128.0, 128.0]]))
+    return World(m, 0.25), World(m, 0.07)
+
+
+def test_tiny_tello_moves_are_merged_never_emitted():
+    world, body = hook_world()
+    waypoints = np.array([[1, 1, 1], [4.0, 1, 1], [4.1, 1.1, 1.05], [8, 1.1, 1]])
+    moves, reached = tello_moves(waypoints, np.arange(4.0), world, body, TelloOptions(1.0))
+    for move in moves:
+        assert max(abs(move.dx), abs(move.dy), abs(move.dz)) > 20
+    assert not np.any(np.linalg.norm(reached - [4.1, 1.1, 1.05], axis=1) < 0.01)  # skipped
+
+
+def test_a_merge_that_would_cut_into_a_margin_is_refused():
+    world, body = hook_world()
+    # B -> C is under 20 cm; skipping C, the straight move B -> D grazes the block's margin.
+    waypoints = np.array([[1, 1, 1], [5.0, 1, 1], [5.15, 1.15, 1], [5.15, 5, 1]])
+    assert world.segments_free(waypoints[:-1], waypoints[1:]).all()
+    with pytest.raises(ExportError, match="would touch an obstacle's margin"):
+        tello_moves(waypoints, np.arange(4.0), world, body, TelloOptions(1.0))
+
+
+def test_ground_start_and_goal_mean_take_off_and_landing(tmp_path):
+    out = tmp_path / "tello.txt"
+    assert main(["export", str(maps_dir() / "window.txt"), "--start", "1", "2", "0", "--goal",
+                 "9", "2", "0", "--iterations", "300", "--tello", str(out),
+                 "--cruise-height", "1.2", "--takeoff-height", "0.8"]) == 0
+    visited = np.array([1.0, 2.0, 0.8]) + replay(out.read_text())
+    assert np.allclose(visited[0], [1, 2, 1.2], atol=0.01)  # climbs from take-off to cruise
+    assert np.allclose(visited[-1], [9, 2, 1.2], atol=0.01)  # then lands straight down
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (["NOWHERE", "--tello", "OUT"], "no such mission folder or map"),
+    (["EMPTY", "--tello", "OUT"], "missing"),
+    (["FLOWN"], "nothing to export"),
+    (["FLOWN", "--tello", "OUT", "--tello-max-speed", "150"], "10..100"),
+])
+def test_export_errors_are_one_line(flown, tmp_path, capsys, args, message):
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    subs = {"NOWHERE": str(tmp_path / "nowhere"), "EMPTY": str(empty), "FLOWN": str(flown[1]),
+            "OUT": str(tmp_path / "out.txt")}
+    assert main(["export", *[subs.get(a, a) for a in args]]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0] and err[0].startswith("qnav export: error:")
+    assert not (tmp_path / "out.txt").exists()
+
+
+def test_tello_speeds_follow_the_trajectory_capped():
+    world, body = hook_world()
+    waypoints = np.array([[1.0, 1, 1], [1, 1.5, 1], [1.0, 1.5, 2.5], [9, 1.5, 2.5]])
+    knots = np.array([0.0, 1.0, 6.0, 86.0])  # legs at 0.5, 0.3 and 0.1 m/s
+    moves, _ = tello_moves(waypoints, knots, world, body, TelloOptions(1.0, max_speed_cm_s=40))
+    # 50 cm/s capped to 40; 30; 10; the 8 m leg split in two parts of 400 cm.
+    assert [(m.dx, m.dy, m.dz, m.speed) for m in moves] == [
+        (0, 50, 0, 40), (0, 0, 150, 30), (400, 0, 0, 10), (400, 0, 0, 10)]
+    slow = np.array([0.0, 100.0, 200.0, 300.0])  # 0.005 m/s: raised to the SDK's 10 cm/s
+    assert {m.speed for m in tello_moves(waypoints, slow, world, body, TelloOptions(1.0))[0]} == {10}
