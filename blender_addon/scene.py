@@ -15,6 +15,8 @@ import bpy
 import numpy as np
 from mathutils import Vector
 
+from qnav_core.geometry import polyline_corners
+
 from .compat import new_fcurve
 
 COLLECTION = "qnav"
@@ -28,6 +30,10 @@ SPEED_BINS = 8
 """The trajectory is coloured by speed in this many bins, blue (slow) to red (fast)."""
 ROTOR_VISUAL_SPEED = 25.0
 """rad/s of the drawn rotors: the real 2,000 rad/s would alias to stillness at 30 fps."""
+DRONE_DRAWN_SIZE_M = 0.25
+"""The drawn drone's span on small maps (about a Tello's 0.1 m frame with its props, made
+visible); on maps over 15 m across it grows with the map, doubled, so that it still shows in a
+whole-map view (0.48 m on the 30 m forest)."""
 REFERENCE_EXTENT_M = 30.0
 """Lines, spheres and the drone are drawn at sizes chosen for a map this big (the forest's
 diagonal), scaled with the map's diagonal so that they stay visible in a render of any map."""
@@ -238,13 +244,16 @@ def _sphere_mesh(name: str, radius: float) -> bpy.types.Mesh:
 
 
 def build_path(scene, data: dict) -> dict:
-    """The planned (shortcut) path in red, its waypoints as green spheres."""
+    """The planned (shortcut) path in red, its corners as green spheres."""
     part = collection(scene, "path")
     waypoints = np.asarray(data["waypoints"], dtype=float).reshape(-1, 3)
     scale = drawing_scale(data["boundary"])
     _poly_curve("qnav path", part, [waypoints], 0.03 * scale,
                 [_material("path", (0.9, 0.05, 0.05, 1))])
     sphere = _sphere_mesh("qnav waypoint", 0.1 * scale)
+    # Spheres at the path's corners only: the trajectory's extra waypoints on straight legs
+    # (split long legs, repairs) would bead the line.
+    waypoints = waypoints[polyline_corners(waypoints)]
     sphere.materials.append(_material("waypoint", (0.1, 0.8, 0.1, 1.0)))
     for i, p in enumerate(waypoints):
         obj = bpy.data.objects.new(f"qnav waypoint {i}", sphere)
@@ -327,10 +336,10 @@ def build_drone(scene, data: dict, size: float | None = None, fps: int = FPS,
                 speed: float = 1.0) -> bpy.types.Object:
     """The drone animated along the flown states (bulk keyframes at ``fps``, ``speed`` x real
     pace), rotors spinning, and its flown path as a trail. Sets the scene's frame range and fps.
-    ``size`` (m, default 0.25 scaled with the map) is the drawn size, not the vehicle's."""
+    ``size`` (m, default ``DRONE_DRAWN_SIZE_M`` grown with the map) is the drawn size only."""
     part = collection(scene, "drone")
     scale = drawing_scale(data["boundary"])
-    size = 0.25 * max(scale, 1.0) if size is None else size
+    size = DRONE_DRAWN_SIZE_M * max(1.0, 2.0 * scale) if size is None else size
     t = np.asarray(data["t"], dtype=float)
     pos = np.asarray(data["pos"], dtype=float)
     quat = np.asarray(data["quat"], dtype=float)

@@ -75,3 +75,18 @@ def segment_hits_box(p0, p1, lo, hi) -> bool:
         if enter > leave:
             return False
     return True
+
+
+def polyline_corners(points: np.ndarray, tol: float = 1e-6) -> np.ndarray:
+    """Indices of a polyline's corners and ends: the points not on the straight line (within
+    ``tol`` metres) between the last corner and the next point."""
+    keep = [0]
+    for i in range(1, len(points) - 1):
+        a, b, c = points[keep[-1]], points[i], points[i + 1]
+        ac = c - a
+        length = float(np.linalg.norm(ac))
+        t = float(np.dot(b - a, ac)) / length**2 if length > 0 else 0.0
+        if length == 0 or not 0.0 <= t <= 1.0 or np.linalg.norm(a + t * ac - b) > tol:
+            keep.append(i)
+    keep.append(len(points) - 1)
+    return np.array(keep)

@@ -180,7 +180,8 @@ def render(args: argparse.Namespace) -> int:
             progress=lambda i, n, what: log(f"video frame {clock.line(i, n)} ({what})")))
     for path in written:
         print(path, flush=True)
-    log(f"wrote {len(written)} file(s) to {out}")
+    log(f"wrote {len(written)} file(s) to {out}"
+        + (f"; the mission ended in {outcome.split(':')[0]} (exit {code})" if code else ""))
     return code
 
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..geometry import polyline_corners
 from ..mission import judge
 from ..simulate import simulate
 from ..trajectory import Limits, Trajectory, TrajectoryError, TrajectoryOptions, build_trajectory
@@ -13,7 +14,6 @@ from ..trajectory.yaw import YawProfile
 from ..vehicles import DEFAULT_VEHICLE, load_vehicle
 from ..world import World
 from .mission_files import ExportError, MissionFiles
-from .tello import drop_collinear
 
 MAX_LEGS_M = (2.0, 4.0, 8.0, 16.0, None)
 """Longest piece tried, shortest first (None: one piece per straight leg of the path)."""
@@ -22,7 +22,7 @@ MAX_LEGS_M = (2.0, 4.0, 8.0, 16.0, None)
 def refit(files: MissionFiles, max_pieces: int) -> Trajectory:
     """The smoothest trajectory of at most ``max_pieces`` pieces that still flies the mission."""
     params = files.report.get("parameters", {})
-    corners = files.trajectory.waypoints[drop_collinear(files.trajectory.waypoints)]
+    corners = files.trajectory.waypoints[polyline_corners(files.trajectory.waypoints)]
     if len(corners) - 1 > max_pieces:
         raise ExportError(f"the path has {len(corners) - 1} straight legs, so even unsplit the"
                           f" trajectory needs more than {max_pieces} pieces")

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..geometry import polyline_corners
 from ..world import World
 from .mission_files import ExportError
 
@@ -57,20 +58,6 @@ class TelloMove:
         return f"go {self.dx} {self.dy} {self.dz} {self.speed}"
 
 
-def drop_collinear(points: np.ndarray, tol: float = 1e-6) -> np.ndarray:
-    """Indices of the points that are corners (or ends) of the polyline."""
-    keep = [0]
-    for i in range(1, len(points) - 1):
-        a, b, c = points[keep[-1]], points[i], points[i + 1]
-        ac = c - a
-        length = float(np.linalg.norm(ac))
-        t = float(np.dot(b - a, ac)) / length**2 if length > 0 else 0.0
-        if length == 0 or not 0.0 <= t <= 1.0 or np.linalg.norm(a + t * ac - b) > tol:
-            keep.append(i)
-    keep.append(len(points) - 1)
-    return np.array(keep)
-
-
 def _tiny(d: np.ndarray) -> bool:
     return bool(np.all(np.abs(d) <= TELLO_MIN_CM))
 
@@ -81,7 +68,7 @@ def tello_route(waypoints: np.ndarray, knots: np.ndarray, world: World,
     start's floor (unless that is within a go's 20 cm of the start: then the start itself),
     then the path's corners; and the trajectory's time at each (NaN at take-off)."""
     zmin = float(world.map.boundary[2])
-    corners = drop_collinear(waypoints)
+    corners = polyline_corners(waypoints)
     start = waypoints[0]
     times = np.asarray(knots, dtype=float)[corners]
     if abs(start[2] - (zmin + options.takeoff_height)) * 100.0 <= TELLO_MIN_CM:

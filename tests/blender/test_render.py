@@ -20,7 +20,7 @@ ROOT = Path(__file__).resolve().parents[2]
 SCRIPT = ROOT / "scripts" / "render_mission.py"
 BATCH = ROOT / "scripts" / "render_batch.py"
 WINDOW = ROOT / "maps" / "window.txt"
-SIZE = (160, 96)
+SIZE = (320, 192)
 MISSION = ["--iterations", "300", "--resolution", f"{SIZE[0]}x{SIZE[1]}"]
 
 
@@ -111,7 +111,7 @@ def test_short_render_writes_stills_and_a_playable_video(mode, tmp_path):
     video = decode(mp4).astype(int)
     assert len(video) == count and video.std() > 5
     # The drone moves: frames differ, but only in a small region (the drone and its trail).
-    changed = (np.abs(video[-1] - video[0]).max(axis=2) > 40)
+    changed = np.abs(video[-1] - video[0]).max(axis=2) > 25
     assert 0 < changed.mean() < 0.05
     assert json.loads((out / "report.json").read_text())["status"] == "success"
 
@@ -129,6 +129,19 @@ def test_chase_camera_cycles_and_from_npz(tmp_path):
     info = probe(again / "flight_chase.mp4")
     assert (info["width"], info["height"], int(info["nb_read_frames"])) == (96, 64, 4)
     assert decode(again / "flight_chase.mp4").std() > 5  # Cycles lit something
+
+
+def test_a_failed_mission_renders_what_it_has(tmp_path):
+    sealed = tmp_path / "sealed.txt"  # the goal inside a closed room: no path
+    sealed.write_text("boundary 0 0 0 10 10 3\nblock 6 6 0 9 6.2 3\nblock 6 8.8 0 9 9 3\n"
+                      "block 6 6 0 6.2 9 3\nblock 8.8 6 0 9 9 3\nstart 1 1 1\ngoal 7.5 7.5 1.5\n")
+    out = tmp_path / "out"
+    done = run_module(str(sealed), "--iterations", "200", "--resolution", "64x48", "--out", str(out))
+    assert done.returncode == 3  # qnav fly's code for no path
+    assert sorted(p.name for p in out.glob("*.png")) == [
+        "1_inflated_oblique.png", "1_inflated_top.png", "2_tree_oblique.png", "2_tree_top.png"]
+    assert not list(out.glob("*.mp4"))
+    assert "ended in no_path (exit 3)" in done.stderr.splitlines()[-1]
 
 
 BAD_INPUTS = {
