@@ -549,7 +549,7 @@ def build_scene(scene, data: dict, *, tree: bool = True, inflated: bool = True,
     if tree and "tree_nodes" in data:
         splines = build_tree(scene, data).data.splines
         built["tree_edges"] = sum(len(spline.points) - 1 for spline in splines)
-    if "waypoints" in data:
+    if len(data.get("waypoints", ())) >= 2:
         built.update(build_path(scene, data))
     if "pos_des" in data:
         build_trajectory(scene, data)

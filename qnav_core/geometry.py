@@ -80,6 +80,8 @@ def segment_hits_box(p0, p1, lo, hi) -> bool:
 def polyline_corners(points: np.ndarray, tol: float = 1e-6) -> np.ndarray:
     """Indices of a polyline's corners and ends: the points not on the straight line (within
     ``tol`` metres) between the last corner and the next point."""
+    if len(points) <= 2:
+        return np.arange(len(points))
     keep = [0]
     for i in range(1, len(points) - 1):
         a, b, c = points[keep[-1]], points[i], points[i + 1]

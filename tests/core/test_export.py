@@ -224,3 +224,20 @@ def test_tello_speeds_follow_the_trajectory_capped():
         (0, 50, 0, 40), (0, 0, 150, 30), (400, 0, 0, 10), (400, 0, 0, 10)]
     slow = np.array([0.0, 100.0, 200.0, 300.0])  # 0.005 m/s: raised to the SDK's 10 cm/s
     assert {m.speed for m in tello_moves(waypoints, slow, world, body, TelloOptions(1.0))[0]} == {10}
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_polyline_corners_against_cross_products(seed):
+    from qnav_core.geometry import polyline_corners
+
+    rng = np.random.default_rng(seed)
+    corners = rng.uniform(0, 10, (6, 3))
+    points = [corners[0]]
+    for a, b in zip(corners[:-1], corners[1:]):  # each leg cut at random fractions
+        for t in np.sort(rng.uniform(0, 1, int(rng.integers(0, 4)))):
+            points.append(a + t * (b - a))
+        points.append(b)
+    points = np.array(points)
+    assert np.allclose(points[polyline_corners(points)], corners_of(points))
+    assert np.allclose(points[polyline_corners(points)], corners)
+    assert len(polyline_corners(points[:1])) == 1 and len(polyline_corners(points[:0])) == 0
