@@ -38,7 +38,7 @@ from .export import (  # noqa: E402
     write_crazyflie_csv,
 )
 from .export.refit import refit, yaw_at_knots  # noqa: E402
-from .export.tello import lift_ground_points  # noqa: E402
+from .export.tello import lift_ground_points, surface_below  # noqa: E402
 from .maps import MapError, read_map  # noqa: E402
 from .mission import MissionOptions, run_mission  # noqa: E402
 from .planning import PLANNERS, PlannerOptions, PlanningError, plan, plan_auto_margin  # noqa: E402
@@ -346,7 +346,9 @@ def cmd_export(args: argparse.Namespace) -> int:
             body = World(files.map, load_vehicle(files.report.get("drone", DEFAULT_VEHICLE)).half_size)
             moves, reached = tello_moves(files.trajectory.waypoints, files.trajectory.knots,
                                          files.world, body, options)
-            outputs.append((Path(args.tello), tello_script(moves, reached, files.source, options)))
+            surfaces = (surface_below(files.map, reached[0]), surface_below(files.map, reached[-1]))
+            outputs.append((Path(args.tello), tello_script(moves, reached, files.source, options,
+                                                            surfaces)))
     except ExportError as err:
         raise CommandError(str(err)) from None
     for path, content in outputs:  # everything validated: now write
@@ -356,8 +358,11 @@ def cmd_export(args: argparse.Namespace) -> int:
                   file=sys.stderr)
         else:
             write_crazyflie_csv(path, content)
+            first = content[0, [1, 9, 17]]
             print(f"qnav export: {path}: {len(content)} pieces, {content[:, 0].sum():.2f} s,"
-                  f" origin {format_point(args.frame_origin)}", file=sys.stderr)
+                  f" origin {format_point(args.frame_origin)}; it starts at"
+                  f" {format_point(first)} m in the room (go there before startTrajectory)",
+                  file=sys.stderr)
             if len(content) > args.max_pieces:
                 print(f"qnav export: warning: {len(content)} pieces, but the Crazyflie's trajectory"
                       f" memory holds {FIRMWARE_MAX_PIECES} (4096 bytes, 132 a piece): upload"

@@ -4,6 +4,8 @@ mission would (a re-fit that has not been flown is not exported)."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ..geometry import polyline_corners
@@ -15,8 +17,9 @@ from ..vehicles import DEFAULT_VEHICLE, load_vehicle
 from ..world import World
 from .mission_files import ExportError, MissionFiles
 
-MAX_LEGS_M = (2.0, 4.0, 8.0, 16.0, None)
-"""Longest piece tried, shortest first (None: one piece per straight leg of the path)."""
+LEG_GROWTH = 1.25
+"""Longest piece tried: from the mission's 1 m up by this factor until one piece per straight
+leg; the first that fits keeps the most pieces, so the least time is lost."""
 
 
 def refit(files: MissionFiles, max_pieces: int) -> Trajectory:
@@ -31,7 +34,9 @@ def refit(files: MissionFiles, max_pieces: int) -> Trajectory:
     body = World(files.map, vehicle.half_size)
     relaxed = ~planning.segments_free(corners[:-1], corners[1:])
     limits = Limits(v_max=float(params.get("v_max", 2.0)), a_max=float(params.get("a_max", 4.0)))
-    for max_leg in MAX_LEGS_M:
+    longest = float(np.linalg.norm(np.diff(corners, axis=0), axis=1).max())
+    ladder = [LEG_GROWTH**k for k in range(1, 1 + math.ceil(math.log(max(longest, 1.0), LEG_GROWTH)))]
+    for max_leg in [*ladder, None]:
         options = TrajectoryOptions(limits=limits, yaw=params.get("yaw", "constant"),
                                     max_leg=max_leg)
         try:

@@ -10,9 +10,10 @@ cannot be set between -20 and 20 simultaneously", speed 10..100 cm/s. Long moves
 equal parts; a move under 20 cm on every axis is merged into its neighbour (its point skipped),
 and the straight move that replaces two is checked for collisions again.
 
-Take-off and landing, as the course does it: the Tello takes off from the floor below the start
-(to about ``takeoff_height``), climbs or descends to the start, flies the path and lands straight
-down from the goal. A start or goal on the floor (z at the boundary's bottom) means take-off or
+Take-off and landing, as the course does it: the Tello takes off from the surface below the start
+(the floor, or a block's top: a storey's floor) to about ``takeoff_height`` above it, climbs or
+descends to the start, flies the path and lands straight down from the goal onto the surface
+below it. A start or goal on the floor (z at the boundary's bottom) means take-off or
 landing there, and the mission is planned at ``cruise_height`` above it (``lift_ground_points``).
 """
 
@@ -62,14 +63,23 @@ def _tiny(d: np.ndarray) -> bool:
     return bool(np.all(np.abs(d) <= TELLO_MIN_CM))
 
 
+def surface_below(map_, point) -> float:
+    """Height of what a Tello would stand on below ``point``: the top of the highest block
+    under it (a storey's floor, a table), else the boundary's floor."""
+    blocks = np.asarray(map_.blocks, dtype=float).reshape(-1, 6)
+    under = ((blocks[:, 0] <= point[0]) & (point[0] <= blocks[:, 3])
+             & (blocks[:, 1] <= point[1]) & (point[1] <= blocks[:, 4]) & (blocks[:, 5] <= point[2]))
+    return float(max(blocks[under, 5].max(initial=-np.inf), map_.boundary[2]))
+
+
 def tello_route(waypoints: np.ndarray, knots: np.ndarray, world: World,
                 options: TelloOptions) -> tuple[np.ndarray, np.ndarray]:
     """The points the Tello flies to, in metres (world frame): the take-off point above the
-    start's floor (unless that is within a go's 20 cm of the start: then the start itself),
+    surface below the start (unless that is within a go's 20 cm of the start: then the start itself),
     then the path's corners; and the trajectory's time at each (NaN at take-off)."""
-    zmin = float(world.map.boundary[2])
     corners = polyline_corners(waypoints)
     start = waypoints[0]
+    zmin = surface_below(world.map, start)
     times = np.asarray(knots, dtype=float)[corners]
     if abs(start[2] - (zmin + options.takeoff_height)) * 100.0 <= TELLO_MIN_CM:
         return waypoints[corners], times  # take-off leaves it at the start, as near as a go can
@@ -137,8 +147,8 @@ def tello_moves(waypoints: np.ndarray, knots: np.ndarray, world: World, body: Wo
         marks = np.rint(np.outer(np.arange(parts + 1), delta) / parts).astype(int)
         for d in np.diff(marks, axis=0):
             moves.append(TelloMove(int(d[0]), int(d[1]), int(d[2]), speed_cm))
-    # Down to just above the floor, as far as the body's own free space reaches.
-    floor = world.map.boundary[2] + body.margin + 1e-3
+    # Down to just above the surface below, as far as the body's own free space reaches.
+    floor = surface_below(world.map, reached[-1]) + body.margin + 1e-3
     landing = np.array([reached[-1], [*reached[-1][:2], floor]])
     if not body.segments_free(landing[:1], landing[1:])[0]:
         raise ExportError(f"landing straight down from {_fmt(reached[-1])} m would touch an"
@@ -164,8 +174,10 @@ def _fmt(p) -> str:
 
 
 def tello_script(moves: list[TelloMove], reached: np.ndarray, source: str,
-                 options: TelloOptions | None = None) -> str:
-    """The command script, with comments (lines starting with #) saying the frame and setup."""
+                 options: TelloOptions | None = None,
+                 surfaces: tuple[float, float] = (0.0, 0.0)) -> str:
+    """The command script, with comments (lines starting with #) saying the frame and setup.
+    ``surfaces``: heights of what the Tello stands on at take-off and lands on (m)."""
     options = options or TelloOptions()
     takeoff = reached[0]
     length = sum(math.hypot(m.dx, m.dy, m.dz) for m in moves) / 100.0
@@ -174,15 +186,17 @@ def tello_script(moves: list[TelloMove], reached: np.ndarray, source: str,
         f"# qnav: DJI Tello SDK 2.0 command script for {source}",
         "# Send each line that does not start with # to the Tello (UDP 192.168.10.1:8889), one at a",
         "# time, waiting for its 'ok'.",
-        "# Setup: put the Tello on the floor below the start, at world (x, y) ="
-        f" ({takeoff[0]:.2f}, {takeoff[1]:.2f}) m, FACING +x. The script never turns it.",
+        "# Setup: put the Tello below the start, at world (x, y, z) ="
+        f" ({takeoff[0]:.2f}, {takeoff[1]:.2f}, {surfaces[0]:.2f}) m, FACING +x."
+        " The script never turns it.",
         "# Frame: 'go x y z speed' moves are relative, in cm, in the drone's frame (x forward, y"
         " left, z up),",
         "# which is qnav's world frame (z up) shifted to the take-off point, while it faces +x.",
-        f"# Take-off to about {options.takeoff_height:.2f} m above the floor (the SDK does not fix"
-        " it); the moves start from there at world"
+        f"# Take-off leaves it about {options.takeoff_height:.2f} m above that (the SDK does not fix"
+        " the height); the moves are planned from world"
         f" ({takeoff[0]:.2f}, {takeoff[1]:.2f}, {takeoff[2]:.2f}) m.",
-        f"# {len(moves)} moves, {length:.2f} m, about {seconds:.0f} s, then land straight down.",
+        f"# {len(moves)} moves, {length:.2f} m, about {seconds:.0f} s, then land straight down"
+        f" onto z = {surfaces[1]:.2f} m.",
         "command",
         "takeoff",
         *(m.command() for m in moves),

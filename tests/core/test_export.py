@@ -241,3 +241,21 @@ def test_polyline_corners_against_cross_products(seed):
     assert np.allclose(points[polyline_corners(points)], corners_of(points))
     assert np.allclose(points[polyline_corners(points)], corners)
     assert len(polyline_corners(points[:1])) == 1 and len(polyline_corners(points[:0])) == 0
+
+
+def test_landing_on_a_storey_floor_not_through_it():
+    from qnav_core.export.tello import surface_below
+
+    slab = np.array([[0.0, 0.0, 2.0, 10.0, 6.0, 2.3]])  # an upper floor over half the map
+    m = Map(np.array([0, 0, 0, 10, 10, 5.0]), slab, np.array([[128.0, 128.0, 128.0]]))
+    world, body = World(m, 0.25), World(m, 0.07)
+    assert surface_below(m, [5, 3, 4]) == 2.3 and surface_below(m, [5, 8, 4]) == 0.0
+    assert surface_below(m, [5, 3, 1]) == 0.0  # under the slab: the ground floor
+    up = np.array([[1, 8, 1], [5, 8, 1], [5, 8, 4], [5, 3, 4.0]])  # round the slab's edge, then over it
+    moves, reached = tello_moves(up, np.arange(4.0), world, body, TelloOptions(1.0))
+    assert np.allclose(reached[-1], [5, 3, 4])  # lands from here onto the slab: allowed
+    # Landing beside the slab's edge (5 cm from it, under the drone's 7 cm half-size) is refused.
+    edge = np.array([[1, 8, 1], [5, 8, 1], [5, 8, 4], [5, 6.05, 4.0]])
+    assert world.segments_free(edge[:-1], edge[1:])[:2].all()
+    with pytest.raises(ExportError, match="landing straight down"):
+        tello_moves(edge, np.arange(4.0), World(m, 0.0), body, TelloOptions(1.0))
