@@ -148,7 +148,7 @@ def simulate(
                 settled_since = None
         if progress is not None and (now := time.perf_counter()) >= next_report:
             next_report = now + 0.1
-            progress(min(1.0, t / (duration + hold_s)), f"flight: {t:.1f} of {duration:.1f} s")
+            progress(min(1.0, t / (duration + hold_s)), f"{t:.1f} of {duration:.1f} s")
     wall = time.perf_counter() - start
     log = np.asarray(states)
     n = len(log)
