@@ -259,3 +259,38 @@ def test_landing_on_a_storey_floor_not_through_it():
     assert world.segments_free(edge[:-1], edge[1:])[:2].all()
     with pytest.raises(ExportError, match="landing straight down"):
         tello_moves(edge, np.arange(4.0), World(m, 0.0), body, TelloOptions(1.0))
+
+
+def _open_world():
+    m = Map(np.array([0, 0, 0, 12, 12, 6.0]), np.zeros((0, 6)), np.zeros((0, 3)))
+    return World(m, 0.25), World(m, 0.07)
+
+
+def test_tello_moves_on_random_paths_obey_the_sdk():
+    from hypothesis import given
+    from hypothesis import strategies as st
+
+    point = st.tuples(*[st.floats(0.5, 11.5)] * 2, st.floats(0.5, 5.5))
+    world, body = _open_world()
+
+    @given(st.lists(point, min_size=2, max_size=8), st.floats(0.05, 3.0))
+    def check(points, pace):
+        waypoints = np.array(points)
+        lengths = np.linalg.norm(np.diff(waypoints, axis=0), axis=1)
+        knots = np.r_[0.0, np.cumsum(lengths / pace + 1e-3)]
+        try:
+            moves, reached = tello_moves(waypoints, knots, world, body, TelloOptions(1.0))
+        except ExportError as err:  # only when there is nothing a Tello could fly
+            assert "under 20 cm" in str(err)
+            return
+        takeoff = np.array([*waypoints[0, :2], 1.0])
+        origin = waypoints[0] if abs(waypoints[0, 2] - 1.0) <= 0.2 else takeoff
+        visited = origin + replay("command\ntakeoff\n" + "\n".join(m.command() for m in moves)
+                                  + "\nland\n")
+        assert np.linalg.norm(visited[-1] - reached[-1]) < 1e-9
+        poly = np.vstack([takeoff, waypoints])
+        slack = math.sqrt(3) * (0.20 + 0.005) + 1e-9  # a merged corner, plus rounding
+        assert max(distance_to_polyline(p, poly) for p in visited) <= slack
+        assert np.linalg.norm(visited[-1] - waypoints[-1]) <= math.sqrt(3) * 0.005 + 1e-9  # goal
+
+    check()
