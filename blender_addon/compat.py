@@ -2,7 +2,8 @@
 
 Blender 4.4 introduced slotted actions (``action.fcurve_ensure_for_datablock``) and 5.0 drops
 ``action.fcurves``; Debian's Blender 3.4 has only the latter. EEVEE's engine id changed in 4.2
-and again in 5.0. Everything version-dependent goes through here.
+and again in 5.0. Blender 5 puts video behind ``image_settings.media_type = "VIDEO"`` (the
+``FFMPEG`` file format appears only then). Everything version-dependent goes through here.
 """
 
 from __future__ import annotations
@@ -21,3 +22,11 @@ def new_fcurve(action: bpy.types.Action, owner: bpy.types.ID, data_path: str,
 def eevee_engine() -> str:
     """EEVEE's engine id in this Blender."""
     return "BLENDER_EEVEE_NEXT" if (4, 2, 0) <= bpy.app.version < (5, 0, 0) else "BLENDER_EEVEE"
+
+
+def set_output(image_settings, file_format: str) -> None:
+    """Write stills as ``file_format`` (e.g. ``PNG``) or video (``FFMPEG``) on any supported
+    Blender: 5.x wants the media type first, older ones have no such setting."""
+    if hasattr(image_settings, "media_type"):
+        image_settings.media_type = "VIDEO" if file_format == "FFMPEG" else "IMAGE"
+    image_settings.file_format = file_format

@@ -18,7 +18,7 @@ import bpy
 from mathutils import Vector
 
 from . import scene as builders
-from .compat import eevee_engine
+from .compat import eevee_engine, set_output
 
 ENGINES = ("workbench", "cycles", "eevee")
 """Workbench (the default) is fast and needs no GPU; Cycles on the CPU for quality; EEVEE runs
@@ -127,7 +127,7 @@ def render_stills(scene: bpy.types.Scene, out: Path, figures=None, cameras=STILL
                   progress: Progress | None = None) -> list[Path]:
     """One PNG per figure and camera, ``out/<figure>_<camera>.png``."""
     figures = available_figures() if figures is None else figures
-    scene.render.image_settings.file_format = "PNG"
+    set_output(scene.render.image_settings, "PNG")
     scene.render.image_settings.color_mode = "RGB"
     scene.display.render_aa = STILL_AA
     jobs = [(f, c) for f in figures for c in cameras]
@@ -156,8 +156,7 @@ def render_video(scene: bpy.types.Scene, path: Path, camera: str = "oblique",
     show_only(scene, VIDEO_PARTS)
     scene.camera = _camera(camera)
     scene.display.render_aa = VIDEO_AA
-    image = scene.render.image_settings
-    image.file_format = "FFMPEG"
+    set_output(scene.render.image_settings, "FFMPEG")
     ffmpeg = scene.render.ffmpeg
     ffmpeg.format = "MPEG4"
     ffmpeg.codec = "H264"
