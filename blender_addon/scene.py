@@ -326,10 +326,13 @@ def _drone_parts(parent: bpy.types.Object, part, size: float) -> tuple[list, lis
     return objects, rotors
 
 
-def flight_frames(duration: float, fps: int, speed: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
-    """Frame numbers (from 1) and the flight time each shows, at ``speed`` x real pace."""
+def flight_frames(t: np.ndarray, fps: int, speed: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """Frame numbers (from 1), and for each the index of the flown state it shows (the first at
+    or after its time), at ``speed`` x real pace; ``t`` are the states' times."""
+    duration = float(t[-1])
     frames = np.arange(1, int(math.ceil(duration * fps / speed)) + 2)
-    return frames, np.minimum((frames - 1) * speed / fps, duration)
+    times = np.minimum((frames - 1) * speed / fps, duration)
+    return frames, np.minimum(np.searchsorted(t, times), len(t) - 1)
 
 
 def build_drone(scene, data: dict, size: float | None = None, fps: int = FPS,
@@ -344,8 +347,7 @@ def build_drone(scene, data: dict, size: float | None = None, fps: int = FPS,
     pos = np.asarray(data["pos"], dtype=float)
     quat = np.asarray(data["quat"], dtype=float)
     duration = float(t[-1])
-    frames, times = flight_frames(duration, fps, speed)
-    sample = np.minimum(np.searchsorted(t, times), len(t) - 1)
+    frames, sample = flight_frames(t, fps, speed)
     root = _link(bpy.data.objects.new("qnav drone", None), part)
     root.empty_display_size = size * 0.3
     root.rotation_mode = "QUATERNION"
@@ -485,8 +487,8 @@ def build_chase_camera(scene, data: dict, fps: int = FPS, speed: float = 1.0) ->
     part = collection(scene, "cameras")
     t = np.asarray(data["t"], dtype=float)
     pos = np.asarray(data["pos"], dtype=float)
-    frames, times = flight_frames(float(t[-1]), fps, speed)
-    at = pos[np.minimum(np.searchsorted(t, times), len(t) - 1)]
+    frames, sample = flight_frames(t, fps, speed)
+    at = pos[sample]
     window = max(int(round(fps / speed)), 1)
     velocity = np.gradient(at, axis=0) if len(at) > 1 else np.zeros_like(at)
     kernel = np.ones(window) / window
