@@ -42,6 +42,22 @@ def prepare_directory(out: Path, force: bool) -> None:
     out.mkdir(parents=True, exist_ok=True)
 
 
+def read_arrays(path: str | Path, required: tuple[str, ...] = ()) -> dict[str, np.ndarray]:
+    """The arrays of a ``mission.npz``; ValueError, one line naming the file, if it is missing,
+    not an npz, or lacks one of ``required``."""
+    try:
+        with np.load(path, allow_pickle=False) as npz:
+            arrays = {key: npz[key] for key in npz.files}
+    except FileNotFoundError:
+        raise ValueError(f"{path}: no such file") from None
+    except (OSError, ValueError) as err:
+        raise ValueError(f"{path}: not a mission.npz ({err})") from None
+    missing = [key for key in required if key not in arrays]
+    if missing:
+        raise ValueError(f"{path}: not a mission.npz of qnav fly (no {', '.join(missing)})")
+    return arrays
+
+
 def write_outputs(mission: Mission, out: Path, plots: bool = True) -> list[str]:
     """Write the report, the arrays and (if matplotlib is there) the plots; returns notes."""
     notes = []

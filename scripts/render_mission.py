@@ -94,19 +94,12 @@ def log(text: str) -> None:
 
 
 def load_npz(path: str) -> dict:
-    import numpy as np
+    from qnav_core.report import read_arrays
 
     try:
-        with np.load(path, allow_pickle=False) as npz:
-            data = {key: npz[key] for key in npz.files}
-    except FileNotFoundError:
-        raise RenderError(f"{path}: no such file") from None
-    except (OSError, ValueError) as err:
-        raise RenderError(f"{path}: not a mission.npz ({err})") from None
-    missing = [key for key in ("boundary", "blocks", "margin") if key not in data]
-    if missing:
-        raise RenderError(f"{path}: not a mission.npz of qnav fly (no {', '.join(missing)})")
-    return data
+        return read_arrays(path, ("boundary", "blocks", "margin"))
+    except ValueError as err:
+        raise RenderError(str(err)) from None
 
 
 def fly(args: argparse.Namespace, out: Path) -> tuple[dict, int, str]:

@@ -11,7 +11,7 @@ import numpy as np
 
 from ..maps import Map
 from ..mission import Mission
-from ..report import ARRAYS, REPORT
+from ..report import ARRAYS, REPORT, read_arrays
 from ..trajectory import Trajectory
 from ..trajectory.yaw import YawProfile
 from ..world import World
@@ -64,13 +64,9 @@ def load_mission_files(folder: str | Path) -> MissionFiles:
         raise ExportError(f"{folder}: the mission ended in {report.get('status')}"
                           f" ({report.get('message', '')}); only a successful mission is exported")
     try:
-        with np.load(arrays_path, allow_pickle=False) as npz:
-            arrays = {key: npz[key] for key in npz.files}
-    except (OSError, ValueError) as err:
-        raise ExportError(f"{arrays_path}: not a mission.npz ({err})") from None
-    missing = [key for key in REQUIRED if key not in arrays]
-    if missing:
-        raise ExportError(f"{arrays_path}: no {', '.join(missing)} (written by an older qnav?)")
+        arrays = read_arrays(arrays_path, REQUIRED)
+    except ValueError as err:
+        raise ExportError(str(err)) from None
     knots, waypoints = arrays["knots"], arrays["waypoints"]
     if "yaw_knots" in arrays:
         yaw = YawProfile(knots, arrays["yaw_knots"])
