@@ -23,8 +23,6 @@ from qnav_core.export.crazyflie import FIRMWARE_MAX_PIECES
 from qnav_core.export.refit import refit
 from qnav_core.mission import MissionOptions, run_mission
 from qnav_core.resources import maps_dir
-from qnav_core.vehicles import load_vehicle
-from qnav_core.world import World
 
 MAPS = ("forest", "maze", "window", "building", "slalom", "corridor", "city")
 
@@ -54,9 +52,9 @@ def main() -> int:
         except ExportError as err:
             refit_cols = f"{'-':>6} {'-':>8} {'-':>6}  ({err})"
         wall = time.perf_counter() - t0
-        body = World(files.map, load_vehicle(mission.report["drone"]).half_size)
         try:
-            moves, _ = tello_moves(traj.waypoints, traj.knots, files.world, body, TelloOptions())
+            moves, _ = tello_moves(traj.waypoints, traj.knots, files.world, files.body,
+                                   TelloOptions())
             tello = (f"{len(moves):>11}"
                      f" {sum(math.hypot(m.dx, m.dy, m.dz) / m.speed for m in moves):>8.1f}")
         except ExportError as err:

@@ -44,7 +44,7 @@ from .mission import MissionOptions, run_mission  # noqa: E402
 from .planning import PLANNERS, PlannerOptions, PlanningError, plan, plan_auto_margin  # noqa: E402
 from .report import prepare_directory, write_outputs  # noqa: E402
 from .resources import default_map_path  # noqa: E402
-from .vehicles import DEFAULT_VEHICLE, load_vehicle, vehicle_names  # noqa: E402
+from .vehicles import DEFAULT_VEHICLE, vehicle_names  # noqa: E402
 from .world import World, WorldError, format_point  # noqa: E402
 
 EXIT_BAD_INPUT = 2
@@ -343,9 +343,8 @@ def cmd_export(args: argparse.Namespace) -> int:
             outputs.append((Path(args.crazyflie), rows))
         if args.tello:
             options = tello_options(args)
-            body = World(files.map, load_vehicle(files.report.get("drone", DEFAULT_VEHICLE)).half_size)
             moves, reached = tello_moves(files.trajectory.waypoints, files.trajectory.knots,
-                                         files.world, body, options)
+                                         files.world, files.body, options)
             surfaces = (surface_below(files.map, reached[0]), surface_below(files.map, reached[-1]))
             outputs.append((Path(args.tello), tello_script(moves, reached, files.source, options,
                                                             surfaces)))

@@ -14,6 +14,7 @@ from ..mission import Mission
 from ..report import ARRAYS, REPORT, read_arrays
 from ..trajectory import Trajectory
 from ..trajectory.yaw import YawProfile
+from ..vehicles import DEFAULT_VEHICLE, Vehicle, load_vehicle
 from ..world import World
 
 
@@ -33,6 +34,17 @@ class MissionFiles:
     @property
     def world(self) -> World:
         return World(self.map, self.margin)
+
+    @property
+    def vehicle(self) -> Vehicle:
+        """The drone the mission was flown with."""
+        drone = self.report.get("drone", self.report.get("parameters", {}).get("drone"))
+        return load_vehicle(drone or DEFAULT_VEHICLE)
+
+    @property
+    def body(self) -> World:
+        """The world grown by the drone's own half-size only (take-off, landing, re-fits)."""
+        return World(self.map, self.vehicle.half_size)
 
     @classmethod
     def from_mission(cls, mission: Mission, source: str = "<mission>") -> MissionFiles:

@@ -13,7 +13,6 @@ from ..mission import judge
 from ..simulate import simulate
 from ..trajectory import Limits, Trajectory, TrajectoryError, TrajectoryOptions, build_trajectory
 from ..trajectory.yaw import YawProfile
-from ..vehicles import DEFAULT_VEHICLE, load_vehicle
 from ..world import World
 from .mission_files import ExportError, MissionFiles
 
@@ -29,9 +28,8 @@ def refit(files: MissionFiles, max_pieces: int) -> Trajectory:
     if len(corners) - 1 > max_pieces:
         raise ExportError(f"the path has {len(corners) - 1} straight legs, so even unsplit the"
                           f" trajectory needs more than {max_pieces} pieces")
-    vehicle = load_vehicle(files.report.get("drone", params.get("drone", DEFAULT_VEHICLE)))
+    body = files.body
     planning = World(files.map, float(files.report.get("planning_margin_m", files.margin)))
-    body = World(files.map, vehicle.half_size)
     relaxed = ~planning.segments_free(corners[:-1], corners[1:])
     limits = Limits(v_max=float(params.get("v_max", 2.0)), a_max=float(params.get("a_max", 4.0)))
     longest = float(np.linalg.norm(np.diff(corners, axis=0), axis=1).max())
@@ -48,8 +46,8 @@ def refit(files: MissionFiles, max_pieces: int) -> Trajectory:
             break
     else:
         raise ExportError(f"no collision-free re-fit with at most {max_pieces} pieces")
-    flight = simulate(trajectory, vehicle)
-    verdict = judge(files.world, body, flight, vehicle.half_size)
+    flight = simulate(trajectory, files.vehicle)
+    verdict = judge(files.world, body, flight, body.margin)
     if verdict["collision"] or not flight.held:
         raise ExportError(f"the re-fit with {trajectory.n_segments} pieces does not fly the mission"
                           f" safely in simulation (min clearance {verdict['min_clearance_m']:.3f} m)")
