@@ -97,12 +97,15 @@ def _count(text: str) -> int:
     return value
 
 
-def add_map_arguments(parser: argparse.ArgumentParser, *, auto_margin: bool = False) -> None:
-    """MAP, --start, --goal, --margin: shared by every command that reads a map."""
-    parser.add_argument(
-        "map", nargs="?", default=None, metavar="MAP",
-        help=f"map file, course text format or JSON world (default: {default_map_path().name})",
-    )
+def add_map_arguments(parser: argparse.ArgumentParser, *, auto_margin: bool = False,
+                      positional: bool = True) -> None:
+    """MAP, --start, --goal, --margin: shared by every command that reads a map (``positional``
+    False: the command names its source itself, as ``qnav export`` does)."""
+    if positional:
+        parser.add_argument(
+            "map", nargs="?", default=None, metavar="MAP",
+            help=f"map file, course text format or JSON world (default: {default_map_path().name})",
+        )
     parser.add_argument("--start", nargs=3, type=_point, metavar=("X", "Y", "Z"),
                         help="start position in metres (default: the map's start line)")
     parser.add_argument("--goal", nargs=3, type=_point, metavar=("X", "Y", "Z"),
@@ -467,12 +470,9 @@ def build_parser() -> argparse.ArgumentParser:
                     " polynomial piece: duration, then x, y, z and yaw coefficients in ascending"
                     " powers of local time) and/or a DJI Tello SDK 2.0 command script.",
     )
-    export.add_argument("source", metavar="MISSION", help="folder written by qnav fly, or a map")
-    export.add_argument("--start", nargs=3, type=_point, metavar=("X", "Y", "Z"),
-                        help="with a map: start position (default: the map's)")
-    export.add_argument("--goal", nargs=3, type=_point, metavar=("X", "Y", "Z"),
-                        help="with a map: goal position (default: the map's)")
-    export.add_argument("--margin", type=_margin_or_auto, metavar="M", help="with a map: as for qnav fly")
+    export.add_argument("source", metavar="MISSION",
+                        help="folder written by qnav fly, or a map (then flown with the options below)")
+    add_map_arguments(export, auto_margin=True, positional=False)
     add_mission_arguments(export, yaw=False)
     export.add_argument("--crazyflie", metavar="FILE.csv", help="write the Crazyswarm CSV here")
     export.add_argument("--tello", metavar="FILE.txt", help="write the Tello command script here")
