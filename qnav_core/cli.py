@@ -21,8 +21,6 @@ from collections.abc import Sequence  # noqa: E402
 from dataclasses import fields  # noqa: E402
 from pathlib import Path  # noqa: E402
 
-import numpy as np  # noqa: E402
-
 from . import __version__  # noqa: E402
 from .console import ProgressBar  # noqa: E402
 from .executor import make_executor  # noqa: E402
@@ -341,8 +339,6 @@ def cmd_export(args: argparse.Namespace) -> int:
                       " simulation without collision", file=sys.stderr)
             rows = crazyflie_rows(trajectory.knots, trajectory.coeffs,
                                   yaw_at_knots(trajectory, args.yaw), args.frame_origin)
-            if not np.all(np.isfinite(rows)) or not np.all(rows[:, 0] > 0):
-                raise ExportError("the trajectory has a non-finite coefficient or an empty piece")
             outputs.append((Path(args.crazyflie), rows))
         if args.tello:
             options = tello_options(args)

@@ -15,6 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .mission_files import ExportError
+
 FIRMWARE_MAX_PIECES = 31
 """Pieces the Crazyflie's trajectory memory holds: crazyflie-firmware
 ``src/modules/interface/crtp_commander_high_level.h``, ``TRAJECTORY_MEMORY_SIZE 4096`` ("4k allows
@@ -39,12 +41,18 @@ def yaw_coeffs(knots: np.ndarray, yaw_at_knots: np.ndarray) -> np.ndarray:
 def crazyflie_rows(knots: np.ndarray, coeffs: np.ndarray, yaw_at_knots: np.ndarray,
                    origin=(0.0, 0.0, 0.0)) -> np.ndarray:
     """(M, 33) CSV rows: each piece's duration, then x, y, z and yaw coefficients; positions
-    relative to ``origin`` (the room's origin in qnav's world frame)."""
+    relative to ``origin`` (the room's origin in qnav's world frame). ExportError where the
+    firmware could not take them."""
     coeffs = np.array(coeffs, dtype=float)
     coeffs[:, :, 0] -= np.asarray(origin, dtype=float)
     durations = np.diff(np.asarray(knots, dtype=float))
-    return np.column_stack([durations, coeffs.reshape(len(coeffs), 24),
+    if not np.all(durations > 0):
+        raise ExportError("the trajectory has an empty piece: the firmware needs durations > 0")
+    rows = np.column_stack([durations, coeffs.reshape(len(coeffs), 24),
                             yaw_coeffs(knots, yaw_at_knots)])
+    if not np.all(np.isfinite(rows)):
+        raise ExportError("the trajectory has a non-finite coefficient")
+    return rows
 
 
 def write_crazyflie_csv(path: Path, rows: np.ndarray) -> None:
