@@ -7,28 +7,18 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import subprocess
 from pathlib import Path
 
-import pytest
+from tools import needs_tool
 
 ROOT = Path(__file__).resolve().parents[2]
 SESSION = Path(__file__).with_name("window_session.py")
 
 
-def _tool(name: str) -> str:
-    path = shutil.which(name)
-    if path is None:
-        if os.environ.get("CI"):
-            pytest.fail(f"{name} is not installed, but CI must have it (.ci/run installs it)")
-        pytest.skip(f"{name} is not installed")
-    return path
-
-
 def session(tmp_path: Path, mode: str) -> dict:
     out = tmp_path / f"{mode}.json"
-    cmd = [_tool("xvfb-run"), "-a", "-s", "-screen 0 1024x768x24", _tool("blender"),
+    cmd = [needs_tool("xvfb-run"), "-a", "-s", "-screen 0 1024x768x24", needs_tool("blender"),
            "--factory-startup", "--enable-event-simulate", "--python", str(SESSION), "--",
            str(ROOT), str(ROOT / "maps" / "window.txt"), str(out), mode]
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=300,

@@ -5,14 +5,13 @@ loader, never trusted from the script's word."""
 from __future__ import annotations
 
 import json
-import os
-import shutil
 import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from tools import needs_tool
 
 bpy = pytest.importorskip("bpy")
 
@@ -24,23 +23,13 @@ SIZE = (320, 192)
 MISSION = ["--iterations", "300", "--resolution", f"{SIZE[0]}x{SIZE[1]}"]
 
 
-def _needs(tool: str) -> str:
-    """A tool's path; CI installs it, so there a missing one fails instead of skipping."""
-    path = shutil.which(tool)
-    if path is None:
-        if os.environ.get("CI"):
-            pytest.fail(f"{tool} is not installed, but CI must have it (.ci/run installs it)")
-        pytest.skip(f"{tool} is not installed")
-    return path
-
-
 def run_module(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, str(SCRIPT), *args], capture_output=True, text=True,
                           timeout=600)
 
 
 def run_blender(*args: str) -> subprocess.CompletedProcess:
-    blender = _needs("blender")
+    blender = needs_tool("blender")
     return subprocess.run([blender, "-b", "--python-exit-code", "1", "--python", str(SCRIPT),
                            "--", *args], capture_output=True, text=True, timeout=600)
 
@@ -50,7 +39,7 @@ RUNNERS = {"module": run_module, "blender": run_blender}
 
 def probe(mp4: Path) -> dict:
     """Codec, size and the number of frames actually decodable, from ffprobe."""
-    out = subprocess.run([_needs("ffprobe"), "-v", "error", "-count_frames", "-select_streams",
+    out = subprocess.run([needs_tool("ffprobe"), "-v", "error", "-count_frames", "-select_streams",
                           "v:0", "-show_entries", "stream=codec_name,width,height,nb_read_frames",
                           "-of", "json", str(mp4)], capture_output=True, text=True, check=True)
     return json.loads(out.stdout)["streams"][0]
@@ -59,7 +48,7 @@ def probe(mp4: Path) -> dict:
 def decode(mp4: Path) -> np.ndarray:
     """Every frame as an (n, h, w, 3) uint8 array, decoded by ffmpeg."""
     info = probe(mp4)
-    raw = subprocess.run([_needs("ffmpeg"), "-v", "error", "-i", str(mp4), "-f", "rawvideo",
+    raw = subprocess.run([needs_tool("ffmpeg"), "-v", "error", "-i", str(mp4), "-f", "rawvideo",
                           "-pix_fmt", "rgb24", "-"], capture_output=True, check=True).stdout
     return np.frombuffer(raw, np.uint8).reshape(-1, info["height"], info["width"], 3)
 
