@@ -38,7 +38,7 @@ def main() -> int:
     print("-" * 84)
     for name in MAPS:
         mission = run_mission(maps_dir() / f"{name}.txt",
-                              MissionOptions(iterations=args.iterations, time_budget=None))
+                              MissionOptions.of(iterations=args.iterations, time_budget=None))
         if mission.status != "success":
             print(f"{name:<10} mission {mission.status}")
             continue

@@ -82,28 +82,25 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from importlib.metadata import version
-from pathlib import Path
 
 import numpy as np
 
-REPO = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(REPO))
-
-from qnav_core.control import CascadedPID, Reference  # noqa: E402
-from qnav_core.dynamics import Quadrotor, hover_state  # noqa: E402
-from qnav_core.maps import read_map  # noqa: E402
-from qnav_core.planning import PlannerOptions, plan  # noqa: E402
-from qnav_core.simulate import simulate  # noqa: E402
-from qnav_core.trajectory import (  # noqa: E402
+from qnav_core.control import CascadedPID, Reference
+from qnav_core.dynamics import Quadrotor, hover_state
+from qnav_core.maps import read_map
+from qnav_core.planning import PlannerOptions, plan
+from qnav_core.resources import maps_dir
+from qnav_core.simulate import simulate
+from qnav_core.trajectory import (
     FlatOutputs,
     Limits,
     Trajectory,
     TrajectoryOptions,
     build_trajectory,
 )
-from qnav_core.trajectory.analytic import Helix  # noqa: E402
-from qnav_core.vehicles import GRAVITY, Vehicle, load_vehicle  # noqa: E402
-from qnav_core.world import World  # noqa: E402
+from qnav_core.trajectory.analytic import Helix
+from qnav_core.vehicles import GRAVITY, Vehicle, load_vehicle
+from qnav_core.world import World
 
 try:
     from rotorpy.controllers.quadrotor_control import SE3Control
@@ -440,7 +437,7 @@ def gap_at_common_times(env: Flight, bare: Flight) -> float:
 
 def trajectories(map_name: str, quick: bool) -> tuple[list[tuple[str, Flyable]], int]:
     """The helix and the planned map trajectories, with the planner's waypoint count."""
-    m = read_map(REPO / "maps" / f"{map_name}.txt")
+    m = read_map(maps_dir() / f"{map_name}.txt")
     world = World(m)
     r = plan(world, m.start, m.goal, PlannerOptions(time_budget=None, max_iterations=3000, seed=0))
     if r.status != "success":

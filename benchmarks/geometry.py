@@ -13,18 +13,15 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
-import sys
 import time
 from functools import partial
 from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-
-from qnav_core.maps import parse_text, read_map  # noqa: E402
-from qnav_core.resources import maps_dir  # noqa: E402
-from qnav_core.world import World  # noqa: E402
+from qnav_core.maps import parse_text, read_map
+from qnav_core.resources import maps_dir
+from qnav_core.world import World
 
 
 def random_segments(world: World, length: float, n: int, rng) -> tuple[np.ndarray, np.ndarray]:

@@ -21,7 +21,7 @@ final cost after qnav's shortcutting or, for OMPL, ``PathSimplifier.simplifyMax`
 the budget, for every planner). The table gives per map and planner the success rate and medians
 over the seeds; a run without a solution counts as infinitely slow and costly, so a median shows
 "-" when half or more of the runs lack one. "final/ref" is the median final cost over the
-reference length: a near-optimal path from ``tests/reference_paths.py`` (a grid Dijkstra pulled
+reference length: a near-optimal path from ``qnav_core/references.py`` (a grid Dijkstra pulled
 taut), computed once per map and cached in ``--reference-cache``. RRT-Connect (both libraries)
 stops at its first solution, so its raw costs are that solution's.
 
@@ -43,14 +43,12 @@ from pathlib import Path
 
 import numpy as np
 
-REPO = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(REPO))
-sys.path.insert(0, str(REPO / "tests"))
-
-from qnav_core.maps import read_map  # noqa: E402
-from qnav_core.planning import PlannerOptions, plan  # noqa: E402
-from qnav_core.resources import bundled_maps  # noqa: E402
-from qnav_core.world import World  # noqa: E402
+import qnav_core.references
+from qnav_core.maps import read_map
+from qnav_core.planning import PlannerOptions, plan
+from qnav_core.references import reference_length
+from qnav_core.resources import bundled_maps
+from qnav_core.world import World
 
 QNAV_PLANNERS = {"qnav informed": "informed", "qnav rrtstar": "rrtstar", "qnav rrtconnect": "rrtconnect"}
 OMPL_PLANNERS = {
@@ -104,18 +102,12 @@ def run_qnav(world: World, start, goal, planner: str, seed: int, budget: float, 
     return out
 
 
-def run_ompl(world: World, start, goal, planner: str, seed: int, budget: float, early: float) -> dict:
-    """One run of an OMPL geometric planner (its class name in ``ompl.geometric``).
-
-    Must run in a fresh process: OMPL's global random generator is seeded here, which only
-    works before anything in the process has drawn from it.
-    """
+def ompl_space(world: World) -> tuple:
+    """OMPL's (state space, space information, motion validator) for qnav's problem: the shrunk
+    free box as the bounds, ``World.point_free`` as the state validity checker and
+    ``World.segment_free`` as an exact motion validator. The caller keeps the validator alive
+    while OMPL uses it."""
     import ompl.base as ob
-    import ompl.geometric as og
-    import ompl.util as ou
-
-    ou.setLogLevel(ou.LOG_WARN)
-    ou.RNG.setSeed(seed + 1)  # OMPL refuses 0
 
     class ExactMotionValidator(ob.MotionValidator):
         """A motion is valid when qnav's exact segment test says so."""
@@ -131,9 +123,25 @@ def run_ompl(world: World, start, goal, planner: str, seed: int, budget: float, 
     space.setBounds(bounds)
     si = ob.SpaceInformation(space)
     si.setStateValidityChecker(lambda s: world.point_free((s[0], s[1], s[2])))
-    validator = ExactMotionValidator(si)  # keep the Python object alive while OMPL uses it
+    validator = ExactMotionValidator(si)
     si.setMotionValidator(validator)
     si.setup()
+    return space, si, validator
+
+
+def run_ompl(world: World, start, goal, planner: str, seed: int, budget: float, early: float) -> dict:
+    """One run of an OMPL geometric planner (its class name in ``ompl.geometric``).
+
+    Must run in a fresh process: OMPL's global random generator is seeded here, which only
+    works before anything in the process has drawn from it.
+    """
+    import ompl.base as ob
+    import ompl.geometric as og
+    import ompl.util as ou
+
+    ou.setLogLevel(ou.LOG_WARN)
+    ou.RNG.setSeed(seed + 1)  # OMPL refuses 0
+    space, si, _validator = ompl_space(world)  # _validator: kept alive while OMPL uses it
 
     start_state, goal_state = space.allocState(), space.allocState()
     for axis in range(3):
@@ -217,9 +225,7 @@ def run_trial_in_child(spec: dict) -> dict:
 def reference_lengths(paths: list[Path], cache: Path) -> dict[str, float | None]:
     """A near-optimal path length per map, from the cache when the map, the margin, the grid size
     and the reference code all match."""
-    from reference_paths import reference_length
-
-    code = hashlib.sha1((REPO / "tests" / "reference_paths.py").read_bytes()).hexdigest()
+    code = hashlib.sha1(Path(qnav_core.references.__file__).read_bytes()).hexdigest()
     stored = json.loads(cache.read_text()) if cache.exists() else {}
     out: dict[str, float | None] = {}
     for path in paths:

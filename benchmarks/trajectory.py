@@ -68,16 +68,13 @@ import sys
 import time
 from collections.abc import Callable
 from math import factorial
-from pathlib import Path
 
 import numpy as np
 
-REPO = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(REPO))
-
-from qnav_core.maps import read_map  # noqa: E402
-from qnav_core.planning import PlannerOptions, plan  # noqa: E402
-from qnav_core.trajectory import (  # noqa: E402
+from qnav_core.maps import read_map
+from qnav_core.planning import PlannerOptions, plan
+from qnav_core.resources import maps_dir
+from qnav_core.trajectory import (
     GRAVITY,
     TIME_METHODS,
     Limits,
@@ -90,7 +87,7 @@ from qnav_core.trajectory import (  # noqa: E402
     fit,
     minimum_snap,
 )
-from qnav_core.world import World  # noqa: E402
+from qnav_core.world import World
 
 try:
     import rotorpy.trajectories.minsnap as rp_minsnap
@@ -435,7 +432,7 @@ def robustness(rotorpy: RotorPy, seeds: int) -> None:
             f"{clearance:.3f}"
 
     for name in MAPS:
-        m = read_map(REPO / "maps" / f"{name}.txt")
+        m = read_map(maps_dir() / f"{name}.txt")
         world, raw = World(m), World(m, margin=0.0)
         margins.add(f"{world.margin:g}")
         for seed in range(seeds):

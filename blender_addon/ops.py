@@ -8,7 +8,7 @@ import threading
 
 import bpy
 
-from . import scene as builders
+from . import draw as builders
 from . import work
 
 
@@ -29,9 +29,9 @@ class QNAV_OT_plan_fly(bpy.types.Operator):
             job = work.prepare(context.scene.qnav)
             if bpy.app.background or context.window is None:  # headless: no timers fire
                 built = work.draw(context.scene, context.scene.qnav, work.fly(*job))
-                self.report({"INFO"}, built["report"]["message"])
+                self.report({"INFO"}, built["report"].message)
                 return {"FINISHED"}
-        except work.QnavError as err:
+        except work.AddonError as err:
             self.report({"ERROR"}, str(err))
             return {"CANCELLED"}
         self._state = state = {"fraction": 0.0, "text": "plan", "mission": None, "error": None,
@@ -73,15 +73,15 @@ class QNAV_OT_plan_fly(bpy.types.Operator):
         wm.progress_end()
         try:
             if state["error"]:
-                raise work.QnavError(state["error"])
+                raise work.AddonError(state["error"])
             context.scene.qnav.status = "scene"
             built = work.draw(context.scene, context.scene.qnav, state["mission"])
-        except work.QnavError as err:
+        except work.AddonError as err:
             context.scene.qnav.status = str(err)
             self.report({"ERROR"}, str(err))
             return {"CANCELLED"}
-        context.scene.qnav.status = built["report"]["message"]
-        self.report({"INFO"}, built["report"]["message"])
+        context.scene.qnav.status = built["report"].message
+        self.report({"INFO"}, built["report"].message)
         return {"FINISHED"}
 
 
@@ -93,7 +93,7 @@ class QNAV_OT_load_map(bpy.types.Operator):
     def execute(self, context) -> set[str]:
         try:
             work.load_map(context.scene, context.scene.qnav)
-        except work.QnavError as err:
+        except work.AddonError as err:
             self.report({"ERROR"}, str(err))
             return {"CANCELLED"}
         return {"FINISHED"}

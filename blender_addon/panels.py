@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import bpy
 
+from .props import mission_settings
+
 
 class VIEW3D_PT_qnav(bpy.types.Panel):
     bl_space_type = "VIEW_3D"
@@ -20,8 +22,15 @@ class VIEW3D_PT_qnav(bpy.types.Panel):
             layout.prop(s, "start")
             layout.prop(s, "goal")
         col = layout.column(align=True)
-        for name in ("seed", "planner", "step", "margin", "time_budget", "v_max", "a_max", "drone"):
-            col.prop(s, name)
+        for spec, default in mission_settings():
+            if default is None:
+                row = col.row(align=True)
+                row.prop(s, f"use_{spec.name}", text="")
+                sub = row.row(align=True)
+                sub.active = getattr(s, f"use_{spec.name}")
+                sub.prop(s, spec.name)
+            else:
+                col.prop(s, spec.name)
         row = layout.row(align=True)
         row.prop(s, "draw_tree")
         row.prop(s, "draw_inflated")

@@ -1,41 +1,107 @@
-"""The scene's qnav settings (a PropertyGroup on ``Scene.qnav``)."""
+"""The scene's qnav settings (a PropertyGroup on ``Scene.qnav``).
+
+The mission's properties are derived from ``MissionOptions``' settings (``qnav_core.settings``):
+each has the setting's name, default, range, choices and help, so that the add-on cannot
+disagree with the command line. A setting whose default is None (the margin: the map's own line)
+gets a ``use_<name>`` switch: off means None.
+"""
 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import bpy
 
-from qnav_core.planning import PLANNERS
+from qnav_core.arguments import help_text
+from qnav_core.mission import MissionOptions
 from qnav_core.resources import DEFAULT_MAP
-from qnav_core.vehicles import DEFAULT_VEHICLE, vehicle_names
+from qnav_core.settings import Setting, build, default_of, walk
 
 MAPS = Path(__file__).resolve().parent.parent / "maps"
 """The bundled maps: beside the add-on in the repository and in the built extension alike."""
 
+BLENDER_UNITS = {"m": "LENGTH", "s": "TIME", "m/s": "VELOCITY", "m/s^2": "ACCELERATION"}
+"""Setting units as Blender's property units (so the UI shows them in the scene's units)."""
 
-class QnavSettings(bpy.types.PropertyGroup):
-    map_path: bpy.props.StringProperty(name="Map", subtype="FILE_PATH",
-                                       default=str(MAPS / DEFAULT_MAP))
-    use_map_mission: bpy.props.BoolProperty(
-        name="Map's start and goal", default=True,
-        description="Use the map file's start and goal lines (else the markers below)")
-    start: bpy.props.FloatVectorProperty(name="Start", size=3, subtype="TRANSLATION")
-    goal: bpy.props.FloatVectorProperty(name="Goal", size=3, subtype="TRANSLATION")
-    seed: bpy.props.IntProperty(name="Seed", default=0, min=0)
-    planner: bpy.props.EnumProperty(name="Planner", items=[(p, p, "") for p in PLANNERS],
-                                    default="informed")
-    step: bpy.props.FloatProperty(name="Step", default=0.6, min=0.05, unit="LENGTH")
-    margin: bpy.props.FloatProperty(name="Margin", default=0.25, min=0.0, unit="LENGTH")
-    time_budget: bpy.props.FloatProperty(name="Time budget", default=1.0, min=0.05, unit="TIME")
-    v_max: bpy.props.FloatProperty(name="v max", default=2.0, min=0.1)
-    a_max: bpy.props.FloatProperty(name="a max", default=4.0, min=0.1)
-    drone: bpy.props.EnumProperty(name="Drone", items=[(v, v, "") for v in vehicle_names()],
-                                  default=DEFAULT_VEHICLE)
-    draw_tree: bpy.props.BoolProperty(name="Tree", default=True)
-    draw_inflated: bpy.props.BoolProperty(name="Inflated", default=True)
-    status: bpy.props.StringProperty(name="Status", default="")
 
+def mission_settings() -> list[tuple[Setting, Any]]:
+    """The settings the add-on shows, with their dataclass defaults."""
+    return [(spec, default_of(f)) for _, f, spec in walk(MissionOptions) if spec.ui]
+
+
+def setting_property(spec: Setting, default: Any) -> Any:
+    """The Blender property of one setting."""
+    label = spec.name.replace("_", " ").capitalize()
+    description = help_text(spec, default)
+    allowed = spec.allowed()
+    if allowed is not None:
+        return bpy.props.EnumProperty(name=label, description=description, default=default,
+                                      items=[(c, c, "") for c in allowed])
+    value = default if default is not None else spec.ui_default
+    limits = {}
+    if spec.minimum is not None:
+        limits["min"] = spec.minimum
+    if spec.maximum is not None:
+        limits["max"] = spec.maximum
+    if spec.integer:
+        return bpy.props.IntProperty(name=label, description=description, default=value,
+                                     **{k: int(v) for k, v in limits.items()})
+    unit = BLENDER_UNITS.get(spec.unit, "NONE")
+    if spec.size > 1:
+        return bpy.props.FloatVectorProperty(name=label, description=description, size=spec.size,
+                                             default=value, unit=unit, **limits)
+    return bpy.props.FloatProperty(name=label, description=description, default=value, unit=unit,
+                                   **limits)
+
+
+def options_from_settings(settings: Any) -> MissionOptions:
+    """The mission's options from the scene's properties (``use_<name>`` off: None)."""
+    values = {}
+    for spec, default in mission_settings():
+        if default is None and not getattr(settings, f"use_{spec.name}"):
+            values[spec.name] = None
+            continue
+        value = getattr(settings, spec.name)
+        values[spec.name] = (tuple(map(_float32, value)) if spec.size > 1
+                             else _float32(value) if isinstance(value, float) else value)
+    return build(MissionOptions, values)
+
+
+def _float32(value: float) -> float:
+    """Blender keeps float properties in 32 bits: 0.6 reads back as 0.6000000238. Seven
+    significant digits (float32's precision) give back the number the user typed."""
+    return float(f"{value:.7g}")
+
+
+def _annotations() -> dict[str, Any]:
+    props: dict[str, Any] = {
+        "map_path": bpy.props.StringProperty(name="Map", subtype="FILE_PATH",
+                                             default=str(MAPS / DEFAULT_MAP)),
+        "use_map_mission": bpy.props.BoolProperty(
+            name="Map's start and goal", default=True,
+            description="Use the map file's start and goal lines (else the markers below)"),
+        "start": bpy.props.FloatVectorProperty(name="Start", size=3, subtype="TRANSLATION"),
+        "goal": bpy.props.FloatVectorProperty(name="Goal", size=3, subtype="TRANSLATION"),
+    }
+    for spec, default in mission_settings():
+        props[spec.name] = setting_property(spec, default)
+        if default is None:
+            props[f"use_{spec.name}"] = bpy.props.BoolProperty(
+                name=f"Set {spec.name.replace('_', ' ')}", default=False,
+                description=f"Off: {spec.default_help(None)}")
+    props.update(
+        draw_tree=bpy.props.BoolProperty(name="Tree", default=True),
+        draw_inflated=bpy.props.BoolProperty(name="Inflated", default=True),
+        status=bpy.props.StringProperty(name="Status", default=""),
+    )
+    return props
+
+
+QnavSettings = type("QnavSettings", (bpy.types.PropertyGroup,), {
+    "__annotations__": _annotations(),
+    "__doc__": "qnav's settings of a scene: the map, the mission's options, what to draw.",
+})
 
 CLASSES = (QnavSettings,)
 

@@ -17,7 +17,7 @@ from pathlib import Path
 import bpy
 from mathutils import Vector
 
-from . import scene as builders
+from . import draw as builders
 from .compat import eevee_engine, set_output
 
 ENGINES = ("workbench", "cycles", "eevee")

@@ -5,27 +5,36 @@ from __future__ import annotations
 
 import numpy as np
 
-from qnav_core.maps import MapError, read_map
+from qnav_core.errors import QnavError
+from qnav_core.maps import read_map
+from qnav_core.margins import resolve_margins
 from qnav_core.mission import Mission, MissionOptions, run_mission
+from qnav_core.results import Status
+from qnav_core.vehicles import load_vehicle
 
-from . import scene as builders
+from . import draw as builders
+from .props import options_from_settings
 
 
-class QnavError(Exception):
+class AddonError(Exception):
     """A problem to report in Blender's info area, as one line."""
 
 
 def mission_options(settings) -> MissionOptions:
-    return MissionOptions(seed=settings.seed, planner=settings.planner, step=settings.step,
-                          margin=settings.margin, time_budget=settings.time_budget,
-                          v_max=settings.v_max, a_max=settings.a_max, drone=settings.drone)
+    """The mission's options from the scene's properties; AddonError if one is out of range."""
+    try:
+        return options_from_settings(settings)
+    except QnavError as err:
+        raise AddonError(str(err)) from None
 
 
-def map_arrays(path: str, margin: float) -> dict:
+def map_arrays(path: str, options: MissionOptions) -> dict:
+    """The map's arrays as the builders take them, inflated at the mission's judged margin."""
     try:
         m = read_map(path)
-    except MapError as err:
-        raise QnavError(str(err)) from None
+        margin = resolve_margins(options.margin, m, load_vehicle(options.flight.drone)).judged
+    except QnavError as err:
+        raise AddonError(str(err)) from None
     return {"boundary": m.boundary, "blocks": m.blocks, "colors": m.colors,
             "margin": np.array(margin), "start": m.start, "goal": m.goal}
 
@@ -44,8 +53,8 @@ def mission_points(settings, data: dict) -> tuple:
 
 
 def load_map(scene, settings) -> dict:
-    """Just the map and its start and goal spheres; raises QnavError on a bad map."""
-    data = map_arrays(bpy_path(settings.map_path), settings.margin)
+    """Just the map and its start and goal spheres; raises AddonError on a bad map."""
+    data = map_arrays(bpy_path(settings.map_path), mission_options(settings))
     start, goal = mission_points(settings, data)
     builders.clear(scene)
     built = builders.build_map(scene, data, inflated=settings.draw_inflated)
@@ -56,11 +65,12 @@ def load_map(scene, settings) -> dict:
 
 def prepare(settings) -> tuple:
     """Read everything the mission needs from Blender (main thread only): (path, options,
-    start, goal). Raises QnavError on a bad map, before anything changes."""
+    start, goal). Raises AddonError on a bad map, before anything changes."""
     path = bpy_path(settings.map_path)
-    data = map_arrays(path, settings.margin)
+    options = mission_options(settings)
+    data = map_arrays(path, options)
     start, goal = mission_points(settings, data)
-    return path, mission_options(settings), start, goal
+    return path, options, start, goal
 
 
 def fly(path: str, options: MissionOptions, start, goal, progress=None) -> Mission:
@@ -69,9 +79,9 @@ def fly(path: str, options: MissionOptions, start, goal, progress=None) -> Missi
 
 
 def draw(scene, settings, mission) -> dict:
-    """Build the mission's scene (main thread); raises QnavError if the mission failed."""
-    if mission.status != "success":
-        raise QnavError(f"{mission.status}: {mission.report.get('message', '')}")
+    """Build the mission's scene (main thread); raises AddonError if the mission failed."""
+    if mission.status != Status.SUCCESS:
+        raise AddonError(f"{mission.status}: {mission.report.message}")
     built = builders.build_scene(scene, mission.arrays(), tree=settings.draw_tree,
                                  inflated=settings.draw_inflated)
     built.update(report=mission.report, mission=mission)

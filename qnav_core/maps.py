@@ -30,22 +30,13 @@ from pathlib import Path
 
 import numpy as np
 
+from .errors import MapError
+
 DEFAULT_COLOR = (128.0, 128.0, 128.0)
 """Grey, 0-255, for blocks written without a colour."""
 
 _BOX_NAMES = ("xmin", "ymin", "zmin", "xmax", "ymax", "zmax")
-_KEYWORDS = ("boundary", "block", "start", "goal", "margin")
 
-
-class MapError(ValueError):
-    """A map file that cannot be read; ``str(err)`` is ``FILE:LINE: problem``."""
-
-    def __init__(self, source: str, line: int | None, problem: str):
-        self.source = source
-        self.line = line
-        self.problem = problem
-        where = f"{source}:{line}" if line is not None else source
-        super().__init__(f"{where}: {problem}")
 
 
 @dataclass(frozen=True, eq=False)
@@ -196,87 +187,141 @@ def _check_color(rgb: list[float], scale: float, source: str, line: int | None, 
             raise MapError(source, line, f"{what}: colour {value:g} out of range 0-{scale:g}")
 
 
-def parse_text(text: str, source: str = "<text>") -> Map:
-    """Parse the course text format; see the module docstring."""
+@dataclass
+class _TextStatements:
+    """What a text map's lines said so far, and the line each statement came from (for the
+    messages about a second one)."""
+
+    source: str
     boundary: list[float] | None = None
-    boundary_line = 0
-    points: dict[str, tuple[list[float], int]] = {}
-    blocks: list[list[float]] = []
-    colors: list[list[float]] = []
-    lines: list[int] = []
+    boundary_line: int = 0
+    points: dict[str, tuple[list[float], int]] = field(default_factory=dict)
+    blocks: list[list[float]] = field(default_factory=list)
+    colors: list[list[float]] = field(default_factory=list)
+    lines: list[int] = field(default_factory=list)
     margin: float | None = None
-    margin_line = 0
-    n_lines = 0
-    # Split on "\n" only (not every Unicode line break) so numbers match what editors show.
+    margin_line: int = 0
+
+
+def _text_rows(text: str) -> list[str]:
+    """The text's lines, split on "\\n" only (not every Unicode line break) so that line
+    numbers match what editors show."""
     rows = text.removeprefix("\ufeff").split("\n")
     if rows[-1] == "":
         rows.pop()
-    for n_lines, raw in enumerate(rows, start=1):
+    return rows
+
+
+def _text_margin(st: _TextStatements, keyword: str, args: list[str], line: int) -> None:
+    """``margin m``: at most once, a number of metres, not negative."""
+    if len(args) != 1:
+        raise MapError(st.source, line, f"margin needs 1 number (metres), got {len(args)}")
+    if st.margin_line:
+        raise MapError(st.source, line, f"second margin line (the first is on line {st.margin_line})")
+    st.margin, st.margin_line = _number(args[0], st.source, line, "margin"), line
+    if st.margin < 0:
+        raise MapError(st.source, line, f"margin: {st.margin:g} is negative")
+
+
+def _text_point(st: _TextStatements, keyword: str, args: list[str], line: int) -> None:
+    """``start x y z`` / ``goal x y z``: at most once each."""
+    if len(args) != 3:
+        raise MapError(st.source, line, f"{keyword} needs 3 numbers (x y z), got {len(args)}")
+    if keyword in st.points:
+        raise MapError(
+            st.source, line, f"second {keyword} line (the first is on line {st.points[keyword][1]})"
+        )
+    xyz = [_number(a, st.source, line, keyword) for a in args]
+    st.points[keyword] = (xyz, line)
+
+
+def _text_box(source: str, keyword: str, args: list[str], line: int) -> tuple[list[float], list[float]]:
+    """The box and the optional colour of a ``boundary`` or ``block`` line, checked; the colour
+    is ``[]`` when the line gives none."""
+    if len(args) not in (6, 9):
+        raise MapError(
+            source,
+            line,
+            f"{keyword} needs 6 numbers (xmin ymin zmin xmax ymax zmax) and an optional"
+            f" r g b, got {len(args)}",
+        )
+    values = [_number(a, source, line, keyword) for a in args]
+    box, rgb = values[:6], values[6:]
+    _check_box(box, source, line, keyword)
+    if rgb:
+        _check_color(rgb, 255.0, source, line, keyword)
+    return box, rgb
+
+
+def _text_boundary(st: _TextStatements, keyword: str, args: list[str], line: int) -> None:
+    """``boundary ...``: exactly once (its colour is ignored)."""
+    box, _ = _text_box(st.source, keyword, args, line)
+    if st.boundary is not None:
+        raise MapError(
+            st.source, line, f"second boundary line (the first is on line {st.boundary_line})"
+        )
+    st.boundary, st.boundary_line = box, line
+
+
+def _text_block(st: _TextStatements, keyword: str, args: list[str], line: int) -> None:
+    """``block ...``: any number, grey unless coloured."""
+    box, rgb = _text_box(st.source, keyword, args, line)
+    st.blocks.append(box)
+    st.colors.append(rgb or list(DEFAULT_COLOR))
+    st.lines.append(line)
+
+
+_TEXT_HANDLERS = {
+    "boundary": _text_boundary,
+    "block": _text_block,
+    "start": _text_point,
+    "goal": _text_point,
+    "margin": _text_margin,
+}
+"""One handler per keyword of the text format, called with the statements so far, the keyword,
+its arguments and the line number."""
+
+_KEYWORDS = tuple(_TEXT_HANDLERS)
+"""The keywords, in the order the message about an unknown one lists them."""
+
+
+def _text_map(st: _TextStatements, n_lines: int) -> Map:
+    """The map the statements describe, once every line is read; refuses an empty map and one
+    without a boundary."""
+    if n_lines == 0 or (st.boundary is None and not st.blocks and not st.points):
+        raise MapError(st.source, max(n_lines, 1), "empty map: no boundary and no blocks")
+    if st.boundary is None:
+        raise MapError(st.source, n_lines, f"no boundary line in {n_lines} lines (exactly one needed)")
+    return Map(
+        boundary=np.array(st.boundary),
+        blocks=np.array(st.blocks).reshape(-1, 6),
+        colors=np.array(st.colors).reshape(-1, 3),
+        start=np.array(st.points["start"][0]) if "start" in st.points else None,
+        goal=np.array(st.points["goal"][0]) if "goal" in st.points else None,
+        margin=st.margin,
+        source=st.source,
+        block_lines=tuple(st.lines),
+    )
+
+
+def parse_text(text: str, source: str = "<text>") -> Map:
+    """Parse the course text format; see the module docstring."""
+    statements = _TextStatements(source)
+    rows = _text_rows(text)
+    for n_line, raw in enumerate(rows, start=1):
         words = raw.split("#", 1)[0].split()
         if not words:
             continue
         keyword, args = words[0].lower(), words[1:]
-        if keyword not in _KEYWORDS:
+        handler = _TEXT_HANDLERS.get(keyword)
+        if handler is None:
             raise MapError(
                 source,
-                n_lines,
+                n_line,
                 f"unknown keyword {words[0]!r} (expected one of: {', '.join(_KEYWORDS)})",
             )
-        if keyword == "margin":
-            if len(args) != 1:
-                raise MapError(source, n_lines, f"margin needs 1 number (metres), got {len(args)}")
-            if margin_line:
-                raise MapError(source, n_lines, f"second margin line (the first is on line {margin_line})")
-            margin, margin_line = _number(args[0], source, n_lines, "margin"), n_lines
-            if margin < 0:
-                raise MapError(source, n_lines, f"margin: {margin:g} is negative")
-            continue
-        if keyword in ("start", "goal"):
-            if len(args) != 3:
-                raise MapError(source, n_lines, f"{keyword} needs 3 numbers (x y z), got {len(args)}")
-            if keyword in points:
-                raise MapError(
-                    source, n_lines, f"second {keyword} line (the first is on line {points[keyword][1]})"
-                )
-            xyz = [_number(a, source, n_lines, keyword) for a in args]
-            points[keyword] = (xyz, n_lines)
-            continue
-        if len(args) not in (6, 9):
-            raise MapError(
-                source,
-                n_lines,
-                f"{keyword} needs 6 numbers (xmin ymin zmin xmax ymax zmax) and an optional"
-                f" r g b, got {len(args)}",
-            )
-        values = [_number(a, source, n_lines, keyword) for a in args]
-        box, rgb = values[:6], values[6:]
-        _check_box(box, source, n_lines, keyword)
-        if rgb:
-            _check_color(rgb, 255.0, source, n_lines, keyword)
-        if keyword == "boundary":
-            if boundary is not None:
-                raise MapError(
-                    source, n_lines, f"second boundary line (the first is on line {boundary_line})"
-                )
-            boundary, boundary_line = box, n_lines
-        else:
-            blocks.append(box)
-            colors.append(rgb or list(DEFAULT_COLOR))
-            lines.append(n_lines)
-    if n_lines == 0 or (boundary is None and not blocks and not points):
-        raise MapError(source, max(n_lines, 1), "empty map: no boundary and no blocks")
-    if boundary is None:
-        raise MapError(source, n_lines, f"no boundary line in {n_lines} lines (exactly one needed)")
-    return Map(
-        boundary=np.array(boundary),
-        blocks=np.array(blocks).reshape(-1, 6),
-        colors=np.array(colors).reshape(-1, 3),
-        start=np.array(points["start"][0]) if "start" in points else None,
-        goal=np.array(points["goal"][0]) if "goal" in points else None,
-        margin=margin,
-        source=source,
-        block_lines=tuple(lines),
-    )
+        handler(statements, keyword, args, n_line)
+    return _text_map(statements, len(rows))
 
 
 def _json_numbers(value, count: int, source: str, where: str) -> list[float]:
@@ -301,12 +346,13 @@ def _extents_to_box(extents: list[float]) -> list[float]:
     return [xmin, ymin, zmin, xmax, ymax, zmax]
 
 
-def parse_json(text: str, source: str = "<json>") -> Map:
-    """Parse a RotorPy/flightsim JSON world; see the module docstring.
+_JSON_KEYS = ("bounds", "blocks", "start", "goal", "margin", "resolution")
+"""Top-level keys a JSON world may have (``resolution``, flightsim's, is accepted and unused)."""
 
-    Syntax errors carry JSON's own line number; problems of content name the offending key
-    (e.g. ``blocks[3].extents``), since the standard decoder does not keep positions.
-    """
+
+def _json_object(text: str, source: str) -> dict:
+    """The decoded JSON world, refused unless it is an object; syntax errors carry JSON's own
+    line number."""
     if not text.strip():
         raise MapError(source, 1, "empty map: no boundary and no blocks")
     try:
@@ -317,41 +363,83 @@ def parse_json(text: str, source: str = "<json>") -> Map:
         raise MapError(source, None, "invalid JSON: nested too deeply") from None
     if not isinstance(data, dict):
         raise MapError(source, 1, "a JSON world must be an object with 'bounds' and 'blocks'")
-    unknown = sorted(set(data) - {"bounds", "blocks", "start", "goal", "margin", "resolution"})
+    return data
+
+
+def _json_unknown_keys(data: dict, source: str) -> None:
+    """Refuse a top-level key the format does not have (the first, alphabetically)."""
+    unknown = sorted(set(data) - set(_JSON_KEYS))
     if unknown:
         raise MapError(source, None, f"unknown key {unknown[0]!r} in the JSON world")
+
+
+def _json_bounds(data: dict, source: str) -> list[float]:
+    """The ``bounds`` section: the boundary box, which every world needs."""
     bounds = data.get("bounds")
     if not isinstance(bounds, dict) or "extents" not in bounds:
         raise MapError(source, None, "no 'bounds': {'extents': [...]} in the JSON world")
     boundary = _extents_to_box(_json_numbers(bounds["extents"], 6, source, "bounds.extents"))
     _check_box(boundary, source, None, "bounds.extents")
+    return boundary
+
+
+def _json_block(item, where: str, source: str) -> tuple[list[float], list[float]]:
+    """One entry of ``blocks``: its box and its colour, scaled from 0-1 to 0-255."""
+    if not isinstance(item, dict) or "extents" not in item:
+        raise MapError(source, None, f"{where}: expected an object with 'extents'")
+    box = _extents_to_box(_json_numbers(item["extents"], 6, source, f"{where}.extents"))
+    _check_box(box, source, None, f"{where}.extents")
+    if "color" not in item:
+        return box, list(DEFAULT_COLOR)
+    rgb = _json_numbers(item["color"], 3, source, f"{where}.color")
+    _check_color(rgb, 1.0, source, None, f"{where}.color")
+    return box, [c * 255.0 for c in rgb]
+
+
+def _json_blocks(data: dict, source: str) -> tuple[list[list[float]], list[list[float]]]:
+    """The ``blocks`` section (optional): the boxes and their colours."""
     raw_blocks = data.get("blocks", [])
     if not isinstance(raw_blocks, list):
         raise MapError(source, None, "'blocks' must be a list")
     blocks, colors = [], []
     for i, item in enumerate(raw_blocks):
-        where = f"blocks[{i}]"
-        if not isinstance(item, dict) or "extents" not in item:
-            raise MapError(source, None, f"{where}: expected an object with 'extents'")
-        box = _extents_to_box(_json_numbers(item["extents"], 6, source, f"{where}.extents"))
-        _check_box(box, source, None, f"{where}.extents")
-        if "color" in item:
-            rgb = _json_numbers(item["color"], 3, source, f"{where}.color")
-            _check_color(rgb, 1.0, source, None, f"{where}.color")
-            rgb = [c * 255.0 for c in rgb]
-        else:
-            rgb = list(DEFAULT_COLOR)
+        box, rgb = _json_block(item, f"blocks[{i}]", source)
         blocks.append(box)
         colors.append(rgb)
+    return blocks, colors
+
+
+def _json_points(data: dict, source: str) -> dict[str, np.ndarray]:
+    """The optional ``start`` and ``goal`` sections, by name."""
     points = {}
     for key in ("start", "goal"):
         if key in data:
             points[key] = np.array(_json_numbers(data[key], 3, source, key))
+    return points
+
+
+def _json_margin(data: dict, source: str) -> float | None:
+    """The optional ``margin`` section: metres, not negative."""
     margin = data.get("margin")
     if margin is not None:
         margin = _json_numbers([margin], 1, source, "margin")[0]
         if margin < 0:
             raise MapError(source, None, f"margin: {margin:g} is negative")
+    return margin
+
+
+def parse_json(text: str, source: str = "<json>") -> Map:
+    """Parse a RotorPy/flightsim JSON world; see the module docstring.
+
+    Syntax errors carry JSON's own line number; problems of content name the offending key
+    (e.g. ``blocks[3].extents``), since the standard decoder does not keep positions.
+    """
+    data = _json_object(text, source)
+    _json_unknown_keys(data, source)
+    boundary = _json_bounds(data, source)
+    blocks, colors = _json_blocks(data, source)
+    points = _json_points(data, source)
+    margin = _json_margin(data, source)
     return Map(
         boundary=np.array(boundary),
         blocks=np.array(blocks).reshape(-1, 6),

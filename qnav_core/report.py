@@ -6,8 +6,6 @@ Plots need matplotlib (the ``plot`` extra); without it the mission's files are s
 
 from __future__ import annotations
 
-import json
-import math
 from pathlib import Path
 
 import numpy as np
@@ -16,20 +14,6 @@ from .mission import Mission
 
 REPORT = "report.json"
 ARRAYS = "mission.npz"
-
-
-def _jsonable(value):
-    if isinstance(value, dict):
-        return {k: _jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return _jsonable(value.tolist())
-    if isinstance(value, (np.floating, float)):
-        return None if not math.isfinite(float(value)) else float(value)
-    if isinstance(value, np.integer):
-        return int(value)
-    return value
 
 
 def prepare_directory(out: Path, force: bool) -> None:
@@ -42,29 +26,15 @@ def prepare_directory(out: Path, force: bool) -> None:
     out.mkdir(parents=True, exist_ok=True)
 
 
-def read_arrays(path: str | Path, required: tuple[str, ...] = ()) -> dict[str, np.ndarray]:
-    """The arrays of a ``mission.npz``; ValueError, one line naming the file, if it is missing,
-    not an npz, or lacks one of ``required``."""
-    try:
-        with np.load(path, allow_pickle=False) as npz:
-            arrays = {key: npz[key] for key in npz.files}
-    except FileNotFoundError:
-        raise ValueError(f"{path}: no such file") from None
-    except (OSError, ValueError) as err:
-        raise ValueError(f"{path}: not a mission.npz ({err})") from None
-    missing = [key for key in required if key not in arrays]
-    if missing:
-        raise ValueError(f"{path}: not a mission.npz of qnav fly (no {', '.join(missing)})")
-    return arrays
-
-
 def write_outputs(mission: Mission, out: Path, plots: bool = True) -> list[str]:
-    """Write the report, the arrays and (if matplotlib is there) the plots; returns notes."""
+    """Write the arrays, the plots (if matplotlib is there) and, last, the report, each
+    atomically, so that a report never describes files that are not there; returns notes."""
     notes = []
-    (out / REPORT).write_text(json.dumps(_jsonable(mission.report), indent=1) + "\n")
-    arrays = mission.arrays()
-    if arrays:
-        np.savez_compressed(out / ARRAYS, **arrays)
+    if mission.map is not None:
+        from .arrays import MissionArrays
+
+        MissionArrays.from_parts(mission.map, mission.report.margin_m, mission.plan,
+                                 mission.trajectory, mission.flight).save(out / ARRAYS)
     if plots and mission.flight is not None:
         try:
             import matplotlib  # noqa: F401
@@ -73,6 +43,7 @@ def write_outputs(mission: Mission, out: Path, plots: bool = True) -> list[str]:
         else:
             written = plot_mission(mission, out)
             notes.append(f"wrote {len(written)} plots")
+    mission.report.write(out / REPORT)
     return notes
 
 
@@ -80,9 +51,13 @@ def plot_mission(mission: Mission, out: Path) -> list[Path]:
     """Tracking plots over time and top/oblique views of the map, tree, path and flight."""
     import matplotlib
 
-    matplotlib.use("Agg")
+    matplotlib.use("Agg")  # before the helpers import pyplot: files only, no display
+    return _plot_time_series(mission, out) + _plot_map_views(mission, out)
+
+
+def _plot_time_series(mission: Mission, out: Path) -> list[Path]:
+    """The plots over time: position and velocity, desired and flown, and the tracking error."""
     import matplotlib.pyplot as plt
-    from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
 
     written = []
     f, traj = mission.flight, mission.trajectory
@@ -98,37 +73,31 @@ def plot_mission(mission: Mission, out: Path) -> list[Path]:
         axes[0].legend(loc="upper right")
         axes[-1].set_xlabel("time (s)")
         fig.suptitle(f"{name}: desired and flown")
-        path = out / f"{name}.png"
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        written.append(path)
+        written.append(_save(fig, out / f"{name}.png"))
     fig, ax = plt.subplots(figsize=(9, 3.5))
     ax.plot(f.t, f.tracking_error * 100, "C3")
     ax.set_xlabel("time (s)")
     ax.set_ylabel("tracking error (cm)")
     ax.grid(alpha=0.3)
-    path = out / "tracking_error.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    written.append(path)
+    written.append(_save(fig, out / "tracking_error.png"))
+    return written
 
-    m, p = mission.map, mission.plan
+
+def _plot_map_views(mission: Mission, out: Path) -> list[Path]:
+    """The 3-D views, from the top and oblique: blocks, tree, path, trajectory and flight."""
+    import matplotlib.pyplot as plt
+    from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
+
+    written = []
+    m, p, f = mission.map, mission.plan, mission.flight
     segments = p.tree_parents >= 0
     tree_a = p.tree_nodes[p.tree_parents[segments]]
     tree_b = p.tree_nodes[segments]
-    samples = traj.sample(50).pos
+    samples = mission.trajectory.sample(50).pos
+    faces = _block_faces(m.blocks)
     for view in ("top", "oblique"):
         fig = plt.figure(figsize=(8, 8))
         ax = fig.add_subplot(111, projection="3d")
-        faces = []
-        for box in m.blocks:
-            lo, hi = box[:3], box[3:]
-            c = np.array([[lo[0], lo[1], lo[2]], [hi[0], lo[1], lo[2]], [hi[0], hi[1], lo[2]],
-                          [lo[0], hi[1], lo[2]], [lo[0], lo[1], hi[2]], [hi[0], lo[1], hi[2]],
-                          [hi[0], hi[1], hi[2]], [lo[0], hi[1], hi[2]]])
-            for q in ((0, 1, 2, 3), (4, 5, 6, 7), (0, 1, 5, 4), (2, 3, 7, 6), (1, 2, 6, 5),
-                      (0, 3, 7, 4)):
-                faces.append(c[list(q)])
         ax.add_collection3d(Poly3DCollection(faces, facecolor=(0.6, 0.6, 0.6, 0.25),
                                              edgecolor=(0.3, 0.3, 0.3, 0.3), lw=0.3))
         ax.add_collection3d(Line3DCollection(np.stack([tree_a, tree_b], axis=1),
@@ -147,8 +116,28 @@ def plot_mission(mission: Mission, out: Path) -> list[Path]:
             ax.view_init(elev=30, azim=-60)
         ax.legend(loc="upper left")
         ax.set_title(f"{Path(m.source).name}: {view} view")
-        path = out / f"map_{view}.png"
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        written.append(path)
+        written.append(_save(fig, out / f"map_{view}.png"))
     return written
+
+
+def _block_faces(blocks: np.ndarray) -> list[np.ndarray]:
+    """The six faces of every block, each (4, 3) corners, for a Poly3DCollection."""
+    faces = []
+    for box in blocks:
+        lo, hi = box[:3], box[3:]
+        c = np.array([[lo[0], lo[1], lo[2]], [hi[0], lo[1], lo[2]], [hi[0], hi[1], lo[2]],
+                      [lo[0], hi[1], lo[2]], [lo[0], lo[1], hi[2]], [hi[0], lo[1], hi[2]],
+                      [hi[0], hi[1], hi[2]], [lo[0], hi[1], hi[2]]])
+        for q in ((0, 1, 2, 3), (4, 5, 6, 7), (0, 1, 5, 4), (2, 3, 7, 6), (1, 2, 6, 5),
+                  (0, 3, 7, 4)):
+            faces.append(c[list(q)])
+    return faces
+
+
+def _save(fig, path: Path) -> Path:
+    """Write ``fig`` to ``path`` and close it (a mission makes several; open figures add up)."""
+    import matplotlib.pyplot as plt
+
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

@@ -5,9 +5,9 @@ half-side ``margin`` (every block grows by ``margin`` on every side, the boundar
 Free space is *open*: a point on the surface of an inflated block, or on the shrunk boundary, is
 in collision, as the course's rules say touching counts.
 
-The default margin is stated once, here, from the course's drone (a DJI Tello):
-``DRONE_HALF_SIZE_M`` bounds its body in every yaw, ``SAFETY_DISTANCE_M`` covers tracking
-error. Vehicle parameter files may supply their own half-size later.
+The default margin is the drone's half-size (from ``vehicles.toml``, the one source of it) plus
+``SAFETY_DISTANCE_M``. A map's raw obstacles are built once (``Obstacles``: the clearance index
+shared by every margin); each margin's inflated free space is derived from them and cached.
 """
 
 from __future__ import annotations
@@ -19,6 +19,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from .broadphase import UniformGrid
+from .errors import WorldError
 from .geometry import (
     points_in_boxes,
     segment_hits_box,
@@ -26,17 +27,21 @@ from .geometry import (
     signed_distance_to_boxes,
 )
 from .maps import Map
-
-DRONE_HALF_SIZE_M = 0.07
-"""Half-size of the course's DJI Tello: its 0.098 x 0.0925 m footprint (DJI Tello user manual,
-specifications) has a circumscribed radius of 0.067 m, so 0.07 m bounds the body at any yaw."""
+from .vehicles import Vehicle, load_vehicle
 
 SAFETY_DISTANCE_M = 0.18
 """Room for tracking error and gusts on top of the body: several times the few-centimetre RMS
 error the controller is tuned for, so that a tracked trajectory keeps its body clear."""
 
-DEFAULT_MARGIN_M = DRONE_HALF_SIZE_M + SAFETY_DISTANCE_M
-"""Inflation used when neither the caller nor the map names one: 0.25 m."""
+
+def default_margin(vehicle: Vehicle | None = None) -> float:
+    """Inflation used when neither the caller nor the map names one: the drone's half-size plus
+    the safety distance (0.25 m for the default Tello)."""
+    return (vehicle or load_vehicle()).half_size + SAFETY_DISTANCE_M
+
+
+DEFAULT_MARGIN_M = default_margin()
+"""The default drone's default margin, 0.25 m."""
 
 _SCALAR_MAX_CELLS = 64
 """Above this many grid cells a single segment goes to the vectorised path instead."""
@@ -46,10 +51,6 @@ _SCALAR_ALL_BOXES = 8
 
 _PAIR_CHUNK = 200_000
 """Segment/box pairs tested at once when no broad phase prunes them (bounds memory)."""
-
-
-class WorldError(ValueError):
-    """A world that cannot be built from a map, e.g. a margin that leaves no free space."""
 
 
 @dataclass(frozen=True)
@@ -81,7 +82,9 @@ class World:
     ``broad_phase=False`` tests every block on every query (for benchmarks and references).
     """
 
-    def __init__(self, map_: Map, margin: float | None = None, *, broad_phase: bool = True):
+    def __init__(self, map_: Map, margin: float | None = None, *, broad_phase: bool = True,
+                 obstacles: Obstacles | None = None):
+        self.obstacles = obstacles if obstacles is not None else Obstacles(map_)
         if margin is None:
             margin = map_.margin if map_.margin is not None else DEFAULT_MARGIN_M
         if not np.isfinite(margin) or margin < 0:
@@ -229,9 +232,9 @@ class World:
 
     # --------------------------------------------------------------------------- clearance
 
-    @cached_property
-    def _raw_index(self):
-        return _BoxIndex(self.map.blocks[:, :3], self.map.blocks[:, 3:])
+    @property
+    def _raw_index(self) -> _BoxIndex:
+        return self.obstacles.raw_index
 
     @cached_property
     def _inflated_index(self):
@@ -298,6 +301,27 @@ class World:
             name, p, "free", f"{where} is free, {clearance:.3g} m from {what}",
             clearance, block if near_block else -1,
         )
+
+
+class Obstacles:
+    """A map's raw obstacles, built once: the clearance index that every margin shares, and each
+    margin's inflated free space (a ``World``), made on first use and kept."""
+
+    def __init__(self, map_: Map):
+        self.map = map_
+        self._worlds: dict[float, World] = {}
+
+    @cached_property
+    def raw_index(self) -> _BoxIndex:
+        return _BoxIndex(self.map.blocks[:, :3], self.map.blocks[:, 3:])
+
+    def free_space(self, margin: float) -> World:
+        """The world inflated by ``margin`` metres (the same object for the same margin)."""
+        key = float(margin)
+        world = self._worlds.get(key)
+        if world is None:
+            world = self._worlds[key] = World(self.map, key, obstacles=self)
+        return world
 
 
 class _BoxIndex:

@@ -17,13 +17,10 @@ import sys
 import time
 from pathlib import Path
 
+from qnav_core.executor import make_executor
+from qnav_core.report import prepare_directory
+
 ROOT = Path(__file__).resolve().parent.parent
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
-
-from qnav_core.executor import make_executor  # noqa: E402
-from qnav_core.report import prepare_directory  # noqa: E402
-
 PROG = "render_batch.py"
 RENDER_MISSION = ROOT / "scripts" / "render_mission.py"
 

@@ -55,7 +55,7 @@ def _frames(text: str) -> tuple[int, int]:
 
 def build_parser() -> argparse.ArgumentParser:
     from blender_addon.render import CAMERAS, ENGINES
-    from qnav_core.cli import _count, _positive, add_map_arguments, add_mission_arguments
+    from qnav_core.arguments import add_map_arguments, add_mission_arguments, count, positive
 
     parser = argparse.ArgumentParser(
         prog=PROG, description="Fly (or load) a qnav mission and render its figures and a video.")
@@ -67,13 +67,13 @@ def build_parser() -> argparse.ArgumentParser:
                         help="render the mission.npz that qnav fly wrote instead of flying MAP")
     parser.add_argument("--engine", choices=ENGINES, default="workbench",
                         help="render engine (default: workbench; cycles for quality)")
-    parser.add_argument("--samples", type=_count, default=16, metavar="N",
+    parser.add_argument("--samples", type=count, default=16, metavar="N",
                         help="Cycles samples per pixel (default 16)")
     parser.add_argument("--resolution", type=_resolution, default=(1280, 720), metavar="WxH",
                         help="image size in pixels (default 1280x720)")
-    parser.add_argument("--fps", type=_count, default=30, metavar="N",
+    parser.add_argument("--fps", type=count, default=30, metavar="N",
                         help="video frame rate (default 30)")
-    parser.add_argument("--speed", type=_positive, default=1.0, metavar="F",
+    parser.add_argument("--speed", type=positive, default=1.0, metavar="F",
                         help="playback speed, x real time (default 1)")
     parser.add_argument("--frames", type=_frames, metavar="A-B",
                         help="render only video frames A to B (default: the whole flight)")
@@ -94,28 +94,36 @@ def log(text: str) -> None:
 
 
 def load_npz(path: str) -> dict:
-    from qnav_core.report import read_arrays
+    """The checked arrays of a mission.npz, as the scene builders take them."""
+    from qnav_core.arrays import MissionArrays
+    from qnav_core.errors import QnavError
 
     try:
-        return read_arrays(path, ("boundary", "blocks", "margin"))
-    except ValueError as err:
+        return MissionArrays.load(path).to_dict()
+    except QnavError as err:  # MissionArraysError: one line naming the file and the key
         raise RenderError(str(err)) from None
 
 
 def fly(args: argparse.Namespace, out: Path) -> tuple[dict, int, str]:
     """The mission's arrays, its exit code and its one-line outcome; its files written to out."""
-    from qnav_core.cli import mission_options
+    from qnav_core.arguments import mission_options_from_args
     from qnav_core.console import ProgressBar
+    from qnav_core.errors import QnavError
     from qnav_core.mission import run_mission
     from qnav_core.report import write_outputs
     from qnav_core.resources import default_map_path
+    from qnav_core.results import Status
 
+    try:
+        options = mission_options_from_args(args)
+    except QnavError as err:
+        raise RenderError(str(err)) from None
     with ProgressBar("fly") as bar:
-        mission = run_mission(args.map or default_map_path(), mission_options(args),
+        mission = run_mission(args.map or default_map_path(), options,
                               start=args.start, goal=args.goal, progress=bar)
-    message = f"{mission.status}: {mission.report.get('message', '')}"
-    if mission.status == "invalid_input":
-        raise RenderError(mission.report.get("message", "invalid input"))
+    message = f"{mission.status}: {mission.report.message}"
+    if mission.status == Status.INVALID_INPUT:
+        raise RenderError(mission.report.message)
     write_outputs(mission, out, plots=False)
     return mission.arrays(), mission.exit_code, message
 
@@ -123,8 +131,8 @@ def fly(args: argparse.Namespace, out: Path) -> tuple[dict, int, str]:
 def render(args: argparse.Namespace) -> int:
     import bpy
 
+    from blender_addon import draw as builders
     from blender_addon import render as renders
-    from blender_addon import scene as builders
     from qnav_core.report import prepare_directory
 
     out = Path(args.out)

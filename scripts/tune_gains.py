@@ -22,12 +22,10 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import minimize
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-
-from qnav_core.control import Gains  # noqa: E402
-from qnav_core.simulate import simulate  # noqa: E402
-from qnav_core.trajectory.analytic import Helix, Setpoint  # noqa: E402
-from qnav_core.vehicles import load_vehicle, vehicle_names  # noqa: E402
+from qnav_core.control import Gains
+from qnav_core.simulate import simulate
+from qnav_core.trajectory.analytic import Helix, Setpoint
+from qnav_core.vehicles import load_vehicle, vehicle_names
 
 HOVER_GAINS = ("pos_p_xy", "pos_p_z", "vel_p_xy", "vel_p_z")
 ALL_GAINS = HOVER_GAINS + ("vel_i", "att_p_xy", "att_p_z", "rate_p_xy", "rate_p_z")

@@ -11,11 +11,17 @@ between the knots' headings (``trajectory.yaw``), which is itself a polynomial o
 
 from __future__ import annotations
 
+import argparse
 from pathlib import Path
 
 import numpy as np
 
-from .mission_files import ExportError
+from ..arguments import count, number
+from ..outputs import write_text_atomic
+from ..world import format_point
+from .exporter import Export, destination, yaw_choice
+from .mission_files import ExportError, MissionFiles
+from .refit import refit, yaw_at_knots
 
 FIRMWARE_MAX_PIECES = 31
 """Pieces the Crazyflie's trajectory memory holds: crazyflie-firmware
@@ -55,7 +61,62 @@ def crazyflie_rows(knots: np.ndarray, coeffs: np.ndarray, yaw_at_knots: np.ndarr
     return rows
 
 
-def write_crazyflie_csv(path: Path, rows: np.ndarray) -> None:
-    """Write the rows with full float precision (``repr`` round-trips exactly)."""
+def crazyflie_csv(rows: np.ndarray) -> str:
+    """The CSV's text, with full float precision (``repr`` round-trips exactly)."""
     lines = [",".join(HEADER)] + [",".join(repr(float(v)) for v in row) for row in rows]
-    Path(path).write_text("\n".join(lines) + "\n")
+    return "\n".join(lines) + "\n"
+
+
+def write_crazyflie_csv(path: Path, rows: np.ndarray) -> None:
+    """Write the rows atomically (an interrupted export never leaves half a CSV)."""
+    write_text_atomic(Path(path), crazyflie_csv(rows))
+
+
+class CrazyflieExporter:
+    """``--crazyflie FILE.csv``: the trajectory's pieces, re-fitted on request to fit the
+    firmware's memory."""
+
+    name = "crazyflie"
+    flag = "--crazyflie"
+    metavar = "FILE.csv"
+    help = "write the Crazyswarm CSV here"
+
+    def add_arguments(self, parser: argparse.ArgumentParser) -> None:
+        parser.add_argument("--frame-origin", nargs=3, type=number, default=(0.0, 0.0, 0.0),
+                            metavar=("X", "Y", "Z"),
+                            help="the room's origin in qnav's world frame, m (CSV positions are"
+                                 " relative to it; default 0 0 0)")
+        parser.add_argument("--yaw", type=yaw_choice, default="mission", metavar="mission|follow|DEG",
+                            help="CSV yaw: the mission's (default), facing along the path, or a"
+                                 " constant angle in degrees (a map is flown with yaw following the"
+                                 " path for 'follow', else constant)")
+        parser.add_argument("--max-pieces", type=count, default=FIRMWARE_MAX_PIECES,
+                            metavar="N",
+                            help=f"pieces the Crazyflie holds (default {FIRMWARE_MAX_PIECES}, the"
+                                 " firmware's 4 KB trajectory memory)")
+        parser.add_argument("--refit", action="store_true",
+                            help="if over --max-pieces, re-fit with fewer, longer pieces (flown in"
+                                 " simulation before it is written)")
+
+    def build(self, files: MissionFiles, args: argparse.Namespace) -> Export:
+        path = destination(self, args)
+        trajectory, notes = files.trajectory, []
+        if args.refit and trajectory.n_segments > args.max_pieces:
+            trajectory = refit(files, args.max_pieces)
+            notes.append(f"note: re-fitted to {trajectory.n_segments} pieces (from"
+                         f" {files.trajectory.n_segments}), {trajectory.duration:.2f} s; flown in"
+                         " simulation without collision")
+        rows = crazyflie_rows(trajectory.knots, trajectory.coeffs,
+                              yaw_at_knots(trajectory, args.yaw), args.frame_origin)
+        first = rows[0, [1, 9, 17]]
+        messages = [f"qnav export: {path}: {len(rows)} pieces, {rows[:, 0].sum():.2f} s,"
+                    f" origin {format_point(args.frame_origin)}; it starts at"
+                    f" {format_point(first)} m in the room (go there before startTrajectory)"]
+        if len(rows) > args.max_pieces:
+            messages.append(f"qnav export: warning: {len(rows)} pieces, but the Crazyflie's trajectory"
+                            f" memory holds {FIRMWARE_MAX_PIECES} (4096 bytes, 132 a piece): upload"
+                            f" will fail; rerun with --refit to fit it in {args.max_pieces}")
+        return Export(path, rows, tuple(notes), tuple(messages))
+
+    def write(self, path: Path, content: object) -> None:
+        write_crazyflie_csv(path, content)

@@ -3,60 +3,84 @@ files ``qnav fly`` wrote (``report.json``, ``mission.npz``) or from a ``Mission`
 
 from __future__ import annotations
 
-import json
+import math
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
-import numpy as np
-
+from ..arrays import MissionArrays, MissionArraysError
+from ..errors import ExportError, QnavError
 from ..maps import Map
 from ..mission import Mission
-from ..report import ARRAYS, REPORT, read_arrays
+from ..report import ARRAYS, REPORT
+from ..results import MissionReport
 from ..trajectory import Trajectory
-from ..trajectory.yaw import YawProfile
-from ..vehicles import DEFAULT_VEHICLE, Vehicle, load_vehicle
+from ..trajectory.yaw import YAW_MODES, YawProfile
+from ..vehicles import DEFAULT_VEHICLE, Vehicle, load_vehicle, vehicle_names
 from ..world import World
-
-
-class ExportError(Exception):
-    """A mission that cannot be exported as asked: one line for the user."""
 
 
 @dataclass(frozen=True)
 class MissionFiles:
-    report: dict
+    """The mission to export. Its worlds and drone are built once, on first use (a frozen
+    dataclass without slots lets ``cached_property`` store them in ``__dict__``)."""
+
+    report: MissionReport
     trajectory: Trajectory
     map: Map
     margin: float
     """The judged margin (m): what every exported straight move must keep from the blocks."""
     source: str
 
-    @property
+    @cached_property
     def world(self) -> World:
+        """The map inflated by the judged margin."""
         return World(self.map, self.margin)
 
-    @property
+    @cached_property
     def vehicle(self) -> Vehicle:
         """The drone the mission was flown with."""
-        drone = self.report.get("drone", self.report.get("parameters", {}).get("drone"))
+        drone = self.report.drone or self.report.parameters.get("drone")
         return load_vehicle(drone or DEFAULT_VEHICLE)
 
-    @property
+    @cached_property
     def body(self) -> World:
         """The world grown by the drone's own half-size only (take-off, landing, re-fits)."""
         return World(self.map, self.vehicle.half_size)
 
     @classmethod
     def from_mission(cls, mission: Mission, source: str = "<mission>") -> MissionFiles:
-        if mission.status != "success" or mission.trajectory is None:
+        if not mission.report.ok or mission.trajectory is None:
             raise ExportError(f"{source}: the mission ended in {mission.status}"
-                              f" ({mission.report.get('message', '')}); only a successful"
-                              " mission is exported")
-        return cls(mission.report, mission.trajectory, mission.map,
-                   float(mission.report["margin_m"]), source)
+                              f" ({mission.report.message}); only a successful mission is exported")
+        return cls(mission.report, mission.trajectory, mission.map, float(mission.report.margin_m),
+                   source)
 
 
-REQUIRED = ("boundary", "blocks", "knots", "coeffs", "waypoints")
+def _finite(value: object) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def check_report(report: MissionReport, path: Path) -> MissionReport:
+    """What an export relies on in a successful mission's report, beyond what
+    ``MissionReport.from_dict`` checks: ExportError ``FILE: key: problem``."""
+    if not _finite(report.margin_m) or report.margin_m < 0:
+        raise ExportError(f"{path}: margin_m: {report.margin_m!r}, expected a finite number >= 0")
+    if report.planning_margin_m is not None and not _finite(report.planning_margin_m):
+        raise ExportError(f"{path}: planning_margin_m: {report.planning_margin_m!r}, expected a"
+                          " finite number")
+    params = report.parameters
+    for key in ("v_max", "a_max"):
+        if params.get(key) is not None and not (_finite(params[key]) and params[key] > 0):
+            raise ExportError(f"{path}: parameters.{key}: {params[key]!r}, expected a number > 0")
+    if params.get("yaw") is not None and params["yaw"] not in YAW_MODES:
+        raise ExportError(f"{path}: parameters.yaw: {params['yaw']!r}, expected one of"
+                          f" {', '.join(YAW_MODES)}")
+    for key, drone in (("drone", report.drone), ("parameters.drone", params.get("drone"))):
+        if drone is not None and drone not in vehicle_names():
+            raise ExportError(f"{path}: {key}: unknown drone {drone!r} (known:"
+                              f" {', '.join(vehicle_names())})")
+    return report
 
 
 def load_mission_files(folder: str | Path) -> MissionFiles:
@@ -69,25 +93,28 @@ def load_mission_files(folder: str | Path) -> MissionFiles:
         if not path.is_file():
             raise ExportError(f"{path}: missing (is {folder} a folder that qnav fly wrote?)")
     try:
-        report = json.loads(report_path.read_text())
-    except (OSError, ValueError) as err:
-        raise ExportError(f"{report_path}: not readable JSON ({err})") from None
-    if report.get("status") != "success":
-        raise ExportError(f"{folder}: the mission ended in {report.get('status')}"
-                          f" ({report.get('message', '')}); only a successful mission is exported")
-    try:
-        arrays = read_arrays(arrays_path, REQUIRED)
-    except ValueError as err:
+        report = MissionReport.read(report_path)
+    except QnavError as err:  # ReportError: not JSON, not an object, a field of the wrong kind
         raise ExportError(str(err)) from None
-    knots, waypoints = arrays["knots"], arrays["waypoints"]
-    if "yaw_knots" in arrays:
-        yaw = YawProfile(knots, arrays["yaw_knots"])
-    elif report.get("parameters", {}).get("yaw") == "follow":
+    if not report.ok:
+        raise ExportError(f"{folder}: the mission ended in {report.status}"
+                          f" ({report.message}); only a successful mission is exported")
+    check_report(report, report_path)
+    try:
+        arrays = MissionArrays.load(arrays_path)
+    except MissionArraysError as err:
+        raise ExportError(str(err)) from None
+    if not arrays.has_trajectory:
+        raise ExportError(f"{arrays_path}: no trajectory (knots, coeffs), though {report_path.name}"
+                          " says success")
+    knots, waypoints = arrays.knots, arrays.waypoints
+    if arrays.yaw_knots is not None:
+        yaw = YawProfile(knots, arrays.yaw_knots)
+    elif report.parameters.get("yaw") == "follow":
         yaw = YawProfile.follow(knots, waypoints)
     else:
         yaw = YawProfile.constant(knots)
-    trajectory = Trajectory(knots, arrays["coeffs"], waypoints, yaw)
-    map_ = Map(arrays["boundary"], arrays["blocks"].reshape(-1, 6),
-               arrays.get("colors", np.full((len(arrays["blocks"]), 3), 128.0)).reshape(-1, 3),
-               start=arrays.get("start"), goal=arrays.get("goal"), source=str(folder))
-    return MissionFiles(report, trajectory, map_, float(report["margin_m"]), str(folder))
+    trajectory = Trajectory(knots, arrays.coeffs, waypoints, yaw)
+    map_ = Map(arrays.boundary, arrays.blocks, arrays.colors, start=arrays.start, goal=arrays.goal,
+               source=str(folder))
+    return MissionFiles(report, trajectory, map_, float(report.margin_m), str(folder))

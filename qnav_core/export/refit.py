@@ -23,19 +23,21 @@ leg; the first that fits keeps the most pieces, so the least time is lost."""
 
 def refit(files: MissionFiles, max_pieces: int) -> Trajectory:
     """The smoothest trajectory of at most ``max_pieces`` pieces that still flies the mission."""
-    params = files.report.get("parameters", {})
+    params = files.report.parameters
     corners = files.trajectory.waypoints[polyline_corners(files.trajectory.waypoints)]
     if len(corners) - 1 > max_pieces:
         raise ExportError(f"the path has {len(corners) - 1} straight legs, so even unsplit the"
                           f" trajectory needs more than {max_pieces} pieces")
     body = files.body
-    planning = World(files.map, float(files.report.get("planning_margin_m", files.margin)))
+    planning_margin = files.report.planning_margin_m
+    planning = World(files.map, float(files.margin if planning_margin is None else planning_margin))
     relaxed = ~planning.segments_free(corners[:-1], corners[1:])
-    limits = Limits(v_max=float(params.get("v_max", 2.0)), a_max=float(params.get("a_max", 4.0)))
+    limits = Limits(v_max=float(params.get("v_max") or Limits().v_max),
+                    a_max=float(params.get("a_max") or Limits().a_max))
     longest = float(np.linalg.norm(np.diff(corners, axis=0), axis=1).max())
     ladder = [LEG_GROWTH**k for k in range(1, 1 + math.ceil(math.log(max(longest, 1.0), LEG_GROWTH)))]
     for max_leg in [*ladder, None]:
-        options = TrajectoryOptions(limits=limits, yaw=params.get("yaw", "constant"),
+        options = TrajectoryOptions(limits=limits, yaw=params.get("yaw") or "constant",
                                     max_leg=max_leg)
         try:
             trajectory = build_trajectory(corners, planning, options, relaxed_legs=relaxed,
@@ -48,9 +50,9 @@ def refit(files: MissionFiles, max_pieces: int) -> Trajectory:
         raise ExportError(f"no collision-free re-fit with at most {max_pieces} pieces")
     flight = simulate(trajectory, files.vehicle)
     verdict = judge(files.world, body, flight, body.margin)
-    if verdict["collision"] or not flight.held:
+    if verdict.collision or not flight.held:
         raise ExportError(f"the re-fit with {trajectory.n_segments} pieces does not fly the mission"
-                          f" safely in simulation (min clearance {verdict['min_clearance_m']:.3f} m)")
+                          f" safely in simulation (min clearance {verdict.min_clearance_m:.3f} m)")
     return trajectory
 
 

@@ -19,14 +19,19 @@ landing there, and the mission is planned at ``cruise_height`` above it (``lift_
 
 from __future__ import annotations
 
+import argparse
 import math
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
+from ..arguments import count, positive
 from ..geometry import polyline_corners
+from ..outputs import write_text_atomic
 from ..world import World
-from .mission_files import ExportError
+from .exporter import Export, destination
+from .mission_files import ExportError, MissionFiles
 
 TELLO_MAX_CM = 500
 TELLO_MIN_CM = 20
@@ -203,3 +208,42 @@ def tello_script(moves: list[TelloMove], reached: np.ndarray, source: str,
         "land",
     ]
     return "\n".join(lines) + "\n"
+
+
+def tello_options_from_args(args: argparse.Namespace) -> TelloOptions:
+    """The Tello options of ``qnav export`` (also needed to lift a ground start or goal before a
+    map is flown); ExportError if the speed cap is outside the SDK's range."""
+    if not TELLO_SPEED_CM_S[0] <= args.tello_max_speed <= TELLO_SPEED_CM_S[1]:
+        raise ExportError(f"--tello-max-speed {args.tello_max_speed}: must be 10..100 cm/s")
+    return TelloOptions(takeoff_height=args.takeoff_height, cruise_height=args.cruise_height,
+                        max_speed_cm_s=args.tello_max_speed)
+
+
+class TelloExporter:
+    """``--tello FILE.txt``: the path's corners as SDK 2.0 ``go`` moves."""
+
+    name = "tello"
+    flag = "--tello"
+    metavar = "FILE.txt"
+    help = "write the Tello command script here"
+
+    def add_arguments(self, parser: argparse.ArgumentParser) -> None:
+        parser.add_argument("--takeoff-height", type=positive,
+                            default=TelloOptions().takeoff_height,
+                            metavar="M", help="where Tello's takeoff leaves it (default 0.8 m)")
+        parser.add_argument("--cruise-height", type=positive, metavar="M",
+                            help="height flown over a ground start or goal (default: take-off height)")
+        parser.add_argument("--tello-max-speed", type=count, default=100, metavar="CM_S",
+                            help="cap on Tello move speeds, 10..100 cm/s (default 100)")
+
+    def build(self, files: MissionFiles, args: argparse.Namespace) -> Export:
+        path = destination(self, args)
+        options = tello_options_from_args(args)
+        moves, reached = tello_moves(files.trajectory.waypoints, files.trajectory.knots,
+                                     files.world, files.body, options)
+        surfaces = (surface_below(files.map, reached[0]), surface_below(files.map, reached[-1]))
+        script = tello_script(moves, reached, files.source, options, surfaces)
+        return Export(path, script, (), (f"qnav export: {path}: Tello script, {len(moves)} moves",))
+
+    def write(self, path: Path, content: object) -> None:
+        write_text_atomic(path, content)

@@ -1,7 +1,8 @@
 """Path planning: RRT* with the connect strategy (plain or informed), RRT-Connect, shortcutting."""
 
-from .problem import PlanningError, PlanResult, escape_leg, plan, plan_auto_margin
-from .search import PLANNERS, PlannerOptions, path_length
+from .problem import PlanningError, PlanResult, escape_leg, plan, plan_auto_margin, plan_with_margins
+from .registry import PLANNERS, planner_name, search_function
+from .search import PlannerOptions, path_length
 
 __all__ = [
     "PLANNERS",
@@ -12,4 +13,7 @@ __all__ = [
     "path_length",
     "plan",
     "plan_auto_margin",
+    "plan_with_margins",
+    "planner_name",
+    "search_function",
 ]

@@ -9,18 +9,16 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from ..world import DRONE_HALF_SIZE_M, World, format_point
-from .rrt_connect import rrt_connect
-from .rrt_star import rrt_star
+from ..errors import PlanningError, WorldError
+from ..margins import ALLOWANCE_LADDER, Margins
+from ..vehicles import load_vehicle
+from ..world import World, format_point
+from .registry import planner_name, search_function
 from .search import PlannerOptions, Progress, SearchRecord, path_length
 from .shortcut import shorten
 
 ESCAPE_TOLERANCE = 1e-6
 """How far past the margin's surface an escape leg ends, metres (free space is open)."""
-
-
-class PlanningError(ValueError):
-    """A start or goal that no planner can use (outside, in an obstacle, or too close to one)."""
 
 
 @dataclass(frozen=True)
@@ -119,7 +117,7 @@ def escape_leg(world: World, point, name: str, body_half_size: float) -> tuple[n
             f"{check.message}; closer than the drone's half-size {body_half_size:g} m,"
             " so no way out is safe"
         )
-    body = World(world.map, body_half_size)
+    body = world.obstacles.free_space(body_half_size)
     exits = sorted(
         (t, tuple(u)) for u in _directions()
         if np.isfinite(t := _ray_exit(world, p, u, limit=4.0 * world.margin + 1.0))
@@ -139,8 +137,7 @@ def search(world: World, start, goal, options: PlannerOptions,
            progress: Progress | None = None) -> SearchRecord:
     """Run the chosen tree search between two free points."""
     rng = np.random.default_rng(options.seed)
-    algorithm = rrt_connect if options.planner == "rrtconnect" else rrt_star
-    return algorithm(world, start, goal, options, rng, progress)
+    return search_function(options.planner)(world, start, goal, options, rng, progress)
 
 
 def plan(
@@ -150,10 +147,13 @@ def plan(
     options: PlannerOptions | None = None,
     progress: Progress | None = None,
     *,
-    body_half_size: float = DRONE_HALF_SIZE_M,
+    body_half_size: float | None = None,
 ) -> PlanResult:
-    """Plan from ``start`` to ``goal`` in ``world``: escape legs, search, shortcutting."""
+    """Plan from ``start`` to ``goal`` in ``world``: escape legs, search, shortcutting.
+    ``body_half_size``: the drone's (default: the default drone's, from ``vehicles.toml``)."""
     options = options or PlannerOptions()
+    if body_half_size is None:
+        body_half_size = load_vehicle().half_size
     start = np.asarray(start, dtype=float)
     goal = np.asarray(goal, dtype=float)
     s_free, s_note = escape_leg(world, start, "start", body_half_size)
@@ -162,7 +162,7 @@ def plan(
     record = search(world, s_free, g_free, options, progress)
     t0 = time.perf_counter()
     common = dict(
-        planner=options.planner, seed=options.seed, margin=world.margin, start=start, goal=goal,
+        planner=planner_name(options.planner), seed=options.seed, margin=world.margin, start=start, goal=goal,
         tree_nodes=record.tree_nodes, tree_parents=record.tree_parents,
         iterations=record.iterations, notes=notes,
     )
@@ -207,7 +207,7 @@ def plan_auto_margin(
     options: PlannerOptions | None = None,
     progress: Progress | None = None,
     *,
-    body_half_size: float = DRONE_HALF_SIZE_M,
+    body_half_size: float | None = None,
     probes: int = 6,
 ) -> PlanResult:
     """The largest margin between the drone's half-size and ``world.margin`` that admits a path.
@@ -218,10 +218,12 @@ def plan_auto_margin(
     budget at that margin.
     """
     options = options or PlannerOptions()
+    if body_half_size is None:
+        body_half_size = load_vehicle().half_size
     restarts = 4
     probe_options = replace(
         options, planner="rrtconnect",
-        time_budget=max(0.25, (options.time_budget or 2.0) / 4) / restarts,
+        time_budget=max(0.25, (options.time_budget or PlannerOptions().time_budget) / 4) / restarts,
         max_iterations=(max(500, options.max_iterations // 4) // restarts
                         if options.max_iterations else None),
     )
@@ -232,8 +234,8 @@ def plan_auto_margin(
         # RRT-Connect's time to a solution is heavy-tailed in narrow gaps: restarts with new
         # seeds beat one long run.
         try:
-            probe_world = World(world.map, margin)
-        except ValueError:
+            probe_world = world.obstacles.free_space(margin)
+        except WorldError:
             return False
         for k in range(restarts):
             try:
@@ -256,10 +258,44 @@ def plan_auto_margin(
             middle = 0.5 * (low + high)
             low, high = (middle, high) if feasible(middle) else (low, middle)
     chosen = low
-    result = plan(World(world.map, chosen), start, goal, options, progress,
+    result = plan(world.obstacles.free_space(chosen), start, goal, options, progress,
                   body_half_size=body_half_size)
     if not result.ok and chosen in found:
         result = found[chosen]  # the probe's path at this margin beats none at all
     note = (f"--margin auto: {chosen:.3f} m, the largest in [{body_half_size:g}, {world.margin:g}] m"
             " found to admit a path")
     return replace(result, notes=result.notes + (note,))
+
+
+def plan_with_margins(
+    world_source: World,
+    start,
+    goal,
+    margins: Margins,
+    options: PlannerOptions | None = None,
+    progress: Progress | None = None,
+) -> tuple[PlanResult, Margins]:
+    """Plan at ``margins.planning`` (or, for ``--margin auto``, the largest margin that admits
+    a path), lowering the tracking allowance down its ladder while no path exists. Returns the
+    plan and the margins it was made with (the judged margin is what the verdict uses).
+    ``world_source``: any world of the map (its ``obstacles`` give every margin's)."""
+    obstacles = world_source.obstacles
+    planner = plan_auto_margin if margins.auto else plan
+    base = margins.allowance
+    ladder = [a for a in ALLOWANCE_LADDER if a <= base] or [base]
+    for allowance in ladder:
+        tried = margins.with_allowance(allowance)
+        try:
+            world = obstacles.free_space(tried.planning)
+            result = planner(world, start, goal, options, progress, body_half_size=margins.body)
+        except (WorldError, PlanningError):
+            if allowance == ladder[-1]:
+                raise
+            continue
+        if result.ok:
+            break
+    final = tried.chosen(result.margin) if margins.auto else tried
+    notes = result.notes
+    if result.ok and allowance < base:
+        notes += (f"no path with the {base:g} m tracking allowance: planned with {allowance:g} m",)
+    return replace(result, notes=notes), final

@@ -39,57 +39,41 @@ def rrt_star(
     options: PlannerOptions,
     rng: np.random.Generator,
     progress: Progress | None = None,
+    *,
+    informed: bool = False,
 ) -> SearchRecord:
-    """Search from ``start`` to ``goal`` (both free); see the module docstring."""
+    """Search from ``start`` to ``goal`` (both free); see the module docstring. ``informed``:
+    seed with RRT-Connect's first solution, then sample the informed spheroid."""
+    label = "informed" if informed else "rrtstar"
     budget = Budget(options, progress)
     gamma = rrt_star_gamma(world, rng, options.rewire_factor)
     eta, step = options.eta(world), options.step
     goal = [float(v) for v in goal]
     tree = Tree(start)
-    seed_path = None
-    if options.planner == "informed":
-        # First solution by RRT-Connect (fastest), then refine it as RRT*: the path's points
-        # enter the tree as a chain, each choosing its parent and rewiring like any new node.
-        seed = rrt_connect(world, start, goal, options, rng, budget=budget)
-        seed_path = seed.path
+    # First solution by RRT-Connect (fastest), then refine it as RRT*: the path's points
+    # enter the tree as a chain, each choosing its parent and rewiring like any new node.
+    seed = rrt_connect(world, start, goal, options, rng, budget=budget) if informed else None
     sampler = FreeSampler(world, rng, options.bridge_fraction)
-    informed = InformedSampler(world, rng, start, goal) if options.planner == "informed" else None
+    spheroid = InformedSampler(world, rng, start, goal) if informed else None
     goal_node = -1
     history: list[tuple[float, int, float]] = []
     time_to_first = None
     best = math.inf
-    iteration = seed.iterations if options.planner == "informed" else 0
-    if seed_path is not None:
-        previous = 0
-        for point in resample(seed_path, step)[1:].tolist():
-            previous = _insert(world, tree, point, previous, gamma, eta)
-        goal_node = previous
+    iteration = seed.iterations if seed is not None else 0
+    if seed is not None and seed.path is not None:
+        goal_node = _insert_chain(world, tree, seed.path, step, gamma, eta)
         best = float(tree.cost[goal_node])
         time_to_first = seed.time_to_first_s
         history.append((budget.elapsed(), iteration, best))
 
     def status() -> str:
         cost = f"best {best:.2f} m" if goal_node >= 0 else "no path yet"
-        return f"{options.planner}: {tree.n:,} nodes, {cost}"
+        return f"{label}: {tree.n:,} nodes, {cost}"
 
     while not budget.exhausted(iteration, status):
         iteration += 1
-        if goal_node < 0 and rng.random() < options.goal_bias:
-            target = goal
-        else:
-            target = informed.sample(best) if informed is not None and goal_node >= 0 else None
-            if target is None:
-                target = sampler.sample()
-        nearest = tree.nn.nearest(target)
-        previous = nearest
-        for point in connect(world, tree.pos[nearest], target, step):
-            node = _insert(world, tree, point, previous, gamma, eta)
-            previous = node
-            if goal_node < 0:
-                if point == goal:
-                    goal_node = node
-                elif _distance(point, goal) <= step and world.segment_free(point, goal):
-                    goal_node = tree.add(goal, node, tree.cost[node] + _distance(point, goal))
+        target = _target(rng, options, goal, goal_node >= 0, sampler, spheroid, best)
+        goal_node = _grow(world, tree, target, goal, goal_node, step, gamma, eta)
         if goal_node >= 0 and tree.cost[goal_node] < best - _EPS:
             best = float(tree.cost[goal_node])
             history.append((budget.elapsed(), iteration, best))
@@ -104,6 +88,51 @@ def rrt_star(
         time_to_first_s=time_to_first,
         cost_history=history,
     )
+
+
+def _insert_chain(world: World, tree: Tree, path, step: float, gamma: float, eta: float) -> int:
+    """Enter a first solution (from the root) into the tree, resampled every ``step``, each
+    point RRT*-inserted after the previous; returns the node of its last point (the goal)."""
+    previous = 0
+    for point in resample(path, step)[1:].tolist():
+        previous = _insert(world, tree, point, previous, gamma, eta)
+    return previous
+
+
+def _target(rng: np.random.Generator, options: PlannerOptions, goal: list[float], solved: bool,
+            sampler: FreeSampler, spheroid: InformedSampler | None, best: float) -> list[float]:
+    """The point to grow toward: the goal (with the goal bias, until solved), else a sample
+    of the informed spheroid once solved, else a free sample. Draws in that order, so that a
+    seed gives the same tree."""
+    if not solved and rng.random() < options.goal_bias:
+        return goal
+    target = spheroid.sample(best) if spheroid is not None and solved else None
+    if target is None:
+        target = sampler.sample()
+    return target
+
+
+def _grow(world: World, tree: Tree, target, goal: list[float], goal_node: int, step: float,
+          gamma: float, eta: float) -> int:
+    """CONNECT from the nearest node toward ``target``, each new node RRT*-inserted; returns
+    the goal's node (``goal_node``, or the first new one to reach the goal, or -1)."""
+    previous = tree.nn.nearest(target)
+    for point in connect(world, tree.pos[previous], target, step):
+        node = _insert(world, tree, point, previous, gamma, eta)
+        previous = node
+        if goal_node < 0:
+            goal_node = _reach_goal(world, tree, point, node, goal, step)
+    return goal_node
+
+
+def _reach_goal(world: World, tree: Tree, point, node: int, goal: list[float], step: float) -> int:
+    """The goal's node if new node ``node`` (at ``point``) is the goal or sees it within a step
+    (then the goal is added under it), else -1."""
+    if point == goal:
+        return node
+    if _distance(point, goal) <= step and world.segment_free(point, goal):
+        return tree.add(goal, node, tree.cost[node] + _distance(point, goal))
+    return -1
 
 
 def _distance(a, b) -> float:

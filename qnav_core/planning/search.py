@@ -9,25 +9,43 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..errors import OptionsError
+from ..settings import check_all, setting
 from ..world import World
 
 Progress = Callable[[float, str], None]
 """progress(fraction done 0-1, status text); called a few times a second at most."""
 
 
+def _planner_names() -> tuple[str, ...]:
+    from .registry import PLANNERS  # the registry imports the searches, which import this module
+
+    return tuple(PLANNERS)
+
+
 @dataclass(frozen=True)
 class PlannerOptions:
     """Knobs of the tree searches, with the original work's values where it had them."""
 
-    planner: str = "informed"
-    """``rrtstar``, ``informed`` (RRT* with informed sampling after the first solution; the
-    default, as it converges fastest on every bundled map) or ``rrtconnect``."""
-    step: float = 0.6
+    planner: str | Callable = setting(
+        "informed", "--planner", "search algorithm", choices=_planner_names)
+    """A name in ``registry.PLANNERS`` (``informed``: RRT* with informed sampling after the
+    first solution, the default, as it converges fastest on every bundled map; ``rrtstar``;
+    ``rrtconnect``), or a search function with the registry's signature."""
+    step: float = setting(0.6, "--step", "connect step", unit="m", minimum=0.0,
+                          exclusive_minimum=True, metavar="M")
     """Connect step in metres (the original work's 0.6 m)."""
-    time_budget: float | None = 2.0
-    """Wall-clock budget in seconds (None: iterations only)."""
-    max_iterations: int | None = None
+    time_budget: float | None = setting(
+        1.0, "--time-budget", "planning wall time", unit="s", minimum=0.0, exclusive_minimum=True,
+        metavar="S", unset_by="iterations", ui_default=1.0)
+    """Wall-clock budget in seconds (None: iterations only). After shortening, 1 s of informed
+    RRT* is within a percent of 2 s on the course maps, and a whole mission stays near 3 s."""
+    max_iterations: int | None = setting(
+        None, "--iterations", "iteration budget; with it, the same seed gives the same plan on"
+        " any machine", minimum=1, integer=True, metavar="N", ui=False, default_text="none")
     """Iteration budget (None: time only). Same seed and iterations: identical result."""
+    seed: int = setting(0, "--seed", "random seed (the gusts' too)", minimum=0, integer=True,
+                        metavar="N")
     goal_bias: float = 0.05
     """Fraction of samples placed at the goal until a solution exists."""
     bridge_fraction: float = 0.1
@@ -39,17 +57,11 @@ class PlannerOptions:
     diagonal (on a 160 m city a 1.5 m cap rewires too locally to converge in seconds)."""
     shortcut_iterations: int = 300
     """Random-pair shortcut attempts after the greedy line-of-sight pass."""
-    seed: int = 0
 
     def __post_init__(self) -> None:
-        if self.planner not in PLANNERS:
-            raise ValueError(f"unknown planner {self.planner!r} (expected {', '.join(PLANNERS)})")
-        if not self.step > 0:
-            raise ValueError(f"step must be > 0, got {self.step}")
+        check_all(self)
         if self.time_budget is None and self.max_iterations is None:
-            raise ValueError("give a time budget, an iteration budget, or both")
-        if self.time_budget is not None and not self.time_budget > 0:
-            raise ValueError(f"time budget must be > 0 s, got {self.time_budget}")
+            raise OptionsError("give a time budget, an iteration budget, or both")
 
     connect_reach_fraction: float = 0.2
     """RRT-Connect's step, as a fraction of the free box's diagonal (never below ``step``):
@@ -64,9 +76,6 @@ class PlannerOptions:
             return self.radius_max
         diagonal = float(np.linalg.norm(world.bound_hi - world.bound_lo))
         return max(2.5 * self.step, diagonal / 20.0)
-
-
-PLANNERS = ("rrtstar", "informed", "rrtconnect")
 
 
 @dataclass

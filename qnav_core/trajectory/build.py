@@ -17,6 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import TrajectoryError
+from ..settings import check_all, nested, setting
 from ..world import World
 from .minsnap import minimum_snap
 from .polynomial import Trajectory
@@ -32,17 +34,14 @@ WILD_CURVE_FACTOR = 20.0
 (and is repaired) without sampling it at 1 cm."""
 
 
-class TrajectoryError(ValueError):
-    """No trajectory within the limits and free space could be made."""
-
-
 @dataclass(frozen=True)
 class TrajectoryOptions:
-    limits: Limits = Limits()
+    limits: Limits = nested(Limits)
     time_method: str = "lbfgs"
     k_time: float = 1.0
     """Weight of total time against snap (sets only the pace before scaling: see ``timing``)."""
-    yaw: str = "constant"
+    yaw: str = setting("constant", "--yaw", "yaw: constant, or facing along the path",
+                       choices=YAW_MODES)
     """``constant`` (``yaw0``) or ``follow`` (face along the path)."""
     yaw0: float = 0.0
     max_repairs: int = 12
@@ -54,8 +53,7 @@ class TrajectoryOptions:
     """Even out the segments' use of the limits (``timing.balance_times``) before scaling."""
 
     def __post_init__(self) -> None:
-        if self.yaw not in YAW_MODES:
-            raise ValueError(f"unknown yaw mode {self.yaw!r} (expected {', '.join(YAW_MODES)})")
+        check_all(self)
 
 
 def clean_waypoints(waypoints: np.ndarray, tolerance: float = 1e-9) -> np.ndarray:
@@ -134,7 +132,10 @@ def build_trajectory(
         waypoints, relaxed = split_long_legs(waypoints, relaxed, options.max_leg)
     inserted = 0
     for round_ in range(options.max_repairs + 1):
-        trajectory = fit(waypoints, options)
+        try:
+            trajectory = fit(waypoints, options)
+        except np.linalg.LinAlgError as err:  # degenerate segment times
+            raise TrajectoryError(f"the minimum-snap system is singular ({err})") from None
         if world is None:
             return trajectory
         bad = colliding_segments(trajectory, world, relaxed, relaxed_world)

@@ -25,6 +25,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import minimize
 
+from ..errors import OptionsError, TrajectoryError
+from ..settings import check_all, setting
 from .minsnap import coefficients, snap_cost, snap_cost_gradient, solve_end_states
 from .polynomial import derivative_coeffs, horner
 
@@ -45,9 +47,11 @@ class Limits:
     """What the trajectory may ask of the drone. Defaults suit the simulated quadrotors (a
     Tello-class drone or a Crazyflie 2.0, thrust-to-weight about 2) with room left for control."""
 
-    v_max: float = 2.0
+    v_max: float = setting(2.0, "--v-max", "speed limit", unit="m/s", minimum=0.0,
+                           exclusive_minimum=True, metavar="V")
     """Speed, m/s."""
-    a_max: float = 4.0
+    a_max: float = setting(4.0, "--a-max", "acceleration limit", unit="m/s^2", minimum=0.0,
+                           exclusive_minimum=True, metavar="A")
     """Acceleration magnitude, m/s^2."""
     tilt_max_deg: float = 35.0
     """Angle between the thrust direction (a + g) and world z, degrees."""
@@ -55,11 +59,12 @@ class Limits:
     """|a + g| in m/s^2, i.e. thrust per unit mass: about 70 % of a thrust-to-weight of 1.9."""
 
     def __post_init__(self) -> None:
-        for name in ("v_max", "a_max", "tilt_max_deg", "thrust_accel_max"):
+        check_all(self)
+        for name in ("tilt_max_deg", "thrust_accel_max"):
             if not getattr(self, name) > 0:
-                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+                raise OptionsError(f"{name} must be > 0, got {getattr(self, name)}")
         if self.thrust_accel_max <= GRAVITY:
-            raise ValueError(f"thrust_accel_max {self.thrust_accel_max} m/s^2 cannot hold a hover")
+            raise OptionsError(f"thrust_accel_max {self.thrust_accel_max} m/s^2 cannot hold a hover")
 
 
 def minimum_times(waypoints: np.ndarray, v_max: float, floor: float = 1e-3) -> np.ndarray:
@@ -77,7 +82,7 @@ def allocate_times(
 ) -> tuple[np.ndarray, dict]:
     """Segment durations minimising snap + k_time * total time, with T_i >= L_i / v_max."""
     if method not in TIME_METHODS:
-        raise ValueError(f"unknown time method {method!r} (expected {', '.join(TIME_METHODS)})")
+        raise OptionsError(f"unknown time method {method!r} (expected {', '.join(TIME_METHODS)})")
     t_min = minimum_times(waypoints, limits.v_max)
     # Start from a trapezoid-like guess: legs flown at about half the speed limit.
     t0 = 2.0 * t_min
@@ -203,7 +208,7 @@ def _bisect_factor(vel: np.ndarray, acc: np.ndarray, limits: Limits) -> float:
     while _violation(vel, acc, hi, limits) > 1.0:
         lo, hi = hi, hi * 2.0
         if hi > 1e6:
-            raise ValueError("no time scaling makes this trajectory feasible")
+            raise TrajectoryError("no time scaling makes this trajectory feasible")
     for _ in range(60):
         mid = np.sqrt(lo * hi)
         if _violation(vel, acc, mid, limits) > 1.0:

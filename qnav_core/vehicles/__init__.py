@@ -1,9 +1,10 @@
 """Vehicle parameters: one data file (``vehicles.toml``) holding every drone, with sources.
 
 The default is the DJI Tello: the course's drone, for which qnav's maps, default margin
-(``world.DRONE_HALF_SIZE_M``) and the Tello export are made. Its constants are derived from its
-specifications (the file shows the arithmetic); the Crazyflie 2.0's are measured (Forster 2015,
-via RotorPy), which is why the simulator is cross-checked against RotorPy on the Crazyflie.
+(``world.default_margin``: its ``half_size`` plus a safety distance) and the Tello export are
+made. Its constants are derived from its specifications (the file shows the arithmetic); the
+Crazyflie 2.0's are measured (Forster 2015, via RotorPy), which is why the simulator is
+cross-checked against RotorPy on the Crazyflie.
 """
 
 from __future__ import annotations
@@ -14,6 +15,8 @@ from functools import cache
 from pathlib import Path
 
 import numpy as np
+
+from ..errors import OptionsError
 
 DATA_FILE = Path(__file__).with_name("vehicles.toml")
 DEFAULT_VEHICLE = "tello"
@@ -38,12 +41,10 @@ class Vehicle:
     """(4, 2) x, y of each rotor in the body frame (FLU), metres."""
     rotor_directions: np.ndarray
     body_size: np.ndarray
+    half_size: float
+    """Radius of the circle around the footprint (the body's reach at any yaw), metres: the one
+    source of the drone's size for inflation, escapes and the verdict."""
     drag: np.ndarray
-
-    @property
-    def half_size(self) -> float:
-        """Radius of the circle around the footprint: the body's reach at any yaw."""
-        return float(0.5 * np.hypot(self.body_size[0], self.body_size[1]))
 
     @property
     def max_thrust(self) -> float:
@@ -86,7 +87,7 @@ def vehicle_names() -> list[str]:
 def load_vehicle(key: str = DEFAULT_VEHICLE) -> Vehicle:
     table = _table()
     if key not in table:
-        raise ValueError(f"unknown drone {key!r} (known: {', '.join(vehicle_names())})")
+        raise OptionsError(f"unknown drone {key!r} (known: {', '.join(vehicle_names())})")
     entry = table[key]
     arrays = {"inertia", "rotor_positions", "rotor_directions", "body_size", "drag"}
     fields = {k: (np.array(v, dtype=float) if k in arrays else v) for k, v in entry.items()}

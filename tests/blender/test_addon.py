@@ -9,7 +9,7 @@ from scipy.spatial import cKDTree
 bpy = pytest.importorskip("bpy")
 
 import blender_addon  # noqa: E402
-from blender_addon import scene as builders  # noqa: E402
+from blender_addon import draw as builders  # noqa: E402
 from blender_addon import work  # noqa: E402
 from qnav_core.resources import maps_dir  # noqa: E402
 
@@ -63,7 +63,7 @@ def test_plan_and_fly_builds_the_mission(registered):
     # The drone's animation matches the flown states at sampled frames.
     drone = bpy.data.objects["qnav drone"]
     fps = scene.render.fps
-    assert scene.frame_end == pytest.approx(1 + report["flight_time_s"] * fps, abs=fps * 2)
+    assert scene.frame_end == pytest.approx(1 + report.flight_time_s * fps, abs=fps * 2)
     flight = built["mission"].flight
     for frame in (1, scene.frame_end // 3, scene.frame_end // 2, scene.frame_end):
         scene.frame_set(frame)
@@ -72,7 +72,7 @@ def test_plan_and_fly_builds_the_mission(registered):
         q = np.array(drone.matrix_world.to_quaternion())
         assert min(np.abs(q - flight.quat[k]).max(), np.abs(q + flight.quat[k]).max()) < 1e-3
     scene.frame_set(scene.frame_end)
-    goal = np.array(report["goal"])
+    goal = np.array(report.goal)
     assert np.linalg.norm(np.array(drone.matrix_world.translation) - goal) < 0.06
     # Twice: the same objects; the user's own objects are untouched.
     count = len(bpy.data.objects)
@@ -101,27 +101,13 @@ def test_drone_keyframes_follow_the_flight(fresh_scene):
         assert np.allclose(np.array(drone.matrix_world.translation), expected, atol=1e-3)
 
 
-@pytest.mark.parametrize("seed", range(5))
-def test_tree_chains_cover_every_edge_once(seed):
-    rng = np.random.default_rng(seed)
-    n = 300
-    parents = np.array([-1] + [int(rng.integers(0, i)) for i in range(1, n)])
-    parents[rng.choice(np.arange(1, n), 3, replace=False)] = -1  # a forest of trees
-    edges = []
-    for chain in builders.tree_chains(parents):
-        assert all(parents[b] == a for a, b in zip(chain[:-1], chain[1:]))  # parent to child
-        edges += list(zip(chain[:-1].tolist(), chain[1:].tolist()))
-    expected = [(int(parents[i]), i) for i in range(n) if parents[i] >= 0]
-    assert sorted(edges) == sorted(expected)  # every edge, none twice
-
-
 def test_malformed_map_is_reported_and_changes_nothing(registered, tmp_path):
     scene = registered
     bad = tmp_path / "bad.txt"
     bad.write_text("boundary 0 0 0 1 1 1\nblok 0 0 0 1 1 1\n")
     scene.qnav.map_path = str(bad)
     before = {o.name for o in bpy.data.objects}
-    with pytest.raises(work.QnavError, match="bad.txt:2: unknown keyword 'blok'"):
+    with pytest.raises(work.AddonError, match="bad.txt:2: unknown keyword 'blok'"):
         work.plan_and_fly(scene, scene.qnav)
     # The operator reports the same one line as an error (from a script, Blender raises it).
     with pytest.raises(RuntimeError, match="bad.txt:2: unknown keyword 'blok'"):
@@ -141,7 +127,7 @@ def test_dragged_markers_are_read_back(registered):
     start.location = (1.5, 3.0, 2.0)  # the user drags the red sphere
     built = work.plan_and_fly(scene, settings)
     assert tuple(settings.start) == pytest.approx((1.5, 3.0, 2.0))
-    assert built["report"]["start"] == pytest.approx([1.5, 3.0, 2.0])
+    assert built["report"].start == pytest.approx([1.5, 3.0, 2.0])
     assert tuple(bpy.data.objects["qnav start"].location) == pytest.approx((1.5, 3.0, 2.0))
 
 

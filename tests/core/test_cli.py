@@ -78,4 +78,4 @@ def test_missing_file_and_bad_arguments(tmp_path):
     out = run("check", str(tmp_path / "none.txt"))
     assert out.returncode == 2 and "no such file" in out.stderr and "Traceback" not in out.stderr
     out = run("check", "--margin", "-1")
-    assert out.returncode == 2 and "margin must be >= 0" in out.stderr
+    assert out.returncode == 2 and "--margin: -1 is outside 0 <= margin" in out.stderr

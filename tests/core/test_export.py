@@ -3,14 +3,33 @@ the Crazyswarm CSV's 33 columns, and a replay of the Tello script's relative mov
 
 from __future__ import annotations
 
+import argparse
 import csv
+import json
 import math
+import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
 
+from qnav_core.arrays import MissionArrays
 from qnav_core.cli import main
-from qnav_core.export import ExportError, TelloOptions, tello_moves
+from qnav_core.export import (
+    EXPORTERS,
+    Export,
+    Exporter,
+    ExportError,
+    MissionFiles,
+    TelloOptions,
+    add_export_arguments,
+    export_all,
+    export_paths,
+    load_mission_files,
+    requested,
+    tello_moves,
+    tello_options_from_args,
+)
 from qnav_core.maps import Map
 from qnav_core.mission import MissionOptions, run_mission
 from qnav_core.report import write_outputs
@@ -24,7 +43,7 @@ ORIGIN = (2.0, -1.0, 0.5)
 def flown(tmp_path_factory):
     """A window mission with yaw following the path (so the yaw polynomials are not trivial)."""
     mission = run_mission(maps_dir() / "window.txt",
-                          MissionOptions(iterations=300, time_budget=None, yaw="follow"))
+                          MissionOptions.of(iterations=300, time_budget=None, yaw="follow"))
     assert mission.status == "success"
     folder = tmp_path_factory.mktemp("window")
     write_outputs(mission, folder, plots=False)
@@ -294,3 +313,209 @@ def test_tello_moves_on_random_paths_obey_the_sdk():
         assert np.linalg.norm(visited[-1] - waypoints[-1]) <= math.sqrt(3) * 0.005 + 1e-9  # goal
 
     check()
+
+
+# --- the registry and the orchestrator (qnav_core.export.run) ---
+
+EXPORT_FLAGS = ["--crazyflie", "--tello", "--frame-origin", "--yaw", "--max-pieces", "--refit",
+                "--takeoff-height", "--cruise-height", "--tello-max-speed"]
+"""The flags ``qnav export --help`` listed for its formats before the registry existed."""
+
+
+def export_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="test", exit_on_error=False)
+    add_export_arguments(parser)
+    return parser
+
+
+def flags_of(parser: argparse.ArgumentParser) -> list[str]:
+    return [s for a in parser._actions for s in a.option_strings if s not in ("-h", "--help")]
+
+
+def cli_export_parser() -> argparse.ArgumentParser:
+    from qnav_core.cli import build_parser
+
+    sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+    return sub.choices["export"]
+
+
+def test_the_registry_gives_exactly_the_export_flags_of_before():
+    assert flags_of(export_parser()) == EXPORT_FLAGS
+    assert [e.flag for e in EXPORTERS.values()] == ["--crazyflie", "--tello"]
+    assert all(isinstance(e, Exporter) for e in EXPORTERS.values())
+    # The same defaults, help, metavars and parsing as the command line's own.
+    ours = {a.option_strings[0]: a for a in export_parser()._actions if a.option_strings}
+    theirs = {a.option_strings[0]: a for a in cli_export_parser()._actions if a.option_strings}
+    for flag in EXPORT_FLAGS:
+        for attr in ("dest", "default", "help", "metavar", "nargs", "const", "required"):
+            assert getattr(ours[flag], attr) == getattr(theirs[flag], attr), (flag, attr)
+    argv = ["--frame-origin", "1", "-2", "3e-1", "--yaw", "-45", "--max-pieces", "12",
+            "--takeoff-height", "0.5", "--tello-max-speed", "60"]
+    parsed = vars(export_parser().parse_args(argv))
+    everything = vars(cli_export_parser().parse_args(["MISSION", *argv]))
+    assert parsed == {k: everything[k] for k in parsed}
+    for bad in (["--frame-origin", "1", "nan", "0"], ["--yaw", "left"], ["--max-pieces", "0"],
+                ["--takeoff-height", "-1"], ["--tello-max-speed", "fast"]):
+        with pytest.raises(argparse.ArgumentError):
+            export_parser().parse_args(bad)
+
+
+def test_nothing_requested_or_one_file_twice_is_refused(tmp_path):
+    with pytest.raises(ExportError, match="^nothing to export: give --crazyflie FILE.csv and/or"
+                                          " --tello FILE.txt$"):
+        export_paths(export_parser().parse_args([]))
+    same = str(tmp_path / "out")
+    with pytest.raises(ExportError, match="given to both --crazyflie and --tello"):
+        export_paths(export_parser().parse_args(["--crazyflie", same, "--tello", same]))
+    args = export_parser().parse_args(["--tello", "t.txt"])
+    assert [e.name for e in requested(args)] == ["tello"] and export_paths(args) == [Path("t.txt")]
+    with pytest.raises(ExportError, match=r"^--tello-max-speed 150: must be 10\.\.100 cm/s$"):
+        tello_options_from_args(export_parser().parse_args(["--tello-max-speed", "150"]))
+    assert tello_options_from_args(args) == TelloOptions()
+
+
+class DummyExporter:
+    """A format registered by the test: its flag, its option, its build and write are used."""
+
+    name = "dummy"
+    flag = "--dummy"
+    metavar = "FILE.dummy"
+    help = "write a dummy file here"
+
+    def __init__(self, fail: bool = False):
+        self.fail = fail
+        self.built: list = []
+
+    def add_arguments(self, parser: argparse.ArgumentParser) -> None:
+        parser.add_argument("--dummy-level", type=int, default=1)
+
+    def build(self, files, args) -> Export:
+        self.built.append(files)
+        if self.fail:
+            raise ExportError("the dummy refuses")
+        text = f"{files.trajectory.n_segments} pieces at level {args.dummy_level}\n"
+        return Export(Path(args.dummy), text, ("note: dummy built",),
+                      (f"qnav export: {args.dummy}: dummy",))
+
+    def write(self, path: Path, content: object) -> None:
+        path.write_text(content)
+
+
+def test_a_registered_exporter_gets_its_flag_and_is_called(flown, tmp_path, monkeypatch):
+    dummy = DummyExporter()
+    monkeypatch.setitem(EXPORTERS, "dummy", dummy)
+    parser = export_parser()
+    assert flags_of(parser) == [*EXPORT_FLAGS[:2], "--dummy", *EXPORT_FLAGS[2:], "--dummy-level"]
+    out, csv_out = tmp_path / "x.dummy", tmp_path / "x.csv"
+    args = parser.parse_args(["--dummy", str(out), "--dummy-level", "3", "--crazyflie", str(csv_out)])
+    assert [e.name for e in requested(args)] == ["crazyflie", "dummy"]
+    files = load_mission_files(flown[1])
+    lines = export_all(files, args)
+    assert dummy.built == [files]
+    assert out.read_text() == f"{files.trajectory.n_segments} pieces at level 3\n"
+    assert csv_out.exists()
+    assert lines[0] == "note: dummy built" and lines[-1] == f"qnav export: {out}: dummy"
+    assert lines[1].startswith(f"qnav export: {csv_out}: {files.trajectory.n_segments} pieces")
+
+
+def test_a_failing_build_writes_no_file_at_all(flown, tmp_path, monkeypatch):
+    files = load_mission_files(flown[1])
+    csv_out, txt_out = tmp_path / "a.csv", tmp_path / "a.txt"
+    args = export_parser().parse_args(["--crazyflie", str(csv_out), "--tello", str(txt_out),
+                                       "--tello-max-speed", "150"])
+    with pytest.raises(ExportError, match="10..100"):
+        export_all(files, args)
+    monkeypatch.setitem(EXPORTERS, "dummy", DummyExporter(fail=True))
+    args = export_parser().parse_args(["--crazyflie", str(csv_out), "--tello", str(txt_out),
+                                       "--dummy", str(tmp_path / "a.dummy")])
+    with pytest.raises(ExportError, match="the dummy refuses"):
+        export_all(files, args)
+    assert list(tmp_path.iterdir()) == []  # the CSV and the script were built, never written
+
+
+def test_export_all_says_what_qnav_export_says(flown, tmp_path, capsys):
+    """The lines (re-fit note, pieces, piece-limit warning, Tello summary) match the CLI's."""
+    mission, folder = flown
+    limit = str(mission.trajectory.n_segments - 3)
+    options = ["--max-pieces", limit, "--frame-origin", *map(str, ORIGIN)]
+    cli_csv, cli_txt = tmp_path / "cli.csv", tmp_path / "cli.txt"
+    assert main(["export", str(folder), "--crazyflie", str(cli_csv), "--tello", str(cli_txt),
+                 *options]) == 0
+    said = capsys.readouterr().err.strip().splitlines()
+    csv_out, txt_out = tmp_path / "run.csv", tmp_path / "run.txt"
+    args = export_parser().parse_args(["--crazyflie", str(csv_out), "--tello", str(txt_out),
+                                       *options])
+    lines = export_all(load_mission_files(folder), args)
+    assert [line.replace("run.", "cli.") for line in lines] == said
+    assert "warning" in lines[1] and "Tello script" in lines[2]
+    assert csv_out.read_text() == cli_csv.read_text() and txt_out.read_text() == cli_txt.read_text()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["cli.csv", "cli.txt", "run.csv", "run.txt"]
+    refit_args = export_parser().parse_args(["--crazyflie", str(tmp_path / "fit.csv"), "--refit",
+                                             *options])
+    lines = export_all(load_mission_files(folder), refit_args)
+    assert lines[0].startswith("note: re-fitted to") and len(lines) == 2  # fits: no warning
+
+
+def test_a_failed_write_keeps_the_old_file(flown, tmp_path, monkeypatch):
+    import os
+
+    out = tmp_path / "traj.csv"
+    out.write_text("mine\n")
+    args = export_parser().parse_args(["--crazyflie", str(out)])
+
+    def no_rename(src, dst):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(os, "replace", no_rename)
+    with pytest.raises(ExportError, match=f"^{out}: cannot write"):
+        export_all(load_mission_files(flown[1]), args)
+    monkeypatch.undo()
+    assert out.read_text() == "mine\n" and [p.name for p in tmp_path.iterdir()] == ["traj.csv"]
+
+
+def test_mission_files_build_their_worlds_once(flown):
+    files = load_mission_files(flown[1])
+    assert files.world is files.world and files.body is files.body
+    assert files.vehicle is files.vehicle and files.body.margin == files.vehicle.half_size
+    assert files.world.margin == files.margin == flown[0].report.margin_m
+    again = MissionFiles.from_mission(flown[0], "now")
+    assert again.world is again.world and again.world is not files.world
+
+
+@pytest.mark.parametrize(("change", "item"), [
+    (lambda r: [r], "not a JSON object"),
+    (lambda r: {**r, "status": 5}, "status"),
+    (lambda r: {**r, "margin_m": None}, "margin_m"),
+    (lambda r: {**r, "margin_m": "wide"}, "margin_m"),
+    (lambda r: {**r, "margin_m": float("nan")}, "margin_m"),
+    (lambda r: {**r, "drone": "zeppelin"}, "drone"),
+    (lambda r: {**r, "parameters": ["yaw"]}, "parameters"),
+    (lambda r: {**r, "parameters": {**r["parameters"], "drone": "zeppelin"}}, "parameters.drone"),
+    (lambda r: {**r, "parameters": {**r["parameters"], "yaw": "spin"}}, "parameters.yaw"),
+    (lambda r: {**r, "parameters": {**r["parameters"], "v_max": -1}}, "parameters.v_max"),
+])
+def test_a_broken_report_is_named_in_one_line(flown, tmp_path, change, item):
+    folder = tmp_path / "copy"
+    shutil.copytree(flown[1], folder)
+    report = json.loads((folder / "report.json").read_text())
+    (folder / "report.json").write_text(json.dumps(change(report)))
+    with pytest.raises(ExportError) as err:
+        load_mission_files(folder)
+    message = str(err.value)
+    assert message.startswith(f"{folder / 'report.json'}: ") and item in message
+    assert "\n" not in message
+
+
+def test_broken_arrays_are_named_in_one_line(flown, tmp_path):
+    folder = tmp_path / "copy"
+    shutil.copytree(flown[1], folder)
+    arrays = MissionArrays.load(folder / "mission.npz").to_dict()
+    for key in ("knots", "coeffs", "t_des", "pos_des", "vel_des", "acc_des", "yaw_des", "yaw_knots",
+                "t", "pos", "vel", "quat", "omega", "rotor_speeds"):
+        del arrays[key]
+    MissionArrays.from_dict(arrays, "x").save(folder / "mission.npz")
+    with pytest.raises(ExportError, match="mission.npz: no trajectory"):
+        load_mission_files(folder)
+    (folder / "mission.npz").write_bytes(b"")
+    with pytest.raises(ExportError, match="mission.npz: empty file"):
+        load_mission_files(folder)

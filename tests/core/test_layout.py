@@ -38,7 +38,7 @@ def test_core_imports_only_numpy_scipy_and_stdlib():
 
 def test_public_functions_have_return_annotations():
     missing = []
-    typed = core_modules() + sorted((ROOT / "blender_addon").glob("*.py")) + sorted(
+    typed = core_modules() + sorted((ROOT / "blender_addon").rglob("*.py")) + sorted(
         (ROOT / "scripts").glob("*.py"))
     for path in typed:
         for node in ast.walk(ast.parse(path.read_text())):

@@ -79,14 +79,14 @@ def test_fly_default_map_writes_a_consistent_record(tmp_path):
 def test_every_bundled_map_succeeds(path):
     # The slalom's 0.6 m slots leave 4 cm of room at 0.28 m: its narrow gaps need more samples.
     iterations = {"city": 1500, "slalom": 15000}.get(path.stem, 4000)
-    mission = run_mission(path, MissionOptions(seed=1, time_budget=None, iterations=iterations))
+    mission = run_mission(path, MissionOptions.of(seed=1, time_budget=None, iterations=iterations))
     r = mission.report
-    assert r["status"] == "success", r.get("message")
-    assert r["collision"] is False and r["min_clearance_m"] > 0
-    assert r["tracking_rms_m"] < 0.05
-    world = World(read_map(path), r["margin_m"])
+    assert r.status == "success", r.message
+    assert r.collision is False and r.min_clearance_m > 0
+    assert r.tracking_rms_m < 0.05
+    world = World(read_map(path), r.margin_m)
     assert world.points_free(mission.flight.pos[mission.flight.t > 0.5]).all() or \
-        r["notes"]  # starts in the margin are exempt until the drone leaves it
+        r.notes  # starts in the margin are exempt until the drone leaves it
 
 
 @pytest.mark.parametrize(

@@ -11,13 +11,14 @@ import sys
 import numpy as np
 import pytest
 from brute import polyline_collides
-from reference_paths import reference_length
 
+from qnav_core.errors import OptionsError
 from qnav_core.maps import Map, parse_text, read_map
 from qnav_core.planning import PlannerOptions, PlanningError, plan, plan_auto_margin
 from qnav_core.planning.neighbors import NearestNeighbors
 from qnav_core.planning.sampling import InformedSampler
 from qnav_core.planning.shortcut import shortcut_greedy, shortcut_random, shorten
+from qnav_core.references import reference_length
 from qnav_core.resources import maps_dir
 from qnav_core.world import World
 
@@ -236,9 +237,9 @@ def test_plan_command_no_path_exits_3(tmp_path):
 
 
 def test_bad_planner_options():
-    with pytest.raises(ValueError, match="unknown planner"):
+    with pytest.raises(OptionsError, match="--planner"):
         PlannerOptions(planner="prm")
-    with pytest.raises(ValueError, match="budget"):
+    with pytest.raises(OptionsError, match="budget"):
         PlannerOptions(time_budget=None, max_iterations=None)
     m = Map(np.array([0, 0, 0, 1, 1, 1.0]), np.zeros((0, 6)), np.zeros((0, 3)))
     assert World(m, 0.1).segment_free([0.2] * 3, [0.8] * 3)

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from brute import brute_inside
 
+from qnav_core.errors import OptionsError
 from qnav_core.maps import parse_text
 from qnav_core.trajectory import (
     GRAVITY,
@@ -218,7 +219,7 @@ def test_yaw_modes():
     numeric = (follow.evaluate(t + h).yaw - follow.evaluate(t - h).yaw) / (2 * h)
     assert np.allclose(numeric, follow.evaluate(t).yaw_rate, atol=1e-5)
     assert np.all(np.abs(np.diff(follow.evaluate(t).yaw)) < 0.1)  # smooth, no jumps
-    with pytest.raises(ValueError, match="yaw mode"):
+    with pytest.raises(OptionsError, match="--yaw"):
         TrajectoryOptions(yaw="spin")
 
 
@@ -227,7 +228,7 @@ def test_bad_inputs():
         build_trajectory(np.array([[1.0, 1, 1], [1.0, 1, 1]]))
     with pytest.raises(ValueError, match="durations"):
         minimum_snap(np.zeros((3, 3)), np.array([1.0]))
-    with pytest.raises(ValueError, match="hover"):
+    with pytest.raises(OptionsError, match="hover"):
         Limits(thrust_accel_max=9.0)
 
 

@@ -1,9 +1,13 @@
-"""Independent reference path lengths for planner tests and benchmarks.
+"""Independent reference path lengths, for checking qnav's planner in tests and benchmarks.
+
+These are deliberately simple, independent references used to check the fast code (the planner's
+costs in ``tests/core/test_planning.py``, the "final/ref" column of ``benchmarks/planners.py``);
+nothing in qnav's pipeline uses them. Slow and plain on purpose: clarity over speed.
 
 A 26-connected grid over the inflated world, searched with Dijkstra (scipy.sparse.csgraph), then
 pulled taut by line-of-sight shortcutting over a densely resampled path (a Theta*-like any-angle
 finish). Written apart from qnav's planner on purpose: it shares only the world's exact segment
-test, which has its own brute-force tests.
+test, which has its own brute-force tests (``tests/core/test_world.py``).
 """
 
 from __future__ import annotations
@@ -11,13 +15,16 @@ from __future__ import annotations
 import itertools
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from qnav_core.world import World
 
 
-def grid_path(world: World, start, goal, max_cells: int = 300_000) -> np.ndarray | None:
+def grid_path(
+    world: World, start: ArrayLike, goal: ArrayLike, max_cells: int = 300_000
+) -> np.ndarray | None:
     """Shortest 26-connected grid path from start to goal (both joined to their nearest free,
     visible grid node), or None if the grid finds none."""
     lo, hi = world.bound_lo, world.bound_hi
@@ -86,10 +93,13 @@ def pull_taut(world: World, path: np.ndarray, spacing: float = 0.05, rounds: int
 
 
 def length(path: np.ndarray) -> float:
+    """Total length of a polyline (N, 3)."""
     return float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
 
 
-def reference_length(world: World, start, goal, max_cells: int = 300_000) -> float | None:
+def reference_length(
+    world: World, start: ArrayLike, goal: ArrayLike, max_cells: int = 300_000
+) -> float | None:
     """Length of the taut grid path, or None when the grid finds no path."""
     path = grid_path(world, start, goal, max_cells)
     return None if path is None else length(pull_taut(world, path))

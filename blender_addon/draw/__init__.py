@@ -1,0 +1,28 @@
+"""Scene builders: a mission's arrays (``mission.npz``) as Blender objects, all inside one
+``qnav`` collection with one sub-collection per part, one module per part drawn (``map``,
+``tree``, ``path``, ``drone``, ``cameras``, ``markers``; ``build`` draws them all). The
+numbers they draw (sizes, chains, speed bins, frames, camera paths) come from
+``qnav_core.drawing``; the bpy helpers they share live in ``bpyutil``.
+
+Frames: Blender's world is qnav's (z up, metres).
+"""
+
+from __future__ import annotations
+
+from qnav_core.drawing import FPS
+
+from .bpyutil import COLLECTION, PARTS, TAG, clear, collection, keyframes, tag
+from .build import build_scene
+from .cameras import build_cameras, build_chase_camera, fit_cameras
+from .drone import build_drone, trail_action
+from .map import build_map
+from .markers import MARKERS, build_markers, marker_positions
+from .path import build_path, build_trajectory
+from .tree import build_tree
+
+__all__ = [
+    "COLLECTION", "FPS", "MARKERS", "PARTS", "TAG", "build_cameras", "build_chase_camera",
+    "build_drone", "build_map", "build_markers", "build_path", "build_scene", "build_trajectory",
+    "build_tree", "clear", "collection", "fit_cameras", "keyframes", "marker_positions", "tag",
+    "trail_action",
+]

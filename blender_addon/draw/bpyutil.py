@@ -1,0 +1,146 @@
+"""The bpy helpers every part's builder shares: qnav's tag and collections, removing what qnav
+made, and tagged materials, meshes, curves and keyframes.
+
+Every data-block qnav makes carries the ``qnav`` tag and every object sits in a part of the
+``qnav`` collection, so that a rebuild or ``clear`` touches only qnav's own objects and data.
+Bulk data goes through ``foreach_set`` (curve points, keyframes): one call per array, not one
+per item.
+"""
+
+from __future__ import annotations
+
+import bmesh
+import bpy
+import numpy as np
+
+COLLECTION = "qnav"
+PARTS = ("map", "inflated", "tree", "path", "trajectory", "drone", "cameras", "markers")
+"""Sub-collections of ``qnav``: renders show a figure by hiding the others."""
+TAG = "qnav"
+
+
+def tag(block: bpy.types.ID) -> bpy.types.ID:
+    """Mark a data-block as qnav's, so that clear() may remove it."""
+    block[TAG] = True
+    return block
+
+
+def collection(scene: bpy.types.Scene, part: str | None = None) -> bpy.types.Collection:
+    """The ``qnav`` collection (or one of its parts), created and linked on first use."""
+    root = bpy.data.collections.get(COLLECTION)
+    if root is None:
+        root = tag(bpy.data.collections.new(COLLECTION))
+    if root.name not in scene.collection.children:
+        scene.collection.children.link(root)
+    if part is None:
+        return root
+    name = f"{COLLECTION} {part}"
+    sub = bpy.data.collections.get(name)
+    if sub is None:
+        sub = tag(bpy.data.collections.new(name))
+    if sub.name not in root.children:
+        root.children.link(sub)
+    return sub
+
+
+def clear(scene: bpy.types.Scene) -> None:
+    """Remove every qnav object, collection and data-block; nothing of the user's."""
+    root = bpy.data.collections.get(COLLECTION)
+    if root is not None:
+        objects = {obj for sub in list(root.children_recursive) + [root] for obj in sub.objects}
+        # One batch call: removing thousands of objects one by one is quadratic.
+        bpy.data.batch_remove(list(objects) + list(root.children_recursive) + [root])
+    # Data first, then the materials and actions it used (they lose their users once it is gone).
+    for kinds in (("meshes", "curves", "cameras", "lights", "worlds"), ("materials", "actions")):
+        leftovers = [block for kind in kinds for block in getattr(bpy.data, kind)
+                     if block.get(TAG) and block.users == 0]
+        if leftovers:
+            bpy.data.batch_remove(leftovers)
+
+
+def material(name: str, rgba: tuple[float, float, float, float]) -> bpy.types.Material:
+    """A tagged material of one colour (shared by name): its viewport colour (Workbench) and
+    its node colour (Cycles, EEVEE)."""
+    full = f"qnav {name}"
+    mat = bpy.data.materials.get(full)
+    if mat is not None and mat.get(TAG):
+        return mat
+    mat = tag(bpy.data.materials.new(full))
+    mat.diffuse_color = rgba
+    mat.use_nodes = True
+    nodes = mat.node_tree.nodes
+    bsdf = nodes.get("Principled BSDF")
+    if bsdf is not None:
+        bsdf.inputs["Base Color"].default_value = rgba
+        if "Alpha" in bsdf.inputs:
+            bsdf.inputs["Alpha"].default_value = rgba[3]
+    if rgba[3] < 1.0 and hasattr(mat, "blend_method"):
+        mat.blend_method = "BLEND"
+    return mat
+
+
+def link(obj: bpy.types.Object, part: bpy.types.Collection) -> bpy.types.Object:
+    """Put a new object in its part of the ``qnav`` collection."""
+    part.objects.link(obj)
+    return obj
+
+
+def box_mesh(name: str) -> bpy.types.Mesh:
+    """A unit cube centred on the origin (8 vertices, 6 faces): scaled per block."""
+    mesh = tag(bpy.data.meshes.new(name))
+    bm = bmesh.new()
+    bmesh.ops.create_cube(bm, size=1.0)
+    bm.to_mesh(mesh)
+    bm.free()
+    return mesh
+
+
+def sphere_mesh(name: str, radius: float) -> bpy.types.Mesh:
+    """A coarse UV sphere of ``radius`` (m) about the origin (12 x 8 segments: markers and
+    waypoints are small on screen)."""
+    mesh = tag(bpy.data.meshes.new(name))
+    bm = bmesh.new()
+    bmesh.ops.create_uvsphere(bm, u_segments=12, v_segments=8, radius=radius)
+    bm.to_mesh(mesh)
+    bm.free()
+    return mesh
+
+
+def poly_curve(name: str, part: bpy.types.Collection, runs: list[np.ndarray], bevel: float,
+               materials: list[bpy.types.Material],
+               indices: list[int] | None = None) -> bpy.types.Object:
+    """One curve object with a poly spline per run of points (N, 3), as tubes of radius
+    ``bevel`` (m; loose mesh edges would not render); spline k uses material ``indices[k]``."""
+    curve = tag(bpy.data.curves.new(name, "CURVE"))
+    curve.dimensions = "3D"
+    curve.bevel_depth = bevel
+    curve.bevel_resolution = 2
+    curve.use_fill_caps = True
+    for mat in materials:
+        curve.materials.append(mat)
+    for k, points in enumerate(runs):
+        spline = curve.splines.new("POLY")
+        spline.points.add(len(points) - 1)
+        xyzw = np.c_[points, np.ones(len(points))].astype(np.float32)
+        spline.points.foreach_set("co", xyzw.ravel())
+        if indices is not None:
+            spline.material_index = indices[k]
+    return link(bpy.data.objects.new(name, curve), part)
+
+
+def animate(owner: bpy.types.ID, name: str) -> bpy.types.Action:
+    """A new tagged action, assigned to ``owner`` (an object, or a curve's data)."""
+    action = tag(bpy.data.actions.new(name))
+    owner.animation_data_create()
+    owner.animation_data.action = action
+    return action
+
+
+def keyframes(fcurve: bpy.types.FCurve, frames: np.ndarray, values: np.ndarray) -> None:
+    """All keyframes of an F-curve at once, linearly interpolated."""
+    points = fcurve.keyframe_points
+    points.add(len(frames))
+    points.foreach_set("co", np.c_[frames, values].astype(np.float32).ravel())
+    linear = bpy.types.Keyframe.bl_rna.properties["interpolation"].enum_items["LINEAR"].value
+    points.foreach_set("interpolation", np.full(len(frames), linear, dtype=np.int32))
+    fcurve.update()

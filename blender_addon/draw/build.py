@@ -1,0 +1,39 @@
+"""The whole mission scene: every part the mission's arrays have, in one call."""
+
+from __future__ import annotations
+
+import bpy
+
+from qnav_core.drawing import FPS, Arrays
+
+from .bpyutil import clear
+from .cameras import build_cameras
+from .drone import build_drone
+from .map import build_map
+from .markers import build_markers
+from .path import build_path, build_trajectory
+from .tree import build_tree
+
+
+def build_scene(scene: bpy.types.Scene, data: Arrays, *, tree: bool = True, inflated: bool = True,
+                drone: bool = True, fps: int = FPS, speed: float = 1.0) -> dict[str, int]:
+    """Replace qnav's scene content with the mission in ``data``; returns what it built (counts
+    of blocks, shells, tree edges and waypoint spheres)."""
+    clear(scene)
+    built = build_map(scene, data, inflated=inflated)
+    if tree and "tree_nodes" in data:
+        splines = build_tree(scene, data).data.splines
+        built["tree_edges"] = sum(len(spline.points) - 1 for spline in splines)
+    waypoints = data.get("waypoints")
+    if waypoints is not None and len(waypoints) >= 2:
+        built.update(build_path(scene, data))
+    if "pos_des" in data:
+        build_trajectory(scene, data)
+    if drone and "pos" in data:
+        build_drone(scene, data, fps=fps, speed=speed)
+    build_cameras(scene, data)
+    if data.get("start") is not None:
+        build_markers(scene, data.get("start"), data.get("goal"))
+    if hasattr(scene.display, "shading"):
+        scene.display.shading.color_type = "MATERIAL"
+    return built

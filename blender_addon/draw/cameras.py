@@ -1,0 +1,103 @@
+"""The cameras: an oblique and a top (orthographic) one framing the whole map, and a chase
+camera following the drone."""
+
+from __future__ import annotations
+
+import bpy
+import numpy as np
+from mathutils import Vector
+
+from qnav_core.drawing import FPS, Arrays, chase_camera_path, drawing_scale, framing_corners
+
+from ..compat import new_fcurve
+from .bpyutil import COLLECTION, animate, collection, keyframes, link, tag
+
+OBLIQUE_DIRECTION = (-0.55, -0.85, 0.75)
+"""Where the oblique camera looks from (towards the map's centre): south-west and above."""
+CHASE_LENS_MM = 30.0
+"""A wide lens, so that the chase camera sees the obstacles around the drone."""
+
+
+def _look_at(obj: bpy.types.Object, target) -> None:
+    direction = Vector(target) - obj.location
+    obj.rotation_euler = direction.to_track_quat("-Z", "Y").to_euler()
+
+
+def _content_top() -> float | None:
+    """The highest point of what qnav drew (blocks, path, flight), or None before anything."""
+    root = bpy.data.collections.get(COLLECTION)
+    if root is None:
+        return None
+    tops = [(obj.matrix_world @ Vector(corner)).z for sub in root.children
+            if sub.name != f"{COLLECTION} cameras" for obj in sub.objects
+            if obj.type in {"MESH", "CURVE"} and not obj.name.startswith("qnav boundary")
+            for corner in obj.bound_box]
+    return max(tops) if tops else None
+
+
+def fit_cameras(scene: bpy.types.Scene, boundary) -> None:
+    """Frame the boundary in the oblique and top cameras for the scene's current resolution
+    (call again after changing it)."""
+    coords = framing_corners(boundary, _content_top()).ravel().tolist()
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    for name in ("oblique", "top"):
+        obj = bpy.data.objects.get(f"qnav camera {name}")
+        if obj is None:
+            continue
+        location, ortho_scale = obj.camera_fit_coords(depsgraph, coords)
+        if obj.data.type == "ORTHO":
+            obj.data.ortho_scale = ortho_scale
+            obj.location.x, obj.location.y = location.x, location.y
+        else:
+            obj.location = location
+
+
+def build_cameras(scene: bpy.types.Scene, data: Arrays) -> dict[str, bpy.types.Object]:
+    """An oblique and a top (orthographic) camera framing the whole map; the oblique one
+    becomes the scene's camera."""
+    part = collection(scene, "cameras")
+    b = np.asarray(data["boundary"], dtype=float)
+    center = (b[:3] + b[3:]) / 2.0
+    extent = float(np.linalg.norm(b[3:] - b[:3]))
+    cams = {}
+    oblique = tag(bpy.data.cameras.new("qnav oblique"))
+    obj = link(bpy.data.objects.new("qnav camera oblique", oblique), part)
+    obj.location = center + np.array(OBLIQUE_DIRECTION) * extent
+    _look_at(obj, center)
+    oblique.clip_start = 0.01 * drawing_scale(b)
+    oblique.clip_end = extent * 10
+    cams["oblique"] = obj
+    top = tag(bpy.data.cameras.new("qnav top"))
+    top.type = "ORTHO"
+    top.clip_end = extent * 10
+    obj = link(bpy.data.objects.new("qnav camera top", top), part)
+    obj.location = (center[0], center[1], b[5] + extent)
+    cams["top"] = obj
+    scene.camera = cams["oblique"]
+    fit_cameras(scene, b)
+    return cams
+
+
+def build_chase_camera(scene: bpy.types.Scene, data: Arrays, fps: int = FPS,
+                       speed: float = 1.0) -> bpy.types.Object:
+    """A camera following the drone from behind, looking at it (build the drone first): its
+    heading is the flown horizontal velocity smoothed over about a second, held while the drone
+    hovers."""
+    part = collection(scene, "cameras")
+    t = np.asarray(data["t"], dtype=float)
+    pos = np.asarray(data["pos"], dtype=float)
+    frames, cam_pos = chase_camera_path(t, pos, data["boundary"], fps, speed)
+    camera = tag(bpy.data.cameras.new("qnav chase"))
+    camera.lens = CHASE_LENS_MM
+    camera.clip_start = 0.01
+    diagonal = float(np.linalg.norm(np.ptp(np.asarray(data["boundary"]).reshape(2, 3), axis=0)))
+    camera.clip_end = diagonal * 10
+    obj = link(bpy.data.objects.new("qnav camera chase", camera), part)
+    action = animate(obj, "qnav chase camera")
+    for i in range(3):
+        keyframes(new_fcurve(action, obj, "location", i), frames, cam_pos[:, i])
+    track = obj.constraints.new("TRACK_TO")
+    track.target = bpy.data.objects.get("qnav drone")
+    track.track_axis = "TRACK_NEGATIVE_Z"
+    track.up_axis = "UP_Y"
+    return obj

@@ -1,0 +1,108 @@
+"""The drone: a small X quadrotor animated along the flown states, rotors spinning, and its
+flown path as a trail that grows behind it."""
+
+from __future__ import annotations
+
+import math
+
+import bmesh
+import bpy
+import numpy as np
+
+from qnav_core.drawing import FPS, Arrays, drawing_scale, drone_size, flight_frames
+
+from ..compat import new_fcurve
+from .bpyutil import animate, box_mesh, collection, keyframes, link, material, poly_curve, tag
+
+ROTOR_VISUAL_SPEED = 25.0
+"""rad/s of the drawn rotors: the real 2,000 rad/s would alias to stillness at 30 fps."""
+DRONE_RGBA = (0.15, 0.15, 0.18, 1.0)
+ROTOR_RGBA = (0.85, 0.85, 0.9, 0.6)
+TRAIL_RGBA = (0.05, 0.05, 0.05, 1.0)
+
+
+def _drone_parts(parent: bpy.types.Object, part: bpy.types.Collection,
+                 size: float) -> tuple[list, list]:
+    """Body, four arms and four rotors, children of ``parent`` (an X layout, FLU: x forward,
+    y left, z up), ``size`` (m) across."""
+    mat = material("drone", DRONE_RGBA)
+    rotor_mat = material("rotor", ROTOR_RGBA)
+    cube = box_mesh("qnav drone part")
+    cube.materials.append(mat)
+    objects = []
+
+    def child(name, mesh, location, scale, rotation=(0.0, 0.0, 0.0)) -> bpy.types.Object:
+        obj = bpy.data.objects.new(f"qnav drone {name}", mesh)
+        obj.parent = parent
+        obj.location = location
+        obj.scale = scale
+        obj.rotation_euler = rotation
+        objects.append(link(obj, part))
+        return obj
+
+    child("body", cube, (0, 0, 0), (size * 0.35, size * 0.25, size * 0.12))
+    rotor = tag(bpy.data.meshes.new("qnav rotor"))
+    bm = bmesh.new()
+    bmesh.ops.create_cone(bm, cap_ends=True, segments=16, radius1=size * 0.22,
+                          radius2=size * 0.22, depth=size * 0.02)
+    bm.to_mesh(rotor)
+    bm.free()
+    rotor.materials.append(rotor_mat)
+    arm = size * 0.5
+    rotors = []
+    for k, (sx, sy) in enumerate(((1, 1), (1, -1), (-1, -1), (-1, 1))):
+        angle = math.atan2(sy, sx)
+        child(f"arm {k}", cube, (sx * arm / 2 / math.sqrt(2), sy * arm / 2 / math.sqrt(2), 0),
+              (arm, size * 0.04, size * 0.03), (0, 0, angle))
+        rotors.append(child(f"rotor {k}", rotor,
+                            (sx * arm / math.sqrt(2), sy * arm / math.sqrt(2), size * 0.07),
+                            (1, 1, 1)))
+    return objects, rotors
+
+
+def build_drone(scene: bpy.types.Scene, data: Arrays, size: float | None = None, fps: int = FPS,
+                speed: float = 1.0) -> bpy.types.Object:
+    """The drone animated along the flown states (bulk keyframes at ``fps``, ``speed`` x real
+    pace), rotors spinning, and its flown path as a trail. Sets the scene's frame range and fps.
+    ``size`` (m, default ``drone_size``: grown with the map) is the drawn size only."""
+    part = collection(scene, "drone")
+    scale = drawing_scale(data["boundary"])
+    size = drone_size(data["boundary"]) if size is None else size
+    t = np.asarray(data["t"], dtype=float)
+    pos = np.asarray(data["pos"], dtype=float)
+    quat = np.asarray(data["quat"], dtype=float)
+    duration = float(t[-1])
+    frames, sample = flight_frames(t, fps, speed)
+    root = link(bpy.data.objects.new("qnav drone", None), part)
+    root.empty_display_size = size * 0.3
+    root.rotation_mode = "QUATERNION"
+    _, rotors = _drone_parts(root, part, size)
+    action = animate(root, "qnav drone flight")
+    columns = [("location", i, pos[sample, i]) for i in range(3)]
+    columns += [("rotation_quaternion", i, quat[sample, i]) for i in range(4)]
+    for path, index, values in columns:
+        keyframes(new_fcurve(action, root, path, index), frames, values)
+    for k, rotor in enumerate(rotors):
+        spin = animate(rotor, f"qnav rotor {k} spin")
+        direction = 1.0 if k % 2 == 0 else -1.0
+        keyframes(new_fcurve(spin, rotor, "rotation_euler", 2),
+                  np.array([frames[0], frames[-1]]),
+                  np.array([0.0, direction * ROTOR_VISUAL_SPEED * duration / speed]))
+    trail = poly_curve("qnav flown path", part, [pos[sample]], 0.025 * scale,
+                       [material("trail", TRAIL_RGBA)])
+    trail.hide_select = True
+    # The trail grows with the drone: its points are one per frame, so the drawn fraction of
+    # the spline rises linearly with the frame.
+    trail.data.bevel_factor_mapping_end = "SEGMENTS"
+    keyframes(new_fcurve(trail_action(trail), trail.data, "bevel_factor_end", 0),
+              np.array([frames[0], frames[-1]]), np.array([0.0, 1.0]))
+    scene.render.fps = fps
+    scene.render.fps_base = 1.0
+    scene.frame_start = int(frames[0])
+    scene.frame_end = int(frames[-1])
+    return root
+
+
+def trail_action(trail: bpy.types.Object) -> bpy.types.Action:
+    """The (tagged) action animating the trail curve's data."""
+    return animate(trail.data, "qnav trail growth")

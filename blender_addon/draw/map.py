@@ -1,0 +1,73 @@
+"""The map: its boundary (a wireframe), a ground plane, one cube per block in the block's
+colour, and the blocks' inflated shells (the planner's margin, translucent orange)."""
+
+from __future__ import annotations
+
+import bpy
+import numpy as np
+
+from qnav_core.drawing import Arrays, drawing_scale
+
+from .bpyutil import box_mesh, collection, link, material
+
+GROUND_RGBA = (0.82, 0.82, 0.8, 1.0)
+INFLATED_RGBA = (0.95, 0.55, 0.15, 0.25)
+DEFAULT_BLOCK_RGB = 128.0
+"""Grey (0-255) for maps without block colours."""
+
+
+def _boxes(part: bpy.types.Collection, name: str, boxes: np.ndarray,
+           colors: np.ndarray) -> list[bpy.types.Object]:
+    """One object per box (xmin, ymin, zmin, xmax, ymax, zmax); boxes of one colour share one
+    cube mesh and its material (so the colour shows in Workbench's material mode, Cycles and
+    EEVEE alike)."""
+    meshes: dict = {}
+    objects = []
+    for i, (box, rgba) in enumerate(zip(boxes, colors)):
+        key = tuple(round(float(c), 3) for c in rgba)
+        mesh = meshes.get(key)
+        if mesh is None:
+            mesh = meshes[key] = box_mesh(f"qnav {name} cube {len(meshes)}")
+            label = " ".join(f"{c:.3f}" for c in key)
+            mesh.materials.append(material(f"{name} {label}", key))
+        obj = bpy.data.objects.new(f"qnav {name} {i}", mesh)
+        obj.location = (box[:3] + box[3:]) / 2.0
+        obj.scale = box[3:] - box[:3]
+        obj.color = rgba
+        objects.append(link(obj, part))
+    return objects
+
+
+def build_map(scene: bpy.types.Scene, data: Arrays, inflated: bool = True) -> dict[str, int]:
+    """Boundary wireframe, a ground plane (renders only), one cube per block in its colour,
+    inflated shells (translucent orange); returns the counts of blocks and shells."""
+    part = collection(scene, "map")
+    b = np.asarray(data["boundary"], dtype=float)
+    bound = bpy.data.objects.new("qnav boundary", box_mesh("qnav boundary"))
+    bound.location = (b[:3] + b[3:]) / 2.0
+    bound.scale = b[3:] - b[:3]
+    bound.display_type = "WIRE"
+    bound.hide_render = True
+    link(bound, part)
+    ground_mesh = box_mesh("qnav ground")
+    ground_mesh.materials.append(material("ground", GROUND_RGBA))
+    ground = link(bpy.data.objects.new("qnav ground", ground_mesh), part)
+    thickness = 0.01 * drawing_scale(b)
+    ground.location = ((b[0] + b[3]) / 2, (b[1] + b[4]) / 2, b[2] - thickness / 2 - 1e-3)
+    ground.scale = (b[3] - b[0], b[4] - b[1], thickness)
+    ground.hide_viewport = True  # in the viewport it would hide what sits on the floor
+    ground.hide_select = True
+    blocks = np.asarray(data["blocks"]).reshape(-1, 6)
+    colors = data.get("colors")
+    if colors is None:
+        colors = np.full((len(blocks), 3), DEFAULT_BLOCK_RGB)
+    colors = np.asarray(colors).reshape(-1, 3)
+    rgba = np.c_[colors / 255.0, np.ones(len(colors))]
+    cubes = _boxes(part, "block", blocks, rgba)
+    shells = []
+    if inflated and len(blocks):
+        margin = float(data["margin"])
+        grown = np.c_[blocks[:, :3] - margin, blocks[:, 3:] + margin]
+        shells = _boxes(collection(scene, "inflated"), "inflated", grown,
+                        np.tile(INFLATED_RGBA, (len(grown), 1)))
+    return {"blocks": len(cubes), "inflated": len(shells)}

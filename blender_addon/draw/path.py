@@ -1,0 +1,47 @@
+"""The plan: the shortcut path (red) with spheres at its corners (green), and the desired
+trajectory coloured by speed (blue slow, red fast)."""
+
+from __future__ import annotations
+
+import bpy
+import numpy as np
+
+from qnav_core.drawing import SPEED_BINS, Arrays, drawing_scale, speed_runs, waypoint_corners
+
+from .bpyutil import collection, link, material, poly_curve, sphere_mesh
+
+PATH_RGBA = (0.9, 0.05, 0.05, 1)
+WAYPOINT_RGBA = (0.1, 0.8, 0.1, 1.0)
+
+
+def speed_rgba(k: int) -> tuple[float, float, float, float]:
+    """Speed bin k's colour: blue (0, slowest) to red (``SPEED_BINS - 1``, fastest)."""
+    f = k / max(SPEED_BINS - 1, 1)
+    return (f, 0.2, 1.0 - f, 1.0)
+
+
+def build_path(scene: bpy.types.Scene, data: Arrays) -> dict[str, int]:
+    """The planned (shortcut) path in red, its corners as green spheres; returns the number of
+    spheres."""
+    part = collection(scene, "path")
+    waypoints = np.asarray(data["waypoints"], dtype=float).reshape(-1, 3)
+    scale = drawing_scale(data["boundary"])
+    poly_curve("qnav path", part, [waypoints], 0.03 * scale, [material("path", PATH_RGBA)])
+    sphere = sphere_mesh("qnav waypoint", 0.1 * scale)
+    corners = waypoint_corners(waypoints)
+    sphere.materials.append(material("waypoint", WAYPOINT_RGBA))
+    for i, p in enumerate(corners):
+        obj = bpy.data.objects.new(f"qnav waypoint {i}", sphere)
+        obj.location = p
+        link(obj, part)
+    return {"waypoints": len(corners)}
+
+
+def build_trajectory(scene: bpy.types.Scene, data: Arrays) -> bpy.types.Object:
+    """The desired trajectory as a smooth curve coloured by speed (a spline per speed bin run,
+    each with its bin's material)."""
+    runs, bins = speed_runs(np.asarray(data["pos_des"], dtype=float),
+                            np.asarray(data["vel_des"], dtype=float))
+    materials = [material(f"speed {k}", speed_rgba(k)) for k in range(SPEED_BINS)]
+    return poly_curve("qnav trajectory", collection(scene, "trajectory"), runs,
+                      0.035 * drawing_scale(data["boundary"]), materials, bins)
