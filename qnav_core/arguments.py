@@ -134,6 +134,15 @@ def add_map_arguments(parser: argparse.ArgumentParser, *, auto_margin: bool = Fa
         add_map_argument(parser)
     add_point_arguments(parser)
     add_settings(parser, MissionOptions, only={"margin"}, words=auto_margin)
+    add_strict_argument(parser)
+
+
+def add_strict_argument(parser: argparse.ArgumentParser) -> None:
+    """--strict: what the map reader would fix with a note (unknown JSON keys, a block's corners
+    out of order) is an error instead."""
+    parser.add_argument("--strict", action="store_true",
+                        help="refuse a map the reader would otherwise fix with a note (unknown"
+                             " JSON keys, a block's corners out of order)")
 
 
 def add_mission_arguments(parser: argparse.ArgumentParser, *, yaw: bool = True) -> None:

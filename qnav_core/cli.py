@@ -31,6 +31,7 @@ from .arguments import (  # noqa: E402
     settings_from_args,
 )
 from .console import ProgressBar  # noqa: E402
+from .endpoints import classify_endpoint, same_point  # noqa: E402
 from .errors import QnavError  # noqa: E402
 from .executor import make_executor  # noqa: E402
 from .export import (  # noqa: E402
@@ -53,7 +54,7 @@ from .resources import default_map_path  # noqa: E402
 from .results import MissionReport, Status  # noqa: E402
 from .settings import replace_setting  # noqa: E402
 from .vehicles import load_vehicle  # noqa: E402
-from .world import Obstacles, World, format_point  # noqa: E402
+from .world import Obstacles, format_point  # noqa: E402
 
 EXIT_BAD_INPUT = 2
 EXIT_NO_PATH = 3
@@ -74,40 +75,32 @@ def refuse_overwrite(path: Path, force: bool) -> None:
         raise CommandError(f"{path.parent} does not exist")
 
 
-def load_world(args: argparse.Namespace) -> World:
-    """Read the map named by the arguments and build its world at the judged margin, mission
-    overrides applied (``--margin auto``: at its upper bound)."""
+def cmd_check(args: argparse.Namespace) -> int:
+    """Validate a map and its mission; print a summary line, then one line per point saying
+    exactly what ``qnav fly`` will do there (the same classification)."""
     try:
-        map_ = read_map(args.map or default_map_path())
+        map_ = read_map(args.map or default_map_path(), strict=args.strict)
         map_ = map_.with_mission(start=args.start, goal=args.goal)
-        margins = resolve_margins(args.margin, map_, load_vehicle())
-        return Obstacles(map_).free_space(margins.judged)
+        vehicle = load_vehicle(args.drone or load_vehicle().key)
+        margins = resolve_margins(args.margin, map_, vehicle)
+        planning = Obstacles(map_).free_space(margins.planning)
+        lines = [
+            f"{map_.source}: boundary {format_point(map_.boundary[:3])}-"
+            f"{format_point(map_.boundary[3:])} m, {map_.n_blocks}"
+            f" block{'s' if map_.n_blocks != 1 else ''}, margin {margins.judged:g} m (planned at"
+            f" {margins.planning:g} m for the {vehicle.key}, half-size {vehicle.half_size:g} m)"]
+        for name, point in (("start", map_.start), ("goal", map_.goal)):
+            lines.append(f"no {name}" if point is None else
+                         classify_endpoint(planning, point, name, margins.body,
+                                           margins.allowance).note)
+        if map_.start is not None and map_.goal is not None and same_point(map_.start, map_.goal):
+            lines.append("start and goal are the same point: the drone hovers there")
     except QnavError as err:
         raise CommandError(str(err)) from None
-
-
-def cmd_check(args: argparse.Namespace) -> int:
-    """Validate a map and its mission; print a one-line summary."""
-    world = load_world(args)
-    m = world.map
-    parts = [
-        f"{m.source}: boundary {format_point(m.boundary[:3])}-{format_point(m.boundary[3:])} m",
-        f"{m.n_blocks} block{'s' if m.n_blocks != 1 else ''}",
-        f"margin {world.margin:g} m",
-    ]
-    for name, point in (("start", m.start), ("goal", m.goal)):
-        if point is None:
-            parts.append(f"no {name}")
-            continue
-        check = world.classify(point, name)
-        if check.status in ("outside", "in_obstacle"):
-            raise CommandError(f"{m.source}: {check.message}")
-        if check.status == "in_margin":
-            parts.append(f"{name} {format_point(point)} inside the margin by"
-                         f" {world.margin - check.clearance:.3g} m")
-        else:
-            parts.append(f"{name} {format_point(point)} free")
-    print(", ".join(parts))
+    print("\n".join(lines))
+    for note in (*map_.notes, margins.note()):
+        if note:
+            print(f"note: {note}")
     return 0
 
 
@@ -117,7 +110,8 @@ def cmd_plan(args: argparse.Namespace) -> int:
     refuse_overwrite(out, args.force)
     try:
         options = settings_from_args(PlannerOptions, args)
-        map_ = read_mission_map(args.map or default_map_path(), args.start, args.goal)
+        map_ = read_mission_map(args.map or default_map_path(), args.start, args.goal,
+                                strict=args.strict)
         margins = resolve_margins(args.margin, map_, load_vehicle())
         obstacles = Obstacles(map_)
         with ProgressBar("plan") as bar:
@@ -128,7 +122,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
     record = {"qnav_version": __version__, "map": map_.source, "judged_margin": margins.judged,
               **result.to_dict()}
     write_text_atomic(out, json.dumps(record, indent=1) + "\n")
-    for note in (margins.note(), *result.notes):
+    for note in (*map_.notes, margins.note(), *result.notes):
         if note:
             print(f"note: {note}")
     if not result.ok:
@@ -159,7 +153,7 @@ def cmd_fly(args: argparse.Namespace) -> int:
     options = mission_options(args)
     with ProgressBar("fly") as bar:
         mission = run_mission(args.map or default_map_path(), options, start=args.start,
-                              goal=args.goal, progress=bar)
+                              goal=args.goal, progress=bar, strict=args.strict)
     notes = write_outputs(mission, out, plots=not args.no_plots)
     r = mission.report
     for note in mission.notes + notes:
@@ -198,10 +192,11 @@ def export_source(args: argparse.Namespace) -> MissionFiles:
     fly_args = argparse.Namespace(**{**vars(args), "yaw": "follow" if args.yaw == "follow"
                                      else "constant"})
     try:
-        map_ = read_map(source).with_mission(start=args.start, goal=args.goal)
+        map_ = read_map(source, strict=args.strict).with_mission(start=args.start, goal=args.goal)
     except QnavError as err:
         raise CommandError(str(err)) from None
-    start, goal = lift_ground_points(map_.start, map_.goal, map_.boundary, tello_options_from_args(args))
+    start, goal = lift_ground_points(map_.start, map_.goal, map_.boundary,
+                                     tello_options_from_args(args))
     with ProgressBar("fly") as bar:
         mission = run_mission(map_, mission_options(fly_args), start=start, goal=goal,
                               progress=bar)
@@ -284,11 +279,14 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
 
     check = sub.add_parser(
-        "check", help="validate a map and its start/goal, print a one-line summary",
-        description="Read a map, build the inflated world and check the start and goal."
-                    " Prints one line; exit code 2 on a bad map or an unusable start/goal.",
+        "check", help="validate a map and say what fly will do at its start and goal",
+        description="Read a map, build the inflated world and classify the start and goal as"
+                    " qnav fly does: free, in the margin (left along the shortest way out), or on"
+                    " a surface (take-off, landing). Prints a summary line and one line per point;"
+                    " exit code 2 on a bad map or an unusable start/goal.",
     )
     add_map_arguments(check)
+    add_settings(check, MissionOptions, only={"drone"})
     check.set_defaults(run=cmd_check)
 
     plan_cmd = sub.add_parser(

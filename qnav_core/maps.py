@@ -57,6 +57,10 @@ class Map:
     margin: float | None = None
     source: str = "<map>"
     block_lines: tuple[int, ...] = field(default=())
+    notes: tuple[str, ...] = field(default=())
+    """What the reader did on the author's behalf (keys it left out, corners it reordered), each
+    ``FILE:LINE: what``; bookkeeping, not part of equality. ``read_map(strict=True)`` refuses
+    instead."""
 
     def __post_init__(self) -> None:
         for name in ("boundary", "blocks", "colors", "start", "goal"):
@@ -107,6 +111,7 @@ class Map:
             margin=self.margin,
             source=self.source,
             block_lines=self.block_lines,
+            notes=self.notes,
         )
 
 
@@ -124,8 +129,10 @@ def _optional_equal(a: np.ndarray | None, b: np.ndarray | None) -> bool:
 # ----------------------------------------------------------------------------------- reading
 
 
-def read_map(path: str | Path) -> Map:
-    """Read a map file, text or JSON (chosen by a ``.json`` suffix or a leading ``{``)."""
+def read_map(path: str | Path, *, strict: bool = False) -> Map:
+    """Read a map file, text or JSON (chosen by a ``.json`` suffix or a leading ``{``).
+    ``strict``: what would be a note (unknown JSON keys, a block's corners out of order) is an
+    error instead."""
     path = Path(path)
     source = str(path)
     try:
@@ -138,8 +145,8 @@ def read_map(path: str | Path) -> Map:
         raise MapError(source, None, f"cannot read: {err.strerror or err}") from None
     text = _decode(data, source)
     if path.suffix.lower() == ".json" or text.lstrip().startswith("{"):
-        return parse_json(text, source)
-    return parse_text(text, source)
+        return parse_json(text, source, strict=strict)
+    return parse_text(text, source, strict=strict)
 
 
 def _decode(data: bytes, source: str) -> str:
@@ -162,6 +169,35 @@ def _number(token: str, source: str, line: int, what: str) -> float:
     if not math.isfinite(value):
         raise MapError(source, line, f"{what}: {token!r} is not a finite number")
     return value
+
+
+@dataclass
+class _Notes:
+    """What the reader does on the author's behalf, said as notes (or, ``strict``, refused)."""
+
+    source: str
+    strict: bool = False
+    lines: list[str] = field(default_factory=list)
+
+    def add(self, line: int | None, problem: str) -> None:
+        if self.strict:
+            raise MapError(self.source, line, f"{problem} (refused by --strict)")
+        where = f"{self.source}:{line}" if line is not None else self.source
+        self.lines.append(f"{where}: {problem}")
+
+
+def _corners_in_order(box: list[float], notes: _Notes, line: int | None, what: str) -> list[float]:
+    """A block is defined by two opposite corners: one given out of order on an axis (min > max)
+    is the box they span, with a note naming the line."""
+    swapped = [axis for axis in range(3) if box[axis] > box[axis + 3]]
+    if not swapped:
+        return box
+    fixed = list(box)
+    for axis in swapped:
+        fixed[axis], fixed[axis + 3] = box[axis + 3], box[axis]
+    axes = ", ".join(f"{_BOX_NAMES[a]} {box[a]:g} > {_BOX_NAMES[a + 3]} {box[a + 3]:g}" for a in swapped)
+    notes.add(line, f"{what}: {axes}: read as the box its two corners span")
+    return fixed
 
 
 def _check_box(box: list[float], source: str, line: int | None, what: str) -> None:
@@ -193,6 +229,7 @@ class _TextStatements:
     messages about a second one)."""
 
     source: str
+    notes: _Notes
     boundary: list[float] | None = None
     boundary_line: int = 0
     points: dict[str, tuple[list[float], int]] = field(default_factory=dict)
@@ -235,9 +272,11 @@ def _text_point(st: _TextStatements, keyword: str, args: list[str], line: int) -
     st.points[keyword] = (xyz, line)
 
 
-def _text_box(source: str, keyword: str, args: list[str], line: int) -> tuple[list[float], list[float]]:
+def _text_box(source: str, keyword: str, args: list[str], line: int,
+              notes: _Notes | None = None) -> tuple[list[float], list[float]]:
     """The box and the optional colour of a ``boundary`` or ``block`` line, checked; the colour
-    is ``[]`` when the line gives none."""
+    is ``[]`` when the line gives none. With ``notes`` (blocks), corners out of order are put in
+    order with a note."""
     if len(args) not in (6, 9):
         raise MapError(
             source,
@@ -247,6 +286,8 @@ def _text_box(source: str, keyword: str, args: list[str], line: int) -> tuple[li
         )
     values = [_number(a, source, line, keyword) for a in args]
     box, rgb = values[:6], values[6:]
+    if notes is not None:
+        box = _corners_in_order(box, notes, line, keyword)
     _check_box(box, source, line, keyword)
     if rgb:
         _check_color(rgb, 255.0, source, line, keyword)
@@ -265,7 +306,7 @@ def _text_boundary(st: _TextStatements, keyword: str, args: list[str], line: int
 
 def _text_block(st: _TextStatements, keyword: str, args: list[str], line: int) -> None:
     """``block ...``: any number, grey unless coloured."""
-    box, rgb = _text_box(st.source, keyword, args, line)
+    box, rgb = _text_box(st.source, keyword, args, line, st.notes)
     st.blocks.append(box)
     st.colors.append(rgb or list(DEFAULT_COLOR))
     st.lines.append(line)
@@ -301,12 +342,13 @@ def _text_map(st: _TextStatements, n_lines: int) -> Map:
         margin=st.margin,
         source=st.source,
         block_lines=tuple(st.lines),
+        notes=tuple(st.notes.lines),
     )
 
 
-def parse_text(text: str, source: str = "<text>") -> Map:
-    """Parse the course text format; see the module docstring."""
-    statements = _TextStatements(source)
+def parse_text(text: str, source: str = "<text>", *, strict: bool = False) -> Map:
+    """Parse the course text format; see the module docstring (``strict``: see ``read_map``)."""
+    statements = _TextStatements(source, _Notes(source, strict))
     rows = _text_rows(text)
     for n_line, raw in enumerate(rows, start=1):
         words = raw.split("#", 1)[0].split()
@@ -346,8 +388,27 @@ def _extents_to_box(extents: list[float]) -> list[float]:
     return [xmin, ymin, zmin, xmax, ymax, zmax]
 
 
-_JSON_KEYS = ("bounds", "blocks", "start", "goal", "margin", "resolution")
-"""Top-level keys a JSON world may have (``resolution``, flightsim's, is accepted and unused)."""
+_JSON_KEYS = ("bounds", "blocks", "start", "goal", "margin")
+"""Top-level keys of a JSON world that qnav reads. Others (each author's own: a resolution,
+expected results, notes) are left out of the world with one note listing them."""
+
+_JSON_BLOCK_KEYS = ("extents", "color")
+"""Keys of a JSON block that qnav reads (others: left out, with a note)."""
+
+
+def _no_duplicates(pairs: list[tuple[str, object]]) -> dict:
+    """``json.loads``' object hook: a key given twice in one object is an error, not the last
+    one silently winning."""
+    out: dict = {}
+    for key, value in pairs:
+        if key in out:
+            raise _DuplicateKey(key)
+        out[key] = value
+    return out
+
+
+class _DuplicateKey(Exception):
+    pass
 
 
 def _json_object(text: str, source: str) -> dict:
@@ -356,7 +417,9 @@ def _json_object(text: str, source: str) -> dict:
     if not text.strip():
         raise MapError(source, 1, "empty map: no boundary and no blocks")
     try:
-        data = json.loads(text, parse_constant=lambda c: float(c))
+        data = json.loads(text, parse_constant=lambda c: float(c), object_pairs_hook=_no_duplicates)
+    except _DuplicateKey as err:
+        raise MapError(source, None, f"duplicate key {err.args[0]!r} in the JSON world") from None
     except json.JSONDecodeError as err:
         raise MapError(source, err.lineno, f"invalid JSON: {err.msg} (column {err.colno})") from None
     except RecursionError:
@@ -366,11 +429,24 @@ def _json_object(text: str, source: str) -> dict:
     return data
 
 
-def _json_unknown_keys(data: dict, source: str) -> None:
-    """Refuse a top-level key the format does not have (the first, alphabetically)."""
+def _json_unknown_keys(data: dict, notes: _Notes) -> None:
+    """Top-level keys qnav does not read, and block keys it does not read: one note each."""
     unknown = sorted(set(data) - set(_JSON_KEYS))
     if unknown:
-        raise MapError(source, None, f"unknown key {unknown[0]!r} in the JSON world")
+        notes.add(None, f"left out of the world: key{'s' if len(unknown) > 1 else ''}"
+                  f" {', '.join(map(repr, unknown))} (qnav reads {', '.join(_JSON_KEYS)})")
+    blocks = data.get("blocks")
+    if not isinstance(blocks, list):
+        return
+    counts: dict[str, int] = {}
+    for item in blocks:
+        if isinstance(item, dict):
+            for key in set(item) - set(_JSON_BLOCK_KEYS):
+                counts[key] = counts.get(key, 0) + 1
+    if counts:
+        listed = ", ".join(f"{key!r} (in {n} block{'s' if n > 1 else ''})"
+                           for key, n in sorted(counts.items()))
+        notes.add(None, f"left out of the blocks: {listed} (qnav reads extents, color)")
 
 
 def _json_bounds(data: dict, source: str) -> list[float]:
@@ -383,11 +459,14 @@ def _json_bounds(data: dict, source: str) -> list[float]:
     return boundary
 
 
-def _json_block(item, where: str, source: str) -> tuple[list[float], list[float]]:
-    """One entry of ``blocks``: its box and its colour, scaled from 0-1 to 0-255."""
+def _json_block(item, where: str, notes: _Notes) -> tuple[list[float], list[float]]:
+    """One entry of ``blocks``: its box (corners put in order) and its colour, scaled from 0-1
+    to 0-255."""
+    source = notes.source
     if not isinstance(item, dict) or "extents" not in item:
         raise MapError(source, None, f"{where}: expected an object with 'extents'")
     box = _extents_to_box(_json_numbers(item["extents"], 6, source, f"{where}.extents"))
+    box = _corners_in_order(box, notes, None, f"{where}.extents")
     _check_box(box, source, None, f"{where}.extents")
     if "color" not in item:
         return box, list(DEFAULT_COLOR)
@@ -396,14 +475,14 @@ def _json_block(item, where: str, source: str) -> tuple[list[float], list[float]
     return box, [c * 255.0 for c in rgb]
 
 
-def _json_blocks(data: dict, source: str) -> tuple[list[list[float]], list[list[float]]]:
+def _json_blocks(data: dict, notes: _Notes) -> tuple[list[list[float]], list[list[float]]]:
     """The ``blocks`` section (optional): the boxes and their colours."""
     raw_blocks = data.get("blocks", [])
     if not isinstance(raw_blocks, list):
-        raise MapError(source, None, "'blocks' must be a list")
+        raise MapError(notes.source, None, "'blocks' must be a list")
     blocks, colors = [], []
     for i, item in enumerate(raw_blocks):
-        box, rgb = _json_block(item, f"blocks[{i}]", source)
+        box, rgb = _json_block(item, f"blocks[{i}]", notes)
         blocks.append(box)
         colors.append(rgb)
     return blocks, colors
@@ -428,16 +507,18 @@ def _json_margin(data: dict, source: str) -> float | None:
     return margin
 
 
-def parse_json(text: str, source: str = "<json>") -> Map:
-    """Parse a RotorPy/flightsim JSON world; see the module docstring.
+def parse_json(text: str, source: str = "<json>", *, strict: bool = False) -> Map:
+    """Parse a RotorPy/flightsim JSON world; see the module docstring (``strict``: see
+    ``read_map``).
 
     Syntax errors carry JSON's own line number; problems of content name the offending key
     (e.g. ``blocks[3].extents``), since the standard decoder does not keep positions.
     """
+    notes = _Notes(source, strict)
     data = _json_object(text, source)
-    _json_unknown_keys(data, source)
+    _json_unknown_keys(data, notes)
     boundary = _json_bounds(data, source)
-    blocks, colors = _json_blocks(data, source)
+    blocks, colors = _json_blocks(data, notes)
     points = _json_points(data, source)
     margin = _json_margin(data, source)
     return Map(
@@ -448,6 +529,7 @@ def parse_json(text: str, source: str = "<json>") -> Map:
         goal=points.get("goal"),
         margin=margin,
         source=source,
+        notes=tuple(notes.lines),
     )
 
 

@@ -5,7 +5,10 @@
 - ``planning``: what the path and the trajectory are planned in, ``judged`` plus a tracking
   allowance (a taut path touches the inflated obstacles at its bends, and the tracked flight
   deviates by millimetres, so the plan keeps this much room);
-- ``body``: the drone's half-size (``vehicles.toml``), the floor of every margin.
+- ``body``: the drone's half-size (``vehicles.toml``), the floor of every margin;
+- ``curve``: what the trajectory's curve is checked against, halfway between: the path lies on
+  the planning margin's surface where it rounds an obstacle, so the polynomials need some room
+  beyond it, and the tracked flight the rest of the allowance.
 """
 
 from __future__ import annotations
@@ -38,6 +41,10 @@ class Margins:
     """``--margin auto``: ``judged`` is the upper bound until the planner has chosen."""
     floored_from: float | None = None
     """The margin asked for, when it was below the drone's half-size and raised to it."""
+
+    @property
+    def curve(self) -> float:
+        return self.judged + 0.5 * self.allowance
 
     def with_allowance(self, allowance: float) -> Margins:
         return replace(self, planning=self.judged + allowance, allowance=allowance)

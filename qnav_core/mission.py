@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import __version__
+from .endpoints import leg_world
 from .errors import MapError, QnavError, TrajectoryError
 from .maps import Map, read_map
 from .margins import Margins, resolve_margins
@@ -32,9 +33,12 @@ from .planning import PlannerOptions, PlanResult, plan_with_margins
 from .results import MissionReport, Status
 from .settings import build, check_all, nested, parameters, setting
 from .simulate import FlightLog, FlightOptions, simulate
-from .trajectory import Trajectory, TrajectoryOptions, build_trajectory
+from .trajectory import Trajectory, TrajectoryOptions, YawProfile, build_trajectory
 from .vehicles import DEFAULT_VEHICLE, Vehicle, load_vehicle
 from .world import DEFAULT_MARGIN_M, SAFETY_DISTANCE_M, Obstacles, World
+
+HOVER_S = 1.0
+"""How long a mission whose start is its goal holds there before the final hold is judged."""
 
 MAX_FLIGHT_S = 3600.0
 """Longest flight simulated (an hour: far beyond any bundled map's few minutes)."""
@@ -119,21 +123,25 @@ def point_mass_time(length: float, v_max: float, a_max: float) -> float:
     return length / v_max + v_max / a_max
 
 
-def judge(world: World, body: World, flight: FlightLog, half_size: float) -> Verdict:
-    """Zero-tolerance verdict of a flight in ``world`` (the judged margin), with the escape
-    stretches at the ends judged in ``body`` (the drone's own half-size)."""
+def judge(judged: World, curve: World, legs: World, flight: FlightLog,
+          half_size: float) -> Verdict:
+    """Zero-tolerance verdict of a flight: in the ``judged`` world from the first moment the
+    drone is in the ``curve`` world's free space (where its trajectory was made to stay) to the
+    last; the end legs before and after (take-off, landing, ways out of the margin) in ``legs``
+    (``endpoints.leg_world``: the drone's own size, its resting surface allowed)."""
     pos = flight.pos
-    free = world.points_free(pos)
+    free = curve.points_free(pos)
     checked = np.zeros(len(pos), dtype=bool)
     if free.any():
         first, last = np.flatnonzero(free)[[0, -1]]
         checked[first : last + 1] = True
     segment_ok = np.ones(len(pos) - 1, dtype=bool)
     both = checked[:-1] & checked[1:]
-    segment_ok[both] = world.segments_free(pos[:-1][both], pos[1:][both])
+    segment_ok[both] = judged.segments_free(pos[:-1][both], pos[1:][both])
     rest = ~both
-    segment_ok[rest] = body.segments_free(pos[:-1][rest], pos[1:][rest])
-    clearance = world.clearance(pos, boundary=True) - half_size
+    segment_ok[rest] = legs.segments_free(pos[:-1][rest], pos[1:][rest])
+    clearance = np.where(checked, judged.clearance(pos, boundary=True),
+                         legs.clearance(pos)) - half_size
     return Verdict(
         collision=bool(not segment_ok.all() or clearance.min() < 0.0),
         min_clearance_m=float(clearance.min()),
@@ -142,9 +150,10 @@ def judge(world: World, body: World, flight: FlightLog, half_size: float) -> Ver
     )
 
 
-def read_mission_map(map_source: str | Map, start=None, goal=None) -> Map:
-    """The map with the mission's start and goal (given ones replace the map's lines)."""
-    map_ = map_source if isinstance(map_source, Map) else read_map(map_source)
+def read_mission_map(map_source: str | Map, start=None, goal=None, *, strict: bool = False) -> Map:
+    """The map with the mission's start and goal (given ones replace the map's lines);
+    ``strict``: see ``maps.read_map``."""
+    map_ = map_source if isinstance(map_source, Map) else read_map(map_source, strict=strict)
     map_ = map_.with_mission(start=start, goal=goal)
     for name, point in (("start", map_.start), ("goal", map_.goal)):
         if point is None:
@@ -153,19 +162,36 @@ def read_mission_map(map_source: str | Map, start=None, goal=None) -> Map:
 
 
 def build_flight_trajectory(result: PlanResult, obstacles: Obstacles, margins: Margins,
-                            options: TrajectoryOptions) -> Trajectory:
-    """The plan's waypoints as a trajectory in the planning world; the legs that leave the
-    margin at the ends are checked against the drone's own size instead. TrajectoryError if none
-    fits the limits, free space or the flight-time cap."""
-    world = obstacles.free_space(margins.planning)
-    body = obstacles.free_space(margins.body)
-    legs = ~world.segments_free(result.waypoints[:-1], result.waypoints[1:])
-    trajectory = build_trajectory(result.waypoints, world, options, relaxed_legs=legs,
-                                  relaxed_world=body)
+                            options: TrajectoryOptions, legs: World) -> Trajectory:
+    """The plan's waypoints as a trajectory whose curve stays in the free space of
+    ``margins.curve``; the end legs (not free there) are checked against ``legs`` instead. A
+    path of one point (start = goal) is a hover. TrajectoryError if none fits the limits, free
+    space or the flight-time cap."""
+    if len(result.waypoints) == 1:
+        return hover(result.waypoints[0], HOVER_S)
+    world = obstacles.free_space(margins.curve)
+    relaxed = ~world.segments_free(result.waypoints[:-1], result.waypoints[1:])
+    trajectory = build_trajectory(result.waypoints, world, options, relaxed_legs=relaxed,
+                                  relaxed_world=legs)
     if trajectory.duration > MAX_FLIGHT_S:
         raise TrajectoryError(f"the trajectory would take {trajectory.duration:.0f} s, over the"
                               f" {MAX_FLIGHT_S:.0f} s a flight may last")
     return trajectory
+
+
+def hover(point: np.ndarray, duration: float) -> Trajectory:
+    """Holding still at ``point`` for ``duration`` seconds: one constant polynomial."""
+    coeffs = np.zeros((1, 3, 8))
+    coeffs[0, :, 0] = point
+    knots = np.array([0.0, duration])
+    return Trajectory(knots, coeffs, np.array([point, point]), YawProfile.constant(knots))
+
+
+def end_legs_world(map_: Map, plan: PlanResult, body_half_size: float) -> World:
+    """The world both end legs are judged in (``endpoints.leg_world``, without the surfaces
+    the drone rests on at either end)."""
+    supports = tuple(end.support for end in plan.endpoints)
+    return leg_world(map_, body_half_size, supports)
 
 
 def flight_figures(flight: FlightLog, trajectory: Trajectory, goal: np.ndarray) -> dict:
@@ -189,6 +215,7 @@ def run_mission(
     start=None,
     goal=None,
     progress: Progress | None = None,
+    strict: bool = False,
 ) -> Mission:
     """Plan, smooth, fly and judge. ``map_source`` is a path or a ``Map``; never raises for bad
     input (the report says ``invalid_input`` and why): only qnav's own errors are caught."""
@@ -205,7 +232,8 @@ def run_mission(
         return report_progress
 
     try:
-        mission.map = map_ = read_mission_map(map_source, start, goal)
+        mission.map = map_ = read_mission_map(map_source, start, goal, strict=strict)
+        mission.notes.extend(map_.notes)
         report.update(start=map_.start.tolist(), goal=map_.goal.tolist())
         vehicle = load_vehicle(options.flight.drone)
         obstacles = Obstacles(map_)
@@ -237,8 +265,9 @@ def _fly(mission: Mission, obstacles: Obstacles, vehicle: Vehicle, options: Miss
     """Trajectory and flight stages; False (report filled in) when no trajectory is feasible."""
     report, result, margins = mission.report, mission.plan, mission.margins
     t0 = time.perf_counter()
+    legs = end_legs_world(mission.map, result, margins.body)
     try:
-        trajectory = build_flight_trajectory(result, obstacles, margins, options.trajectory)
+        trajectory = build_flight_trajectory(result, obstacles, margins, options.trajectory, legs)
     except QnavError as err:
         report.update(status=Status.INFEASIBLE, message=f"no feasible trajectory: {err}",
                       trajectory_time_s=time.perf_counter() - t0)
@@ -250,11 +279,13 @@ def _fly(mission: Mission, obstacles: Obstacles, vehicle: Vehicle, options: Miss
                   trajectory_waypoints=len(trajectory.waypoints),
                   point_mass_time_s=point_mass_time(result.shortcut_cost_m, limits.v_max,
                                                     limits.a_max))
+    if len(result.waypoints) == 1:
+        mission.notes.append("start and goal are the same point: the drone hovers there")
     flight = simulate(trajectory, vehicle, wind=options.flight.wind_model(options.seed),
                       progress=progress)
     mission.flight = flight
-    verdict = judge(obstacles.free_space(margins.judged), obstacles.free_space(margins.body),
-                    flight, vehicle.half_size)
+    verdict = judge(obstacles.free_space(margins.judged), obstacles.free_space(margins.curve),
+                    legs, flight, vehicle.half_size)
     report.update(drone=vehicle.key, collision=verdict.collision,
                   min_clearance_m=verdict.min_clearance_m,
                   first_collision_s=verdict.first_collision_s,
@@ -265,7 +296,7 @@ def _fly(mission: Mission, obstacles: Obstacles, vehicle: Vehicle, options: Miss
 def _conclude(mission: Mission) -> None:
     """The status of a flown mission."""
     report, flight = mission.report, mission.flight
-    if flight.hold_start_s is not None:
+    if flight.hold_start_s is not None and report.point_mass_time_s:
         report.flight_vs_point_mass = flight.hold_start_s / report.point_mass_time_s
     if report.collision:
         report.update(status=Status.COLLISION, message=f"collision at t = {report.first_collision_s}"

@@ -8,12 +8,13 @@ import math
 
 import numpy as np
 
+from ..endpoints import leg_world, resting_on
+from ..errors import QnavError
 from ..geometry import polyline_corners
 from ..mission import judge
 from ..simulate import simulate
-from ..trajectory import Limits, Trajectory, TrajectoryError, TrajectoryOptions, build_trajectory
+from ..trajectory import Limits, Trajectory, TrajectoryOptions, build_trajectory
 from ..trajectory.yaw import YawProfile
-from ..world import World
 from .mission_files import ExportError, MissionFiles
 
 LEG_GROWTH = 1.25
@@ -30,7 +31,12 @@ def refit(files: MissionFiles, max_pieces: int) -> Trajectory:
                           f" trajectory needs more than {max_pieces} pieces")
     body = files.body
     planning_margin = files.report.planning_margin_m
-    planning = World(files.map, float(files.margin if planning_margin is None else planning_margin))
+    # The curve's world, as the mission made it: halfway between the judged and planning margins.
+    planning = files.world.obstacles.free_space(
+        0.5 * (files.margin + float(files.margin if planning_margin is None else planning_margin)))
+    waypoints = files.trajectory.waypoints
+    legs = leg_world(files.map, body.margin, (resting_on(files.map, waypoints[0]),
+                                              resting_on(files.map, waypoints[-1])))
     relaxed = ~planning.segments_free(corners[:-1], corners[1:])
     limits = Limits(v_max=float(params.get("v_max") or Limits().v_max),
                     a_max=float(params.get("a_max") or Limits().a_max))
@@ -41,15 +47,15 @@ def refit(files: MissionFiles, max_pieces: int) -> Trajectory:
                                     max_leg=max_leg)
         try:
             trajectory = build_trajectory(corners, planning, options, relaxed_legs=relaxed,
-                                          relaxed_world=body)
-        except (TrajectoryError, ValueError, np.linalg.LinAlgError):
+                                          relaxed_world=legs)
+        except QnavError:
             continue
         if trajectory.n_segments <= max_pieces:
             break
     else:
         raise ExportError(f"no collision-free re-fit with at most {max_pieces} pieces")
     flight = simulate(trajectory, files.vehicle)
-    verdict = judge(files.world, body, flight, body.margin)
+    verdict = judge(files.world, planning, legs, flight, body.margin)
     if verdict.collision or not flight.held:
         raise ExportError(f"the re-fit with {trajectory.n_segments} pieces does not fly the mission"
                           f" safely in simulation (min clearance {verdict.min_clearance_m:.3f} m)")

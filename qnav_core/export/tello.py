@@ -13,8 +13,10 @@ and the straight move that replaces two is checked for collisions again.
 Take-off and landing, as the course does it: the Tello takes off from the surface below the start
 (the floor, or a block's top: a storey's floor) to about ``takeoff_height`` above it, climbs or
 descends to the start, flies the path and lands straight down from the goal onto the surface
-below it. A start or goal on the floor (z at the boundary's bottom) means take-off or
-landing there, and the mission is planned at ``cruise_height`` above it (``lift_ground_points``).
+below it. A mission that takes off from the floor or a block's top (see ``endpoints``) starts
+with the SDK's ``takeoff`` instead of its vertical climb, and one that lands there ends with
+``land`` from the top of its descent. With ``--cruise-height`` a ground start or goal is flown at
+that height above the floor instead (``lift_ground_points``).
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from ..arguments import count, positive
+from ..endpoints import SURFACE_TOLERANCE_M
 from ..geometry import polyline_corners
 from ..outputs import write_text_atomic
 from ..world import World
@@ -47,8 +50,8 @@ GROUND_TOLERANCE_M = 1e-6
 class TelloOptions:
     takeoff_height: float = TAKEOFF_HEIGHT_M
     cruise_height: float | None = None
-    """Height above the floor (m) at which a ground start or goal is planned; None: the take-off
-    height (so the first move need not climb)."""
+    """Height above the floor (m) at which a ground start or goal is planned; None: as qnav fly
+    classifies it (a vertical take-off from the floor, a landing on it)."""
     max_speed_cm_s: int = TELLO_SPEED_CM_S[1]
 
 
@@ -82,7 +85,7 @@ def tello_route(waypoints: np.ndarray, knots: np.ndarray, world: World,
     """The points the Tello flies to, in metres (world frame): the take-off point above the
     surface below the start (unless that is within a go's 20 cm of the start: then the start itself),
     then the path's corners; and the trajectory's time at each (NaN at take-off)."""
-    corners = polyline_corners(waypoints)
+    corners = _without_surface_legs(waypoints, polyline_corners(waypoints), world.map)
     start = waypoints[0]
     zmin = surface_below(world.map, start)
     times = np.asarray(knots, dtype=float)[corners]
@@ -92,11 +95,38 @@ def tello_route(waypoints: np.ndarray, knots: np.ndarray, world: World,
     return np.vstack([takeoff, waypoints[corners]]), np.r_[np.nan, times]
 
 
+def _without_surface_legs(waypoints: np.ndarray, corners: np.ndarray, map_) -> np.ndarray:
+    """The corners the Tello flies to when the mission takes off from (lands on) the surface
+    below its start (goal): ``takeoff`` replaces the vertical climb, and ``land`` the descent
+    below the landing leg's top."""
+    def vertical_run(ends: np.ndarray) -> int:
+        """How many corners from the end of ``ends`` lie straight above its first point."""
+        xy = waypoints[ends[0], :2]
+        n = 1
+        while n < len(ends) and np.allclose(waypoints[ends[n], :2], xy, atol=0.01):
+            n += 1
+        return n
+
+    corners = np.asarray(corners)
+    start, goal = waypoints[corners[0]], waypoints[corners[-1]]
+    if len(corners) > 2 and start[2] - surface_below(map_, start) <= SURFACE_TOLERANCE_M:
+        n = vertical_run(corners)
+        if n < len(corners):
+            corners = corners[n:]
+    if len(corners) > 2 and goal[2] - surface_below(map_, goal) <= SURFACE_TOLERANCE_M:
+        n = vertical_run(corners[::-1])
+        if n < len(corners):
+            corners = corners[: len(corners) - n + 1]
+    return corners
+
+
 def lift_ground_points(start, goal, boundary, options: TelloOptions) -> tuple:
     """A start or goal on the floor (z at the boundary's bottom) means take-off or landing
     there: the mission is planned at the cruise height above it instead."""
+    if options.cruise_height is None:
+        return start, goal
     zmin = float(boundary[2])
-    cruise = options.takeoff_height if options.cruise_height is None else options.cruise_height
+    cruise = options.cruise_height
     lifted = []
     for point in (start, goal):
         if point is not None and point[2] <= zmin + GROUND_TOLERANCE_M:
@@ -232,7 +262,8 @@ class TelloExporter:
                             default=TelloOptions().takeoff_height,
                             metavar="M", help="where Tello's takeoff leaves it (default 0.8 m)")
         parser.add_argument("--cruise-height", type=positive, metavar="M",
-                            help="height flown over a ground start or goal (default: take-off height)")
+                            help="fly a ground start or goal at this height above the floor"
+                                 " (default: as qnav fly, a vertical take-off and landing)")
         parser.add_argument("--tello-max-speed", type=count, default=100, metavar="CM_S",
                             help="cap on Tello move speeds, 10..100 cm/s (default 100)")
 

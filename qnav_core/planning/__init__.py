@@ -1,6 +1,6 @@
 """Path planning: RRT* with the connect strategy (plain or informed), RRT-Connect, shortcutting."""
 
-from .problem import PlanningError, PlanResult, escape_leg, plan, plan_auto_margin, plan_with_margins
+from .problem import PlanningError, PlanResult, plan, plan_auto_margin, plan_with_margins
 from .registry import PLANNERS, planner_name, search_function
 from .search import PlannerOptions, path_length
 
@@ -9,7 +9,6 @@ __all__ = [
     "PlanResult",
     "PlannerOptions",
     "PlanningError",
-    "escape_leg",
     "path_length",
     "plan",
     "plan_auto_margin",

@@ -3,22 +3,19 @@ shorten, and report. This is the one entry point the command line and the missio
 
 from __future__ import annotations
 
-import itertools
 import time
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from ..endpoints import EndKind, Endpoint, classify_endpoints, leg_world, same_point
 from ..errors import PlanningError, WorldError
 from ..margins import ALLOWANCE_LADDER, Margins
 from ..vehicles import load_vehicle
-from ..world import World, format_point
+from ..world import World
 from .registry import planner_name, search_function
 from .search import PlannerOptions, Progress, SearchRecord, path_length
 from .shortcut import shorten
-
-ESCAPE_TOLERANCE = 1e-6
-"""How far past the margin's surface an escape leg ends, metres (free space is open)."""
 
 
 @dataclass(frozen=True)
@@ -48,6 +45,8 @@ class PlanResult:
     """(H, 3): seconds, iteration, best tree cost, each time it dropped."""
     notes: tuple[str, ...] = field(default=())
     """What the planner did on the user's behalf (e.g. left the margin at the start)."""
+    endpoints: tuple = field(default=(), compare=False, repr=False)
+    """The classified start and goal (``endpoints.Endpoint``), with their end legs."""
 
     @property
     def ok(self) -> bool:
@@ -61,76 +60,11 @@ class PlanResult:
         """JSON-ready: arrays as nested lists."""
         out = {}
         for key, value in self.__dict__.items():
-            out[key] = value.tolist() if isinstance(value, np.ndarray) else value
+            if key != "endpoints":
+                out[key] = value.tolist() if isinstance(value, np.ndarray) else value
         out["notes"] = list(self.notes)
         out["node_count"] = self.node_count
         return out
-
-
-def _directions() -> np.ndarray:
-    d = np.array([v for v in itertools.product((-1, 0, 1), repeat=3) if any(v)], dtype=float)
-    return d / np.linalg.norm(d, axis=1, keepdims=True)
-
-
-def _ray_exit(world: World, p: np.ndarray, u: np.ndarray, limit: float) -> float:
-    """Distance along unit ``u`` from ``p`` to the first point outside every inflated block and
-    inside the shrunk boundary (inf if beyond ``limit``)."""
-    t = 0.0
-    for _ in range(64):
-        q = p + t * u
-        advance = 0.0
-        inside = np.all((q >= world.lo) & (q <= world.hi), axis=1)
-        if inside.any():
-            with np.errstate(divide="ignore", invalid="ignore"):
-                per_axis = np.where(u > 0, (world.hi[inside] - q) / u,
-                                    np.where(u < 0, (world.lo[inside] - q) / u, np.inf))
-            advance = float(per_axis.min(axis=1).max())
-        for axis in range(3):
-            if q[axis] <= world.bound_lo[axis]:
-                if u[axis] <= 0:
-                    return np.inf
-                advance = max(advance, (world.bound_lo[axis] - q[axis]) / u[axis])
-            elif q[axis] >= world.bound_hi[axis]:
-                if u[axis] >= 0:
-                    return np.inf
-                advance = max(advance, (world.bound_hi[axis] - q[axis]) / u[axis])
-        if advance == 0.0 and world.point_free(q):
-            return t
-        t += advance + ESCAPE_TOLERANCE
-        if t > limit:
-            return np.inf
-    return np.inf
-
-
-def escape_leg(world: World, point, name: str, body_half_size: float) -> tuple[np.ndarray, str]:
-    """For a point inside the inflated margin: the nearest free point along the shortest
-    straight way out (26 directions tried), and a note saying so. Raises PlanningError when the
-    point cannot be used."""
-    check = world.classify(point, name)
-    if check.status in ("outside", "in_obstacle"):
-        raise PlanningError(check.message)
-    p = np.asarray(point, dtype=float)
-    if check.ok:
-        return p, ""
-    if check.clearance <= body_half_size:
-        raise PlanningError(
-            f"{check.message}; closer than the drone's half-size {body_half_size:g} m,"
-            " so no way out is safe"
-        )
-    body = world.obstacles.free_space(body_half_size)
-    exits = sorted(
-        (t, tuple(u)) for u in _directions()
-        if np.isfinite(t := _ray_exit(world, p, u, limit=4.0 * world.margin + 1.0))
-    )
-    for t, u in exits:
-        q = p + t * np.asarray(u)
-        if body.segment_free(p, q) and world.point_free(q):
-            verb = "leaves" if name == "start" else "enters"
-            return q, (
-                f"{check.message}; the path {verb} the margin along the shortest straight way,"
-                f" {t:.3f} m to {format_point(np.round(q, 4))}"
-            )
-    raise PlanningError(f"{check.message}; no straight way out of the margin is clear")
 
 
 def search(world: World, start, goal, options: PlannerOptions,
@@ -148,24 +82,27 @@ def plan(
     progress: Progress | None = None,
     *,
     body_half_size: float | None = None,
+    end_depth: float = 0.0,
 ) -> PlanResult:
-    """Plan from ``start`` to ``goal`` in ``world``: escape legs, search, shortcutting.
-    ``body_half_size``: the drone's (default: the default drone's, from ``vehicles.toml``)."""
+    """Plan from ``start`` to ``goal`` in ``world``: end legs, search, shortcutting.
+    ``body_half_size``: the drone's (default: the default drone's, from ``vehicles.toml``);
+    ``end_depth``: how much further than the margin an end leg leaves it, where there is room
+    (the mission passes its tracking allowance)."""
     options = options or PlannerOptions()
     if body_half_size is None:
         body_half_size = load_vehicle().half_size
     start = np.asarray(start, dtype=float)
     goal = np.asarray(goal, dtype=float)
-    s_free, s_note = escape_leg(world, start, "start", body_half_size)
-    g_free, g_note = escape_leg(world, goal, "goal", body_half_size)
-    notes = tuple(n for n in (s_note, g_note) if n)
-    record = search(world, s_free, g_free, options, progress)
+    ends = classify_endpoints(world, start, goal, body_half_size, end_depth)
+    notes = tuple(end.note for end in ends if end.kind != EndKind.FREE)
+    common = dict(planner=planner_name(options.planner), seed=options.seed, margin=world.margin,
+                  start=start, goal=goal, notes=notes, endpoints=ends)
+    if same_point(start, goal):
+        return _hover_plan(start, common)
+    record = search(world, ends[0].plan_point, ends[1].plan_point, options, progress)
     t0 = time.perf_counter()
-    common = dict(
-        planner=planner_name(options.planner), seed=options.seed, margin=world.margin, start=start, goal=goal,
-        tree_nodes=record.tree_nodes, tree_parents=record.tree_parents,
-        iterations=record.iterations, notes=notes,
-    )
+    common.update(tree_nodes=record.tree_nodes, tree_parents=record.tree_parents,
+                  iterations=record.iterations)
     if record.path is None:
         budget = [f"{options.time_budget:g} s"] if options.time_budget is not None else []
         budget.append(f"{record.iterations:,} samples")
@@ -178,8 +115,8 @@ def plan(
         )
     rng = np.random.default_rng([options.seed, 1])
     short = shorten(world, record.path, rng, options.shortcut_iterations)
-    raw = _with_legs(start, record.path, goal, s_free, g_free)
-    waypoints = _with_legs(start, short, goal, s_free, g_free)
+    raw = _with_legs(ends, record.path)
+    waypoints = straighten_end_legs(world, ends, _with_legs(ends, short), body_half_size)
     return PlanResult(
         status="success",
         message=f"path of {path_length(waypoints):.2f} m through {len(waypoints)} waypoints",
@@ -191,13 +128,57 @@ def plan(
     )
 
 
-def _with_legs(start, path, goal, s_free, g_free) -> np.ndarray:
-    parts = [path]
-    if not np.array_equal(start, s_free):
-        parts.insert(0, start[None])
-    if not np.array_equal(goal, g_free):
-        parts.append(goal[None])
-    return np.vstack(parts)
+def _with_legs(ends: tuple[Endpoint, Endpoint], path: np.ndarray) -> np.ndarray:
+    """The searched path with the end legs (take-off, escapes, landing) put back on."""
+    return np.vstack([ends[0].leg[:-1], path, ends[1].leg[1:]])
+
+
+def straighten_end_legs(world: World, ends: tuple[Endpoint, Endpoint], waypoints: np.ndarray,
+                        body_half_size: float) -> np.ndarray:
+    """A start (goal) in the margin goes straight to the path's next (previous) waypoint where
+    it can: the way out of the margin is then the first part of that line, up to where it enters
+    free space, instead of a separate short leg whose sharp turn the trajectory would overshoot
+    (and whose end, on the margin's surface, no curve could leave without touching it). Kept
+    as it is where the line is not clear (in the drone's own size before that point, in free
+    space after it). Take-off and landing legs stay vertical."""
+    out = waypoints
+    for end in ends:
+        if end.kind != EndKind.IN_MARGIN or len(out) < 3:
+            continue
+        legs = leg_world(world.map, body_half_size)
+        if end.name == "start":
+            if _crossing(world, legs, out[0], out[2]) is not None:
+                out = np.vstack([out[:1], out[2:]])
+        elif _crossing(world, legs, out[-1], out[-3]) is not None:
+            out = np.vstack([out[:-2], out[-1:]])
+    return out
+
+
+def _crossing(world: World, legs: World, p: np.ndarray, q: np.ndarray) -> np.ndarray | None:
+    """The first point of segment p-q from which the rest is in ``world``'s free space (by
+    bisection: the free tail only grows towards q), if the part before it is clear in ``legs``;
+    else None."""
+    if not world.point_free(q):
+        return None
+    low, high = 0.0, 1.0  # segment(low) not free to q, segment(high) free to q
+    for _ in range(40):
+        mid = 0.5 * (low + high)
+        if world.segment_free(p + mid * (q - p), q):
+            high = mid
+        else:
+            low = mid
+    crossing = p + high * (q - p)
+    return crossing if legs.segment_free(p, crossing) else None
+
+
+def _hover_plan(point: np.ndarray, common: dict) -> PlanResult:
+    """Start and goal are the same point: a path of one waypoint, found at once."""
+    return PlanResult(
+        status="success", message="start and goal are the same point: the drone hovers there",
+        waypoints_raw=point[None], waypoints=point[None], tree_nodes=point[None],
+        tree_parents=np.array([-1]), iterations=0, planning_time_s=0.0, time_to_first_s=0.0,
+        cost_m=0.0, shortcut_cost_m=0.0, cost_history=np.zeros((0, 3)), **common,
+    )
 
 
 def plan_auto_margin(
@@ -208,6 +189,7 @@ def plan_auto_margin(
     progress: Progress | None = None,
     *,
     body_half_size: float | None = None,
+    end_depth: float = 0.0,
     probes: int = 6,
 ) -> PlanResult:
     """The largest margin between the drone's half-size and ``world.margin`` that admits a path.
@@ -259,7 +241,7 @@ def plan_auto_margin(
             low, high = (middle, high) if feasible(middle) else (low, middle)
     chosen = low
     result = plan(world.obstacles.free_space(chosen), start, goal, options, progress,
-                  body_half_size=body_half_size)
+                  body_half_size=body_half_size, end_depth=end_depth)
     if not result.ok and chosen in found:
         result = found[chosen]  # the probe's path at this margin beats none at all
     note = (f"--margin auto: {chosen:.3f} m, the largest in [{body_half_size:g}, {world.margin:g}] m"
@@ -287,7 +269,8 @@ def plan_with_margins(
         tried = margins.with_allowance(allowance)
         try:
             world = obstacles.free_space(tried.planning)
-            result = planner(world, start, goal, options, progress, body_half_size=margins.body)
+            result = planner(world, start, goal, options, progress, body_half_size=margins.body,
+                             end_depth=margins.allowance)
         except (WorldError, PlanningError):
             if allowance == ladder[-1]:
                 raise

@@ -29,6 +29,9 @@ CHECK_SPACING_M = 0.01
 """Largest distance between consecutive collision-check samples of the trajectory."""
 
 
+CLOSE_CORNER_M = 0.01
+"""Interior waypoints closer than this to the one before are merged where the path allows."""
+
 WILD_CURVE_FACTOR = 20.0
 """A segment whose curve is this many times longer than its straight leg counts as colliding
 (and is repaired) without sampling it at 1 cm."""
@@ -63,6 +66,28 @@ def clean_waypoints(waypoints: np.ndarray, tolerance: float = 1e-9) -> np.ndarra
     return waypoints[keep]
 
 
+def merge_close_corners(waypoints: np.ndarray, flags: np.ndarray, world: World,
+                        tolerance: float = CLOSE_CORNER_M) -> tuple[np.ndarray, np.ndarray]:
+    """Drop an interior waypoint closer than ``tolerance`` to the one before it, where the leg
+    that replaces its two stays free: a path that rounds an obstacle's edge in two corners a few
+    millimetres apart gives the polynomials a leg too short to turn in (they overshoot it, and
+    midpoint repair only makes shorter ones). The merged leg keeps either leg's flag."""
+    points, out_flags = [waypoints[0]], []
+    flag = bool(flags[0])
+    for k in range(1, len(waypoints) - 1):
+        close = np.linalg.norm(waypoints[k] - points[-1]) < tolerance
+        merged_flag = flag or bool(flags[k])
+        if close and (merged_flag or world.segment_free(points[-1], waypoints[k + 1])):
+            flag = merged_flag
+            continue
+        points.append(waypoints[k])
+        out_flags.append(flag)
+        flag = bool(flags[k])
+    points.append(waypoints[-1])
+    out_flags.append(flag)
+    return np.asarray(points), np.asarray(out_flags, dtype=bool)
+
+
 def split_long_legs(waypoints: np.ndarray, flags: np.ndarray,
                     max_leg: float) -> tuple[np.ndarray, np.ndarray]:
     """Split every leg longer than ``max_leg`` into equal pieces; each piece keeps its leg's
@@ -94,22 +119,61 @@ def fit(waypoints: np.ndarray, options: TrajectoryOptions) -> Trajectory:
 def colliding_segments(trajectory: Trajectory, world: World, relaxed: np.ndarray | None = None,
                        relaxed_world: World | None = None) -> np.ndarray:
     """Indices of segments whose sampled curve (spacing <= 1 cm) is not free. Segments marked in
-    ``relaxed`` are checked against ``relaxed_world`` instead (e.g. legs leaving the margin)."""
-    bad = []
-    for i in range(trajectory.n_segments):
-        t0, t1 = trajectory.knots[i], trajectory.knots[i + 1]
-        coarse = trajectory.evaluate(np.linspace(t0, t1, 33)).pos
-        path_len = np.linalg.norm(np.diff(coarse, axis=0), axis=1).sum()
-        leg = np.linalg.norm(trajectory.waypoints[i + 1] - trajectory.waypoints[i])
-        if path_len > WILD_CURVE_FACTOR * leg + 1.0:
-            bad.append(i)  # a curve this much longer than its leg is a defect, not a path
+    ``relaxed`` (the end legs, in the margin at a start or goal) are checked against
+    ``relaxed_world`` instead, and, as one run from their end of the trajectory, may be outside
+    ``world``'s free space only before they first enter it (a start) or after they last leave it
+    (a goal): a curve that leaves the margin and comes back into it is repaired."""
+    n = trajectory.n_segments
+    relaxed = np.zeros(n, dtype=bool) if relaxed is None else np.asarray(relaxed, dtype=bool)
+    bad, run = [], []
+    for i in range(n):
+        pos = _segment_samples(trajectory, i)
+        if pos is None:
+            bad.append(i)  # a curve far longer than its leg is a defect, not a path
             continue
-        n = max(2, int(np.ceil(1.5 * path_len / CHECK_SPACING_M)) + 1)
-        pos = trajectory.evaluate(np.linspace(t0, t1, n)).pos
-        check = relaxed_world if relaxed is not None and relaxed[i] else world
-        if not check.segments_free(pos[:-1], pos[1:]).all():
+        if relaxed[i]:
+            if not relaxed_world.segments_free(pos[:-1], pos[1:]).all():
+                bad.append(i)
+            run.append((i, world.points_free(pos)))
+            continue
+        bad.extend(_re_entries(run, at_start=bool(run) and run[0][0] == 0, at_end=False))
+        run = []
+        if not world.segments_free(pos[:-1], pos[1:]).all():
             bad.append(i)
-    return np.asarray(bad, dtype=np.int64)
+    bad.extend(_re_entries(run, at_start=bool(run) and run[0][0] == 0, at_end=True))
+    return np.unique(np.asarray(bad, dtype=np.int64))
+
+
+def _segment_samples(trajectory: Trajectory, i: int) -> np.ndarray | None:
+    """Segment ``i``'s curve sampled at most 1 cm apart; None if it is wildly longer than its
+    straight leg (``WILD_CURVE_FACTOR``)."""
+    t0, t1 = trajectory.knots[i], trajectory.knots[i + 1]
+    coarse = trajectory.evaluate(np.linspace(t0, t1, 33)).pos
+    path_len = np.linalg.norm(np.diff(coarse, axis=0), axis=1).sum()
+    leg = np.linalg.norm(trajectory.waypoints[i + 1] - trajectory.waypoints[i])
+    if path_len > WILD_CURVE_FACTOR * leg + 1.0:
+        return None
+    n = max(2, int(np.ceil(1.5 * path_len / CHECK_SPACING_M)) + 1)
+    return trajectory.evaluate(np.linspace(t0, t1, n)).pos
+
+
+def _re_entries(run: list[tuple[int, np.ndarray]], at_start: bool, at_end: bool) -> list[int]:
+    """The segments of a run of end-leg segments where the curve is outside free space other
+    than before it first enters it (``at_start``) or after it last leaves it (``at_end``)."""
+    if not run:
+        return []
+    owner = np.concatenate([np.full(len(free), i) for i, free in run])
+    free = np.concatenate([free for _, free in run])
+    allowed = np.zeros(len(free), dtype=bool)
+    if free.any():
+        first, last = np.flatnonzero(free)[[0, -1]]
+        if at_start:
+            allowed[:first] = True
+        if at_end:
+            allowed[last + 1:] = True
+    else:
+        allowed[:] = at_start or at_end
+    return sorted(set(owner[~free & ~allowed].tolist()))
 
 
 def build_trajectory(
@@ -128,6 +192,8 @@ def build_trajectory(
         raise TrajectoryError("a trajectory needs at least two distinct waypoints")
     relaxed = (np.zeros(len(waypoints) - 1, dtype=bool) if relaxed_legs is None
                else np.asarray(relaxed_legs, dtype=bool).copy())
+    if world is not None:
+        waypoints, relaxed = merge_close_corners(waypoints, relaxed, world)
     if options.max_leg is not None:
         waypoints, relaxed = split_long_legs(waypoints, relaxed, options.max_leg)
     inserted = 0

@@ -97,7 +97,7 @@ def test_a_mission_that_stopped_early_has_only_its_parts(tmp_path):
     assert arrays.has_plan and not arrays.has_trajectory and arrays.waypoints.shape == (0, 3)
     arrays.save(tmp_path / "a.npz")
     assert_same(MissionArrays.load(tmp_path / "a.npz").to_dict(), reference_arrays(stuck))
-    bad = run_mission(sealed, MissionOptions(), start=(0.01, 0.01, 0.01))
+    bad = run_mission(sealed, MissionOptions(), start=(-1.0, 1.0, 1.0))  # outside by 1 m
     assert bad.status == "invalid_input"
     arrays = MissionArrays.from_dict(reference_arrays(bad), "x")
     assert not arrays.has_plan and np.isnan(arrays.margin)  # the margin was never judged

@@ -28,9 +28,9 @@ def test_version_and_help():
 
 def test_check_default_map(capsys):
     assert main(["check"]) == 0
-    line = capsys.readouterr().out.strip()
-    assert line.startswith(str(default_map_path())) and "start (1, 1, 1) free" in line
-    assert "\n" not in line
+    lines = capsys.readouterr().out.strip().split("\n")
+    assert lines[0].startswith(str(default_map_path())) and "margin 0.25 m" in lines[0]
+    assert lines[1:] == ["start (1, 1, 1): free", "goal (19, 19, 2): free"]  # one line a point
 
 
 def test_seven_bundled_maps_check_clean(capsys):
@@ -54,7 +54,7 @@ def test_city_has_a_thousand_blocks(capsys):
         ("boundary 0 0 0 1 1 1\nblock 0 0 0 1 1\n", "bad.txt:2: block needs 6 numbers"),
         ("boundary 0 0 0 10 10 10\nblock 4 4 4 6 6 6\nstart 5 5 5\n",
          "start (5, 5, 5) is inside block 0 (line 2)"),
-        ("boundary 0 0 0 10 10 10\ngoal 11 5 5\n", "outside the boundary"),
+        ("boundary 0 0 0 10 10 10\ngoal 11 5 5\n", "outside the boundary (0, 0, 0)-(10, 10, 10) by 1 m"),
         ("boundary 0 0 0 0.4 1 1\n", "leaves no free space"),
     ],
 )
@@ -71,7 +71,8 @@ def test_check_start_in_margin_is_reported(tmp_path, capsys):
     path = tmp_path / "m.txt"
     path.write_text("boundary 0 0 0 10 10 10\nblock 4 4 0 6 6 10\n")
     assert main(["check", str(path), "--start", "3.9", "5", "5", "--goal", "9", "9", "9"]) == 0
-    assert "start (3.9, 5, 5) inside the margin by 0.15 m" in capsys.readouterr().out
+    assert ("start (3.9, 5, 5) 0.1 m from block 0 (line 2), inside the 0.28 m margin: leaves it"
+            " along the shortest straight way, 0.210 m to (3.69, 5, 5)") in capsys.readouterr().out
 
 
 def test_missing_file_and_bad_arguments(tmp_path):

@@ -216,6 +216,18 @@ def test_ground_start_and_goal_mean_take_off_and_landing(tmp_path):
     assert np.allclose(visited[-1], [9, 2, 1.2], atol=0.01)  # then lands straight down
 
 
+def test_a_floor_start_takes_off_as_qnav_fly_does(tmp_path):
+    # Without --cruise-height the mission is fly's: a vertical take-off from the floor and a
+    # landing on it. The Tello's takeoff replaces the climb (no move goes down to the floor) and
+    # its land the descent (the last move ends straight above the goal).
+    out = tmp_path / "tello.txt"
+    assert main(["export", str(maps_dir() / "window.txt"), "--start", "1", "2", "0", "--goal",
+                 "9", "2", "0", "--iterations", "300", "--tello", str(out)]) == 0
+    visited = np.array([1.0, 2.0, 0.8]) + replay(out.read_text())
+    assert visited[:, 2].min() > 0.2  # never down to the floor before land
+    assert np.allclose(visited[-1][:2], [9, 2], atol=0.01) and visited[-1][2] < 0.8
+
+
 @pytest.mark.parametrize(("args", "message"), [
     (["NOWHERE", "--tello", "OUT"], "no such mission folder or map"),
     (["EMPTY", "--tello", "OUT"], "missing"),

@@ -60,7 +60,7 @@ def test_crlf_and_bom():
         ("boundary 0 0 0 1 1 1\nblock 0 0 0 1 x 1\n", 2, "'x' is not a number"),
         ("boundary 0 0 0 1 1 1\nblock 0 0 0 1 nan 1\n", 2, "not a finite number"),
         ("boundary 0 0 0 1 1 1\nblock 0 0 0 1 inf 1\n", 2, "not a finite number"),
-        ("boundary 0 0 0 1 1 1\n\nblock 2 0 0 1 1 1\n", 3, "xmin 2 > xmax 1"),
+        ("boundary 2 0 0 1 1 1\n", 1, "xmin 2 > xmax 1"),
         ("boundary 0 0 0 1 1 1\nblock 0 0 1 1 1 1\n", 2, "zero volume"),
         ("boundary 0 0 0 0 1 1\n", 1, "zero volume"),
         ("block 0 0 0 1 1 1\nblock 0 0 0 2 2 2\n", 2, "no boundary"),
@@ -131,7 +131,8 @@ def test_json_world():
          "blocks[0].extents: nan is not a finite"),
         ('{"bounds": {"extents": [0, 1, 0, 1, 0, 1]}, "blocks": [{"extents": [0, 1, 0, 1, 0, 1],'
          ' "color": [2, 0, 0]}]}', "colour 2 out of range 0-1"),
-        ('{"bounds": {"extents": [0, 1, 0, 1, 0, 1]}, "extra": 1}', "unknown key 'extra'"),
+        ('{"bounds": {"extents": [0, 1, 0, 1, 0, 1]}, "bounds": {"extents": [0, 2, 0, 1, 0, 1]}}',
+         "duplicate key 'bounds'"),
         ('{"bounds": {"extents": [0, 1, 0, 1, 0, true]}}', "True is not a finite"),
         ('{"bounds": {"extents": [0, 1, 0, 1, 0, 1e999]}}', "not a finite"),
     ],
@@ -214,3 +215,44 @@ def test_mutated_files_are_map_or_maperror(tmp_path_factory, junk, cut, suffix):
         assert isinstance(read_map(path), Map)
     except MapError as err:
         assert "\n" not in str(err)
+
+
+def test_corners_out_of_order_are_the_box_they_span(tmp_path):
+    # A block is two opposite corners: given out of order on one axis, it is still that box.
+    text = "boundary 0 0 0 10 10 10\n# a comment\nblock 6 0 0 4 1 1\nblock 1 1 1 2 2 2\n"
+    m = parse_text(text, "swap.txt")
+    assert np.array_equal(m.blocks[0], [4, 0, 0, 6, 1, 1])
+    assert m.notes == ("swap.txt:3: block: xmin 6 > xmax 4: read as the box its two corners span",)
+    with pytest.raises(MapError, match=r"swap.txt:3: block: xmin 6 > xmax 4.*--strict"):
+        parse_text(text, "swap.txt", strict=True)
+    world = {"bounds": {"extents": [0, 10, 0, 10, 0, 10]},
+             "blocks": [{"extents": [1, 2, 5, 3, 0, 1]}]}
+    m = parse_json(json.dumps(world), "w.json")
+    assert np.array_equal(m.blocks[0], [1, 3, 0, 2, 5, 1])
+    assert "blocks[0].extents: ymin 5 > ymax 3" in m.notes[0]
+    path = tmp_path / "swap.txt"
+    path.write_text(text)
+    assert read_map(path).notes and np.array_equal(read_map(path).blocks[0], [4, 0, 0, 6, 1, 1])
+    with pytest.raises(MapError, match="--strict"):
+        read_map(path, strict=True)
+
+
+def test_json_keys_qnav_does_not_read_are_left_out_with_one_note():
+    world = {"bounds": {"extents": [0, 10, 0, 10, 0, 10]}, "resolution": [0.25, 0.25, 0.25],
+             "margin": 0.3, "expected_path_length": 12.5, "notes": "by hand",
+             "blocks": [{"extents": [1, 2, 1, 2, 0, 1], "name": "a"},
+                        {"extents": [3, 4, 3, 4, 0, 1], "name": "b", "tag": 1}],
+             "start": [0.5, 0.5, 0.5], "goal": [9, 9, 9]}
+    m = parse_json(json.dumps(world), "w.json")
+    assert m.notes == (
+        "w.json: left out of the world: keys 'expected_path_length', 'notes', 'resolution'"
+        " (qnav reads bounds, blocks, start, goal, margin)",
+        "w.json: left out of the blocks: 'name' (in 2 blocks), 'tag' (in 1 block)"
+        " (qnav reads extents, color)",
+    )
+    assert m.margin == 0.3 and m.n_blocks == 2 and np.array_equal(m.goal, [9, 9, 9])
+    with pytest.raises(MapError, match="left out of the world.*--strict"):
+        parse_json(json.dumps(world), "w.json", strict=True)
+    # A key given twice is an error (which one would the author mean?), at any depth.
+    with pytest.raises(MapError, match="duplicate key 'extents'"):
+        parse_json('{"bounds": {"extents": [0, 1, 0, 1, 0, 1], "extents": [0, 2, 0, 2, 0, 2]}}')

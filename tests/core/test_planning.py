@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from brute import polyline_collides
 
+from qnav_core.endpoints import classify_endpoint, leg_world
 from qnav_core.errors import OptionsError
 from qnav_core.maps import Map, parse_text, read_map
 from qnav_core.planning import PlannerOptions, PlanningError, plan, plan_auto_margin
@@ -155,10 +156,18 @@ def test_shortcutting_never_lengthens_and_never_collides():
 def test_start_in_the_margin_leaves_it_along_the_shortest_way():
     world = World(parse_text("boundary 0 0 0 10 10 10\nblock 4 0 0 6 10 6\n"), 0.25)
     start = [3.9, 5, 3]  # 0.1 m from the block's -x face: 0.15 m inside the margin
+    end = classify_endpoint(world, start, "start", 0.07)
+    assert np.allclose(end.leg, [start, [3.75, 5, 3]], atol=1e-5)  # the shortest way: along -x
     result = plan(world, start, [9, 5, 8], iterations(1500))
     assert result.ok
-    assert np.allclose(result.waypoints[1], [3.75, 5, 3], atol=1e-5)  # straight out along -x
-    assert any("leaves the margin" in note for note in result.notes)
+    assert any("margin: leaves it along the shortest straight way" in note for note in result.notes)
+    # The path goes straight from the start to its next corner (the shortest way out's point
+    # is dropped: that line leaves the margin for good and clears the drone's own size).
+    first = result.waypoints[1]
+    line = np.array(start) + np.linspace(0, 1, 2001)[:, None] * (first - np.array(start))
+    free = world.points_free(line)
+    assert not free[0] and free[-1] and np.all(np.diff(free.astype(int)) >= 0)  # out, never back
+    assert leg_world(world.map, 0.07).segment_free(start, first)
     assert not polyline_collides(world, result.waypoints[1:])
     with pytest.raises(PlanningError, match="half-size"):
         plan(world, [3.95, 5, 3], [9, 5, 8], iterations(10))

@@ -80,8 +80,9 @@ def test_free_space_is_built_once_per_margin(monkeypatch):
     monkeypatch.setattr(World, "__init__", counting)
     m = run_mission(OPEN, MissionOptions.of(iterations=300, time_budget=None))
     assert m.status == Status.SUCCESS
-    # planning, the drone's own size, and the judged margin: three worlds, each built once
-    assert sorted(built) == sorted({0.28, 0.07, 0.25}) and len(built) == len(set(built))
+    # planning, the trajectory's curve, the judged margin, and the end legs' (the drone's own
+    # size): four worlds, each built once
+    assert sorted(built) == pytest.approx([0.07, 0.25, 0.265, 0.28]) and len(built) == 4
     assert m.report.margin_m == 0.25 and m.report.planning_margin_m == pytest.approx(0.28)
 
 
