@@ -25,7 +25,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .errors import QnavError
-from .outputs import write_atomic
+from .outputs import OutputError, write_atomic
 
 if TYPE_CHECKING:
     from .maps import Map
@@ -204,6 +204,8 @@ class MissionArrays:
             write_atomic(Path(path), lambda handle: np.savez_compressed(handle, **arrays))
         except OSError as err:
             raise MissionArraysError(f"{path}: cannot write ({err.strerror or err})") from None
+        except OutputError as err:
+            raise MissionArraysError(str(err)) from None
 
     @classmethod
     def load(cls, path: str | Path) -> MissionArrays:

@@ -13,12 +13,10 @@ import os
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import argparse  # noqa: E402
-import csv  # noqa: E402
 import json  # noqa: E402
-import statistics  # noqa: E402
+import signal  # noqa: E402
 import sys  # noqa: E402
 from collections.abc import Sequence  # noqa: E402
-from dataclasses import fields as dataclass_fields  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 from . import __version__  # noqa: E402
@@ -27,13 +25,15 @@ from .arguments import (  # noqa: E402
     add_mission_arguments,
     add_settings,
     count,
+    make_parser,
+    map_path,
     mission_options_from_args,
     settings_from_args,
 )
+from .bench import BenchError, bench_jobs, bench_summary, run_bench  # noqa: E402
 from .console import ProgressBar  # noqa: E402
 from .endpoints import classify_endpoint, same_point  # noqa: E402
 from .errors import QnavError  # noqa: E402
-from .executor import make_executor  # noqa: E402
 from .export import (  # noqa: E402
     ExportError,
     MissionFiles,
@@ -47,12 +47,11 @@ from .export.tello import lift_ground_points  # noqa: E402
 from .maps import read_map  # noqa: E402
 from .margins import resolve_margins  # noqa: E402
 from .mission import MissionOptions, read_mission_map, run_mission  # noqa: E402
-from .outputs import write_text_atomic  # noqa: E402
+from .outputs import OutputFolder, check_output_file, write_text_atomic  # noqa: E402
 from .planning import PlannerOptions, plan_with_margins  # noqa: E402
-from .report import prepare_directory, write_outputs  # noqa: E402
+from .report import OUTPUTS, write_outputs  # noqa: E402
 from .resources import default_map_path  # noqa: E402
-from .results import MissionReport, Status  # noqa: E402
-from .settings import replace_setting  # noqa: E402
+from .results import Status  # noqa: E402
 from .vehicles import load_vehicle  # noqa: E402
 from .world import Obstacles, format_point  # noqa: E402
 
@@ -68,18 +67,19 @@ class CommandError(Exception):
         self.code = code
 
 
-def refuse_overwrite(path: Path, force: bool) -> None:
-    if path.exists() and not force:
-        raise CommandError(f"{path} exists; pass --force to replace it")
-    if not path.parent.exists():
-        raise CommandError(f"{path.parent} does not exist")
+def refuse_overwrite(path: Path, force: bool, inputs: Sequence = ()) -> None:
+    """An output file checked before any work (``outputs.check_output_file``)."""
+    try:
+        check_output_file(path, force, [p for p in inputs if p])
+    except QnavError as err:
+        raise CommandError(str(err)) from None
 
 
 def cmd_check(args: argparse.Namespace) -> int:
     """Validate a map and its mission; print a summary line, then one line per point saying
     exactly what ``qnav fly`` will do there (the same classification)."""
     try:
-        map_ = read_map(args.map or default_map_path(), strict=args.strict)
+        map_ = read_map(map_path(args), strict=args.strict)
         map_ = map_.with_mission(start=args.start, goal=args.goal)
         vehicle = load_vehicle(args.drone or load_vehicle().key)
         margins = resolve_margins(args.margin, map_, vehicle)
@@ -107,10 +107,10 @@ def cmd_check(args: argparse.Namespace) -> int:
 def cmd_plan(args: argparse.Namespace) -> int:
     """Plan a path and write it, with the tree and statistics, as JSON."""
     out = Path(args.out)
-    refuse_overwrite(out, args.force)
+    refuse_overwrite(out, args.force, [args.map])
     try:
         options = settings_from_args(PlannerOptions, args)
-        map_ = read_mission_map(args.map or default_map_path(), args.start, args.goal,
+        map_ = read_mission_map(map_path(args), args.start, args.goal,
                                 strict=args.strict)
         margins = resolve_margins(args.margin, map_, load_vehicle())
         obstacles = Obstacles(map_)
@@ -121,7 +121,10 @@ def cmd_plan(args: argparse.Namespace) -> int:
         raise CommandError(str(err)) from None
     record = {"qnav_version": __version__, "map": map_.source, "judged_margin": margins.judged,
               **result.to_dict()}
-    write_text_atomic(out, json.dumps(record, indent=1) + "\n")
+    try:
+        write_text_atomic(out, json.dumps(record, indent=1) + "\n")
+    except QnavError as err:
+        raise CommandError(str(err)) from None
     for note in (*map_.notes, margins.note(), *result.notes):
         if note:
             print(f"note: {note}")
@@ -146,15 +149,19 @@ def mission_options(args: argparse.Namespace) -> MissionOptions:
 def cmd_fly(args: argparse.Namespace) -> int:
     """The whole mission; writes report.json, mission.npz and plots into --out."""
     out = Path(args.out)
-    try:
-        prepare_directory(out, args.force)
-    except (FileExistsError, OSError) as err:
-        raise CommandError(str(err)) from None
     options = mission_options(args)
-    with ProgressBar("fly") as bar:
-        mission = run_mission(args.map or default_map_path(), options, start=args.start,
-                              goal=args.goal, progress=bar, strict=args.strict)
-    notes = write_outputs(mission, out, plots=not args.no_plots)
+    folder = OutputFolder(out, OUTPUTS, force=args.force, inputs=[args.map])
+    try:
+        folder.open()  # checked, locked and cleared before any work
+        with ProgressBar("fly") as bar:
+            mission = run_mission(map_path(args), options, start=args.start,
+                                  goal=args.goal, progress=bar, strict=args.strict)
+        notes = write_outputs(mission, folder, plots=not args.no_plots)
+        folder.finish()
+    except QnavError as err:
+        raise CommandError(str(err)) from None
+    finally:
+        folder.close()
     r = mission.report
     for note in mission.notes + notes:
         print(f"note: {note}", file=sys.stderr)
@@ -165,21 +172,6 @@ def cmd_fly(args: argparse.Namespace) -> int:
     else:
         print(f"qnav fly: {mission.status}: {r.message} -> {out}", file=sys.stderr)
     return mission.exit_code
-
-
-BENCH_FIELDS = tuple(f.name for f in dataclass_fields(MissionReport)
-                     if f.name not in ("qnav_version", "parameters", "notes", "start", "goal"))
-"""The CSV's columns: every scalar of the mission report."""
-
-
-def _bench_one(job: tuple) -> dict:
-    """One mission of ``qnav bench``, in a worker: never raises (a crash becomes a row)."""
-    path, options = job
-    try:
-        return run_mission(path, options).report.to_dict()
-    except Exception as err:  # noqa: BLE001 - one failing mission must not stop the others
-        return {"map": str(path), "seed": options.seed, "status": "error",
-                "message": f"{type(err).__name__}: {err}"}
 
 
 def export_source(args: argparse.Namespace) -> MissionFiles:
@@ -212,7 +204,7 @@ def cmd_export(args: argparse.Namespace) -> int:
     except ExportError as err:
         raise CommandError(str(err)) from None
     for path in paths:
-        refuse_overwrite(path, args.force)
+        refuse_overwrite(path, args.force, [args.source, args.map if "map" in args else None])
     try:
         files = export_source(args)
         lines = export_all(files, args)
@@ -224,54 +216,30 @@ def cmd_export(args: argparse.Namespace) -> int:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
-    """Many missions in parallel; one CSV row each and a summary table."""
+    """Many missions in parallel (``qnav_core.bench``): a CSV row each as it ends, a summary."""
     out = Path(args.out)
-    refuse_overwrite(out, args.force)
-    base = mission_options(args)
-    maps = args.maps or [str(default_map_path())]
-    jobs = [(m, replace_setting(base, seed=seed)) for m in maps for seed in range(args.seeds)]
-    rows = []
+    jobs = bench_jobs(args.maps or [str(default_map_path())], args.seeds, mission_options(args))
     with ProgressBar("bench") as bar:
-        bar(0.0, f"0 of {len(jobs)} missions")
-        for _, report in make_executor(args.jobs).submit_all(_bench_one, jobs):
-            rows.append(report)
-            bar(len(rows) / len(jobs), f"{len(rows)} of {len(jobs)} missions")
-    rows.sort(key=lambda r: (r.get("map", ""), r.get("seed", 0)))
-    with open(out, "w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=BENCH_FIELDS, extrasaction="ignore")
-        writer.writeheader()
-        writer.writerows(rows)
-    print(bench_summary(rows))
-    print(f"wrote {len(rows)} rows to {out}")
-    return 0 if all(r.get("status") == "success" for r in rows) else 1
-
-
-def bench_summary(rows: list[dict]) -> str:
-    """Per map: success rate and medians of the main figures."""
-    def median(values) -> float:
-        values = [v for v in values if isinstance(v, (int, float)) and v == v]
-        return statistics.median(values) if values else float("nan")
-
-    header = (f"{'map':<16} {'success':>8} {'plan s':>7} {'traj s':>7} {'sim s':>7} "
-              f"{'flight s':>9} {'vs pm':>6} {'rms cm':>7} {'clear m':>8}")
-    lines = [header, "-" * len(header)]
-    for name in sorted({r.get("map", "") for r in rows}):
-        group = [r for r in rows if r.get("map") == name]
-        ok = sum(r.get("status") == "success" for r in group)
-        lines.append(
-            f"{Path(name).stem:<16} {ok:>4}/{len(group):<3} "
-            f"{median(r.get('planning_time_s') for r in group):>7.2f} "
-            f"{median(r.get('trajectory_time_s') for r in group):>7.2f} "
-            f"{median(r.get('simulation_wall_time_s') for r in group):>7.2f} "
-            f"{median(r.get('flight_time_s') for r in group):>9.2f} "
-            f"{median(r.get('flight_vs_point_mass') for r in group):>6.2f} "
-            f"{median(r.get('tracking_rms_m') for r in group) * 100:>7.2f} "
-            f"{median(r.get('min_clearance_m') for r in group):>8.3f}")
-    return "\n".join(lines)
+        try:
+            outcome = run_bench(jobs, out, workers=args.jobs, resume=args.resume,
+                                force=args.force, progress=bar)
+        except BenchError as err:
+            raise CommandError(str(err)) from None
+    if outcome.interrupted_by is not None:
+        print(f"qnav bench: interrupted after {outcome.finished} of {outcome.total} missions;"
+              " rerun with --resume to finish", file=sys.stderr)
+        return outcome.exit_code
+    print(bench_summary(outcome.rows))
+    if outcome.skipped and not outcome.ran:
+        print(f"nothing to run: all {outcome.total} missions are already in {out}")
+    else:
+        print(f"wrote {outcome.ran} rows to {out}"
+              + (f" ({outcome.skipped} missions were already there)" if outcome.skipped else ""))
+    return outcome.exit_code
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = make_parser(
         prog="qnav",
         description="Autonomous quadrotor navigation in a known 3D world: plan, smooth, fly, show.",
     )
@@ -331,8 +299,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     bench = sub.add_parser(
         "bench", help="fly many maps and seeds in parallel; CSV rows and a summary",
-        description="Fly every MAP with seeds 0..N-1 in parallel worker processes. One failing"
-                    " mission never stops the others. Exit code 1 if any mission failed.",
+        description="Fly every MAP with seeds 0..N-1 in parallel worker processes, appending each"
+                    " mission's CSV row as it ends. One failing mission never stops the others; a"
+                    " worker that dies becomes a 'crashed' row. Ctrl-C keeps the finished rows"
+                    " (exit code 130; 143 on SIGTERM) and --resume finishes the bench. Exit code 1"
+                    " if any mission failed.",
     )
     bench.add_argument("maps", nargs="*", metavar="MAP", help="map files (default: the default map)")
     bench.add_argument("--seeds", type=count, default=3, metavar="N", help="seeds per map (default 3)")
@@ -340,23 +311,41 @@ def build_parser() -> argparse.ArgumentParser:
                        help="worker processes (default: one per core)")
     add_settings(bench, MissionOptions, only={"margin"})
     add_mission_arguments(bench)
-    bench.add_argument("--out", required=True, metavar="FILE", help="CSV file to write")
-    bench.add_argument("--force", action="store_true", help="replace FILE if it exists")
+    bench.add_argument("--out", required=True, metavar="FILE", help="CSV file to append the rows to")
+    existing = bench.add_mutually_exclusive_group()
+    existing.add_argument("--force", action="store_true", help="replace FILE if it exists")
+    existing.add_argument("--resume", action="store_true",
+                          help="keep FILE's rows and run only the missions it lacks (or that crashed)")
     bench.set_defaults(run=cmd_bench)
     return parser
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread so that every ``finally`` runs (outputs cleaned up)."""
+
+
+def _on_sigterm(signum, frame) -> None:
+    raise Terminated
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         return args.run(args)
     except CommandError as err:
         print(f"qnav {args.command}: error: {err}", file=sys.stderr)
         return err.code
+    except Terminated:
+        print(f"qnav {args.command}: terminated (SIGTERM); unfinished outputs removed",
+              file=sys.stderr)
+        return 143
     except KeyboardInterrupt:
-        print(f"qnav {args.command}: interrupted", file=sys.stderr)
+        print(f"qnav {args.command}: interrupted; unfinished outputs removed", file=sys.stderr)
         return 130
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

@@ -25,6 +25,9 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import re
+import stat
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -37,6 +40,55 @@ DEFAULT_COLOR = (128.0, 128.0, 128.0)
 
 _BOX_NAMES = ("xmin", "ymin", "zmin", "xmax", "ymax", "zmax")
 
+COORDINATE_LIMIT_M = 1e6
+"""Largest coordinate (in absolute value) of a boundary, block, start or goal, metres: a world
+1,000 km across, far beyond any quadrotor's range (the bundled city is 163 m), and small enough
+that every difference and product of coordinates the planner forms stays finite."""
+
+COORDINATE_RANGE_TEXT = "-1e6..1e6 m"
+"""``COORDINATE_LIMIT_M`` as the messages state the range."""
+
+MAX_MAP_BYTES = 64 * 1024 * 1024
+"""Largest map file read, bytes (64 MiB): the 1,213-block city is 60 kB, so a map of a million
+blocks, already beyond what the planner's broad phase is tuned for, is about 60 MB. Anything
+larger is not a map (``/dev/zero``, a log, a disk image) and would only exhaust memory."""
+
+_DECIMAL = re.compile(r"[+-]?(\d+(\.\d*)?|\.\d+)([eE][+-]?\d+)?", re.ASCII)
+"""A decimal number in ASCII: an optional sign, digits with an optional fraction, an optional
+exponent. Python's ``float`` also takes other scripts' digits, underscores and spaces."""
+
+_NON_FINITE = re.compile(r"[+-]?(inf|infinity|nan)", re.ASCII | re.IGNORECASE)
+
+SHOWN_CHARS = 40
+"""Most characters of a refused token that a message repeats."""
+
+
+def shown(token: str) -> str:
+    """A token for a message: quoted, and cut to ``SHOWN_CHARS`` characters (then ``...``), so
+    that a megabyte of garbage is not echoed whole."""
+    if len(token) <= SHOWN_CHARS:
+        return repr(token)
+    return repr(token[:SHOWN_CHARS]) + "..."
+
+
+def decimal(token: str) -> float:
+    """``token`` as a finite number if it is an ASCII decimal number (see ``_DECIMAL``); else
+    ValueError, whose message is the problem: ``'x' is not a number`` or ``'nan' is not a
+    finite number``."""
+    if _DECIMAL.fullmatch(token):
+        value = float(token)
+        if math.isfinite(value):
+            return value
+    elif not _NON_FINITE.fullmatch(token):
+        raise ValueError(f"{shown(token)} is not a number")
+    raise ValueError(f"{shown(token)} is not a finite number")
+
+
+def _check_coordinates(values, source: str, line: int | None, what: str) -> None:
+    """MapError, naming the line, for a coordinate beyond ``COORDINATE_LIMIT_M``."""
+    for value in values:
+        if abs(value) > COORDINATE_LIMIT_M:
+            raise MapError(source, line, f"{what}: {value:g} is outside {COORDINATE_RANGE_TEXT}")
 
 
 @dataclass(frozen=True, eq=False)
@@ -133,20 +185,58 @@ def read_map(path: str | Path, *, strict: bool = False) -> Map:
     """Read a map file, text or JSON (chosen by a ``.json`` suffix or a leading ``{``).
     ``strict``: what would be a note (unknown JSON keys, a block's corners out of order) is an
     error instead."""
+    if isinstance(path, str) and path == "":  # Path("") would be the current folder
+        raise MapError("''", None, "empty map path")
     path = Path(path)
     source = str(path)
+    text = _decode(_read_bytes(path, source), source)
+    if path.suffix.lower() == ".json" or text.lstrip().startswith("{"):
+        return parse_json(text, source, strict=strict)
+    return parse_text(text, source, strict=strict)
+
+
+_FILE_KINDS = (
+    (stat.S_ISDIR, "a directory"),
+    (stat.S_ISFIFO, "a FIFO"),
+    (stat.S_ISCHR, "a character device"),
+    (stat.S_ISBLK, "a block device"),
+    (stat.S_ISSOCK, "a socket"),
+)
+
+
+def _refuse_irregular(mode: int, size: int, source: str) -> None:
+    """MapError unless ``mode`` is a regular file's of at most ``MAX_MAP_BYTES``: a FIFO would
+    block the reader forever, a device would feed it until memory runs out."""
+    if not stat.S_ISREG(mode):
+        kind = next((name for test, name in _FILE_KINDS if test(mode)), None)
+        raise MapError(source, None, f"is {kind}, not a map file" if kind
+                       else "is not a regular file, so not a map file")
+    if size > MAX_MAP_BYTES:
+        raise MapError(source, None, f"{size:,} bytes, more than the {MAX_MAP_BYTES:,} a map"
+                                     " file may have")
+
+
+def _read_bytes(path: Path, source: str) -> bytes:
+    """The file's bytes: only a regular file (checked by ``os.stat`` before opening, and on the
+    open file again, opened without blocking in case it was swapped for a FIFO meanwhile), and
+    at most ``MAX_MAP_BYTES`` of it (read at most one byte more: a file can grow)."""
     try:
-        data = path.read_bytes()
+        info = os.stat(path)
+        _refuse_irregular(info.st_mode, info.st_size, source)
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_BINARY", 0))
+        with os.fdopen(fd, "rb") as handle:
+            info = os.fstat(handle.fileno())
+            _refuse_irregular(info.st_mode, info.st_size, source)
+            data = handle.read(MAX_MAP_BYTES + 1)
     except FileNotFoundError:
         raise MapError(source, None, "no such file") from None
     except IsADirectoryError:
         raise MapError(source, None, "is a directory, not a map file") from None
     except OSError as err:
         raise MapError(source, None, f"cannot read: {err.strerror or err}") from None
-    text = _decode(data, source)
-    if path.suffix.lower() == ".json" or text.lstrip().startswith("{"):
-        return parse_json(text, source, strict=strict)
-    return parse_text(text, source, strict=strict)
+    if len(data) > MAX_MAP_BYTES:
+        raise MapError(source, None, f"more than the {MAX_MAP_BYTES:,} bytes a map file may have")
+    return data
 
 
 def _decode(data: bytes, source: str) -> str:
@@ -163,12 +253,9 @@ def _decode(data: bytes, source: str) -> str:
 
 def _number(token: str, source: str, line: int, what: str) -> float:
     try:
-        value = float(token)
-    except ValueError:
-        raise MapError(source, line, f"{what}: {token!r} is not a number") from None
-    if not math.isfinite(value):
-        raise MapError(source, line, f"{what}: {token!r} is not a finite number")
-    return value
+        return decimal(token)
+    except ValueError as err:
+        raise MapError(source, line, f"{what}: {err}") from None
 
 
 @dataclass
@@ -269,6 +356,7 @@ def _text_point(st: _TextStatements, keyword: str, args: list[str], line: int) -
             st.source, line, f"second {keyword} line (the first is on line {st.points[keyword][1]})"
         )
     xyz = [_number(a, st.source, line, keyword) for a in args]
+    _check_coordinates(xyz, st.source, line, keyword)
     st.points[keyword] = (xyz, line)
 
 
@@ -286,6 +374,7 @@ def _text_box(source: str, keyword: str, args: list[str], line: int,
         )
     values = [_number(a, source, line, keyword) for a in args]
     box, rgb = values[:6], values[6:]
+    _check_coordinates(box, source, line, keyword)
     if notes is not None:
         box = _corners_in_order(box, notes, line, keyword)
     _check_box(box, source, line, keyword)
@@ -378,7 +467,9 @@ def _json_numbers(value, count: int, source: str, where: str) -> list[float]:
             except OverflowError:
                 number = None
         if number is None or not math.isfinite(number):
-            raise MapError(source, None, f"{where}: {str(item)[:40]} is not a finite number")
+            text = str(item)
+            text = text if len(text) <= SHOWN_CHARS else text[:SHOWN_CHARS] + "..."
+            raise MapError(source, None, f"{where}: {text} is not a finite number")
         out.append(number)
     return out
 
@@ -411,13 +502,33 @@ class _DuplicateKey(Exception):
     pass
 
 
+class _LongInteger(float):
+    """A JSON integer too long for a float: infinite (so refused as not finite), keeping the
+    start of its digits for the message."""
+
+    def __new__(cls, digits: str) -> _LongInteger:
+        number = super().__new__(cls, math.inf)
+        number.digits = digits[: SHOWN_CHARS + 1]
+        return number
+
+    def __str__(self) -> str:
+        return self.digits
+
+
+def _json_int(digits: str) -> int | float:
+    """``json.loads``' integer hook: Python refuses to convert more than 4,300 digits (a
+    ValueError that is not a JSON error), and 400 digits are beyond every float already."""
+    return int(digits) if len(digits) <= 400 else _LongInteger(digits)
+
+
 def _json_object(text: str, source: str) -> dict:
     """The decoded JSON world, refused unless it is an object; syntax errors carry JSON's own
     line number."""
     if not text.strip():
         raise MapError(source, 1, "empty map: no boundary and no blocks")
     try:
-        data = json.loads(text, parse_constant=lambda c: float(c), object_pairs_hook=_no_duplicates)
+        data = json.loads(text, parse_constant=lambda c: float(c), parse_int=_json_int,
+                          object_pairs_hook=_no_duplicates)
     except _DuplicateKey as err:
         raise MapError(source, None, f"duplicate key {err.args[0]!r} in the JSON world") from None
     except json.JSONDecodeError as err:
@@ -455,6 +566,7 @@ def _json_bounds(data: dict, source: str) -> list[float]:
     if not isinstance(bounds, dict) or "extents" not in bounds:
         raise MapError(source, None, "no 'bounds': {'extents': [...]} in the JSON world")
     boundary = _extents_to_box(_json_numbers(bounds["extents"], 6, source, "bounds.extents"))
+    _check_coordinates(boundary, source, None, "bounds.extents")
     _check_box(boundary, source, None, "bounds.extents")
     return boundary
 
@@ -466,6 +578,7 @@ def _json_block(item, where: str, notes: _Notes) -> tuple[list[float], list[floa
     if not isinstance(item, dict) or "extents" not in item:
         raise MapError(source, None, f"{where}: expected an object with 'extents'")
     box = _extents_to_box(_json_numbers(item["extents"], 6, source, f"{where}.extents"))
+    _check_coordinates(box, source, None, f"{where}.extents")
     box = _corners_in_order(box, notes, None, f"{where}.extents")
     _check_box(box, source, None, f"{where}.extents")
     if "color" not in item:
@@ -493,7 +606,9 @@ def _json_points(data: dict, source: str) -> dict[str, np.ndarray]:
     points = {}
     for key in ("start", "goal"):
         if key in data:
-            points[key] = np.array(_json_numbers(data[key], 3, source, key))
+            xyz = _json_numbers(data[key], 3, source, key)
+            _check_coordinates(xyz, source, None, key)
+            points[key] = np.array(xyz)
     return points
 
 

@@ -6,48 +6,47 @@ Plots need matplotlib (the ``plot`` extra); without it the mission's files are s
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
 
 from .mission import Mission
+from .outputs import OutputFolder
 
 REPORT = "report.json"
 ARRAYS = "mission.npz"
 
 
-def prepare_directory(out: Path, force: bool) -> None:
-    """Create ``out``; refuse a non-empty existing one unless ``force`` (then only qnav's own
-    files in it are replaced: nothing else is deleted)."""
-    if out.exists() and not out.is_dir():
-        raise FileExistsError(f"{out} exists and is not a directory")
-    if out.exists() and any(out.iterdir()) and not force:
-        raise FileExistsError(f"{out} exists and is not empty; pass --force to write into it")
-    out.mkdir(parents=True, exist_ok=True)
+PLOTS = ("position.png", "velocity.png", "tracking_error.png", "map_top.png", "map_oblique.png")
+OUTPUTS = (REPORT, ARRAYS, *PLOTS)
+"""Every file ``qnav fly`` may write into its folder (``outputs.OutputFolder``'s names)."""
 
 
-def write_outputs(mission: Mission, out: Path, plots: bool = True) -> list[str]:
+def write_outputs(mission: Mission, folder: OutputFolder, plots: bool = True) -> list[str]:
     """Write the arrays, the plots (if matplotlib is there) and, last, the report, each
-    atomically, so that a report never describes files that are not there; returns notes."""
+    atomically, so that a report never describes files that are not there (the caller then
+    ``finish``es the folder, after any files of its own). Returns notes."""
     notes = []
     if mission.map is not None:
         from .arrays import MissionArrays
 
-        MissionArrays.from_parts(mission.map, mission.report.margin_m, mission.plan,
-                                 mission.trajectory, mission.flight).save(out / ARRAYS)
+        arrays = MissionArrays.from_parts(mission.map, mission.report.margin_m, mission.plan,
+                                          mission.trajectory, mission.flight).to_dict()
+        folder.write(ARRAYS, lambda handle: np.savez_compressed(handle, **arrays))
     if plots and mission.flight is not None:
         try:
             import matplotlib  # noqa: F401
         except ImportError:
             notes.append("plots skipped: matplotlib is not installed (pip install 'qnav[plot]')")
         else:
-            written = plot_mission(mission, out)
+            written = plot_mission(mission, folder)
             notes.append(f"wrote {len(written)} plots")
-    mission.report.write(out / REPORT)
+    folder.write_text(REPORT, json.dumps(mission.report.to_dict(), indent=1) + "\n")
     return notes
 
 
-def plot_mission(mission: Mission, out: Path) -> list[Path]:
+def plot_mission(mission: Mission, out: OutputFolder) -> list[Path]:
     """Tracking plots over time and top/oblique views of the map, tree, path and flight."""
     import matplotlib
 
@@ -55,7 +54,7 @@ def plot_mission(mission: Mission, out: Path) -> list[Path]:
     return _plot_time_series(mission, out) + _plot_map_views(mission, out)
 
 
-def _plot_time_series(mission: Mission, out: Path) -> list[Path]:
+def _plot_time_series(mission: Mission, out: OutputFolder) -> list[Path]:
     """The plots over time: position and velocity, desired and flown, and the tracking error."""
     import matplotlib.pyplot as plt
 
@@ -73,17 +72,17 @@ def _plot_time_series(mission: Mission, out: Path) -> list[Path]:
         axes[0].legend(loc="upper right")
         axes[-1].set_xlabel("time (s)")
         fig.suptitle(f"{name}: desired and flown")
-        written.append(_save(fig, out / f"{name}.png"))
+        written.append(_save(fig, out, f"{name}.png"))
     fig, ax = plt.subplots(figsize=(9, 3.5))
     ax.plot(f.t, f.tracking_error * 100, "C3")
     ax.set_xlabel("time (s)")
     ax.set_ylabel("tracking error (cm)")
     ax.grid(alpha=0.3)
-    written.append(_save(fig, out / "tracking_error.png"))
+    written.append(_save(fig, out, "tracking_error.png"))
     return written
 
 
-def _plot_map_views(mission: Mission, out: Path) -> list[Path]:
+def _plot_map_views(mission: Mission, out: OutputFolder) -> list[Path]:
     """The 3-D views, from the top and oblique: blocks, tree, path, trajectory and flight."""
     import matplotlib.pyplot as plt
     from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
@@ -116,7 +115,7 @@ def _plot_map_views(mission: Mission, out: Path) -> list[Path]:
             ax.view_init(elev=30, azim=-60)
         ax.legend(loc="upper left")
         ax.set_title(f"{Path(m.source).name}: {view} view")
-        written.append(_save(fig, out / f"map_{view}.png"))
+        written.append(_save(fig, out, f"map_{view}.png"))
     return written
 
 
@@ -134,10 +133,12 @@ def _block_faces(blocks: np.ndarray) -> list[np.ndarray]:
     return faces
 
 
-def _save(fig, path: Path) -> Path:
-    """Write ``fig`` to ``path`` and close it (a mission makes several; open figures add up)."""
+def _save(fig, out: OutputFolder, name: str) -> Path:
+    """Write ``fig`` as ``name`` (atomically) and close it (a mission makes several; open figures
+    add up)."""
     import matplotlib.pyplot as plt
 
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    try:
+        return out.write(name, lambda handle: fig.savefig(handle, dpi=110, format="png"))
+    finally:
+        plt.close(fig)

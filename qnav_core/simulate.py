@@ -141,15 +141,20 @@ def simulate(
     ``controller``: any object with ``update(t, state, reference)`` (default: the cascaded PID
     with ``gains``); it runs at ``sim_rate_hz`` (default: its gains' inner rate, if it has gains)."""
     vehicle = vehicle or load_vehicle()
+    duration = _check_trajectory(trajectory)
+    _check_positive(hold_s, "hold_s", zero=True)
+    _check_positive(settle_tolerance, "settle_tolerance")
     controller, rate = _controller_and_rate(vehicle, gains, controller, sim_rate_hz)
+    _check_positive(rate, "sim_rate_hz")
     dt = 1.0 / rate
-    duration = float(trajectory.duration)
     timeout = timeout_s if timeout_s is not None else duration + 10.0
+    _check_positive(timeout, "timeout_s")
     n_max = int(math.ceil(timeout * rate)) + 1
     if n_max > MAX_STEPS:
         raise SimulationError(f"a {timeout:.0f} s flight at {rate:g} Hz is over {MAX_STEPS:,} steps")
     times = np.arange(n_max) * dt
     ref = trajectory.evaluate(times)
+    _check_reference(ref, times)
     ref_pos, ref_vel, ref_acc, ref_jerk, ref_yaw, ref_rate = _reference_lists(ref)
     goal = ref_pos[-1]
     wind_series, drag = _wind_and_drag(wind, vehicle, n_max, dt)
@@ -188,6 +193,45 @@ def simulate(
         hold_start_s=hold_start, wall_time_s=wall,
         saturation=dict(getattr(controller, "saturation", {})),
     )
+
+
+def _check_positive(value, name: str, *, zero: bool = False) -> None:
+    """SimulationError unless ``value`` is a finite number > 0 (>= 0 with ``zero``)."""
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise SimulationError(f"{name} must be a number, got {str(value):.40}") from None
+    if not math.isfinite(number) or number < 0 or (number == 0 and not zero):
+        raise SimulationError(f"{name} must be a finite number {'>=' if zero else '>'} 0,"
+                              f" got {number:g}")
+
+
+def _check_trajectory(trajectory) -> float:
+    """The trajectory's duration; SimulationError if it is not a finite number > 0 or the
+    trajectory's polynomials (where it has ``coeffs`` and ``knots``) are not finite."""
+    try:
+        duration = float(trajectory.duration)
+    except (AttributeError, TypeError, ValueError):
+        raise SimulationError("a trajectory needs a duration and evaluate(t)") from None
+    if not math.isfinite(duration) or duration <= 0:
+        raise SimulationError(f"the trajectory's duration must be a finite number > 0, got {duration:g}")
+    for name in ("coeffs", "knots"):
+        values = getattr(trajectory, name, None)
+        if values is not None and not np.all(np.isfinite(np.asarray(values, dtype=float))):
+            raise SimulationError(f"the trajectory's {name} are not all finite")
+    return duration
+
+
+def _check_reference(ref, times: np.ndarray) -> None:
+    """SimulationError where the sampled trajectory (any object's, not only a ``Trajectory``)
+    is not finite: the controller would fly NaN."""
+    for name in ("pos", "vel", "acc", "jerk", "yaw", "yaw_rate"):
+        values = np.asarray(getattr(ref, name), dtype=float)
+        bad = ~np.isfinite(values.reshape(len(values), -1)).all(axis=1)
+        if bad.any():
+            t = float(times[np.flatnonzero(bad)[0]])
+            raise SimulationError(f"the trajectory's {name.replace('_', ' ')} is not finite at"
+                                  f" t = {t:.3f} s")
 
 
 def _controller_and_rate(vehicle: Vehicle, gains: Gains | None, controller: Controller | None,

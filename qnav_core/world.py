@@ -71,6 +71,35 @@ class PointCheck:
         return self.status == "free"
 
 
+def _is_real(value) -> bool:
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
+
+
+def check_map(map_: Map) -> None:
+    """WorldError, naming the map and the box, for what ``maps.read_map`` never gives but a
+    ``Map`` built directly can hold: boxes of the wrong shape, coordinates that are not finite
+    (or whose differences are not), a block whose corners are out of order."""
+    if not isinstance(map_, Map):
+        raise WorldError(f"a world is made from a Map, not {type(map_).__name__}")
+    source, boundary, blocks = map_.source, map_.boundary, map_.blocks
+    if boundary.shape != (6,) or blocks.ndim != 2 or blocks.shape[1] != 6:
+        raise WorldError(f"{source}: the boundary needs 6 numbers and each block 6 (shapes"
+                         f" {boundary.shape} and {blocks.shape})")
+    with np.errstate(over="ignore", invalid="ignore"):
+        boundary_ok = np.isfinite(boundary).all() and np.isfinite(boundary[3:] - boundary[:3]).all()
+        blocks_ok = np.isfinite(blocks).all(axis=1) & np.isfinite(blocks[:, 3:] - blocks[:, :3]).all(axis=1)
+    if not boundary_ok:
+        raise WorldError(f"{source}: the boundary {format_point(boundary)} is not finite")
+    if not blocks_ok.all():
+        k = int(np.flatnonzero(~blocks_ok)[0])
+        raise WorldError(f"{source}: {map_.block_label(k)} {format_point(blocks[k])} is not finite")
+    reversed_ = np.flatnonzero((blocks[:, :3] > blocks[:, 3:]).any(axis=1))
+    if reversed_.size:
+        k = int(reversed_[0])
+        raise WorldError(f"{source}: {map_.block_label(k)} {format_point(blocks[k])} has a minimum"
+                         " above its maximum")
+
+
 def format_point(p) -> str:
     return "(" + ", ".join(f"{float(v):g}" for v in p) + ")"
 
@@ -84,11 +113,12 @@ class World:
 
     def __init__(self, map_: Map, margin: float | None = None, *, broad_phase: bool = True,
                  obstacles: Obstacles | None = None):
+        check_map(map_)
         self.obstacles = obstacles if obstacles is not None else Obstacles(map_)
         if margin is None:
             margin = map_.margin if map_.margin is not None else DEFAULT_MARGIN_M
-        if not np.isfinite(margin) or margin < 0:
-            raise WorldError(f"{map_.source}: margin must be a finite number >= 0, got {margin}")
+        if not _is_real(margin) or not np.isfinite(margin) or margin < 0:
+            raise WorldError(f"{map_.source}: margin must be a finite number >= 0, got {str(margin):.40}")
         self.map = map_
         self.margin = float(margin)
         self.bound_lo = map_.boundary[:3] + self.margin

@@ -17,16 +17,32 @@ import sys
 import time
 from pathlib import Path
 
-from qnav_core.executor import make_executor
-from qnav_core.report import prepare_directory
+from qnav_core.arguments import make_parser
+from qnav_core.executor import Crashed, make_executor
 
 ROOT = Path(__file__).resolve().parent.parent
 PROG = "render_batch.py"
 RENDER_MISSION = ROOT / "scripts" / "render_mission.py"
 
 
+def prepare_batch_folder(out: Path, force: bool) -> None:
+    """The batch's folder: made if missing; an existing non-empty one only with ``force`` (each
+    mission's subfolder is then checked by render_mission.py itself: it replaces only qnav's own
+    files)."""
+    if out.is_symlink():
+        raise OSError(f"{out} is a symbolic link: refusing to write through it")
+    if out.exists() and not out.is_dir():
+        raise OSError(f"{out} exists and is not a directory")
+    if out.exists() and any(out.iterdir()) and not force:
+        raise OSError(f"{out} exists and is not empty; pass --force to write into it")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise OSError(f"{out}: cannot create ({err.strerror or err})") from None
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = make_parser(
         prog=PROG, description="Render every MAP with several seeds, one subfolder each.",
         epilog="Any other option is passed to render_mission.py for every mission.")
     parser.add_argument("maps", nargs="+", metavar="MAP", help="map files")
@@ -76,8 +92,8 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     out = Path(args.out)
     try:
-        prepare_directory(out, args.force)
-    except (FileExistsError, OSError) as err:
+        prepare_batch_folder(out, args.force)
+    except OSError as err:
         print(f"{PROG}: error: {err}", file=sys.stderr)
         return 2
     jobs = [{"map": str(m), "seed": seed, "out": str(out / f"{Path(m).stem}_seed{seed}"),
@@ -85,6 +101,8 @@ def main(argv: list[str] | None = None) -> int:
             for m in args.maps for seed in range(args.seeds)]
     results = []
     for k, (job, result) in enumerate(make_executor(args.jobs).submit_all(render_one, jobs)):
+        if isinstance(result, Crashed):  # the worker itself died (not the render it ran)
+            result = {"code": 1, "seconds": 0.0, "message": result.describe()}
         state = "ok" if result["code"] == 0 else f"FAILED (exit {result['code']})"
         print(f"{PROG}: {k + 1} of {len(jobs)}: {job['out']}: {state} in {result['seconds']:.1f} s",
               file=sys.stderr, flush=True)

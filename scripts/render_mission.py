@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
 import traceback
 from pathlib import Path
@@ -55,9 +56,9 @@ def _frames(text: str) -> tuple[int, int]:
 
 def build_parser() -> argparse.ArgumentParser:
     from blender_addon.render import CAMERAS, ENGINES
-    from qnav_core.arguments import add_map_arguments, add_mission_arguments, count, positive
+    from qnav_core.arguments import add_map_arguments, add_mission_arguments, count, make_parser, positive
 
-    parser = argparse.ArgumentParser(
+    parser = make_parser(
         prog=PROG, description="Fly (or load) a qnav mission and render its figures and a video.")
     add_map_arguments(parser, auto_margin=True)
     add_mission_arguments(parser)
@@ -104,8 +105,9 @@ def load_npz(path: str) -> dict:
         raise RenderError(str(err)) from None
 
 
-def fly(args: argparse.Namespace, out: Path) -> tuple[dict, int, str]:
-    """The mission's arrays, its exit code and its one-line outcome; its files written to out."""
+def fly(args: argparse.Namespace, out) -> tuple[dict, int, str]:
+    """The mission's arrays, its exit code and its one-line outcome; its files written to the
+    ``OutputFolder`` out."""
     from qnav_core.arguments import mission_options_from_args
     from qnav_core.console import ProgressBar
     from qnav_core.errors import QnavError
@@ -124,30 +126,48 @@ def fly(args: argparse.Namespace, out: Path) -> tuple[dict, int, str]:
     message = f"{mission.status}: {mission.report.message}"
     if mission.status == Status.INVALID_INPUT:
         raise RenderError(mission.report.message)
-    write_outputs(mission, out, plots=False)
+    try:
+        write_outputs(mission, out, plots=False)
+    except QnavError as err:
+        raise RenderError(str(err)) from None
     return mission.arrays(), mission.exit_code, message
 
 
 def render(args: argparse.Namespace) -> int:
+    """Render into ``--out`` (checked, locked and cleared first); 0, or the mission's code."""
+    from blender_addon import render as renders
+    from qnav_core.errors import QnavError
+    from qnav_core.outputs import OutputFolder
+    from qnav_core.report import OUTPUTS
+
+    names = {*OUTPUTS, *(f"{figure}_{camera}.png" for figure in renders.FIGURES
+                         for camera in renders.STILL_CAMERAS),
+             *(f"flight_{camera}.mp4" for camera in renders.CAMERAS)}
+    folder = OutputFolder(args.out, names, force=args.force, inputs=[args.map, args.from_npz])
+    try:
+        folder.open()  # checked, locked and cleared before any work
+    except QnavError as err:
+        raise RenderError(str(err)) from None
+    try:
+        code = render_into(args, folder)
+        folder.finish()
+    finally:
+        folder.close()  # unfinished (an error, Ctrl-C): what this run wrote is removed
+    return code
+
+
+def render_into(args: argparse.Namespace, folder) -> int:
+    """Fly (or load) the mission and render its stills and video into the open ``folder``."""
     import bpy
 
     from blender_addon import draw as builders
     from blender_addon import render as renders
-    from qnav_core.report import prepare_directory
 
-    out = Path(args.out)
-    try:
-        prepare_directory(out, args.force)
-    except FileExistsError as err:
-        raise RenderError(str(err)) from None
-    except OSError as err:
-        raise RenderError(f"{out}: cannot write there ({err.strerror or err})") from None
-    if not os.access(out, os.W_OK):
-        raise RenderError(f"{out}: cannot write there (no permission)")
+    out = folder.path
     if args.from_npz:
         data, code, outcome = load_npz(args.from_npz), 0, f"loaded {args.from_npz}"
     else:
-        data, code, outcome = fly(args, out)
+        data, code, outcome = fly(args, folder)
     log(outcome)
     bpy.ops.wm.read_factory_settings(use_empty=True)  # no startup cube, light or camera
     scene = bpy.context.scene
@@ -180,21 +200,34 @@ def render(args: argparse.Namespace) -> int:
             scene, out / f"flight_{args.camera}.mp4", args.camera, frames,
             progress=lambda i, n, what: log(f"video frame {clock.line(i, n)} ({what})")))
     for path in written:
+        folder.wrote(Path(path).name)
         print(path, flush=True)
     log(f"wrote {len(written)} file(s) to {out}"
         + (f"; the mission ended in {outcome.split(':')[0]} (exit {code})" if code else ""))
     return code
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread so that the output folder is cleaned up."""
+
+
+def _on_sigterm(signum, frame) -> None:
+    raise Terminated
+
+
 def main(argv: list[str]) -> int:
+    signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         args = build_parser().parse_args(script_arguments(argv))
         return render(args)
     except RenderError as err:
         log(f"error: {err}")
         return 2
+    except Terminated:
+        log("terminated (SIGTERM); unfinished outputs removed")
+        return 143
     except KeyboardInterrupt:
-        log("interrupted")
+        log("interrupted; unfinished outputs removed")
         return 130
     except SystemExit as exit_:  # argparse: its message is already printed
         return int(exit_.code or 0)

@@ -17,3 +17,17 @@ def needs_tool(name: str) -> str:
             pytest.fail(f"{name} is not installed, but CI must have it (.ci/run installs it)")
         pytest.skip(f"{name} is not installed")
     return path
+
+
+BPY_VARIABLES = ("OCIO", "MATERIALX_SEARCH_PATH", "PXR_MTLX_STDLIB_SEARCH_PATHS",
+                 "SYCL_UR_USE_LEVEL_ZERO_V2")
+"""What importing the bpy module sets in the process's C-level environment (not in os.environ):
+bpy 5.3 points OCIO at its own OpenColorIO 2.5 config, on which Debian's Blender 3.4 aborts."""
+
+
+def subprocess_env(**extra: str) -> dict[str, str]:
+    """An explicit environment for a subprocess (Blender, or Python with bpy): this process's
+    os.environ without anything bpy sets, plus ``extra``. Without ``env=`` a child inherits the
+    C-level environment, bpy's settings included."""
+    env = {k: v for k, v in os.environ.items() if k not in BPY_VARIABLES}
+    return {**env, **extra}

@@ -8,6 +8,7 @@ import argparse
 from pathlib import Path
 
 from ..errors import QnavError
+from ..outputs import OutputError
 from .exporter import Export, Exporter, destination
 from .mission_files import ExportError, MissionFiles
 from .registry import EXPORTERS
@@ -68,5 +69,7 @@ def export_all(files: MissionFiles, args: argparse.Namespace) -> list[str]:
             exporter.write(export.path, export.content)
         except OSError as err:
             raise ExportError(f"{export.path}: cannot write ({err.strerror or err})") from None
+        except OutputError as err:  # the atomic writer's own one line
+            raise ExportError(str(err)) from None
         lines.extend(export.messages)
     return lines

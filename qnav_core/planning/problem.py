@@ -9,7 +9,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ..endpoints import EndKind, Endpoint, classify_endpoints, leg_world, same_point
-from ..errors import PlanningError, WorldError
+from ..errors import OptionsError, PlanningError, WorldError
 from ..margins import ALLOWANCE_LADDER, Margins
 from ..vehicles import load_vehicle
 from ..world import World
@@ -91,8 +91,8 @@ def plan(
     options = options or PlannerOptions()
     if body_half_size is None:
         body_half_size = load_vehicle().half_size
-    start = np.asarray(start, dtype=float)
-    goal = np.asarray(goal, dtype=float)
+    start, goal = _point(start, "start"), _point(goal, "goal")
+    _check_step(world, options)
     ends = classify_endpoints(world, start, goal, body_half_size, end_depth)
     notes = tuple(end.note for end in ends if end.kind != EndKind.FREE)
     common = dict(planner=planner_name(options.planner), seed=options.seed, margin=world.margin,
@@ -126,6 +126,28 @@ def plan(
         cost_m=path_length(raw), shortcut_cost_m=path_length(waypoints),
         cost_history=np.asarray(record.cost_history, dtype=float).reshape(-1, 3), **common,
     )
+
+
+def _point(value, name: str) -> np.ndarray:
+    """A start or goal as three floats; PlanningError for anything else (non-finite points are
+    refused, with the point, by ``endpoints.classify_endpoint``)."""
+    try:
+        point = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise PlanningError(f"{name} {value!r:.40} is not a point (x, y, z)") from None
+    if point.shape != (3,):
+        raise PlanningError(f"{name}: a point has 3 coordinates (x, y, z), got shape {point.shape}")
+    return point
+
+
+def _check_step(world: World, options: PlannerOptions) -> None:
+    """OptionsError for a connect step longer than the map's diagonal (the setting's own range
+    only knows its 1 mm floor)."""
+    boundary = world.map.boundary
+    diagonal = float(np.linalg.norm(boundary[3:] - boundary[:3]))
+    if options.step > diagonal:
+        raise OptionsError(f"--step: {options.step:g} m is more than the map's diagonal,"
+                           f" {diagonal:.4g} m")
 
 
 def _with_legs(ends: tuple[Endpoint, Endpoint], path: np.ndarray) -> np.ndarray:

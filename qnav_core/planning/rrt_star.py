@@ -24,12 +24,18 @@ from .search import (
     Progress,
     SearchRecord,
     connect,
+    path_length,
     rrt_star_gamma,
 )
 from .shortcut import resample
 from .tree import Tree
 
 _EPS = 1e-9
+
+MAX_CHAIN_POINTS = 1000
+"""Most points of the first solution entered into the tree (``_insert_chain``, which no budget
+interrupts): every ``step`` along the path, or every 1/1000 of it where that is longer. The
+default 0.6 m step needs a few hundred on the bundled maps (a 600 m path would need 1000)."""
 
 
 def rrt_star(
@@ -73,7 +79,7 @@ def rrt_star(
     while not budget.exhausted(iteration, status):
         iteration += 1
         target = _target(rng, options, goal, goal_node >= 0, sampler, spheroid, best)
-        goal_node = _grow(world, tree, target, goal, goal_node, step, gamma, eta)
+        goal_node = _grow(world, tree, target, goal, goal_node, step, gamma, eta, budget)
         if goal_node >= 0 and tree.cost[goal_node] < best - _EPS:
             best = float(tree.cost[goal_node])
             history.append((budget.elapsed(), iteration, best))
@@ -91,10 +97,12 @@ def rrt_star(
 
 
 def _insert_chain(world: World, tree: Tree, path, step: float, gamma: float, eta: float) -> int:
-    """Enter a first solution (from the root) into the tree, resampled every ``step``, each
-    point RRT*-inserted after the previous; returns the node of its last point (the goal)."""
+    """Enter a first solution (from the root) into the tree, resampled every ``step`` (at most
+    ``MAX_CHAIN_POINTS``), each point RRT*-inserted after the previous; returns the node of its
+    last point (the goal)."""
     previous = 0
-    for point in resample(path, step)[1:].tolist():
+    spacing = max(step, path_length(path) / MAX_CHAIN_POINTS)
+    for point in resample(path, spacing)[1:].tolist():
         previous = _insert(world, tree, point, previous, gamma, eta)
     return previous
 
@@ -113,8 +121,9 @@ def _target(rng: np.random.Generator, options: PlannerOptions, goal: list[float]
 
 
 def _grow(world: World, tree: Tree, target, goal: list[float], goal_node: int, step: float,
-          gamma: float, eta: float) -> int:
-    """CONNECT from the nearest node toward ``target``, each new node RRT*-inserted; returns
+          gamma: float, eta: float, budget: Budget | None = None) -> int:
+    """CONNECT from the nearest node toward ``target``, each new node RRT*-inserted (stopping
+    early once ``budget`` is out of time: a tiny step lays many nodes in one iteration); returns
     the goal's node (``goal_node``, or the first new one to reach the goal, or -1)."""
     previous = tree.nn.nearest(target)
     for point in connect(world, tree.pos[previous], target, step):
@@ -122,6 +131,8 @@ def _grow(world: World, tree: Tree, target, goal: list[float], goal_node: int, s
         previous = node
         if goal_node < 0:
             goal_node = _reach_goal(world, tree, point, node, goal, step)
+        if budget is not None and budget.out_of_time():
+            break
     return goal_node
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -15,6 +16,26 @@ from ..world import World
 
 Progress = Callable[[float, str], None]
 """progress(fraction done 0-1, status text); called a few times a second at most."""
+
+MIN_STEP_M = 1e-3
+"""Smallest connect step, metres: 1 mm, a tenth of the trajectory's 1 cm collision check and
+far below any gap a drone fits through; smaller steps only fill memory with tree nodes."""
+
+MAX_TIME_BUDGET_S = 3600.0
+"""Longest planning budget, seconds: an hour, hundreds of times what any bundled map needs."""
+
+MAX_ITERATIONS = 10_000_000
+"""Largest iteration budget: minutes of planning on the largest bundled map (without a time
+budget, the iterations are the only bound)."""
+
+MAX_SEED = 2**31 - 1
+"""Largest seed: numpy's seeds go further (legacy ``np.random.seed`` to 2**32 - 1), but the
+Blender add-on's seed is an ``IntProperty``, a signed 32-bit integer."""
+
+MAX_CONNECT_POINTS = 1000
+"""Most points one ``connect`` call lays: with a tiny step a single call toward a far sample
+would otherwise lay (and the tree insert) millions between two budget checks. The default
+0.6 m step needs at most 390 on the 163 m city (234 m across), so this bound never changes its plans."""
 
 
 def _planner_names() -> tuple[str, ...]:
@@ -32,20 +53,22 @@ class PlannerOptions:
     """A name in ``registry.PLANNERS`` (``informed``: RRT* with informed sampling after the
     first solution, the default, as it converges fastest on every bundled map; ``rrtstar``;
     ``rrtconnect``), or a search function with the registry's signature."""
-    step: float = setting(0.6, "--step", "connect step", unit="m", minimum=0.0,
-                          exclusive_minimum=True, metavar="M")
-    """Connect step in metres (the original work's 0.6 m)."""
+    step: float = setting(0.6, "--step", "connect step", unit="m", minimum=MIN_STEP_M,
+                          metavar="M")
+    """Connect step in metres (the original work's 0.6 m); at least ``MIN_STEP_M``, and at
+    most the map's diagonal (checked by ``problem.plan``, which knows the map)."""
     time_budget: float | None = setting(
         1.0, "--time-budget", "planning wall time", unit="s", minimum=0.0, exclusive_minimum=True,
-        metavar="S", unset_by="iterations", ui_default=1.0)
+        maximum=MAX_TIME_BUDGET_S, metavar="S", unset_by="iterations", ui_default=1.0)
     """Wall-clock budget in seconds (None: iterations only). After shortening, 1 s of informed
     RRT* is within a percent of 2 s on the course maps, and a whole mission stays near 3 s."""
     max_iterations: int | None = setting(
         None, "--iterations", "iteration budget; with it, the same seed gives the same plan on"
-        " any machine", minimum=1, integer=True, metavar="N", ui=False, default_text="none")
+        " any machine", minimum=1, maximum=MAX_ITERATIONS, integer=True, metavar="N", ui=False,
+        default_text="none")
     """Iteration budget (None: time only). Same seed and iterations: identical result."""
-    seed: int = setting(0, "--seed", "random seed (the gusts' too)", minimum=0, integer=True,
-                        metavar="N")
+    seed: int = setting(0, "--seed", "random seed (the gusts' too)", minimum=0, maximum=MAX_SEED,
+                        integer=True, metavar="N")
     goal_bias: float = 0.05
     """Fraction of samples placed at the goal until a solution exists."""
     bridge_fraction: float = 0.1
@@ -105,6 +128,11 @@ class Budget:
     def elapsed(self) -> float:
         return time.perf_counter() - self.start
 
+    def out_of_time(self) -> bool:
+        """Past the wall-time budget (never, with iterations only): for loops inside one
+        iteration, so that an iteration that lays many nodes still ends near the deadline."""
+        return time.perf_counter() >= self.deadline
+
     def exhausted(self, iteration: int, status: Callable[[], str]) -> bool:
         now = time.perf_counter()
         if self.progress is not None and now >= self._next_report:
@@ -117,20 +145,25 @@ class Budget:
 
 def connect(world: World, origin, target, step: float) -> list[list[float]]:
     """The connect strategy: points every ``step`` from ``origin`` toward ``target`` (the last
-    one is ``target`` itself when it is reached), stopping before the first step that collides."""
+    one is ``target`` itself when it is reached), stopping before the first step that collides,
+    and after ``MAX_CONNECT_POINTS`` (short of a target farther than that many steps)."""
     a = [float(v) for v in origin]
     b = [float(v) for v in target]
     d = [b[i] - a[i] for i in range(3)]
     length = math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
-    if length == 0.0:
+    if length == 0.0 or not math.isfinite(length) or not step > 0.0:
         return []
     n_full = int(length // step)
+    capped = n_full > MAX_CONNECT_POINTS
+    if capped:
+        n_full = MAX_CONNECT_POINTS
     points = [[a[i] + d[i] * (k * step / length) for i in range(3)] for k in range(1, n_full + 1)]
-    if not points or length - n_full * step > 1e-9:
-        points.append(b)
-    elif points[-1] != b:
-        points[-1] = b
-    if world.segment_free(a, b):
+    if not capped:  # the last point is the target itself
+        if not points or length - n_full * step > 1e-9:
+            points.append(b)
+        elif points[-1] != b:
+            points[-1] = b
+    if world.segment_free(a, points[-1]):
         return points
     out = []
     previous = a
@@ -143,10 +176,22 @@ def connect(world: World, origin, target, step: float) -> list[list[float]]:
 
 
 def free_volume(world: World, rng: np.random.Generator, samples: int = 20_000) -> float:
-    """Monte Carlo estimate of the free volume (for the RRT* radius)."""
-    p = rng.uniform(world.bound_lo, world.bound_hi, size=(samples, 3))
-    box = float(np.prod(world.bound_hi - world.bound_lo))
-    return box * max(float(world.points_free(p).mean()), 1.0 / samples)
+    """Monte Carlo estimate of the free volume (for the RRT* radius). A box too large for
+    floats (map files cannot give one: their coordinates are within 1e6 m) is sampled without
+    forming its extents, and its volume is capped at the largest float."""
+    lo, hi = world.bound_lo, world.bound_hi
+    with np.errstate(over="ignore"):
+        extents = hi - lo
+        box = float(np.prod(extents))
+    if math.isfinite(box):
+        p = rng.uniform(lo, hi, size=(samples, 3))
+        return box * max(float(world.points_free(p).mean()), 1.0 / samples)
+    u = rng.random((samples, 3))
+    p = lo * (1.0 - u) + hi * u  # no overflow: neither term exceeds the larger bound
+    fraction = max(float(world.points_free(p).mean()), 1.0 / samples)
+    half = hi / 2.0 - lo / 2.0  # finite for any finite bounds
+    log_volume = float(np.log(half).sum()) + 3.0 * math.log(2.0) + math.log(fraction)
+    return math.exp(min(log_volume, math.log(sys.float_info.max)))
 
 
 def rrt_star_gamma(world: World, rng: np.random.Generator, rewire_factor: float) -> float:

@@ -17,6 +17,10 @@ RELAX_TOLERANCE_M = 1e-3
 MAX_RESAMPLED = 1500
 """Most points a resampled path may have in the taut-pulling rounds."""
 
+MAX_RESAMPLE_POINTS = 100_000
+"""Most vertices ``resample`` adds, whatever the spacing asked (a 30 m path at 1e-9 m would
+otherwise be 3e10 points, 700 GB)."""
+
 RESAMPLED_HORIZON = 400
 """How many resampled points ahead a taut-pulling pass looks (the raw pass looks at all)."""
 
@@ -69,7 +73,13 @@ def _drop_duplicates(path: np.ndarray) -> np.ndarray:
 
 
 def resample(path: np.ndarray, spacing: float) -> np.ndarray:
-    """The same polyline with extra vertices so that no leg is longer than ``spacing``."""
+    """The same polyline with extra vertices so that no leg is longer than ``spacing``, or than
+    1/``MAX_RESAMPLE_POINTS`` of the path where that is longer (about ``MAX_RESAMPLE_POINTS``
+    vertices at most, besides the path's own)."""
+    path = np.asarray(path, dtype=float)
+    spacing = max(spacing, path_length(path) / MAX_RESAMPLE_POINTS)
+    if not spacing > 0.0:  # a path of one point, or of repeats: nothing to add
+        return path.copy()
     pieces = [path[:1]]
     for a, b in zip(path[:-1], path[1:]):
         k = max(1, int(np.ceil(np.linalg.norm(b - a) / spacing)))

@@ -7,8 +7,11 @@
 4. a collision check of the sampled trajectory (at most 1 cm apart) against the inflated world;
    where a segment's curve leaves free space, the midpoint of that segment's straight leg
    becomes a new waypoint and everything is solved again (Richter, Bry & Roy 2013), until the
-   trajectory is clean or ``max_repairs`` rounds are spent: then ``TrajectoryError``, never a
-   silently colliding trajectory.
+   trajectory is clean or ``max_repairs`` rounds (or ``MAX_INSERTED_WAYPOINTS``) are spent:
+   then ``TrajectoryError``, never a silently colliding trajectory.
+
+Repair can only work where the waypoints' straight legs are themselves free: a leg through an
+obstacle (or a waypoint outside the boundary) is refused at once, before any fitting.
 """
 
 from __future__ import annotations
@@ -31,6 +34,11 @@ CHECK_SPACING_M = 0.01
 
 CLOSE_CORNER_M = 0.01
 """Interior waypoints closer than this to the one before are merged where the path allows."""
+
+MAX_INSERTED_WAYPOINTS = 2000
+"""Most waypoints repair may insert in all its rounds together: missions on the bundled maps
+and the 26 real map files need at most 6 (slalom); thousands only come from a path no curve can
+follow, and each round refits all of them (minutes and gigabytes before ``max_repairs``)."""
 
 WILD_CURVE_FACTOR = 20.0
 """A segment whose curve is this many times longer than its straight leg counts as colliding
@@ -62,8 +70,12 @@ class TrajectoryOptions:
 def clean_waypoints(waypoints: np.ndarray, tolerance: float = 1e-9) -> np.ndarray:
     """Drop exact repeats (a zero-length leg has no direction or time); nothing else is dropped."""
     waypoints = np.asarray(waypoints, dtype=float).reshape(-1, 3)
-    keep = np.r_[True, np.linalg.norm(np.diff(waypoints, axis=0), axis=1) > tolerance]
-    return waypoints[keep]
+    return waypoints[_distinct(waypoints, tolerance)]
+
+
+def _distinct(waypoints: np.ndarray, tolerance: float = 1e-9) -> np.ndarray:
+    """True for each waypoint farther than ``tolerance`` from the one before (the first too)."""
+    return np.r_[True, np.linalg.norm(np.diff(waypoints, axis=0), axis=1) > tolerance]
 
 
 def merge_close_corners(waypoints: np.ndarray, flags: np.ndarray, world: World,
@@ -176,6 +188,63 @@ def _re_entries(run: list[tuple[int, np.ndarray]], at_start: bool, at_end: bool)
     return sorted(set(owner[~free & ~allowed].tolist()))
 
 
+def _checked_input(waypoints, relaxed_legs, relaxed_world: World | None
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """The waypoints without exact repeats and the legs' relaxed flags; TrajectoryError for
+    waypoints that are not (N, 3) finite numbers, fewer than two distinct, or flags that do not
+    match the legs (or come without the world to check those legs in)."""
+    try:
+        points = np.asarray(waypoints, dtype=float)
+    except (TypeError, ValueError):
+        raise TrajectoryError("the waypoints must be numbers, (N, 3) metres") from None
+    if points.ndim != 2 or points.shape[1] != 3:
+        raise TrajectoryError(f"the waypoints must be (N, 3) metres, got shape {points.shape}")
+    bad = np.flatnonzero(~np.isfinite(points).all(axis=1))
+    if bad.size:
+        raise TrajectoryError(f"waypoint {bad[0]} {points[bad[0]].tolist()} is not finite")
+    keep = _distinct(points)
+    points = points[keep]
+    if len(points) < 2:
+        raise TrajectoryError("a trajectory needs at least two distinct waypoints")
+    if relaxed_legs is None:
+        return points, np.zeros(len(points) - 1, dtype=bool)
+    flags = np.asarray(relaxed_legs, dtype=bool).reshape(-1)
+    if len(flags) != len(keep) - 1:
+        raise TrajectoryError(f"relaxed_legs has {len(flags)} flags for {len(keep) - 1} legs")
+    if flags.any() and relaxed_world is None:
+        raise TrajectoryError("relaxed legs need the relaxed_world they are checked in")
+    # A dropped repeat's zero-length leg goes with it: the flags of the legs that remain.
+    return points, flags[keep[1:]]
+
+
+def _refuse_blocked_legs(waypoints: np.ndarray, relaxed: np.ndarray, world: World,
+                         relaxed_world: World | None) -> None:
+    """TrajectoryError, naming the leg, where a straight leg that is not relaxed is not in
+    ``world``'s free space (it passes through an inflated obstacle, or a waypoint is outside the
+    boundary), or a relaxed leg's waypoint is outside ``relaxed_world``'s boundary: midpoint
+    repair only ever inserts points on the legs, so it could never succeed there."""
+    strict = np.flatnonzero(~relaxed)
+    free = world.segments_free(waypoints[strict], waypoints[strict + 1])
+    if not free.all():
+        k = int(strict[np.flatnonzero(~free)[0]])
+        ends = waypoints[k : k + 2]
+        outside = np.flatnonzero(~world.inside_boundary(ends))
+        what = (f"waypoint {k + int(outside[0])} is outside the boundary" if outside.size
+                else "it passes through an obstacle")
+        raise TrajectoryError(
+            f"leg {k} from {np.round(ends[0], 3).tolist()} to {np.round(ends[1], 3).tolist()} is not"
+            f" in the free space of the world inflated by {world.margin:g} m ({what}): no"
+            " trajectory can follow it")
+    loose = np.flatnonzero(relaxed)
+    if loose.size:
+        ends = np.unique(np.r_[loose, loose + 1])
+        inside = relaxed_world.inside_boundary(waypoints[ends])
+        if not inside.all():
+            k = int(ends[np.flatnonzero(~inside)[0]])
+            raise TrajectoryError(f"waypoint {k} {np.round(waypoints[k], 3).tolist()} of an end"
+                                  " leg is outside the boundary")
+
+
 def build_trajectory(
     waypoints: np.ndarray,
     world: World | None = None,
@@ -187,13 +256,10 @@ def build_trajectory(
     """The whole pipeline (see the module docstring). ``relaxed_legs`` marks legs (e.g. the way
     out of the margin at the start) that are checked against ``relaxed_world`` instead."""
     options = options or TrajectoryOptions()
-    waypoints = clean_waypoints(waypoints)
-    if len(waypoints) < 2:
-        raise TrajectoryError("a trajectory needs at least two distinct waypoints")
-    relaxed = (np.zeros(len(waypoints) - 1, dtype=bool) if relaxed_legs is None
-               else np.asarray(relaxed_legs, dtype=bool).copy())
+    waypoints, relaxed = _checked_input(waypoints, relaxed_legs, relaxed_world)
     if world is not None:
         waypoints, relaxed = merge_close_corners(waypoints, relaxed, world)
+        _refuse_blocked_legs(waypoints, relaxed, world, relaxed_world)
     if options.max_leg is not None:
         waypoints, relaxed = split_long_legs(waypoints, relaxed, options.max_leg)
     inserted = 0
@@ -210,6 +276,11 @@ def build_trajectory(
             return trajectory
         if round_ == options.max_repairs:
             break
+        if inserted + len(bad) > MAX_INSERTED_WAYPOINTS:
+            raise TrajectoryError(
+                f"the trajectory still leaves free space in {len(bad)} segment(s) after {round_}"
+                f" rounds of waypoint insertion: repairing them would insert more than"
+                f" {MAX_INSERTED_WAYPOINTS:,} waypoints ({inserted:,} so far)")
         mids = 0.5 * (waypoints[bad] + waypoints[bad + 1])
         waypoints = np.insert(waypoints, bad + 1, mids, axis=0)
         relaxed = np.insert(relaxed, bad + 1, relaxed[bad])

@@ -41,6 +41,15 @@ MAX_TIME_STRETCH = 1e3
 SAMPLING_ALLOWANCE = 2e-4
 """Relative slack on the scale factor for peaks between samples (256 per segment)."""
 
+MAX_SPEED_MPS = 30.0
+"""Largest ``--v-max``, m/s: racing quadrotors peak around 30 m/s (108 km/h); the simulated
+Tello-class drone and Crazyflie fly far below (2 m/s by default; the Tello SDK's commands stop
+at 1 m/s), so anything above is a typo."""
+
+MAX_ACCEL_MPS2 = 50.0
+"""Largest ``--a-max``, m/s^2: about 5 g, what racing quadrotors peak at; the simulated drones'
+thrust (``Limits.thrust_accel_max``, 13 m/s^2) allows far less."""
+
 
 @dataclass(frozen=True)
 class Limits:
@@ -48,10 +57,10 @@ class Limits:
     Tello-class drone or a Crazyflie 2.0, thrust-to-weight about 2) with room left for control."""
 
     v_max: float = setting(2.0, "--v-max", "speed limit", unit="m/s", minimum=0.0,
-                           exclusive_minimum=True, metavar="V")
+                           exclusive_minimum=True, maximum=MAX_SPEED_MPS, metavar="V")
     """Speed, m/s."""
     a_max: float = setting(4.0, "--a-max", "acceleration limit", unit="m/s^2", minimum=0.0,
-                           exclusive_minimum=True, metavar="A")
+                           exclusive_minimum=True, maximum=MAX_ACCEL_MPS2, metavar="A")
     """Acceleration magnitude, m/s^2."""
     tilt_max_deg: float = 35.0
     """Angle between the thrust direction (a + g) and world z, degrees."""

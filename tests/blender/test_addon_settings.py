@@ -60,6 +60,6 @@ def test_changed_properties_reach_the_options(settings):
     options = work.mission_options(settings)
     assert options.trajectory.limits.v_max == 1.25 and options.planner.seed == 5
     assert options.flight.drone == "crazyflie" and math.isclose(options.margin, 0.4, rel_tol=1e-6)
-    settings.step = 0.0  # allowed by the slider's inclusive minimum, refused by the setting
-    with pytest.raises(work.AddonError, match="--step"):
+    settings.v_max = 0.0  # allowed by the slider's inclusive minimum, refused by the setting
+    with pytest.raises(work.AddonError, match="--v-max"):
         work.mission_options(settings)

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from tools import needs_tool
+from tools import needs_tool, subprocess_env
 
 bpy = pytest.importorskip("bpy")
 
@@ -23,15 +23,18 @@ SIZE = (320, 192)
 MISSION = ["--iterations", "300", "--resolution", f"{SIZE[0]}x{SIZE[1]}"]
 
 
+# Both pass an explicit environment: bpy 5.3, imported by this process, sets OCIO at the C level
+# to its own OpenColorIO 2.5 config, which Debian's Blender 3.4 would inherit and abort on.
 def run_module(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, str(SCRIPT), *args], capture_output=True, text=True,
-                          timeout=600)
+                          timeout=600, env=subprocess_env())
 
 
 def run_blender(*args: str) -> subprocess.CompletedProcess:
     blender = needs_tool("blender")
     return subprocess.run([blender, "-b", "--python-exit-code", "1", "--python", str(SCRIPT),
-                           "--", *args], capture_output=True, text=True, timeout=600)
+                           "--", *args], capture_output=True, text=True, timeout=600,
+                          env=subprocess_env())
 
 
 RUNNERS = {"module": run_module, "blender": run_blender}
@@ -114,7 +117,8 @@ def test_chase_camera_cycles_and_from_npz(tmp_path):
                       "--no-stills", "--camera", "chase", "--frames", "1-4", "--engine", "cycles",
                       "--samples", "2", "--out", str(again))
     assert done.returncode == 0, done.stderr[-3000:]
-    assert sorted(p.name for p in again.iterdir()) == ["flight_chase.mp4"]  # nothing re-flown
+    assert sorted(p.name for p in again.iterdir() if not p.name.startswith(".")) == [
+        "flight_chase.mp4"]  # nothing re-flown (the hidden file is qnav's manifest)
     info = probe(again / "flight_chase.mp4")
     assert (info["width"], info["height"], int(info["nb_read_frames"])) == (96, 64, 4)
     assert decode(again / "flight_chase.mp4").std() > 5  # Cycles lit something
@@ -135,7 +139,7 @@ def test_a_failed_mission_renders_what_it_has(tmp_path):
 
 BAD_INPUTS = {
     "bad map": (["BAD", "--out", "OUT"], "bad.txt:2: unknown keyword 'blok'"),
-    "unwritable out": ([str(WINDOW), "--out", "FILE/sub"], "a_file/sub: cannot write there"),
+    "unwritable out": ([str(WINDOW), "--out", "FILE/sub"], "a_file/sub: cannot create"),
     "unknown engine": ([str(WINDOW), "--engine", "povray", "--out", "OUT"], "invalid choice"),
     "odd resolution": ([str(WINDOW), "--resolution", "101x50", "--out", "OUT"], "must be even"),
     "frames past the end": ([str(WINDOW), *MISSION, "--frames", "1-99999", "--no-stills",
@@ -169,7 +173,7 @@ def test_batch_continues_past_a_failing_mission(tmp_path):
     done = subprocess.run([sys.executable, str(BATCH), str(WINDOW), str(bad), "--seeds", "2",
                            "--jobs", "2", "--out", str(out), "--iterations", "200",
                            "--resolution", "64x48", "--frames", "1-3", "--no-stills"],
-                          capture_output=True, text=True, timeout=600)
+                          capture_output=True, text=True, timeout=600, env=subprocess_env())
     assert done.returncode == 1, done.stderr[-3000:]
     assert "2 of 4 rendered, 2 failed" in done.stdout
     for seed in (0, 1):

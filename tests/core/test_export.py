@@ -32,7 +32,8 @@ from qnav_core.export import (
 )
 from qnav_core.maps import Map
 from qnav_core.mission import MissionOptions, run_mission
-from qnav_core.report import write_outputs
+from qnav_core.outputs import OutputFolder
+from qnav_core.report import OUTPUTS, write_outputs
 from qnav_core.resources import maps_dir
 from qnav_core.world import World
 
@@ -46,7 +47,9 @@ def flown(tmp_path_factory):
                           MissionOptions.of(iterations=300, time_budget=None, yaw="follow"))
     assert mission.status == "success"
     folder = tmp_path_factory.mktemp("window")
-    write_outputs(mission, folder, plots=False)
+    with OutputFolder(folder, OUTPUTS) as out:
+        write_outputs(mission, out, plots=False)
+        out.finish()
     return mission, folder
 
 
