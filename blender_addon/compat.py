@@ -3,7 +3,9 @@
 Blender 4.4 introduced slotted actions (``action.fcurve_ensure_for_datablock``) and 5.0 drops
 ``action.fcurves``; Debian's Blender 3.4 has only the latter. EEVEE's engine id changed in 4.2
 and again in 5.0. Blender 5 puts video behind ``image_settings.media_type = "VIDEO"`` (the
-``FFMPEG`` file format appears only then). Everything version-dependent goes through here.
+``FFMPEG`` file format appears only then). In Blender 5 materials and worlds always use nodes:
+their ``use_nodes`` raises a DeprecationWarning (removed in 6.0), so it is set only before 5.0.
+Everything version-dependent goes through here.
 """
 
 from __future__ import annotations
@@ -30,3 +32,36 @@ def set_output(image_settings, file_format: str) -> None:
     if hasattr(image_settings, "media_type"):
         image_settings.media_type = "VIDEO" if file_format == "FFMPEG" else "IMAGE"
     image_settings.file_format = file_format
+
+
+NODES_ALWAYS = bpy.app.version >= (5, 0, 0)
+"""Materials and worlds always use nodes (``use_nodes`` deprecated, gone in Blender 6.0)."""
+
+
+def material_nodes(mat: bpy.types.Material) -> bpy.types.NodeTree:
+    """The material's node tree, made on Blender 4 (where nodes are off until asked for)."""
+    if not NODES_ALWAYS:
+        mat.use_nodes = True
+    return mat.node_tree
+
+
+def set_world_color(world: bpy.types.World, rgb: tuple[float, float, float]) -> None:
+    """A plain background of ``rgb`` in every engine: the world's colour (Workbench, and Cycles
+    and EEVEE on Blender 4 with nodes off) and, where worlds always use nodes (5.x), its
+    Background node's colour."""
+    world.color = rgb
+    if not NODES_ALWAYS:
+        world.use_nodes = False
+        return
+    tree = world.node_tree
+    if tree is None:
+        return
+    background = next((n for n in tree.nodes if n.type == "BACKGROUND"), None)
+    if background is None:
+        background = tree.nodes.new("ShaderNodeBackground")
+        output = next((n for n in tree.nodes if n.type == "OUTPUT_WORLD"), None)
+        if output is None:
+            output = tree.nodes.new("ShaderNodeOutputWorld")
+        tree.links.new(background.outputs["Background"], output.inputs["Surface"])
+    background.inputs["Color"].default_value = (*rgb, 1.0)
+    background.inputs["Strength"].default_value = 1.0

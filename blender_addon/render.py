@@ -18,7 +18,7 @@ import bpy
 from mathutils import Vector
 
 from . import draw as builders
-from .compat import eevee_engine, set_output
+from .compat import eevee_engine, set_output, set_world_color
 
 ENGINES = ("workbench", "cycles", "eevee")
 """Workbench (the default) is fast and needs no GPU; Cycles on the CPU for quality; EEVEE runs
@@ -82,8 +82,7 @@ def configure(scene: bpy.types.Scene, settings: RenderSettings, boundary) -> Non
         scene.cycles.use_denoising = False  # OIDN is not in every build (Debian's 3.4 lacks it)
         render.use_persistent_data = True  # keep the scene's BVH between video frames
     world = scene.world or builders.tag(bpy.data.worlds.new("qnav world"))
-    world.use_nodes = False
-    world.color = WORLD_RGB
+    set_world_color(world, WORLD_RGB)
     scene.world = world
     if bpy.data.objects.get("qnav sun") is None:
         light = builders.tag(bpy.data.lights.new("qnav sun", "SUN"))

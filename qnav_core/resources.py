@@ -1,4 +1,10 @@
-"""Where qnav's bundled files live (the maps shipped in the repository's ``maps/`` folder)."""
+"""Where qnav's bundled files live (the maps shipped in the repository's ``maps/`` folder).
+
+In a checkout and an editable install (``pip install -e .``) that is the root's ``maps/``, beside
+the ``qnav_core`` package; an installed wheel carries the same files as the package data
+``qnav_core/bundled_maps/`` (pyproject.toml maps the package ``qnav_core.bundled_maps`` to the
+root's ``maps/`` folder), so ``qnav fly`` finds its default map outside the checkout too.
+"""
 
 from __future__ import annotations
 
@@ -7,10 +13,15 @@ from pathlib import Path
 DEFAULT_MAP = "forest.txt"
 """The map that commands use when none is given: open enough to show every stage quickly."""
 
+_PACKAGE = Path(__file__).resolve().parent
+
 
 def maps_dir() -> Path:
-    """The bundled maps folder, beside the ``qnav_core`` package in a checkout."""
-    return Path(__file__).resolve().parent.parent / "maps"
+    """The bundled maps folder: the wheel's package data, else the checkout's ``maps/``."""
+    installed = _PACKAGE / "bundled_maps"
+    if (installed / DEFAULT_MAP).is_file():
+        return installed
+    return _PACKAGE.parent / "maps"
 
 
 def default_map_path() -> Path:

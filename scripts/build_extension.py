@@ -3,12 +3,14 @@
     python scripts/build_extension.py [--platforms linux-x64,windows-x64,macos-arm64,macos-x64]
                                       [--out dist] [--force]
 
-Blender ships numpy but not scipy, so the extension bundles scipy (for each platform) and qnav's
-own core (``qnav_core``, built here as a pure-Python wheel), so that the add-on imports
-``qnav_core`` exactly as headless code does. The script stages the add-on's files in
-``build/extension/`` with a copy of ``blender_manifest.toml`` whose ``wheels`` and ``platforms``
-it fills in, then builds with Blender's own tool (``blender_ext.py build --split-platforms``,
-from the bpy wheel). The repository's manifest stays the wheel-less template.
+Blender ships numpy but not scipy, so the extension bundles scipy (for each platform and each of
+Blender's Pythons: 3.11 in Blender 4.2-5.0, 3.13 from 5.1 on) and qnav's own core (``qnav_core``,
+built here as a pure-Python wheel from a clean copy of the sources), so that the add-on imports
+``qnav_core`` exactly as headless code does. Blender derives the Pythons an extension supports
+from its wheels' tags, so one zip per platform serves Blender 4.2 to 5.x. The script stages the
+add-on's files in a temporary folder with a copy of ``blender_manifest.toml`` whose ``wheels``
+and ``platforms`` it fills in, then builds with Blender's own tool (``blender_ext.py build
+--split-platforms``, from the bpy wheel). The repository's manifest stays the wheel-less template.
 """
 
 from __future__ import annotations
@@ -19,11 +21,16 @@ import re
 import shutil
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-SCIPY = "scipy==1.15.3"
-"""Wheels for CPython 3.11 on every platform below, built against numpy 1.x like Blender's."""
+SCIPY = "scipy==1.16.3"
+"""One release with CPython 3.11 and 3.13 wheels on every platform below, accepting numpy 1.25.2
+to 2.5 (Blender 4.x ships numpy 1.26, bpy 5.3 pulls 2.5); 1.15.3 caps numpy below 2.5, and 1.17+
+ships only manylinux_2_27/2_28 Linux wheels."""
+PYTHONS = ("3.11", "3.13")
+"""Blender's Pythons: 3.11 in Blender 4.2 LTS to 5.0, 3.13 from Blender 5.1 on."""
 PLATFORMS = {
     "linux-x64": ["manylinux_2_17_x86_64", "manylinux2014_x86_64"],
     "windows-x64": ["win_amd64"],
@@ -31,6 +38,8 @@ PLATFORMS = {
     "macos-x64": ["macosx_10_14_x86_64", "macosx_14_0_x86_64"],
 }
 ADDON_FILES = ("__init__.py", "blender_addon", "maps", "LICENSE")
+CORE_FILES = ("pyproject.toml", "setup.py", "README.md", "LICENSE", "qnav_core", "maps")
+"""What building the qnav_core wheel reads (copied, so that no stale build/ folder leaks in)."""
 
 
 def blender_ext() -> Path:
@@ -51,24 +60,31 @@ def run(*cmd: str) -> None:
                          f"{(done.stderr or done.stdout).strip().splitlines()[-1:]}")
 
 
-def stage(platforms: list[str], staging: Path) -> list[str]:
-    """Copy the add-on, fetch and build the wheels; returns the wheel paths for the manifest."""
-    if staging.exists():
-        shutil.rmtree(staging)
-    staging.mkdir(parents=True)
-    for name in ADDON_FILES:
+def copy(names: tuple[str, ...], target: Path) -> None:
+    """Copy these files and folders of the repository into ``target``."""
+    target.mkdir(parents=True)
+    for name in names:
         source = ROOT / name
         if source.is_dir():
-            shutil.copytree(source, staging / name, ignore=shutil.ignore_patterns("__pycache__"))
+            shutil.copytree(source, target / name, ignore=shutil.ignore_patterns("__pycache__"))
         else:
-            shutil.copy2(source, staging / name)
-    wheels = staging / "wheels"
+            shutil.copy2(source, target / name)
+
+
+def stage(platforms: list[str], staging: Path) -> list[str]:
+    """Copy the add-on, fetch and build the wheels; returns the wheel paths for the manifest."""
+    addon = staging / "extension"
+    copy(ADDON_FILES, addon)
+    copy(CORE_FILES, staging / "core")
+    wheels = addon / "wheels"
     wheels.mkdir()
-    run(sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(wheels), str(ROOT))
+    run(sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(wheels),
+        str(staging / "core"))
     for platform in platforms:
         tags = [arg for tag in PLATFORMS[platform] for arg in ("--platform", tag)]
-        run(sys.executable, "-m", "pip", "download", "-q", "--only-binary=:all:", "--no-deps",
-            "--python-version", "3.11", *tags, SCIPY, "-d", str(wheels))
+        for python in PYTHONS:
+            run(sys.executable, "-m", "pip", "download", "-q", "--only-binary=:all:", "--no-deps",
+                "--python-version", python, *tags, SCIPY, "-d", str(wheels))
     return sorted(f"./wheels/{w.name}" for w in wheels.glob("*.whl"))
 
 
@@ -97,14 +113,15 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {args.out} already holds qnav zips; pass --force to replace them",
               file=sys.stderr)
         return 2
-    staging = ROOT / "build" / "extension"
-    wheels = stage(platforms, staging)
-    write_manifest(staging, wheels, platforms)
     tool = str(blender_ext())
-    run(sys.executable, tool, "validate", str(staging))
-    split = ["--split-platforms"] if len(platforms) > 1 else []
-    run(sys.executable, tool, "build", "--source-dir", str(staging), "--output-dir",
-        str(args.out), *split)
+    with tempfile.TemporaryDirectory(prefix="qnav-extension-") as temp:
+        wheels = stage(platforms, Path(temp))
+        staging = Path(temp) / "extension"
+        write_manifest(staging, wheels, platforms)
+        run(sys.executable, tool, "validate", str(staging))
+        split = ["--split-platforms"] if len(platforms) > 1 else []
+        run(sys.executable, tool, "build", "--source-dir", str(staging), "--output-dir",
+            str(args.out), *split)
     for zip_path in sorted(args.out.glob("qnav-*.zip")):
         print(f"wrote {zip_path} ({zip_path.stat().st_size / 1e6:.1f} MB)")
     return 0

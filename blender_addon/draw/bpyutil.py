@@ -13,6 +13,8 @@ import bmesh
 import bpy
 import numpy as np
 
+from ..compat import material_nodes
+
 COLLECTION = "qnav"
 PARTS = ("map", "inflated", "tree", "path", "trajectory", "drone", "cameras", "markers")
 """Sub-collections of ``qnav``: renders show a figure by hiding the others."""
@@ -67,8 +69,7 @@ def material(name: str, rgba: tuple[float, float, float, float]) -> bpy.types.Ma
         return mat
     mat = tag(bpy.data.materials.new(full))
     mat.diffuse_color = rgba
-    mat.use_nodes = True
-    nodes = mat.node_tree.nodes
+    nodes = material_nodes(mat).nodes
     bsdf = nodes.get("Principled BSDF")
     if bsdf is not None:
         bsdf.inputs["Base Color"].default_value = rgba

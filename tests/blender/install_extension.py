@@ -1,25 +1,50 @@
 """Run in a fresh process with HOME pointing at a temporary folder: install a built qnav
-extension zip into Blender's user repository, enable it, and fly a bundled map with the
-installed add-on's own work function; prints a JSON summary (used by test_extension.py)."""
+extension zip into Blender's user repository, enable it, fly a bundled map with the installed
+add-on's Plan & Fly operator (headless, it runs to the end at once) and Clear; prints a JSON
+summary (used by test_extension.py)."""
 
 import json
 import os
 import sys
+import time
+from pathlib import Path
 
 import bpy
 
 zip_path, map_name = sys.argv[1], sys.argv[2]
+t0 = time.perf_counter()
 bpy.ops.extensions.package_install_files(filepath=zip_path, repo="user_default", enable_on_install=True)
+install_s = time.perf_counter() - t0
 mods = [m for m in sys.modules if m.startswith("bl_ext.") and m.endswith(".qnav")]
+if not mods:  # installed but not enabled (e.g. a Python its wheels do not fit): say so, no traceback
+    print(json.dumps({"module": None, "enabled": False, "blender": list(bpy.app.version),
+                      "python": list(sys.version_info[:2])}))
+    sys.exit(0)
 ext = sys.modules[mods[0]]
-work = sys.modules[mods[0] + ".blender_addon.work"]
 scene = bpy.context.scene
 settings = scene.qnav
 settings.map_path = os.path.join(os.path.dirname(ext.__file__), "maps", map_name)
 settings.time_budget = 0.5
-built = work.plan_and_fly(scene, settings)
+t0 = time.perf_counter()
+flown = list(bpy.ops.qnav.plan_fly())
+fly_s = time.perf_counter() - t0
 import qnav_core  # noqa: E402 - after enabling: the extension puts its wheels on the path
 
-print(json.dumps({"module": mods[0], "qnav_core": qnav_core.__file__,
-                  "blocks": built["blocks"], "tree_edges": built["tree_edges"],
-                  "objects": len(bpy.data.objects), "map": settings.map_path}))
+objects = [o.name for o in bpy.data.objects]
+blocks = sum(name.startswith("qnav block ") for name in objects)
+tree = bpy.data.objects.get("qnav tree")
+tree_edges = sum(len(s.points) - 1 for s in tree.data.splines) if tree is not None else 0
+drone = "qnav drone" in objects
+cleared = list(bpy.ops.qnav.clear())
+# The wheels Blender installed for this Python, in the user's extensions folder (the scipy a test
+# imports may come from its venv first; Blender itself has none).
+scipy = sorted(str(p) for p in Path(os.environ["HOME"]).glob(
+    f"**/python{sys.version_info[0]}.{sys.version_info[1]}/site-packages/scipy-*.dist-info"))
+
+print(json.dumps({"module": mods[0], "enabled": mods[0] in bpy.context.preferences.addons,
+                  "blender": list(bpy.app.version), "python": list(sys.version_info[:2]),
+                  "qnav_core": qnav_core.__file__, "scipy": scipy, "plan_fly": flown,
+                  "blocks": blocks, "tree_edges": tree_edges, "drone": drone,
+                  "cleared": cleared, "left": [n for n in (o.name for o in bpy.data.objects)
+                                               if n.startswith("qnav")],
+                  "map": settings.map_path, "install_s": install_s, "fly_s": fly_s}))

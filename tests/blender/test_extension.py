@@ -1,15 +1,19 @@
 """The Blender extension: the manifest validates with Blender's own tool, and the built zip
-installs into a fresh user directory, enables, and flies a mission with its bundled wheels."""
+(scipy wheels for Python 3.11 and 3.13, so one zip for Blender 4.2 to 5.x) installs into a fresh
+user directory of the running bpy (4.5 with Python 3.11, 5.3 with 3.13), enables, and flies a
+mission with Plan & Fly and its bundled wheels."""
 
 from __future__ import annotations
 
 import json
-import os
 import subprocess
 import sys
+import tomllib
+import zipfile
 from pathlib import Path
 
 import pytest
+from tools import subprocess_env
 
 pytest.importorskip("bpy")
 
@@ -26,20 +30,41 @@ def test_manifest_validates():
     assert done.returncode == 0, done.stdout + done.stderr
 
 
-def test_built_zip_installs_and_flies(tmp_path):
+def built_manifest(zip_path: Path) -> tuple[dict, set[str]]:
+    """The manifest inside a built zip, and the zip's file names."""
+    with zipfile.ZipFile(zip_path) as archive:
+        names = set(archive.namelist())
+        return tomllib.loads(archive.read("blender_manifest.toml").decode()), names
+
+
+def test_built_zip_installs_enables_and_flies(tmp_path):
     out = tmp_path / "dist"
     assert build_extension.main(["--platforms", "linux-x64", "--out", str(out)]) == 0
     (zip_path,) = out.glob("qnav-*.zip")
+    # One zip for Blender 4.2 to 5.x: scipy for both of Blender's Pythons, every wheel inside.
+    manifest, names = built_manifest(zip_path)
+    assert manifest["blender_version_min"] == "4.2.0" and manifest["platforms"] == ["linux-x64"]
+    wheels = manifest["wheels"]
+    assert {w for w in wheels if "/scipy-" in w and "-cp311-" in w}, wheels
+    assert {w for w in wheels if "/scipy-" in w and "-cp313-" in w}, wheels
+    assert [w for w in wheels if "/qnav-" in w and w.endswith("-py3-none-any.whl")], wheels
+    assert all(w.removeprefix("./") in names for w in wheels)
     home = tmp_path / "home"
     home.mkdir()
     done = subprocess.run(
         [sys.executable, str(Path(__file__).with_name("install_extension.py")), str(zip_path),
          "window.txt"],
-        capture_output=True, text=True, timeout=600, cwd=tmp_path, env={**os.environ, "HOME": str(home)},
+        capture_output=True, text=True, timeout=600, cwd=tmp_path,
+        env=subprocess_env(HOME=str(home)),
     )
     assert done.returncode == 0, done.stderr[-2000:]
     result = json.loads(done.stdout.strip().splitlines()[-1])
+    assert result["enabled"], (result, done.stderr[-2000:])  # on this Blender's Python too
     assert result["module"] == "bl_ext.user_default.qnav"
+    assert result["python"] == list(sys.version_info[:2])
     assert str(home) in result["qnav_core"]  # the core came from the extension's own wheel
-    assert result["blocks"] == 4 and result["tree_edges"] > 100
+    assert len(result["scipy"]) == 1 and str(home) in result["scipy"][0]  # this Python's wheel
+    assert result["plan_fly"] == ["FINISHED"]  # the headless operator flew to the end
+    assert result["blocks"] == 4 and result["tree_edges"] > 100 and result["drone"]
+    assert result["cleared"] == ["FINISHED"] and result["left"] == []
     assert str(home) in result["map"]  # the bundled maps travel with the extension

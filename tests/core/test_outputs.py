@@ -154,14 +154,17 @@ def test_outputs_that_cannot_be_are_one_line(tmp_path, make, args, needle):
     one_error_line(qnav(*[a.format(d=tmp_path) for a in args]), needle)
 
 
-def as_nobody() -> list[str]:
-    """A command prefix that runs as the unprivileged user (root writes anywhere)."""
+def unprivileged() -> list[str]:
+    """A command prefix that runs without root's power over file permissions (root writes
+    anywhere): the same user with every capability dropped, so that a folder's mode bits hold
+    for it as for any user (running as ``nobody`` instead would need the interpreter, under
+    /root, to be readable by everyone)."""
     if os.geteuid() != 0:
         return []
     setpriv = shutil.which("setpriv")
     if setpriv is None:
         pytest.skip("setpriv is not installed")
-    return [setpriv, "--reuid=nobody", "--regid=nogroup", "--clear-groups"]
+    return [setpriv, "--bounding-set=-all", "--inh-caps=-all"]
 
 
 def test_unwritable_outputs_are_refused_before_any_work():
@@ -174,7 +177,7 @@ def test_unwritable_outputs_are_refused_before_any_work():
         for args, needle in ((["fly", WINDOW, "--out", str(locked / "out")], "cannot create"),
                              (["fly", WINDOW, "--out", str(locked)], "not writable"),
                              (["plan", WINDOW, "--out", str(locked / "p.json")], "not writable")):
-            done = subprocess.run([*as_nobody(), sys.executable, "-m", "qnav_core.cli", *args],
+            done = subprocess.run([*unprivileged(), sys.executable, "-m", "qnav_core.cli", *args],
                                   capture_output=True, text=True, timeout=60, env=env)
             one_error_line(done, needle)  # the check's words: refused before any work
         assert sorted(p.name for p in locked.iterdir()) == []
