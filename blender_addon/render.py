@@ -145,6 +145,35 @@ def render_stills(scene: bpy.types.Scene, out: Path, figures=None, cameras=STILL
     return written
 
 
+FRAME_NAME = "frame_{:06d}.png"
+"""A video frame rendered as an image (a chunk of a video split across workers)."""
+
+
+def render_frames(scene: bpy.types.Scene, folder: Path, camera: str, frames: tuple[int, int],
+                  progress: Progress | None = None) -> list[Path]:
+    """The video's frames ``frames`` (inclusive) as 8-bit RGB PNGs (lossless, so that chunks
+    rendered apart and encoded once give the video one process would), with the video's parts,
+    camera and anti-aliasing: ``folder/frame_000001.png`` and on."""
+    first, last = frames
+    show_only(scene, VIDEO_PARTS)
+    scene.camera = _camera(camera)
+    scene.display.render_aa = VIDEO_AA
+    set_output(scene.render.image_settings, "PNG")
+    scene.render.image_settings.color_mode = "RGB"
+    scene.render.image_settings.color_depth = "8"
+    scene.render.image_settings.compression = 15  # Blender's default: fast, still lossless
+    written = []
+    for frame in range(first, last + 1):
+        scene.frame_set(frame)
+        path = folder / FRAME_NAME.format(frame)
+        scene.render.filepath = str(path)
+        bpy.ops.render.render(write_still=True)
+        written.append(path)
+        if progress is not None:
+            progress(frame - first + 1, last - first + 1, f"frame {frame}")
+    return written
+
+
 def render_video(scene: bpy.types.Scene, path: Path, camera: str = "oblique",
                  frames: tuple[int, int] | None = None,
                  progress: Progress | None = None) -> Path:

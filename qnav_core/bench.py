@@ -29,6 +29,7 @@ from typing import Any, TextIO
 
 from .errors import QnavError
 from .executor import Crashed, held_signals, make_executor
+from .maps import MapFile
 from .mission import MissionOptions, run_mission
 from .outputs import check_output_file
 from .results import MissionReport
@@ -72,6 +73,8 @@ class BenchOutcome:
     """Rows written by this run."""
     interrupted_by: int | None = None
     """SIGINT or SIGTERM if the bench was interrupted."""
+    retried: int = 0
+    """Missions a cluster ran again because their worker was lost mid-task."""
 
     @property
     def finished(self) -> int:
@@ -106,33 +109,59 @@ def row_identity(row: dict) -> tuple[str, str, str]:
     return str(row.get("map", "")), str(row.get("seed", "")), str(row.get("options", ""))
 
 
-def _bench_one(job: Job) -> dict:
+Task = tuple[str, MissionOptions, "MapFile | None"]
+"""What a worker gets for one job: the map as given, its options, and the map file's bytes
+(read once by the client, so that a cluster's worker needs no access to the file; None when the
+client could not read it, and then the mission reports why, as it would have there)."""
+
+
+def _tasks(jobs: Sequence[Job]) -> list[Task]:
+    files: dict[str, MapFile | None] = {}
+    for path, _ in jobs:
+        if path not in files:
+            try:
+                files[path] = MapFile.read(path)
+            except QnavError:
+                files[path] = None
+    return [(path, options, files[path]) for path, options in jobs]
+
+
+def _bench_one(task: Task) -> dict:
     """One mission of ``qnav bench``, in a worker: never raises (a crash becomes a row)."""
-    path, options = job
+    path, options, map_file = task
     # Test hook (tests/core/test_bench.py): the mission of this seed kills its own worker.
     if os.environ.get("QNAV_BENCH_TEST_KILL_SEED") == str(options.seed):
         os.kill(os.getpid(), signal.SIGKILL)
     try:
-        return run_mission(path, options).report.to_dict()
+        return run_mission(map_file or path, options).report.to_dict()
     except Exception as err:  # noqa: BLE001 - one failing mission must not stop the others
         return {"map": str(path), "seed": options.seed, "status": "error",
                 "message": f"{type(err).__name__}: {err}"}
 
 
-def bench_row(job: Job, result: dict | Crashed) -> dict:
+def bench_row(job: Job | Task, result: dict | Crashed) -> dict:
     """The CSV row of a finished job: its report, or a ``crashed`` row naming how it died."""
-    path, options = job
+    path, options = job[:2]
     if isinstance(result, Crashed):
         result = {"status": CRASHED, "message": result.describe()}
     return {**result, "map": str(path), "seed": options.seed, "options": options_key(options)}
 
 
 def run_bench(jobs: Sequence[Job], out: Path, *, workers: int = 1, resume: bool = False,
-              force: bool = False, progress: Callable[[float, str], None] | None = None) -> BenchOutcome:
+              force: bool = False, progress: Callable[[float, str], None] | None = None,
+              scheduler: str | None = None) -> BenchOutcome:
     """Fly the jobs not yet in ``out`` (all of them unless ``resume``), appending a row as each
-    ends. Ctrl-C or SIGTERM stops the bench (the running missions are dropped, the finished ones
-    kept): the outcome says so. Raises BenchError before anything runs if ``out`` cannot be used."""
-    earlier = open_bench_csv(out, resume=resume, force=force, inputs=[path for path, _ in jobs])
+    ends: ``workers`` local processes, or the Dask cluster at ``scheduler``. Ctrl-C or SIGTERM
+    stops the bench (the running missions are dropped, the finished ones kept): the outcome says
+    so. Raises BenchError before anything runs if ``out`` cannot be used (and ClusterError if
+    the cluster cannot be)."""
+    executor = make_executor(workers, scheduler)  # a cluster is reached (or not) before any work
+    try:
+        earlier = open_bench_csv(out, resume=resume, force=force,
+                                 inputs=[path for path, _ in jobs])
+    except BenchError:
+        getattr(executor, "close", lambda: None)()
+        raise
     done = {row_identity(r) for r in earlier if r.get("status") != CRASHED}
     todo = [job for job in jobs if job_identity(job) not in done]
     outcome = BenchOutcome(rows=[], total=len(jobs), skipped=len(jobs) - len(todo), ran=0)
@@ -143,7 +172,7 @@ def run_bench(jobs: Sequence[Job], out: Path, *, workers: int = 1, resume: bool 
             if handle.tell() == 0:
                 append_line(handle, BENCH_FIELDS)
             progress(outcome.skipped / max(len(jobs), 1), f"{outcome.skipped} of {len(jobs)} missions")
-            with closing(make_executor(workers).submit_all(_bench_one, todo)) as results:
+            with closing(executor.submit_all(_bench_one, _tasks(todo))) as results:
                 for job, result in results:
                     row = bench_row(job, result)
                     with held_signals():  # on disk and counted, or neither
@@ -153,6 +182,7 @@ def run_bench(jobs: Sequence[Job], out: Path, *, workers: int = 1, resume: bool 
                     progress(outcome.finished / len(jobs), f"{outcome.finished} of {len(jobs)} missions")
         except KeyboardInterrupt as err:
             outcome.interrupted_by = signal.SIGTERM if isinstance(err, Terminated) else signal.SIGINT
+        outcome.retried = getattr(executor, "retried", 0) if todo else 0
     latest = {row_identity(r): r for r in [*earlier, *fresh]}
     mine = [latest[key] for key in map(job_identity, jobs) if key in latest]
     outcome.rows = sorted(mine, key=lambda r: (str(r.get("map", "")), _seed(r)))

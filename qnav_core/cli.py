@@ -31,6 +31,7 @@ from .arguments import (  # noqa: E402
     settings_from_args,
 )
 from .bench import BenchError, bench_jobs, bench_summary, run_bench  # noqa: E402
+from .cluster import ClusterError  # noqa: E402
 from .console import ProgressBar  # noqa: E402
 from .endpoints import classify_endpoint, same_point  # noqa: E402
 from .errors import QnavError  # noqa: E402
@@ -222,14 +223,17 @@ def cmd_bench(args: argparse.Namespace) -> int:
     with ProgressBar("bench") as bar:
         try:
             outcome = run_bench(jobs, out, workers=args.jobs, resume=args.resume,
-                                force=args.force, progress=bar)
-        except BenchError as err:
+                                force=args.force, progress=bar, scheduler=args.scheduler)
+        except (BenchError, ClusterError) as err:
             raise CommandError(str(err)) from None
     if outcome.interrupted_by is not None:
         print(f"qnav bench: interrupted after {outcome.finished} of {outcome.total} missions;"
               " rerun with --resume to finish", file=sys.stderr)
         return outcome.exit_code
     print(bench_summary(outcome.rows))
+    if args.scheduler is not None:
+        print(f"{outcome.retried} of {outcome.ran} missions ran again on another Dask worker"
+              " (theirs was lost mid-task)")
     if outcome.skipped and not outcome.ran:
         print(f"nothing to run: all {outcome.total} missions are already in {out}")
     else:
@@ -299,7 +303,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     bench = sub.add_parser(
         "bench", help="fly many maps and seeds in parallel; CSV rows and a summary",
-        description="Fly every MAP with seeds 0..N-1 in parallel worker processes, appending each"
+        description="Fly every MAP with seeds 0..N-1 in parallel worker processes (or on a Dask"
+                    " cluster with --scheduler), appending each"
                     " mission's CSV row as it ends. One failing mission never stops the others; a"
                     " worker that dies becomes a 'crashed' row. Ctrl-C keeps the finished rows"
                     " (exit code 130; 143 on SIGTERM) and --resume finishes the bench. Exit code 1"
@@ -309,6 +314,9 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--seeds", type=count, default=3, metavar="N", help="seeds per map (default 3)")
     bench.add_argument("--jobs", type=count, default=os.cpu_count() or 1, metavar="J",
                        help="worker processes (default: one per core)")
+    bench.add_argument("--scheduler", metavar="ADDRESS",
+                       help="run the missions on this Dask cluster (tcp://HOST:8786) instead of"
+                            " local processes; needs the 'cluster' extra")
     add_settings(bench, MissionOptions, only={"margin"})
     add_mission_arguments(bench)
     bench.add_argument("--out", required=True, metavar="FILE", help="CSV file to append the rows to")

@@ -1,8 +1,9 @@
 """The one seam for batch work: run many independent jobs, hand back their results as they end.
 
-Today it is worker processes on this machine (``ProcessExecutor``), or none at all
-(``SerialExecutor``, for debugging and tests). A distributed engine takes over by providing the
-same interface; callers only ever see ``submit_all`` and, for a job whose worker died, ``Crashed``.
+Worker processes on this machine (``ProcessExecutor``), none at all (``SerialExecutor``, for
+debugging and tests), or an existing Dask cluster (``DaskExecutor``, in ``qnav_core.cluster``,
+when a scheduler address is given). Callers only ever see ``submit_all`` and, for a job whose
+worker died, ``Crashed``; ``make_executor`` chooses.
 """
 
 from __future__ import annotations
@@ -23,10 +24,12 @@ _NO_JOB = object()
 @dataclass(frozen=True)
 class Crashed:
     """The result of a job whose worker process died before handing back a result: killed by
-    ``signal`` (a number), or exited with ``exitcode`` (negative: minus the signal)."""
+    ``signal`` (a number), or exited with ``exitcode`` (negative: minus the signal), or as the
+    engine says in ``message`` (a cluster's task lost with its workers too often)."""
 
     signal: int | None = None
     exitcode: int | None = None
+    message: str | None = None
 
     @classmethod
     def from_exitcode(cls, exitcode: int | None) -> Crashed:
@@ -34,7 +37,9 @@ class Crashed:
                    exitcode=exitcode)
 
     def describe(self) -> str:
-        """``worker died: SIGKILL``, or ``worker died: exit code 1``."""
+        """``worker died: SIGKILL``, or ``worker died: exit code 1``, or the engine's message."""
+        if self.message is not None:
+            return self.message
         if self.signal is not None:
             try:
                 name = signal.Signals(self.signal).name
@@ -158,5 +163,11 @@ def held_signals() -> Iterator[None]:
         signal.pthread_sigmask(signal.SIG_SETMASK, previous)
 
 
-def make_executor(jobs: int) -> Executor:
+def make_executor(jobs: int, scheduler: str | None = None) -> Executor:
+    """Local processes (``jobs`` at once; in this process for 1), or the Dask cluster at
+    ``scheduler`` (``tcp://HOST:PORT``), which then decides how many run at once."""
+    if scheduler is not None:
+        from .cluster import DaskExecutor  # Dask is an optional extra, imported only here
+
+        return DaskExecutor(scheduler)
     return SerialExecutor() if jobs <= 1 else ProcessExecutor(jobs)

@@ -185,14 +185,31 @@ def read_map(path: str | Path, *, strict: bool = False) -> Map:
     """Read a map file, text or JSON (chosen by a ``.json`` suffix or a leading ``{``).
     ``strict``: what would be a note (unknown JSON keys, a block's corners out of order) is an
     error instead."""
-    if isinstance(path, str) and path == "":  # Path("") would be the current folder
-        raise MapError("''", None, "empty map path")
-    path = Path(path)
-    source = str(path)
-    text = _decode(_read_bytes(path, source), source)
-    if path.suffix.lower() == ".json" or text.lstrip().startswith("{"):
-        return parse_json(text, source, strict=strict)
-    return parse_text(text, source, strict=strict)
+    return MapFile.read(path).parse(strict=strict)
+
+
+@dataclass(frozen=True)
+class MapFile:
+    """A map file's bytes and its name as given: read where the file is (a cluster's client),
+    parsed where the work runs (a worker that cannot see the file), with the same messages."""
+
+    source: str
+    data: bytes
+
+    @classmethod
+    def read(cls, path: str | Path) -> MapFile:
+        """The file's bytes (a regular file of at most ``MAX_MAP_BYTES``; MapError if not)."""
+        if isinstance(path, str) and path == "":  # Path("") would be the current folder
+            raise MapError("''", None, "empty map path")
+        source = str(path)
+        return cls(source, _read_bytes(Path(path), source))
+
+    def parse(self, *, strict: bool = False) -> Map:
+        """The map, text or JSON (chosen by a ``.json`` suffix or a leading ``{``)."""
+        text = _decode(self.data, self.source)
+        if self.source.lower().endswith(".json") or text.lstrip().startswith("{"):
+            return parse_json(text, self.source, strict=strict)
+        return parse_text(text, self.source, strict=strict)
 
 
 _FILE_KINDS = (

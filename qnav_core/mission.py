@@ -27,7 +27,7 @@ import numpy as np
 from . import __version__
 from .endpoints import leg_world
 from .errors import MapError, QnavError, TrajectoryError
-from .maps import Map, read_map
+from .maps import Map, MapFile, read_map
 from .margins import Margins, resolve_margins
 from .planning import PlannerOptions, PlanResult, plan_with_margins
 from .results import MissionReport, Status
@@ -150,10 +150,16 @@ def judge(judged: World, curve: World, legs: World, flight: FlightLog,
     )
 
 
-def read_mission_map(map_source: str | Map, start=None, goal=None, *, strict: bool = False) -> Map:
+def read_mission_map(map_source: str | Map | MapFile, start=None, goal=None, *,
+                     strict: bool = False) -> Map:
     """The map with the mission's start and goal (given ones replace the map's lines);
     ``strict``: see ``maps.read_map``."""
-    map_ = map_source if isinstance(map_source, Map) else read_map(map_source, strict=strict)
+    if isinstance(map_source, Map):
+        map_ = map_source
+    elif isinstance(map_source, MapFile):
+        map_ = map_source.parse(strict=strict)
+    else:
+        map_ = read_map(map_source, strict=strict)
     map_ = map_.with_mission(start=start, goal=goal)
     for name, point in (("start", map_.start), ("goal", map_.goal)):
         if point is None:
@@ -209,7 +215,7 @@ def flight_figures(flight: FlightLog, trajectory: Trajectory, goal: np.ndarray) 
 
 
 def run_mission(
-    map_source: str | Map,
+    map_source: str | Map | MapFile,
     options: MissionOptions | None = None,
     *,
     start=None,

@@ -31,3 +31,15 @@ def default_map_path() -> Path:
 def bundled_maps() -> list[Path]:
     """Every bundled map, sorted by name."""
     return sorted(maps_dir().glob("*.txt"))
+
+
+def render_script() -> Path:
+    """``scripts/render_mission.py`` of the checkout this qnav runs from (a render worker needs
+    a checkout or an editable install: the scripts and the add-on are not in the wheel)."""
+    from .errors import QnavError
+
+    script = _PACKAGE.parent / "scripts" / "render_mission.py"
+    if not script.is_file():
+        raise QnavError(f"{script} is missing: renders need qnav installed from a checkout"
+                        " (pip install -e .), with its scripts/ and blender_addon/")
+    return script

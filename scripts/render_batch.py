@@ -3,26 +3,31 @@ seam (worker processes today). A failing mission never stops the others; the sum
 says which failed, and the exit code is 1 if any did.
 
     python scripts/render_batch.py MAP... [--seeds N] [--jobs J] [--blender PATH] --out DIR
+                                   [--scheduler tcp://HOST:8786 [--shared-out]]
                                    [any option of render_mission.py, passed to every mission]
 
-Each mission runs ``render_mission.py`` in its own process (the ``bpy`` module of this Python, or
-a Blender binary with ``--blender``), its output kept in ``<subfolder>.log``.
+Each mission runs ``render_mission.py`` in its own process (the ``bpy`` module of the worker's
+Python, or a Blender binary with ``--blender``), its output kept in ``<subfolder>.log``. With
+``--scheduler`` each mission is a task on that Dask cluster: the map travels as bytes and the
+renders come back as bytes, which this process writes (the workers need qnav, from a checkout,
+and bpy or Blender, not the client's files), unless ``--shared-out`` says that DIR is on a file
+system every worker shares, and they write there themselves.
 """
 
 from __future__ import annotations
 
 import argparse
-import subprocess
 import sys
-import time
 from pathlib import Path
 
 from qnav_core.arguments import make_parser
+from qnav_core.errors import QnavError
 from qnav_core.executor import Crashed, make_executor
+from qnav_core.maps import MapFile
+from qnav_core.outputs import OutputFolder, write_atomic
+from qnav_core.render_tasks import render_mission_task
 
-ROOT = Path(__file__).resolve().parent.parent
 PROG = "render_batch.py"
-RENDER_MISSION = ROOT / "scripts" / "render_mission.py"
 
 
 def prepare_batch_folder(out: Path, force: bool) -> None:
@@ -51,18 +56,14 @@ def build_parser() -> argparse.ArgumentParser:
                         help="missions at once (default 1: a render already uses every core)")
     parser.add_argument("--blender", metavar="PATH",
                         help="render with this Blender binary instead of the bpy module")
+    parser.add_argument("--scheduler", metavar="ADDRESS",
+                        help="render on this Dask cluster (tcp://HOST:8786) instead of locally")
+    parser.add_argument("--shared-out", action="store_true",
+                        help="with --scheduler: DIR is on a file system all workers share (they"
+                             " write into it; otherwise their files come back to this process)")
     parser.add_argument("--out", required=True, metavar="DIR", help="folder for the subfolders")
     parser.add_argument("--force", action="store_true", help="write into a non-empty DIR")
     return parser
-
-
-def command(job: dict) -> list[str]:
-    """The command line that renders one mission."""
-    args = [job["map"], "--seed", str(job["seed"]), "--out", job["out"], *job["extra"]]
-    if job["blender"]:
-        return [job["blender"], "-b", "--python-exit-code", "1", "--python", str(RENDER_MISSION),
-                "--", *args]
-    return [sys.executable, str(RENDER_MISSION), *args]
 
 
 def log_file(job: dict) -> Path:
@@ -70,19 +71,32 @@ def log_file(job: dict) -> Path:
     return Path(job["out"] + ".log")
 
 
-def render_one(job: dict) -> dict:
-    """Run one mission's render; never raises (a failure is a result)."""
-    t0 = time.perf_counter()
-    log_path = log_file(job)
+def keep(job: dict, result: dict, force: bool) -> None:
+    """Write what a cluster's worker sent back: the render's files into the mission's subfolder
+    (an ``OutputFolder``: atomic, manifest, never through a link) and its log beside it."""
+    folder = OutputFolder(job["out"], result["files"], force=force)
+    folder.open()
     try:
-        with open(log_path, "w") as log:
-            code = subprocess.run(command(job), stdout=log, stderr=subprocess.STDOUT).returncode
-    except OSError as err:
-        return {"code": 2, "seconds": time.perf_counter() - t0, "message": str(err)}
-    lines = [line for line in log_path.read_text(errors="replace").splitlines()
-             if line.startswith("render_mission.py:")]
-    return {"code": code, "seconds": time.perf_counter() - t0,
-            "message": lines[-1].removeprefix("render_mission.py: ") if lines else ""}
+        for name, data in result["files"].items():
+            folder.write(name, lambda handle, data=data: handle.write(data))
+        folder.finish()
+    finally:
+        folder.close()
+    write_atomic(log_file(job), lambda handle: handle.write(result["log"].encode()))
+
+
+def _jobs(args: argparse.Namespace, extra: list[str], out: Path) -> list[dict]:
+    shared = args.scheduler is None or args.shared_out
+    data: dict[str, bytes | None] = {}
+    for m in args.maps:
+        try:
+            data[m] = None if shared else MapFile.read(m).data
+        except QnavError as err:
+            raise OSError(str(err)) from None
+    return [{"map": str(m), "map_data": data[m], "seed": seed, "extra": extra,
+             "out": str(out / f"{Path(m).stem}_seed{seed}"), "blender": args.blender,
+             "shared_out": shared}
+            for m in args.maps for seed in range(args.seeds)]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -96,13 +110,21 @@ def main(argv: list[str] | None = None) -> int:
     except OSError as err:
         print(f"{PROG}: error: {err}", file=sys.stderr)
         return 2
-    jobs = [{"map": str(m), "seed": seed, "out": str(out / f"{Path(m).stem}_seed{seed}"),
-             "blender": args.blender, "extra": extra}
-            for m in args.maps for seed in range(args.seeds)]
+    try:
+        jobs = _jobs(args, extra, out)
+        executor = make_executor(args.jobs, args.scheduler)
+    except (OSError, QnavError) as err:
+        print(f"{PROG}: error: {err}", file=sys.stderr)
+        return 2
     results = []
-    for k, (job, result) in enumerate(make_executor(args.jobs).submit_all(render_one, jobs)):
+    for k, (job, result) in enumerate(executor.submit_all(render_mission_task, jobs)):
         if isinstance(result, Crashed):  # the worker itself died (not the render it ran)
             result = {"code": 1, "seconds": 0.0, "message": result.describe()}
+        elif "files" in result:
+            try:
+                keep(job, result, args.force)
+            except QnavError as err:
+                result = {**result, "code": 2, "message": str(err)}
         state = "ok" if result["code"] == 0 else f"FAILED (exit {result['code']})"
         print(f"{PROG}: {k + 1} of {len(jobs)}: {job['out']}: {state} in {result['seconds']:.1f} s",
               file=sys.stderr, flush=True)
@@ -111,6 +133,9 @@ def main(argv: list[str] | None = None) -> int:
     print(f"\n{'mission':<40} {'exit':>4} {'seconds':>8}  last line")
     for job, r in sorted(results, key=lambda jr: jr[0]["out"]):
         print(f"{Path(job['out']).name:<40} {r['code']:>4} {r['seconds']:>8.1f}  {r['message']}")
+    if args.scheduler is not None:
+        print(f"{getattr(executor, 'retried', 0)} of {len(results)} missions ran again on another"
+              " Dask worker (theirs was lost mid-task)")
     print(f"\n{len(results) - len(failed)} of {len(results)} rendered, {len(failed)} failed"
           + (f" (logs: {', '.join(str(log_file(j)) for j, _ in failed)})"
              if failed else ""))

@@ -82,6 +82,16 @@ def build_parser() -> argparse.ArgumentParser:
                         help="video camera (default: oblique)")
     parser.add_argument("--no-stills", action="store_true", help="skip the figure stills")
     parser.add_argument("--no-video", action="store_true", help="skip the video")
+    parser.add_argument("--jobs", type=count, default=1, metavar="J",
+                        help="render the video in J chunks in J local processes at once and join"
+                             " them (needs ffmpeg; default 1: one process, Blender's encoder)")
+    parser.add_argument("--scheduler", metavar="ADDRESS",
+                        help="render the video's chunks on this Dask cluster (tcp://HOST:8786)")
+    parser.add_argument("--chunks", type=count, metavar="N",
+                        help="video chunks (default: J, or the cluster's worker threads)")
+    parser.add_argument("--frame-images", action="store_true",
+                        help="write the video's frames as PNGs (frame_000001.png, ...) instead of"
+                             " an MP4: one chunk of a split render")
     return parser
 
 
@@ -143,6 +153,10 @@ def render(args: argparse.Namespace) -> int:
     names = {*OUTPUTS, *(f"{figure}_{camera}.png" for figure in renders.FIGURES
                          for camera in renders.STILL_CAMERAS),
              *(f"flight_{camera}.mp4" for camera in renders.CAMERAS)}
+    if args.frame_images:
+        if args.frames is None:
+            raise RenderError("--frame-images needs --frames A-B")
+        names |= {renders.FRAME_NAME.format(k) for k in range(args.frames[0], args.frames[1] + 1)}
     folder = OutputFolder(args.out, names, force=args.force, inputs=[args.map, args.from_npz])
     try:
         folder.open()  # checked, locked and cleared before any work
@@ -194,6 +208,13 @@ def render_into(args: argparse.Namespace, folder) -> int:
             progress=lambda i, n, what: log(f"still {clock.line(i, n)}: {what}"))
     if not args.no_video and not has_flight:
         log("no flight to film: video skipped")
+    elif not args.no_video and args.frame_images:
+        clock = renders.FrameClock()
+        written += renders.render_frames(
+            scene, out, args.camera, frames,
+            progress=lambda i, n, what: log(f"video frame {clock.line(i, n)} ({what})"))
+    elif not args.no_video and (args.jobs > 1 or args.scheduler):
+        written.append(render_split_video(args, out, frames or (1, scene.frame_end)))
     elif not args.no_video:
         clock = renders.FrameClock()
         written.append(renders.render_video(
@@ -205,6 +226,27 @@ def render_into(args: argparse.Namespace, folder) -> int:
     log(f"wrote {len(written)} file(s) to {out}"
         + (f"; the mission ended in {outcome.split(':')[0]} (exit {code})" if code else ""))
     return code
+
+
+def render_split_video(args: argparse.Namespace, out: Path, frames: tuple[int, int]) -> Path:
+    """The video rendered in chunks (``--jobs`` local processes or the ``--scheduler``'s
+    workers) and joined into ``flight_<camera>.mp4``; the same frames as one process."""
+    import bpy
+
+    from qnav_core.errors import QnavError
+    from qnav_core.video import render_video_in_chunks
+
+    npz = Path(args.from_npz) if args.from_npz else out / "mission.npz"
+    options = ["--engine", args.engine, "--samples", str(args.samples), "--resolution",
+               f"{args.resolution[0]}x{args.resolution[1]}", "--fps", str(args.fps),
+               "--speed", repr(args.speed), "--camera", args.camera]
+    try:
+        return render_video_in_chunks(
+            npz.read_bytes(), options, frames, out / f"flight_{args.camera}.mp4", fps=args.fps,
+            jobs=args.jobs, scheduler=args.scheduler, chunks=args.chunks,
+            blender=bpy.app.binary_path or None, log=log)
+    except QnavError as err:
+        raise RenderError(str(err)) from None
 
 
 class Terminated(KeyboardInterrupt):

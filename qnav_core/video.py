@@ -1,0 +1,117 @@
+"""A long flight video rendered in chunks (local processes or a Dask cluster) and joined.
+
+Each chunk renders its frames as lossless PNGs; the client encodes them all once with ffmpeg, in
+the encoder settings Blender's own video uses (H.264, CRF 20 = Blender's "high quality", preset
+medium = its "good", a keyframe every second). Encoding once is what makes the joined video the
+same whatever the chunking: H.264 segments encoded apart and concatenated would each start a new
+keyframe interval and rate control, so their decoded frames would differ from one process's.
+Pure Python: the frames come from ``scripts/render_mission.py --frame-images``, run by
+``render_tasks.render_chunk`` where the work runs.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+
+from .errors import QnavError
+
+CRF = 20
+"""x264's constant rate factor for Blender's ``constant_rate_factor = "HIGH"``."""
+PRESET = "medium"
+"""x264's preset for Blender's ``ffmpeg_preset = "GOOD"``."""
+
+
+class VideoError(QnavError):
+    """The frames cannot be joined (no ffmpeg, or ffmpeg failed)."""
+
+
+def chunk_ranges(first: int, last: int, chunks: int) -> list[tuple[int, int]]:
+    """``first..last`` (inclusive) cut into at most ``chunks`` runs of nearly equal length."""
+    total = last - first + 1
+    chunks = max(1, min(chunks, total))
+    size, extra = divmod(total, chunks)
+    ranges, start = [], first
+    for k in range(chunks):
+        end = start + size + (1 if k < extra else 0) - 1
+        ranges.append((start, end))
+        start = end + 1
+    return ranges
+
+
+def find_ffmpeg() -> str:
+    """The ffmpeg program: on the PATH, else the one the ``imageio-ffmpeg`` package carries."""
+    found = shutil.which("ffmpeg")
+    if found:
+        return found
+    try:
+        import imageio_ffmpeg
+    except ImportError:
+        raise VideoError("joining video chunks needs ffmpeg: install it (Debian: apt-get install"
+                         " ffmpeg) or pip install imageio-ffmpeg") from None
+    return imageio_ffmpeg.get_ffmpeg_exe()
+
+
+def encode_frames(frames_dir: Path, first: int, count: int, fps: int, out: Path,
+                  pattern: str = "frame_%06d.png") -> Path:
+    """Encode ``count`` PNG frames from number ``first`` into the MP4 ``out`` (written under a
+    temporary name beside it and renamed into place)."""
+    handle, temporary = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".mp4", dir=out.parent)
+    os.close(handle)
+    cmd = [find_ffmpeg(), "-v", "error", "-y", "-framerate", str(fps), "-start_number",
+           str(first), "-i", str(frames_dir / pattern), "-frames:v", str(count),
+           "-c:v", "libx264", "-crf", str(CRF), "-preset", PRESET, "-g", str(fps),
+           "-pix_fmt", "yuv420p", "-movflags", "+faststart", temporary]
+    try:
+        done = subprocess.run(cmd, capture_output=True, text=True)
+        if done.returncode != 0:
+            last = (done.stderr.strip().splitlines() or ["no message"])[-1]
+            raise VideoError(f"{out}: ffmpeg could not encode the frames: {last}")
+        os.replace(temporary, out)
+    finally:
+        if os.path.exists(temporary):
+            os.unlink(temporary)
+    return out
+
+
+def render_video_in_chunks(npz: bytes, options: list[str], frames: tuple[int, int], out: Path,
+                           *, fps: int, jobs: int = 1, scheduler: str | None = None,
+                           chunks: int | None = None, blender: str | None = None,
+                           log=lambda text: None) -> Path:
+    """Render ``frames`` of the mission ``npz`` (with ``render_mission.py``'s ``options``) in
+    chunks through the executor seam, gather the PNG frames beside ``out`` and encode them once
+    into ``out``. VideoError (or ClusterError) if a chunk fails or the frames cannot be joined."""
+    from contextlib import closing
+
+    from .executor import Crashed, make_executor
+    from .render_tasks import render_chunk
+
+    find_ffmpeg()  # before any work: no ffmpeg, no join
+    executor = make_executor(jobs, scheduler)
+    if chunks is None:
+        client = getattr(executor, "client", None)
+        chunks = sum(client.nthreads().values()) if client is not None else jobs
+    first, last = frames
+    ranges = chunk_ranges(first, last, chunks)
+    tasks = [{"npz": npz, "args": options, "frames": r, "blender": blender} for r in ranges]
+    log(f"video: frames {first}-{last} in {len(ranges)} chunks"
+        + (f" on {scheduler}" if scheduler else f", {jobs} at once"))
+    with tempfile.TemporaryDirectory(prefix=".qnav-frames-", dir=out.parent) as temp:
+        done = 0
+        with closing(executor.submit_all(render_chunk, tasks)) as results:
+            for task, result in results:
+                a, b = task["frames"]
+                if isinstance(result, Crashed):
+                    raise VideoError(f"video chunk {a}-{b}: {result.describe()}")
+                if result["code"] != 0 or len(result["frames"]) != b - a + 1:
+                    raise VideoError(f"video chunk {a}-{b} failed (exit {result['code']}):"
+                                     f" {result['message']}")
+                for name, data in result["frames"].items():
+                    (Path(temp) / name).write_bytes(data)
+                done += b - a + 1
+                log(f"video chunk {a}-{b} done: {done} of {last - first + 1} frames")
+        log(f"video: joining {last - first + 1} frames with ffmpeg")
+        return encode_frames(Path(temp), first, last - first + 1, fps, out)
