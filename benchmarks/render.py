@@ -1,7 +1,7 @@
 """Headless render speed: the bpy module (4.5 LTS, and any other bpy: 5.0, 5.3) against a
 Blender binary (Debian's 3.4), side by side in one run, on the same mission and scene.
 
-    .venv/bin/python benchmarks/render.py [--map maps/forest.txt] [--frames 60] [--cycles-frames 8]
+    .venv/bin/python benchmarks/render.py [--maps forest,city] [--frames 120] [--cycles-frames 8]
                                           [--blender blender] [--python .venv313/bin/python ...]
 
 ``--python`` adds the bpy module of another interpreter (a venv with qnav and that bpy installed,
@@ -31,16 +31,55 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
+
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / "scripts" / "render_mission.py"
 CLOCK = re.compile(r"(?:still|video frame) (\d+) of (\d+), ([\d.]+) s elapsed")
 
 ROWS = [
-    ("workbench video", ["--engine", "workbench", "--resolution", "1280x720", "--no-stills"], "frames"),
+    ("workbench video", ["--engine", "workbench", "--resolution", "1280x720", "--no-stills"],
+     "frames", "legacy"),
     ("cycles video", ["--engine", "cycles", "--samples", "16", "--resolution", "640x360",
-                      "--no-stills"], "cycles_frames"),
-    ("workbench 8 stills", ["--engine", "workbench", "--resolution", "1280x720", "--no-video"], None),
+                      "--no-stills"], "cycles_frames", "legacy"),
+    ("workbench 8 stills", ["--engine", "workbench", "--resolution", "1280x720", "--no-video"],
+     None, "legacy"),
 ]
+"""(name, options, frame-count option, how the row compares): a "legacy" row runs twice, the
+way before (``--legacy``: every block its own object, every frame rendered whole by Blender and
+its encoder) and today's, and gives today's lowest SSIM against the way before (over 10 frames
+spread over the video, or over the 8 stills)."""
+
+
+def decode(mp4: Path) -> np.ndarray:
+    """Every frame of an MP4, (n, h, w, 3) uint8, decoded by ffmpeg."""
+    from qnav_core.video import find_ffmpeg
+
+    probe = subprocess.run([find_ffmpeg(), "-i", str(mp4)], capture_output=True, text=True).stderr
+    width, height = map(int, re.search(r", (\d{2,5})x(\d{2,5})", probe).groups())
+    raw = subprocess.run([find_ffmpeg(), "-v", "error", "-i", str(mp4), "-f", "rawvideo",
+                          "-pix_fmt", "rgb24", "-"], capture_output=True, check=True).stdout
+    return np.frombuffer(raw, np.uint8).reshape(-1, height, width, 3)
+
+
+def stills_ssim(a: Path, b: Path) -> float:
+    """The lowest SSIM over the stills of two folders, by name."""
+    from skimage.io import imread
+    from skimage.metrics import structural_similarity
+
+    names = sorted(p.name for p in a.glob("*.png"))
+    assert names and names == sorted(p.name for p in b.glob("*.png"))
+    return min(structural_similarity(imread(a / n)[..., :3], imread(b / n)[..., :3],
+                                     channel_axis=2) for n in names)
+
+
+def video_ssim(a: Path, b: Path, samples: int = 10) -> float:
+    """The lowest SSIM over ``samples`` frames spread over two videos of the same frames."""
+    from skimage.metrics import structural_similarity
+
+    x, y = decode(a), decode(b)
+    picks = np.linspace(0, min(len(x), len(y)) - 1, samples).astype(int)
+    return min(structural_similarity(x[k], y[k], channel_axis=2) for k in picks)
 
 
 def command(runner: str, blender: bool) -> list[str]:
@@ -73,8 +112,8 @@ def run(prefix: list[str], args: list[str]) -> tuple[int, float, float]:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--map", default=str(ROOT / "maps" / "forest.txt"))
-    parser.add_argument("--frames", type=int, default=60)
+    parser.add_argument("--maps", default="forest,city", help="bundled maps (default forest,city)")
+    parser.add_argument("--frames", type=int, default=120)
     parser.add_argument("--cycles-frames", type=int, default=8)
     parser.add_argument("--blender", default=shutil.which("blender"))
     parser.add_argument("--python", action="append", default=[],
@@ -82,25 +121,39 @@ def main() -> int:
     args = parser.parse_args()
     runners = [(py, False) for py in [sys.executable, *args.python]]
     runners += [(args.blender, True)] if args.blender else []
+    versions = [version(runner, blender) for runner, blender in runners]
+    print(", ".join(versions) + "\n")
+    print(f"{'map':<8} {'render':<20} {'Blender':<18} {'way':<7} {'images':>6} {'render s':>9}"
+          f" {'s/image':>8} {'setup s':>8} {'speed-up':>8} {'SSIM':>7}")
+    print("-" * 104)
     with tempfile.TemporaryDirectory() as tmp:
-        mission = Path(tmp) / "mission"
-        subprocess.run([sys.executable, "-m", "qnav_core.cli", "fly", args.map, "--iterations",
-                        "3000", "--no-plots", "--out", str(mission)], check=True, cwd=ROOT)
-        versions = [version(runner, blender) for runner, blender in runners]
-        print(f"{Path(args.map).name}, {', '.join(versions)}\n")
-        print(f"{'render':<20} {'Blender':<18} {'images':>6} {'render s':>9} {'images/s':>9}"
-              f" {'s/image':>8} {'setup s':>8}")
-        print("-" * 84)
-        for k, (name, extra, frames_key) in enumerate(ROWS):
-            if frames_key is not None:
-                extra = extra + ["--frames", f"1-{getattr(args, frames_key)}"]
-            for j, (runner, blender) in enumerate(runners):
-                out = Path(tmp) / f"{k}_{j}"
-                images, seconds, wall = run(command(runner, blender), [
-                    "--from-npz", str(mission / "mission.npz"), *extra, "--out", str(out)])
-                print(f"{name:<20} {versions[j]:<18} {images:>6} {seconds:>9.2f}"
-                      f" {images / seconds:>9.2f} {seconds / images:>8.3f} {wall - seconds:>8.2f}",
-                      flush=True)
+        for map_name in args.maps.split(","):
+            mission = Path(tmp) / map_name
+            subprocess.run([sys.executable, "-m", "qnav_core.cli", "fly",
+                            str(ROOT / "maps" / f"{map_name}.txt"), "--iterations", "3000",
+                            "--no-plots", "--out", str(mission)], check=True, cwd=ROOT,
+                           capture_output=True)
+            for k, (name, extra, frames_key, compare) in enumerate(ROWS):
+                if frames_key is not None:
+                    extra = extra + ["--frames", f"1-{getattr(args, frames_key)}"]
+                ways = [("before", ["--legacy"]), ("today", [])] if compare else [("today", [])]
+                for j, (runner, blender) in enumerate(runners):
+                    before = None
+                    for way, switch in ways:
+                        out = Path(tmp) / f"{map_name}_{k}_{j}_{way}"
+                        images, seconds, wall = run(command(runner, blender), [
+                            "--from-npz", str(mission / "mission.npz"), *extra, *switch,
+                            "--out", str(out)])
+                        videos = sorted(out.glob("*.mp4"))
+                        gain = ssim = ""
+                        if before is not None:
+                            gain = f"{before[0] / (seconds / images):.1f}x"
+                            ssim = (f"{video_ssim(before[1], videos[0]):.4f}" if videos
+                                    else f"{stills_ssim(before[1], out):.4f}")
+                        before = (seconds / images, videos[0] if videos else out)
+                        print(f"{map_name:<8} {name:<20} {versions[j]:<18} {way:<7} {images:>6}"
+                              f" {seconds:>9.2f} {seconds / images:>8.3f} {wall - seconds:>8.2f}"
+                              f" {gain:>8} {ssim:>7}", flush=True)
     return 0
 
 

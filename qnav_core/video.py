@@ -15,6 +15,8 @@ import os
 import shutil
 import subprocess
 import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 from .errors import QnavError
@@ -62,9 +64,8 @@ def encode_frames(frames_dir: Path, first: int, count: int, fps: int, out: Path,
     handle, temporary = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".mp4", dir=out.parent)
     os.close(handle)
     cmd = [find_ffmpeg(), "-v", "error", "-y", "-framerate", str(fps), "-start_number",
-           str(first), "-i", str(frames_dir / pattern), "-frames:v", str(count),
-           "-c:v", "libx264", "-crf", str(CRF), "-preset", PRESET, "-g", str(fps),
-           "-pix_fmt", "yuv420p", "-movflags", "+faststart", temporary]
+           str(first), "-i", str(frames_dir / pattern), "-frames:v", str(count), *_x264(fps),
+           temporary]
     try:
         done = subprocess.run(cmd, capture_output=True, text=True)
         if done.returncode != 0:
@@ -75,6 +76,57 @@ def encode_frames(frames_dir: Path, first: int, count: int, fps: int, out: Path,
         if os.path.exists(temporary):
             os.unlink(temporary)
     return out
+
+
+class FrameStream:
+    """Frames (h, w, 3) uint8, top row first, piped into one ffmpeg encode."""
+
+    def __init__(self, process: subprocess.Popen, size: tuple[int, int]):
+        self.process, self.size = process, size
+
+    def write(self, frame) -> None:
+        if frame.shape != (self.size[1], self.size[0], 3):
+            raise VideoError(f"a frame of shape {frame.shape}, not {self.size[1]}x{self.size[0]}x3")
+        try:
+            self.process.stdin.write(frame.tobytes())
+        except BrokenPipeError:
+            raise VideoError("ffmpeg stopped taking frames: " + self._last_error()) from None
+
+    def _last_error(self) -> str:
+        self.process.wait()
+        text = self.process.stderr.read().decode(errors="replace").strip()
+        return (text.splitlines() or ["no message"])[-1]
+
+
+@contextmanager
+def encode_stream(out: Path, width: int, height: int, fps: int) -> Iterator[FrameStream]:
+    """An MP4 encoded from frames written to the stream, in the settings of ``encode_frames``,
+    under a temporary name beside ``out`` and renamed into place when the block ends without
+    an error (with one, no file is left)."""
+    handle, temporary = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".mp4", dir=out.parent)
+    os.close(handle)
+    cmd = [find_ffmpeg(), "-v", "error", "-y", "-f", "rawvideo", "-pix_fmt", "rgb24", "-s",
+           f"{width}x{height}", "-framerate", str(fps), "-i", "-", *_x264(fps), temporary]
+    process = subprocess.Popen(cmd, stdin=subprocess.PIPE, stderr=subprocess.PIPE)
+    stream = FrameStream(process, (width, height))
+    try:
+        yield stream
+        process.stdin.close()
+        if process.wait() != 0:
+            raise VideoError(f"{out}: ffmpeg could not encode the frames: {stream._last_error()}")
+        os.replace(temporary, out)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+        if os.path.exists(temporary):
+            os.unlink(temporary)
+
+
+def _x264(fps: int) -> list[str]:
+    """The encoder settings of every video qnav encodes itself (Blender's, see ``CRF``)."""
+    return ["-c:v", "libx264", "-crf", str(CRF), "-preset", PRESET, "-g", str(fps),
+            "-pix_fmt", "yuv420p", "-movflags", "+faststart"]
 
 
 def render_video_in_chunks(npz: bytes, options: list[str], frames: tuple[int, int], out: Path,

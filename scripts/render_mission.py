@@ -89,6 +89,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="render the video's chunks on this Dask cluster (tcp://HOST:8786)")
     parser.add_argument("--chunks", type=count, metavar="N",
                         help="video chunks (default: J, or the cluster's worker threads)")
+    parser.add_argument("--legacy", action="store_true",
+                        help="render the way before (for comparisons): every block its own"
+                             " object, every video frame whole, Blender's own encoder")
     parser.add_argument("--frame-images", action="store_true",
                         help="write the video's frames as PNGs (frame_000001.png, ...) instead of"
                              " an MP4: one chunk of a split render")
@@ -186,6 +189,8 @@ def render_into(args: argparse.Namespace, folder) -> int:
     bpy.ops.wm.read_factory_settings(use_empty=True)  # no startup cube, light or camera
     scene = bpy.context.scene
     builders.build_scene(scene, data, fps=args.fps, speed=args.speed)
+    if not args.legacy:
+        renders.merge_boxes(scene)  # the same geometry in a few objects: less to sync a render
     has_flight = "pos" in data
     frames = args.frames
     if has_flight and frames is not None and frames[1] > scene.frame_end:
@@ -208,24 +213,59 @@ def render_into(args: argparse.Namespace, folder) -> int:
             progress=lambda i, n, what: log(f"still {clock.line(i, n)}: {what}"))
     if not args.no_video and not has_flight:
         log("no flight to film: video skipped")
-    elif not args.no_video and args.frame_images:
-        clock = renders.FrameClock()
-        written += renders.render_frames(
-            scene, out, args.camera, frames,
-            progress=lambda i, n, what: log(f"video frame {clock.line(i, n)} ({what})"))
-    elif not args.no_video and (args.jobs > 1 or args.scheduler):
-        written.append(render_split_video(args, out, frames or (1, scene.frame_end)))
     elif not args.no_video:
-        clock = renders.FrameClock()
-        written.append(renders.render_video(
-            scene, out / f"flight_{args.camera}.mp4", args.camera, frames,
-            progress=lambda i, n, what: log(f"video frame {clock.line(i, n)} ({what})")))
+        written += render_the_video(args, scene, out, data, frames)
     for path in written:
         folder.wrote(Path(path).name)
         print(path, flush=True)
     log(f"wrote {len(written)} file(s) to {out}"
         + (f"; the mission ended in {outcome.split(':')[0]} (exit {code})" if code else ""))
     return code
+
+
+def render_the_video(args: argparse.Namespace, scene, out: Path, data: dict,
+                     frames: tuple[int, int] | None) -> list[Path]:
+    """The video's file (or, with --frame-images, its frames), the fastest way that gives its
+    picture: split across workers, rendered where it changes, or every frame whole."""
+    from blender_addon import render as renders
+
+    clock = renders.FrameClock()
+
+    def progress(i: int, n: int, what: str) -> None:
+        log(f"video frame {clock.line(i, n)} ({what})")
+
+    path = out / f"flight_{args.camera}.mp4"
+    if args.frame_images:
+        return renders.render_frames(scene, out, args.camera, frames, progress=progress)
+    if args.jobs > 1 or args.scheduler:
+        return [render_split_video(args, out, frames or (1, scene.frame_end))]
+    if incremental(args):
+        from qnav_core.drawing import drone_size
+
+        return [renders.render_video_incremental(
+            scene, path, args.camera, frames,
+            reach=renders.DRONE_REACH * drone_size(data["boundary"]),
+            shadow_floor=float(data["boundary"][2]) if args.engine == "cycles" else None,
+            progress=progress)]
+    return [renders.render_video(scene, path, args.camera, frames, progress=progress)]
+
+
+def incremental(args: argparse.Namespace) -> bool:
+    """Whether the video is rendered frame by frame only where it changes: a fixed camera in
+    Workbench or Cycles, with ffmpeg to encode the frames (else, or with --legacy,
+    Blender renders and encodes every frame whole; EEVEE's screen-space effects reach too far
+    for windows)."""
+    from qnav_core.errors import QnavError
+    from qnav_core.video import find_ffmpeg
+
+    if args.legacy or args.engine == "eevee" or args.camera == "chase":
+        return False
+    try:
+        find_ffmpeg()
+    except QnavError:
+        log("no ffmpeg: every video frame rendered whole (slower)")
+        return False
+    return True
 
 
 def render_split_video(args: argparse.Namespace, out: Path, frames: tuple[int, int]) -> Path:
