@@ -43,7 +43,7 @@ def _dask():
     return distributed
 
 
-def connect(scheduler: str, timeout: float = CONNECT_TIMEOUT_S):
+def connect(scheduler: str, timeout: float = CONNECT_TIMEOUT_S) -> Any:
     """A ``distributed.Client`` of the scheduler at ``scheduler`` with at least one worker, each
     with qnav installed; ClusterError (one line) otherwise."""
     distributed = _dask()
