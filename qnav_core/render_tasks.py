@@ -68,15 +68,20 @@ def render_mission_task(job: dict) -> dict:
             return {"code": 2, "seconds": time.perf_counter() - t0, "message": str(err)}
         return {"code": code, "seconds": time.perf_counter() - t0, "message": _last_line(text)}
     with tempfile.TemporaryDirectory(prefix="qnav-render-") as temp:
-        map_path, out = Path(temp) / Path(job["map"]).name, Path(temp) / "out"
+        # The map under the name the client gave (relative to the render's working folder), so
+        # that the report and the messages name it as the client does.
+        given = Path(job["map"])
+        name = given if not given.is_absolute() and ".." not in given.parts else Path(given.name)
+        map_path, out = Path(temp) / "work" / name, Path(temp) / "out"
+        map_path.parent.mkdir(parents=True, exist_ok=True)
         map_path.write_bytes(job["map_data"])
-        args = [str(map_path), "--seed", str(job["seed"]), "--out", str(out), *job["extra"]]
+        args = [str(name), "--seed", str(job["seed"]), "--out", str(out), *job["extra"]]
         try:
             cmd = [*python_or_blender(job["blender"]), *args]
         except QnavError as err:
             return {"code": 2, "seconds": time.perf_counter() - t0, "message": str(err)}
         done = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                              text=True, errors="replace")
+                              text=True, errors="replace", cwd=Path(temp) / "work")
         files = {p.name: p.read_bytes() for p in sorted(out.glob("*"))
                  if p.is_file() and not p.name.startswith(".")} if out.is_dir() else {}
         return {"code": done.returncode, "seconds": time.perf_counter() - t0,

@@ -121,5 +121,6 @@ def test_a_render_batch_on_a_cluster_writes_what_the_workers_send_back(cluster, 
         assert (sub / ".qnav-manifest.json").exists()  # written by this process, as its own
         report = json.loads((sub / "report.json").read_text())
         assert report["status"] == "success" and report["seed"] == seed
+        assert report["map"] == "maps/room.txt"  # named as the client gave it
         assert "wrote" in (tmp_path / "batch" / f"room_seed{seed}.log").read_text()
         assert len(frames(sub / "flight_oblique.mp4", (64, 48))) == 3
