@@ -191,19 +191,26 @@ FRAME_NAME = "frame_{:06d}.png"
 """A video frame rendered as an image (a chunk of a video split across workers)."""
 
 
-def render_frames(scene: bpy.types.Scene, folder: Path, camera: str, frames: tuple[int, int],
-                  progress: Progress | None = None) -> list[Path]:
-    """The video's frames ``frames`` (inclusive) as 8-bit RGB PNGs (lossless, so that chunks
-    rendered apart and encoded once give the video one process would), with the video's parts,
-    camera and anti-aliasing: ``folder/frame_000001.png`` and on."""
-    first, last = frames
+def _video_frames_as_png(scene: bpy.types.Scene, camera: str, compression: int) -> bpy.types.Object:
+    """Set the scene up to render video frames one by one as 8-bit RGB PNGs: the video's parts,
+    its camera (returned) and anti-aliasing."""
     show_only(scene, VIDEO_PARTS)
     scene.camera = _camera(camera)
     scene.display.render_aa = VIDEO_AA
     set_output(scene.render.image_settings, "PNG")
     scene.render.image_settings.color_mode = "RGB"
     scene.render.image_settings.color_depth = "8"
-    scene.render.image_settings.compression = 15  # Blender's default: fast, still lossless
+    scene.render.image_settings.compression = compression
+    return scene.camera
+
+
+def render_frames(scene: bpy.types.Scene, folder: Path, camera: str, frames: tuple[int, int],
+                  progress: Progress | None = None) -> list[Path]:
+    """The video's frames ``frames`` (inclusive) as 8-bit RGB PNGs (lossless, so that chunks
+    rendered apart and encoded once give the video one process would), with the video's parts,
+    camera and anti-aliasing: ``folder/frame_000001.png`` and on."""
+    first, last = frames
+    _video_frames_as_png(scene, camera, compression=15)  # Blender's default: fast, lossless
     written = []
     for frame in range(first, last + 1):
         scene.frame_set(frame)
@@ -415,14 +422,7 @@ def render_video_incremental(scene: bpy.types.Scene, path: Path, camera: str, fr
     from qnav_core.video import encode_stream
 
     first, last = frames or (scene.frame_start, scene.frame_end)
-    show_only(scene, VIDEO_PARTS)
-    cam = _camera(camera)
-    scene.camera = cam
-    scene.display.render_aa = VIDEO_AA
-    set_output(scene.render.image_settings, "PNG")
-    scene.render.image_settings.color_mode = "RGB"
-    scene.render.image_settings.color_depth = "8"
-    scene.render.image_settings.compression = 0
+    cam = _video_frames_as_png(scene, camera, compression=0)  # read back at once: no squeezing
     scene.render.use_border = False
     width, height = scene.render.resolution_x, scene.render.resolution_y
     sub = SubWindowCamera(scene, cam)

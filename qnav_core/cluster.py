@@ -145,6 +145,13 @@ def _was_retried(client, key: str) -> bool:
         return False
 
 
+def free_port() -> int:
+    """A TCP port on 127.0.0.1 that nothing listens on (now)."""
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
+
+
 @contextmanager
 def local_cluster(workers: int = 2, *, env: dict | None = None,
                   cwd: str | Path | None = None) -> Iterator[str]:
@@ -156,9 +163,7 @@ def local_cluster(workers: int = 2, *, env: dict | None = None,
     dask = Path(sys.executable).with_name("dask")
     if not dask.exists():
         raise ClusterError(f"{dask} is missing: pip install 'qnav[cluster]'")
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        port = probe.getsockname()[1]
+    port = free_port()
     address = f"tcp://127.0.0.1:{port}"
     child_env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", **(env or {})}
     quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL, "env": child_env,

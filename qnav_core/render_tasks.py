@@ -37,11 +37,9 @@ def render_chunk(job: dict) -> dict:
         except QnavError as err:
             return {"code": 2, "message": str(err), "frames": {}}
         done = subprocess.run(cmd, capture_output=True, text=True)
-        lines = [line for line in done.stderr.splitlines() if line.startswith("render_mission.py:")]
         frames = {p.name: p.read_bytes() for p in sorted(out.glob("frame_*.png"))}
         return {"code": done.returncode, "frames": frames,
-                "message": lines[-1].removeprefix("render_mission.py: ") if lines else
-                done.stderr.strip()[-500:]}
+                "message": _last_line(done.stderr) or done.stderr.strip()[-500:]}
 
 
 def _last_line(log: str) -> str:

@@ -57,24 +57,32 @@ def find_ffmpeg() -> str:
     return imageio_ffmpeg.get_ffmpeg_exe()
 
 
-def encode_frames(frames_dir: Path, first: int, count: int, fps: int, out: Path,
-                  pattern: str = "frame_%06d.png") -> Path:
-    """Encode ``count`` PNG frames from number ``first`` into the MP4 ``out`` (written under a
-    temporary name beside it and renamed into place)."""
+@contextmanager
+def _mp4_beside(out: Path) -> Iterator[str]:
+    """A temporary file name beside ``out``, renamed into place when the block ends without an
+    error (with one, no file is left)."""
     handle, temporary = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".mp4", dir=out.parent)
     os.close(handle)
-    cmd = [find_ffmpeg(), "-v", "error", "-y", "-framerate", str(fps), "-start_number",
-           str(first), "-i", str(frames_dir / pattern), "-frames:v", str(count), *_x264(fps),
-           temporary]
     try:
-        done = subprocess.run(cmd, capture_output=True, text=True)
-        if done.returncode != 0:
-            last = (done.stderr.strip().splitlines() or ["no message"])[-1]
-            raise VideoError(f"{out}: ffmpeg could not encode the frames: {last}")
+        yield temporary
         os.replace(temporary, out)
     finally:
         if os.path.exists(temporary):
             os.unlink(temporary)
+
+
+def encode_frames(frames_dir: Path, first: int, count: int, fps: int, out: Path,
+                  pattern: str = "frame_%06d.png") -> Path:
+    """Encode ``count`` PNG frames from number ``first`` into the MP4 ``out`` (written under a
+    temporary name beside it and renamed into place)."""
+    with _mp4_beside(out) as temporary:
+        cmd = [find_ffmpeg(), "-v", "error", "-y", "-framerate", str(fps), "-start_number",
+               str(first), "-i", str(frames_dir / pattern), "-frames:v", str(count),
+               *_x264(fps), temporary]
+        done = subprocess.run(cmd, capture_output=True, text=True)
+        if done.returncode != 0:
+            last = (done.stderr.strip().splitlines() or ["no message"])[-1]
+            raise VideoError(f"{out}: ffmpeg could not encode the frames: {last}")
     return out
 
 
@@ -103,24 +111,21 @@ def encode_stream(out: Path, width: int, height: int, fps: int) -> Iterator[Fram
     """An MP4 encoded from frames written to the stream, in the settings of ``encode_frames``,
     under a temporary name beside ``out`` and renamed into place when the block ends without
     an error (with one, no file is left)."""
-    handle, temporary = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".mp4", dir=out.parent)
-    os.close(handle)
-    cmd = [find_ffmpeg(), "-v", "error", "-y", "-f", "rawvideo", "-pix_fmt", "rgb24", "-s",
-           f"{width}x{height}", "-framerate", str(fps), "-i", "-", *_x264(fps), temporary]
-    process = subprocess.Popen(cmd, stdin=subprocess.PIPE, stderr=subprocess.PIPE)
-    stream = FrameStream(process, (width, height))
-    try:
-        yield stream
-        process.stdin.close()
-        if process.wait() != 0:
-            raise VideoError(f"{out}: ffmpeg could not encode the frames: {stream._last_error()}")
-        os.replace(temporary, out)
-    finally:
-        if process.poll() is None:
-            process.kill()
-            process.wait()
-        if os.path.exists(temporary):
-            os.unlink(temporary)
+    with _mp4_beside(out) as temporary:
+        cmd = [find_ffmpeg(), "-v", "error", "-y", "-f", "rawvideo", "-pix_fmt", "rgb24", "-s",
+               f"{width}x{height}", "-framerate", str(fps), "-i", "-", *_x264(fps), temporary]
+        process = subprocess.Popen(cmd, stdin=subprocess.PIPE, stderr=subprocess.PIPE)
+        stream = FrameStream(process, (width, height))
+        try:
+            yield stream
+            process.stdin.close()
+            if process.wait() != 0:
+                raise VideoError(f"{out}: ffmpeg could not encode the frames:"
+                                 f" {stream._last_error()}")
+        finally:
+            if process.poll() is None:
+                process.kill()
+                process.wait()
 
 
 def _x264(fps: int) -> list[str]:

@@ -24,7 +24,7 @@ from qnav_core.arguments import make_parser
 from qnav_core.errors import QnavError
 from qnav_core.executor import Crashed, make_executor
 from qnav_core.maps import MapFile
-from qnav_core.outputs import OutputFolder, write_atomic
+from qnav_core.outputs import OutputFolder, write_text_atomic
 from qnav_core.render_tasks import render_mission_task
 
 PROG = "render_batch.py"
@@ -82,7 +82,7 @@ def keep(job: dict, result: dict, force: bool) -> None:
         folder.finish()
     finally:
         folder.close()
-    write_atomic(log_file(job), lambda handle: handle.write(result["log"].encode()))
+    write_text_atomic(log_file(job), result["log"])
 
 
 def _jobs(args: argparse.Namespace, extra: list[str], out: Path) -> list[dict]:

@@ -37,11 +37,3 @@ def local_cluster(workers: int = 2, cwd: Path | None = None) -> Iterator[LocalCl
     # The workers' environment without what bpy set in this process (see tools.subprocess_env).
     with start(workers, env=subprocess_env(), cwd=cwd) as address:
         yield LocalCluster(address)
-
-
-def free_port() -> int:
-    import socket
-
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        return probe.getsockname()[1]

@@ -31,3 +31,15 @@ def subprocess_env(**extra: str) -> dict[str, str]:
     C-level environment, bpy's settings included."""
     env = {k: v for k, v in os.environ.items() if k not in BPY_VARIABLES}
     return {**env, **extra}
+
+
+def decode_video(mp4, size: tuple[int, int]):
+    """Every frame of a video as an (n, h, w, 3) uint8 array, decoded by ffmpeg; ``size`` is
+    the (width, height) it must have (a frame of another size fails the reshape)."""
+    import subprocess
+
+    import numpy as np
+
+    raw = subprocess.run([needs_tool("ffmpeg"), "-v", "error", "-i", str(mp4), "-f", "rawvideo",
+                          "-pix_fmt", "rgb24", "-"], capture_output=True, check=True).stdout
+    return np.frombuffer(raw, np.uint8).reshape(-1, size[1], size[0], 3)

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from dask_cluster import local_cluster
-from tools import needs_tool, subprocess_env
+from tools import decode_video, subprocess_env
 
 from qnav_core.video import chunk_ranges, encode_frames
 
@@ -33,9 +33,7 @@ def render(*args: str) -> subprocess.CompletedProcess:
 
 
 def frames(mp4: Path, size: tuple[int, int] = SIZE) -> np.ndarray:
-    raw = subprocess.run([needs_tool("ffmpeg"), "-v", "error", "-i", str(mp4), "-f", "rawvideo",
-                          "-pix_fmt", "rgb24", "-"], capture_output=True, check=True).stdout
-    return np.frombuffer(raw, np.uint8).reshape(-1, size[1], size[0], 3)
+    return decode_video(mp4, size)
 
 
 def hashes(mp4: Path) -> list[str]:

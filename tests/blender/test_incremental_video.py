@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from tools import needs_tool, subprocess_env
+from tools import decode_video, subprocess_env
 
 bpy = pytest.importorskip("bpy")
 structural_similarity = pytest.importorskip("skimage.metrics").structural_similarity
@@ -85,9 +85,7 @@ def test_a_window_rendered_alone_has_the_whole_frames_pixels(scene, tmp_path, ca
 
 
 def decode(mp4: Path) -> np.ndarray:
-    raw = subprocess.run([needs_tool("ffmpeg"), "-v", "error", "-i", str(mp4), "-f", "rawvideo",
-                          "-pix_fmt", "rgb24", "-"], capture_output=True, check=True).stdout
-    return np.frombuffer(raw, np.uint8).reshape(-1, SIZE[1], SIZE[0], 3)
+    return decode_video(mp4, SIZE)
 
 
 def render(*args: str) -> subprocess.CompletedProcess:

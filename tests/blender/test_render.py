@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from tools import needs_tool, subprocess_env
+from tools import decode_video, needs_tool, subprocess_env
 
 bpy = pytest.importorskip("bpy")
 
@@ -51,9 +51,7 @@ def probe(mp4: Path) -> dict:
 def decode(mp4: Path) -> np.ndarray:
     """Every frame as an (n, h, w, 3) uint8 array, decoded by ffmpeg."""
     info = probe(mp4)
-    raw = subprocess.run([needs_tool("ffmpeg"), "-v", "error", "-i", str(mp4), "-f", "rawvideo",
-                          "-pix_fmt", "rgb24", "-"], capture_output=True, check=True).stdout
-    return np.frombuffer(raw, np.uint8).reshape(-1, info["height"], info["width"], 3)
+    return decode_video(mp4, (info["width"], info["height"]))
 
 
 def png_pixels(path: Path) -> np.ndarray:

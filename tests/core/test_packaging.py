@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import subprocess
 import sys
 import tomllib
@@ -18,7 +17,9 @@ from packaging.specifiers import SpecifierSet
 from tools import subprocess_env
 
 ROOT = Path(__file__).resolve().parents[2]
-CORE_FILES = ("pyproject.toml", "setup.py", "README.md", "LICENSE", "qnav_core", "maps")
+sys.path.insert(0, str(ROOT / "scripts"))
+
+import build_extension  # noqa: E402 - the extension's build copies the core the same way
 
 
 @pytest.fixture(scope="module")
@@ -26,13 +27,7 @@ def wheel(tmp_path_factory) -> Path:
     """A wheel built from a clean copy of the sources (no build/ folder of the checkout's)."""
     base = tmp_path_factory.mktemp("wheel")
     source = base / "src"
-    source.mkdir()
-    for name in CORE_FILES:
-        path = ROOT / name
-        if path.is_dir():
-            shutil.copytree(path, source / name, ignore=shutil.ignore_patterns("__pycache__"))
-        else:
-            shutil.copy2(path, source / name)
+    build_extension.copy(build_extension.CORE_FILES, source)
     done = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w",
                            str(base / "dist"), str(source)], capture_output=True, text=True,
                           timeout=600)
