@@ -38,6 +38,12 @@ CHASE_UP_M = 1.2
 both scaled with the map's drawing scale when that is above 1."""
 FRAMING_PAD = 1.06
 """Cameras frame the map's boundary grown by this factor about its centre."""
+TREE_SIMPLIFY = 1e-6
+TRAJECTORY_SIMPLIFY = 0.02
+"""How far a drawn line may leave the points it stands for, in units of its tube's radius:
+the tree's chains lose only their collinear points (the connect strategy's equal steps), the
+trajectory its points closer than 2 % of its tube's radius to a straighter line (invisible at
+any zoom that shows the tube, yet a tenth of the triangles for the viewport to draw)."""
 
 
 def drawing_scale(boundary: ArrayLike) -> float:
@@ -73,6 +79,32 @@ def tree_chains(parents: ArrayLike) -> list[np.ndarray]:
         if len(chain) >= 2:
             chains.append(np.array(chain[::-1]))
     return chains
+
+
+def simplify_polyline(points: ArrayLike, tolerance: float) -> np.ndarray:
+    """Indices of the points to keep (the ends always) so that every dropped point lies within
+    ``tolerance`` (m) of the kept polyline's segment between its neighbours: Ramer-Douglas-
+    Peucker, one vectorized distance per split."""
+    p = np.asarray(points, dtype=float)
+    if len(p) <= 2:
+        return np.arange(len(p))
+    keep = np.zeros(len(p), dtype=bool)
+    keep[[0, -1]] = True
+    stack = [(0, len(p) - 1)]
+    while stack:
+        i, j = stack.pop()
+        if j - i < 2:
+            continue
+        inner = p[i + 1 : j] - p[i]
+        seg = p[j] - p[i]
+        length2 = float(seg @ seg)
+        along = np.clip(inner @ seg / length2, 0.0, 1.0) if length2 > 0 else np.zeros(len(inner))
+        dist = np.linalg.norm(inner - along[:, None] * seg, axis=1)
+        k = int(np.argmax(dist))
+        if dist[k] > tolerance:
+            keep[i + 1 + k] = True
+            stack += [(i, i + 1 + k), (i + 1 + k, j)]
+    return np.flatnonzero(keep)
 
 
 def waypoint_corners(waypoints: np.ndarray) -> np.ndarray:

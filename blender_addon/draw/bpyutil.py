@@ -96,6 +96,24 @@ def box_mesh(name: str) -> bpy.types.Mesh:
     return mesh
 
 
+UNIT_CUBE_CORNERS = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], float)
+UNIT_CUBE_QUADS = np.array([[0, 1, 3, 2], [4, 6, 7, 5], [0, 4, 5, 1], [2, 3, 7, 6], [0, 2, 6, 4],
+                            [1, 5, 7, 3]])
+"""A box's 8 corners (x, y, z in {0, 1}, min to max) and its 6 faces, wound outwards."""
+
+
+def boxes_mesh(name: str, boxes: np.ndarray) -> bpy.types.Mesh:
+    """One mesh of many boxes (xmin, ymin, zmin, xmax, ymax, zmax) in world coordinates, made
+    in bulk: drawn as one object where nothing is picked one by one (the inflated shells)."""
+    boxes = np.asarray(boxes, dtype=float).reshape(-1, 6)
+    lo, size = boxes[:, None, :3], boxes[:, None, 3:] - boxes[:, None, :3]
+    verts = (lo + UNIT_CUBE_CORNERS[None] * size).reshape(-1, 3)
+    faces = (UNIT_CUBE_QUADS[None] + 8 * np.arange(len(boxes))[:, None, None]).reshape(-1, 4)
+    mesh = tag(bpy.data.meshes.new(name))
+    mesh.from_pydata(verts.tolist(), [], faces.tolist())
+    return mesh
+
+
 def sphere_mesh(name: str, radius: float) -> bpy.types.Mesh:
     """A coarse UV sphere of ``radius`` (m) about the origin (12 x 8 segments: markers and
     waypoints are small on screen)."""
@@ -122,7 +140,8 @@ def poly_curve(name: str, part: bpy.types.Collection, runs: list[np.ndarray], be
     for k, points in enumerate(runs):
         spline = curve.splines.new("POLY")
         spline.points.add(len(points) - 1)
-        xyzw = np.c_[points, np.ones(len(points))].astype(np.float32)
+        xyzw = np.ones((len(points), 4), dtype=np.float32)
+        xyzw[:, :3] = points
         spline.points.foreach_set("co", xyzw.ravel())
         if indices is not None:
             spline.material_index = indices[k]

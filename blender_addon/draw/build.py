@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import bpy
+import numpy as np
 
 from qnav_core.drawing import FPS, Arrays
 
@@ -22,8 +23,8 @@ def build_scene(scene: bpy.types.Scene, data: Arrays, *, tree: bool = True, infl
     clear(scene)
     built = build_map(scene, data, inflated=inflated)
     if tree and "tree_nodes" in data:
-        splines = build_tree(scene, data).data.splines
-        built["tree_edges"] = sum(len(spline.points) - 1 for spline in splines)
+        build_tree(scene, data)
+        built["tree_edges"] = int((np.asarray(data["tree_parents"]) >= 0).sum())
     waypoints = data.get("waypoints")
     if waypoints is not None and len(waypoints) >= 2:
         built.update(build_path(scene, data))

@@ -1,5 +1,7 @@
 """The map: its boundary (a wireframe), a ground plane, one cube per block in the block's
-colour, and the blocks' inflated shells (the planner's margin, translucent orange)."""
+colour (each its own object, so that it can be picked and edited), and the blocks' inflated
+shells (the planner's margin, translucent orange): one mesh, since they follow from the blocks
+and the margin and are never picked."""
 
 from __future__ import annotations
 
@@ -8,7 +10,7 @@ import numpy as np
 
 from qnav_core.drawing import Arrays, drawing_scale
 
-from .bpyutil import box_mesh, collection, link, material
+from .bpyutil import box_mesh, boxes_mesh, collection, link, material
 
 GROUND_RGBA = (0.82, 0.82, 0.8, 1.0)
 INFLATED_RGBA = (0.95, 0.55, 0.15, 0.25)
@@ -40,7 +42,8 @@ def _boxes(part: bpy.types.Collection, name: str, boxes: np.ndarray,
 
 def build_map(scene: bpy.types.Scene, data: Arrays, inflated: bool = True) -> dict[str, int]:
     """Boundary wireframe, a ground plane (renders only), one cube per block in its colour,
-    inflated shells (translucent orange); returns the counts of blocks and shells."""
+    inflated shells (translucent orange, one object); returns the counts of blocks and
+    shells."""
     part = collection(scene, "map")
     b = np.asarray(data["boundary"], dtype=float)
     bound = bpy.data.objects.new("qnav boundary", box_mesh("qnav boundary"))
@@ -64,10 +67,13 @@ def build_map(scene: bpy.types.Scene, data: Arrays, inflated: bool = True) -> di
     colors = np.asarray(colors).reshape(-1, 3)
     rgba = np.c_[colors / 255.0, np.ones(len(colors))]
     cubes = _boxes(part, "block", blocks, rgba)
-    shells = []
+    shells = 0
     if inflated and len(blocks):
         margin = float(data["margin"])
-        grown = np.c_[blocks[:, :3] - margin, blocks[:, 3:] + margin]
-        shells = _boxes(collection(scene, "inflated"), "inflated", grown,
-                        np.tile(INFLATED_RGBA, (len(grown), 1)))
-    return {"blocks": len(cubes), "inflated": len(shells)}
+        mesh = boxes_mesh("qnav inflated", np.c_[blocks[:, :3] - margin, blocks[:, 3:] + margin])
+        mesh.materials.append(material("inflated", INFLATED_RGBA))
+        shell = link(bpy.data.objects.new("qnav inflated", mesh), collection(scene, "inflated"))
+        shell.color = INFLATED_RGBA
+        shell.hide_select = True  # clicks go through to the block inside
+        shells = len(blocks)
+    return {"blocks": len(cubes), "inflated": shells}

@@ -6,7 +6,15 @@ from __future__ import annotations
 import bpy
 import numpy as np
 
-from qnav_core.drawing import SPEED_BINS, Arrays, drawing_scale, speed_runs, waypoint_corners
+from qnav_core.drawing import (
+    SPEED_BINS,
+    TRAJECTORY_SIMPLIFY,
+    Arrays,
+    drawing_scale,
+    simplify_polyline,
+    speed_runs,
+    waypoint_corners,
+)
 
 from .bpyutil import collection, link, material, poly_curve, sphere_mesh
 
@@ -39,9 +47,12 @@ def build_path(scene: bpy.types.Scene, data: Arrays) -> dict[str, int]:
 
 def build_trajectory(scene: bpy.types.Scene, data: Arrays) -> bpy.types.Object:
     """The desired trajectory as a smooth curve coloured by speed (a spline per speed bin run,
-    each with its bin's material)."""
+    each with its bin's material), without the samples that lie on a straighter line to within
+    ``TRAJECTORY_SIMPLIFY`` of the tube's radius."""
     runs, bins = speed_runs(np.asarray(data["pos_des"], dtype=float),
                             np.asarray(data["vel_des"], dtype=float))
+    radius = 0.035 * drawing_scale(data["boundary"])
+    runs = [run[simplify_polyline(run, TRAJECTORY_SIMPLIFY * radius)] for run in runs]
     materials = [material(f"speed {k}", speed_rgba(k)) for k in range(SPEED_BINS)]
-    return poly_curve("qnav trajectory", collection(scene, "trajectory"), runs,
-                      0.035 * drawing_scale(data["boundary"]), materials, bins)
+    return poly_curve("qnav trajectory", collection(scene, "trajectory"), runs, radius, materials,
+                      bins)

@@ -49,17 +49,32 @@ def test_plan_and_fly_builds_the_mission(registered):
     report = built["report"]
     blocks = [o for o in bpy.data.objects if o.name.startswith("qnav block ")]
     assert len(blocks) == 4  # one cube per block of the window map
+    # The shells: one object whose boxes are the map's blocks grown by the judged margin.
+    from qnav_core.maps import read_map
+
+    m = read_map(settings.map_path)
+    shells = bpy.data.objects["qnav inflated"].data
+    corners = np.array([v.co[:] for v in shells.vertices]).reshape(-1, 8, 3)
+    grown = np.c_[m.blocks[:, :3] - report.margin_m, m.blocks[:, 3:] + report.margin_m]
+    assert np.allclose(np.c_[corners.min(1), corners.max(1)], grown, atol=1e-5)
+    assert len(shells.polygons) == 6 * len(m.blocks)
     tree = bpy.data.objects["qnav tree"]
     plan = built["mission"].plan
-    # A curve (loose mesh edges would not render): one segment per edge of the planner's tree.
-    segments = sum(len(spline.points) - 1 for spline in tree.data.splines)
-    assert segments == int((plan.tree_parents >= 0).sum()) > 100
-    drawn = np.concatenate([[tuple(p.co)[:3] for p in spline.points] for spline in tree.data.splines])
+    # A curve (loose mesh edges would not render): every drawn point is a node, and every edge
+    # of the planner's tree lies on a drawn segment (collinear nodes of a chain are not drawn).
+    assert built["tree_edges"] == int((plan.tree_parents >= 0).sum()) > 100
+    splines = [np.array([tuple(p.co)[:3] for p in spline.points]) for spline in tree.data.splines]
+    drawn = np.concatenate(splines)
     child = np.flatnonzero(plan.tree_parents >= 0)
-    in_edges = np.unique(np.r_[child, plan.tree_parents[child]])
-    expected = plan.tree_nodes[in_edges]
-    assert cKDTree(expected).query(drawn)[0].max() < 1e-5  # every drawn point is a node
-    assert cKDTree(drawn).query(expected)[0].max() < 1e-5  # every node is drawn
+    assert cKDTree(plan.tree_nodes).query(drawn)[0].max() < 1e-5
+    a = np.concatenate([s[:-1] for s in splines])
+    d = np.concatenate([s[1:] for s in splines]) - a
+    ends = np.concatenate([plan.tree_nodes[child], plan.tree_nodes[plan.tree_parents[child]],
+                           (plan.tree_nodes[child] + plan.tree_nodes[plan.tree_parents[child]]) / 2])
+    for chunk in np.array_split(ends, max(1, len(ends) // 200)):  # brute force, in chunks
+        t = np.clip(np.einsum("psk,sk->ps", chunk[:, None] - a[None], d) / (d * d).sum(1), 0, 1)
+        gap = np.linalg.norm(chunk[:, None] - (a[None] + t[..., None] * d[None]), axis=2).min(1)
+        assert gap.max() < 1e-5  # each edge's ends and midpoint are on the drawn tree
     # The drone's animation matches the flown states at sampled frames.
     drone = bpy.data.objects["qnav drone"]
     fps = scene.render.fps

@@ -195,3 +195,33 @@ def test_framing_corners_pad_the_boundary_about_its_centre():
 def test_waypoint_corners_drop_points_on_straight_legs():
     waypoints = np.array([[0, 0, 1], [1, 0, 1], [2, 0, 1], [2, 1, 1], [2, 3, 1.0]])
     assert drawing.waypoint_corners(waypoints).tolist() == [[0, 0, 1], [2, 0, 1], [2, 3, 1]]
+
+
+def _distance_to_polyline(points: np.ndarray, line: np.ndarray) -> np.ndarray:
+    """Brute force: each point's distance to the nearest segment of ``line``."""
+    a, b = line[:-1][None], line[1:][None]
+    d = b - a
+    t = np.clip(((points[:, None] - a) * d).sum(-1) / np.maximum((d * d).sum(-1), 1e-300), 0, 1)
+    return np.linalg.norm(points[:, None] - (a + t[..., None] * d), axis=-1).min(axis=1)
+
+
+@pytest.mark.parametrize("seed", range(4))
+@pytest.mark.parametrize("tolerance", [1e-3, 0.05])
+def test_simplified_polyline_stays_within_its_tolerance(seed, tolerance):
+    rng = np.random.default_rng(seed)
+    t = np.linspace(0, 4 * np.pi, 700)
+    points = np.c_[np.cos(t), np.sin(2 * t), 0.1 * t] + rng.normal(0, 2e-4, (len(t), 3))
+    kept = drawing.simplify_polyline(points, tolerance)
+    assert kept[0] == 0 and kept[-1] == len(points) - 1 and np.all(np.diff(kept) > 0)
+    assert _distance_to_polyline(points, points[kept]).max() <= tolerance + 1e-12
+    assert len(kept) < len(points) / 2  # it does drop points
+
+
+def test_simplified_polyline_of_steps_keeps_only_the_corners():
+    """Equal steps along three straight legs (the connect strategy's chains): only the two
+    corners and the ends remain."""
+    legs = [np.linspace(a, b, 11)[:-1] for a, b in (((0, 0, 0), (1, 0, 0)), ((1, 0, 0), (1, 2, 0)),
+                                                     ((1, 2, 0), (1, 2, 3)))]
+    points = np.concatenate(legs + [np.array([[1.0, 2, 3]])])
+    assert drawing.simplify_polyline(points, 1e-9).tolist() == [0, 10, 20, 30]
+    assert drawing.simplify_polyline(points[:2], 0.0).tolist() == [0, 1]
