@@ -7,7 +7,7 @@ Registration collects each module's ``CLASSES``; ``unregister`` undoes exactly w
 
 from __future__ import annotations
 
-from . import ops, panels, props
+from . import ops, panels, props, replan
 
 CLASSES = props.CLASSES + ops.CLASSES + panels.CLASSES
 
@@ -18,11 +18,13 @@ def register() -> None:
     for cls in CLASSES:
         bpy.utils.register_class(cls)
     props.register()
+    replan.register()
 
 
 def unregister() -> None:
     import bpy
 
+    replan.unregister()
     props.unregister()
     for cls in reversed(CLASSES):
         bpy.utils.unregister_class(cls)

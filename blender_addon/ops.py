@@ -1,15 +1,23 @@
 """Operators: thin shells over ``work``. Plan & Fly runs the mission in a worker thread; a timer
 hands its progress and result to the main thread (Blender's data may only change there). Without
-a window (``blender -b``, the bpy module) timers never fire, so it then runs synchronously."""
+a window (``blender -b``, the bpy module) timers never fire, so it then runs synchronously.
+
+Every operator is undoable (``UNDO``: Blender stores the scene before it, so Ctrl+Z gives back
+the scene as it was, qnav's objects and the panel's report with it). Load Map and Clear would
+throw away edits of the scene's map: they ask first (from a script: ``discard_edits=True``).
+"""
 
 from __future__ import annotations
 
 import threading
+from pathlib import Path
 
 import bpy
+from bpy_extras.io_utils import ExportHelper
 
 from . import draw as builders
-from . import work
+from . import replan, scene_map, work
+from .draw.bpyutil import link, material
 
 
 class _Cancelled(Exception):
@@ -19,7 +27,9 @@ class _Cancelled(Exception):
 class QNAV_OT_plan_fly(bpy.types.Operator):
     bl_idname = "qnav.plan_fly"
     bl_label = "Plan & Fly"
-    bl_description = "Plan, smooth and fly the mission, then draw it (Esc cancels)"
+    bl_description = ("Plan, smooth and fly the mission on the map as the scene shows it, then "
+                      "draw it (Esc cancels)")
+    bl_options = {"REGISTER", "UNDO"}
 
     _timer = None
     _thread = None
@@ -79,34 +89,149 @@ class QNAV_OT_plan_fly(bpy.types.Operator):
         except work.AddonError as err:
             context.scene.qnav.status = str(err)
             self.report({"ERROR"}, str(err))
-            return {"CANCELLED"}
+            return {"FINISHED"} if state["mission"] is not None else {"CANCELLED"}
         context.scene.qnav.status = built["report"].message
         self.report({"INFO"}, built["report"].message)
         return {"FINISHED"}
 
 
-class QNAV_OT_load_map(bpy.types.Operator):
+class _GuardsEdits:
+    """Load Map and Clear replace the scene's map: with unsaved edits they ask before."""
+
+    discard_edits: bpy.props.BoolProperty(  # type: ignore[valid-type]
+        name="Discard edits", default=False, options={"SKIP_SAVE"},
+        description="Go on although the scene's map has edits not saved to its file")
+
+    def invoke(self, context, event) -> set[str]:
+        self.edits = work.unsaved_edits(context.scene.qnav)
+        if self.edits:
+            self.discard_edits = True
+            return context.window_manager.invoke_confirm(self, event)
+        return self.execute(context)
+
+    def refused(self, context) -> bool:
+        edits = work.unsaved_edits(context.scene.qnav)
+        if edits and not self.discard_edits:
+            self.report({"ERROR"}, f"the scene's map has edits not in its file ({edits}): "
+                        "Save Map first, or confirm to discard them")
+            return True
+        return False
+
+
+class QNAV_OT_load_map(_GuardsEdits, bpy.types.Operator):
     bl_idname = "qnav.load_map"
     bl_label = "Load Map"
-    bl_description = "Draw the map only"
+    bl_description = "Draw the map file only (replaces the scene's map)"
+    bl_options = {"REGISTER", "UNDO"}
 
     def execute(self, context) -> set[str]:
+        if self.refused(context):
+            return {"CANCELLED"}
         try:
             work.load_map(context.scene, context.scene.qnav)
         except work.AddonError as err:
             self.report({"ERROR"}, str(err))
             return {"CANCELLED"}
+        replan.watch_from_now(context.scene)
         return {"FINISHED"}
 
 
-class QNAV_OT_clear(bpy.types.Operator):
+class QNAV_OT_clear(_GuardsEdits, bpy.types.Operator):
     bl_idname = "qnav.clear"
     bl_label = "Clear"
     bl_description = "Remove everything qnav drew (and nothing else)"
+    bl_options = {"REGISTER", "UNDO"}
 
     def execute(self, context) -> set[str]:
+        if self.refused(context):
+            return {"CANCELLED"}
         builders.clear(context.scene)
         return {"FINISHED"}
 
 
-CLASSES = (QNAV_OT_plan_fly, QNAV_OT_load_map, QNAV_OT_clear)
+class QNAV_OT_add_block(bpy.types.Operator):
+    bl_idname = "qnav.add_block"
+    bl_label = "Add Block"
+    bl_description = "Add a 1 m block to the scene's map at the 3D cursor"
+    bl_options = {"REGISTER", "UNDO"}
+
+    size: bpy.props.FloatVectorProperty(  # type: ignore[valid-type]
+        name="Size", size=3, default=(1.0, 1.0, 1.0), min=0.001, subtype="XYZ")
+
+    def execute(self, context) -> set[str]:
+        if not scene_map.has_scene_map():
+            self.report({"ERROR"}, "no map in the scene: Load Map first")
+            return {"CANCELLED"}
+        part = builders.collection(context.scene, "map")
+        rgba = scene_map.default_color()
+        mesh = next((o.data for o in scene_map.block_objects()
+                     if o.material_slots and o.material_slots[0].material
+                     and o.material_slots[0].material.get(builders.TAG)
+                     and tuple(o.material_slots[0].material.diffuse_color) == rgba), None)
+        if mesh is None:
+            from .draw.bpyutil import box_mesh
+
+            mesh = box_mesh("qnav block cube new")
+            mesh.materials.append(material("block new", rgba))
+        obj = link(bpy.data.objects.new("qnav block new", mesh), part)
+        obj.location = context.scene.cursor.location
+        obj.scale = self.size
+        obj.color = rgba
+        obj["qnav_role"] = "block"
+        for other in context.selected_objects:
+            other.select_set(False)
+        obj.select_set(True)
+        context.view_layer.objects.active = obj
+        return {"FINISHED"}
+
+
+class QNAV_OT_save_map(bpy.types.Operator, ExportHelper):
+    bl_idname = "qnav.save_map"
+    bl_label = "Save Map"
+    bl_description = ("Write the scene's map (blocks, boundary, start, goal, margin) to a file: "
+                      "course text, or JSON for a .json name")
+    bl_options = {"REGISTER", "UNDO"}
+
+    filename_ext = ".txt"
+    filter_glob: bpy.props.StringProperty(default="*.txt;*.json", options={"HIDDEN"})  # type: ignore[valid-type]
+
+    def invoke(self, context, event) -> set[str]:
+        self.filepath = work.bpy_path(context.scene.qnav.map_path)
+        context.window_manager.fileselect_add(self)
+        return {"RUNNING_MODAL"}
+
+    def check(self, context) -> bool:
+        return False  # keep the user's extension (.txt or .json) as typed
+
+    def execute(self, context) -> set[str]:
+        settings = context.scene.qnav
+        try:
+            written, backup = scene_map.save_map(settings, self.filepath)
+        except scene_map.SceneMapError as err:
+            self.report({"ERROR"}, str(err))
+            return {"CANCELLED"}
+        kept = f" (the file before is {backup.name})" if backup else ""
+        self.report({"INFO"}, f"saved {Path(written).name}{kept}")
+        return {"FINISHED"}
+
+
+class QNAV_OT_jump_to_collision(bpy.types.Operator):
+    bl_idname = "qnav.jump_to_collision"
+    bl_label = "Jump to Collision"
+    bl_description = "Put the timeline on the frame of the last mission's first collision"
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context) -> bool:
+        return context.scene.qnav.last_collision_time >= 0
+
+    def execute(self, context) -> set[str]:
+        scene = context.scene
+        frame = scene.frame_start + round(scene.qnav.last_collision_time * scene.render.fps
+                                          / scene.render.fps_base)
+        scene.frame_set(min(frame, scene.frame_end))
+        return {"FINISHED"}
+
+
+CLASSES = (QNAV_OT_plan_fly, QNAV_OT_load_map, QNAV_OT_clear, QNAV_OT_add_block,
+           QNAV_OT_save_map, QNAV_OT_jump_to_collision)

@@ -35,11 +35,33 @@ class VIEW3D_PT_qnav(bpy.types.Panel):
         row.prop(s, "draw_tree")
         row.prop(s, "draw_inflated")
         layout.operator("qnav.plan_fly", icon="PLAY")
+        layout.prop(s, "replan_on_change")
         row = layout.row(align=True)
         row.operator("qnav.load_map")
+        row.operator("qnav.save_map")
+        row = layout.row(align=True)
+        row.operator("qnav.add_block", icon="CUBE")
         row.operator("qnav.clear")
         if s.status:
             layout.label(text=s.status)
+        if s.last_status:
+            self.draw_report(layout.box(), s)
+
+    @staticmethod
+    def draw_report(box, s) -> None:
+        """The last mission's report: its verdict and the numbers a user checks first."""
+        box.label(text=f"Last mission: {s.last_status}",
+                  icon="CHECKMARK" if s.last_status == "success" else "ERROR")
+        for label, value, unit in (("Path length", s.last_path_length, "m"),
+                                   ("Flight time", s.last_flight_time, "s"),
+                                   ("Tracking RMS", s.last_tracking_rms * 100, "cm"),
+                                   ("Min clearance", s.last_min_clearance, "m")):
+            shown = f"{value:.2f} {unit}" if value == value and value >= -1e9 and (
+                label == "Min clearance" or value >= 0) else "-"
+            box.label(text=f"{label}: {shown}")
+        if s.last_collision_time >= 0:
+            box.operator("qnav.jump_to_collision", icon="TIME",
+                         text=f"Jump to first collision ({s.last_collision_time:.2f} s)")
 
 
 CLASSES = (VIEW3D_PT_qnav,)

@@ -74,6 +74,13 @@ def _float32(value: float) -> float:
     return float(f"{value:.7g}")
 
 
+def _watch_from_now(settings, _context) -> None:
+    """Ticking Re-plan on change: the scene as it is now is the one already planned."""
+    from . import replan
+
+    replan.watch_from_now(settings.id_data)
+
+
 def _annotations() -> dict[str, Any]:
     props: dict[str, Any] = {
         "map_path": bpy.props.StringProperty(name="Map", subtype="FILE_PATH",
@@ -94,6 +101,20 @@ def _annotations() -> dict[str, Any]:
         draw_tree=bpy.props.BoolProperty(name="Tree", default=True),
         draw_inflated=bpy.props.BoolProperty(name="Inflated", default=True),
         status=bpy.props.StringProperty(name="Status", default=""),
+        replan_on_change=bpy.props.BoolProperty(
+            name="Re-plan on change", default=False, update=_watch_from_now,
+            description="Shortly after a block, the boundary or a marker stops moving, plan and "
+                        "fly again (in the background; a newer change cancels the run)"),
+        last_status=bpy.props.StringProperty(name="Last status", default=""),
+        last_message=bpy.props.StringProperty(name="Last report", default=""),
+        last_path_length=bpy.props.FloatProperty(name="Path length (m)", default=-1.0),
+        last_flight_time=bpy.props.FloatProperty(name="Flight time (s)", default=-1.0),
+        last_tracking_rms=bpy.props.FloatProperty(name="Tracking RMS (m)", default=-1.0),
+        last_min_clearance=bpy.props.FloatProperty(name="Min clearance (m)",
+                                                   default=float("nan")),
+        last_collision_time=bpy.props.FloatProperty(
+            name="First collision (s)", default=-1.0,
+            description="Seconds of flight to the first collision (-1: none)"),
     )
     return props
 

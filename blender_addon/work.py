@@ -13,6 +13,7 @@ from qnav_core.results import Status
 from qnav_core.vehicles import load_vehicle
 
 from . import draw as builders
+from . import scene_map
 from .props import options_from_settings
 
 
@@ -36,7 +37,7 @@ def map_arrays(path: str, options: MissionOptions) -> dict:
     except QnavError as err:
         raise AddonError(str(err)) from None
     return {"boundary": m.boundary, "blocks": m.blocks, "colors": m.colors,
-            "margin": np.array(margin), "start": m.start, "goal": m.goal}
+            "margin": np.array(margin), "start": m.start, "goal": m.goal, "map": m}
 
 
 def mission_points(settings, data: dict) -> tuple:
@@ -54,38 +55,104 @@ def mission_points(settings, data: dict) -> tuple:
 
 def load_map(scene, settings) -> dict:
     """Just the map and its start and goal spheres; raises AddonError on a bad map."""
-    data = map_arrays(bpy_path(settings.map_path), mission_options(settings))
+    path = bpy_path(settings.map_path)
+    data = map_arrays(path, mission_options(settings))
     start, goal = mission_points(settings, data)
     builders.clear(scene)
     built = builders.build_map(scene, data, inflated=settings.draw_inflated)
     builders.build_cameras(scene, data)
     builders.build_markers(scene, start, goal)
+    m = data["map"]
+    scene_map.remember_mission(m.start, m.goal, m.margin, path)
     return built
+
+
+def unsaved_edits(settings) -> str:
+    """How the scene's map differs from its file ("" if it does not or there is none)."""
+    if not scene_map.has_scene_map():
+        return ""
+    try:
+        edited = scene_map.scene_map(settings)
+    except scene_map.SceneMapError as err:
+        return str(err)
+    return scene_map.differences(edited, bpy_path(settings.map_path))
+
+
+def edits_scene(settings) -> bool:
+    """Whether Plan & Fly plans the scene's map (drawn from this file) rather than the file."""
+    import bpy
+
+    boundary = bpy.data.objects.get(scene_map.BOUNDARY)
+    return boundary is not None and boundary.get("qnav_source") == bpy_path(settings.map_path)
 
 
 def prepare(settings) -> tuple:
-    """Read everything the mission needs from Blender (main thread only): (path, options,
-    start, goal). Raises AddonError on a bad map, before anything changes."""
+    """Read everything the mission needs from Blender (main thread only): (map, options,
+    start, goal, note). The map is the scene's as edited once it is drawn from this file (the
+    note then says how it differs from the file), else the file. Raises AddonError on a bad
+    map or scene, before anything changes."""
     path = bpy_path(settings.map_path)
     options = mission_options(settings)
+    if edits_scene(settings):
+        try:
+            edited = scene_map.scene_map(settings)
+        except QnavError as err:
+            raise AddonError(str(err)) from None
+        changed = scene_map.differences(edited, path)
+        note = (f"planned the scene as edited ({changed} differ from {path}; Save Map keeps "
+                "them)" if changed else "")
+        start, goal = (None, None) if settings.use_map_mission else mission_points(settings, {})
+        return edited, options, start, goal, note
     data = map_arrays(path, options)
     start, goal = mission_points(settings, data)
-    return path, options, start, goal
+    return path, options, start, goal, ""
 
 
-def fly(path: str, options: MissionOptions, start, goal, progress=None) -> Mission:
+def fly(source, options: MissionOptions, start, goal, note: str = "",
+        progress=None) -> Mission:
     """The mission itself: no Blender data touched, so it may run in a worker thread."""
-    return run_mission(path, options, start=start, goal=goal, progress=progress)
+    mission = run_mission(source, options, start=start, goal=goal, progress=progress)
+    if note:
+        mission.notes.append(note)
+    return mission
+
+
+DRAWN = (Status.SUCCESS, Status.COLLISION, Status.TIMEOUT)
+"""Missions that flew, so there is a flight to draw (and a collision to jump to)."""
 
 
 def draw(scene, settings, mission) -> dict:
-    """Build the mission's scene (main thread); raises AddonError if the mission failed."""
+    """Build the mission's scene (main thread) and show its report in the panel; raises
+    AddonError (after recording the report) if there is nothing to draw."""
+    record_report(settings, mission.report)
+    if mission.status not in DRAWN:
+        raise AddonError(f"{mission.status}: {mission.report.message}")
+    keep = mission.report.map == scene_map.SCENE_SOURCE  # planned on the scene's own map
+    built = builders.build_scene(scene, mission.arrays(), tree=settings.draw_tree,
+                                 inflated=settings.draw_inflated, keep_map=keep)
+    if not keep and mission.map is not None:
+        scene_map.remember_mission(mission.map.start, mission.map.goal, mission.map.margin,
+                                   bpy_path(settings.map_path))
+    built.update(report=mission.report, mission=mission)
     if mission.status != Status.SUCCESS:
         raise AddonError(f"{mission.status}: {mission.report.message}")
-    built = builders.build_scene(scene, mission.arrays(), tree=settings.draw_tree,
-                                 inflated=settings.draw_inflated)
-    built.update(report=mission.report, mission=mission)
     return built
+
+
+def record_report(settings, report) -> None:
+    """The panel's copy of the last report (scene properties, so undo and saving the .blend
+    keep it consistent with the scene)."""
+    def number(value) -> float:
+        return float(value) if value is not None else -1.0
+
+    settings.last_status = str(report.status)
+    settings.last_message = report.message
+    settings.last_path_length = number(report.path_length_m)
+    settings.last_flight_time = number(report.flight_time_s)
+    settings.last_tracking_rms = number(report.tracking_rms_m)
+    settings.last_min_clearance = report.min_clearance_m if report.min_clearance_m is not None \
+        else float("nan")
+    settings.last_collision_time = number(report.first_collision_s)
 
 
 def plan_and_fly(scene, settings, progress=None) -> dict:

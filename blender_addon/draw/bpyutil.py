@@ -45,13 +45,19 @@ def collection(scene: bpy.types.Scene, part: str | None = None) -> bpy.types.Col
     return sub
 
 
-def clear(scene: bpy.types.Scene) -> None:
-    """Remove every qnav object, collection and data-block; nothing of the user's."""
+def clear(scene: bpy.types.Scene, keep: tuple[str, ...] = ()) -> None:
+    """Remove every qnav object, collection and data-block; nothing of the user's. ``keep``
+    names parts to leave as they are (the map the user edits, its markers)."""
     root = bpy.data.collections.get(COLLECTION)
     if root is not None:
-        objects = {obj for sub in list(root.children_recursive) + [root] for obj in sub.objects}
+        kept = {f"{COLLECTION} {part}" for part in keep}
+        subs = [sub for sub in root.children_recursive if sub.name not in kept]
+        objects = {obj for sub in subs for obj in sub.objects}
+        if not kept:
+            objects |= set(root.objects)
+            subs.append(root)
         # One batch call: removing thousands of objects one by one is quadratic.
-        bpy.data.batch_remove(list(objects) + list(root.children_recursive) + [root])
+        bpy.data.batch_remove(list(objects) + subs)
     # Data first, then the materials and actions it used (they lose their users once it is gone).
     for kinds in (("meshes", "curves", "cameras", "lights", "worlds"), ("materials", "actions")):
         leftovers = [block for kind in kinds for block in getattr(bpy.data, kind)

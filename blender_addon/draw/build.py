@@ -10,18 +10,27 @@ from qnav_core.drawing import FPS, Arrays
 from .bpyutil import clear
 from .cameras import build_cameras
 from .drone import build_drone
-from .map import build_map
+from .map import build_map, build_shells
 from .markers import build_markers
 from .path import build_path, build_trajectory
 from .tree import build_tree
 
 
 def build_scene(scene: bpy.types.Scene, data: Arrays, *, tree: bool = True, inflated: bool = True,
-                drone: bool = True, fps: int = FPS, speed: float = 1.0) -> dict[str, int]:
+                drone: bool = True, fps: int = FPS, speed: float = 1.0,
+                keep_map: bool = False) -> dict[str, int]:
     """Replace qnav's scene content with the mission in ``data``; returns what it built (counts
-    of blocks, shells, tree edges and waypoint spheres)."""
-    clear(scene)
-    built = build_map(scene, data, inflated=inflated)
+    of blocks, shells, tree edges and waypoint spheres). ``keep_map``: the map's objects and the
+    markers stay as the user left them (the mission was planned on them); only what follows
+    from them is drawn again."""
+    if keep_map:
+        clear(scene, keep=("map", "markers"))
+        blocks = data["blocks"]
+        built = {"blocks": len(blocks),
+                 "inflated": build_shells(scene, blocks, float(data["margin"])) if inflated else 0}
+    else:
+        clear(scene)
+        built = build_map(scene, data, inflated=inflated)
     if tree and "tree_nodes" in data:
         build_tree(scene, data)
         built["tree_edges"] = int((np.asarray(data["tree_parents"]) >= 0).sum())
@@ -33,7 +42,7 @@ def build_scene(scene: bpy.types.Scene, data: Arrays, *, tree: bool = True, infl
     if drone and "pos" in data:
         build_drone(scene, data, fps=fps, speed=speed)
     build_cameras(scene, data)
-    if data.get("start") is not None:
+    if data.get("start") is not None and not keep_map:
         build_markers(scene, data.get("start"), data.get("goal"))
     if hasattr(scene.display, "shading"):
         scene.display.shading.color_type = "MATERIAL"

@@ -36,8 +36,21 @@ def _boxes(part: bpy.types.Collection, name: str, boxes: np.ndarray,
         obj.location = (box[:3] + box[3:]) / 2.0
         obj.scale = box[3:] - box[:3]
         obj.color = rgba
+        remember(obj, "block", box, index=i)
         objects.append(link(obj, part))
     return objects
+
+
+def remember(obj: bpy.types.Object, role: str, box, index: int | None = None,
+             rgb=None) -> None:
+    """Keep what the file said on the object (custom properties are doubles, Blender's
+    transforms 32-bit floats): saving an unmoved block writes the file's own numbers back."""
+    obj["qnav_role"] = role
+    obj["qnav_box"] = [float(v) for v in box]
+    if index is not None:
+        obj["qnav_index"] = index
+    if rgb is not None:
+        obj["qnav_rgb"] = [float(v) for v in rgb]
 
 
 def build_map(scene: bpy.types.Scene, data: Arrays, inflated: bool = True) -> dict[str, int]:
@@ -51,6 +64,9 @@ def build_map(scene: bpy.types.Scene, data: Arrays, inflated: bool = True) -> di
     bound.scale = b[3:] - b[:3]
     bound.display_type = "WIRE"
     bound.hide_render = True
+    remember(bound, "boundary", b)
+    if data.get("map_margin") is not None:
+        bound["qnav_map_margin"] = float(data["map_margin"])
     link(bound, part)
     ground_mesh = box_mesh("qnav ground")
     ground_mesh.materials.append(material("ground", GROUND_RGBA))
@@ -60,6 +76,7 @@ def build_map(scene: bpy.types.Scene, data: Arrays, inflated: bool = True) -> di
     ground.scale = (b[3] - b[0], b[4] - b[1], thickness)
     ground.hide_viewport = True  # in the viewport it would hide what sits on the floor
     ground.hide_select = True
+    ground["qnav_role"] = "ground"
     blocks = np.asarray(data["blocks"]).reshape(-1, 6)
     colors = data.get("colors")
     if colors is None:
@@ -67,13 +84,21 @@ def build_map(scene: bpy.types.Scene, data: Arrays, inflated: bool = True) -> di
     colors = np.asarray(colors).reshape(-1, 3)
     rgba = np.c_[colors / 255.0, np.ones(len(colors))]
     cubes = _boxes(part, "block", blocks, rgba)
-    shells = 0
-    if inflated and len(blocks):
-        margin = float(data["margin"])
-        mesh = boxes_mesh("qnav inflated", np.c_[blocks[:, :3] - margin, blocks[:, 3:] + margin])
-        mesh.materials.append(material("inflated", INFLATED_RGBA))
-        shell = link(bpy.data.objects.new("qnav inflated", mesh), collection(scene, "inflated"))
-        shell.color = INFLATED_RGBA
-        shell.hide_select = True  # clicks go through to the block inside
-        shells = len(blocks)
+    for cube, rgb in zip(cubes, colors):
+        cube["qnav_rgb"] = [float(v) for v in rgb]
+    shells = build_shells(scene, blocks, float(data["margin"])) if inflated else 0
     return {"blocks": len(cubes), "inflated": shells}
+
+
+def build_shells(scene: bpy.types.Scene, blocks: np.ndarray, margin: float) -> int:
+    """The blocks grown by ``margin`` (m) as one translucent object (nothing if there are no
+    blocks); returns how many shells it holds."""
+    blocks = np.asarray(blocks, dtype=float).reshape(-1, 6)
+    if not len(blocks):
+        return 0
+    mesh = boxes_mesh("qnav inflated", np.c_[blocks[:, :3] - margin, blocks[:, 3:] + margin])
+    mesh.materials.append(material("inflated", INFLATED_RGBA))
+    shell = link(bpy.data.objects.new("qnav inflated", mesh), collection(scene, "inflated"))
+    shell.color = INFLATED_RGBA
+    shell.hide_select = True  # clicks go through to the block inside
+    return len(blocks)

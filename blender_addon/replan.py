@@ -1,0 +1,174 @@
+"""Re-plan on change: shortly after the user stops moving, scaling, adding or deleting a block
+(or the boundary, or a marker), the mission runs again in a worker thread and the drawing
+updates. A newer change cancels the run under way (its progress callback stops it at the next
+report), so only the last edit's mission is drawn.
+
+Blender calls ``on_depsgraph_update`` after every change of the scene; it compares a cheap
+signature of the map's objects with the last one and, when it changed, (re)starts a quiet-time
+timer. The timer (``tick``) starts the run once nothing has moved for ``QUIET_S`` and then polls
+it; the drawing happens on the main thread, as Blender requires, and is pushed on the undo
+stack. Without a window timers never fire: tests call ``start`` and ``finish`` themselves.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from dataclasses import dataclass, field
+
+import bpy
+import numpy as np
+
+from . import scene_map, work
+
+QUIET_S = 0.6
+"""How long nothing must move before the mission runs again (s): longer than the gaps between
+a drag's updates, short enough to feel immediate."""
+POLL_S = 0.1
+
+
+class _Superseded(Exception):
+    """A newer change started another run."""
+
+
+@dataclass
+class _Runs:
+    generation: int = 0
+    signature: bytes | None = None
+    changed_at: float | None = None
+    thread: threading.Thread | None = None
+    outcome: dict = field(default_factory=dict)
+
+
+RUNS = _Runs()
+
+
+def signature() -> bytes:
+    """The map's objects as bytes (names, transforms, colours): equal bytes, same map."""
+    objects = scene_map.block_objects()
+    for name in (scene_map.BOUNDARY, "qnav start", "qnav goal"):
+        if (obj := bpy.data.objects.get(name)) is not None:
+            objects.append(obj)
+    parts = [obj.name.encode() + np.array(obj.matrix_world, dtype=np.float32).tobytes()
+             + np.array(obj.color, dtype=np.float32).tobytes() for obj in objects]
+    return b"|".join(parts)
+
+
+def watching(scene: bpy.types.Scene) -> bool:
+    settings = getattr(scene, "qnav", None)
+    return bool(settings and settings.replan_on_change and work.edits_scene(settings))
+
+
+@bpy.app.handlers.persistent
+def on_depsgraph_update(scene: bpy.types.Scene, _depsgraph=None) -> None:
+    """Note a change of the map's objects and (re)start the quiet-time timer."""
+    if not watching(scene):
+        return
+    now = signature()
+    if now == RUNS.signature:
+        return
+    first = RUNS.signature is None
+    RUNS.signature = now
+    if first:  # the scene as it was when watching began: nothing to re-plan yet
+        return
+    RUNS.changed_at = time.monotonic()
+    if not bpy.app.timers.is_registered(tick):
+        bpy.app.timers.register(tick, first_interval=QUIET_S)
+
+
+def tick() -> float | None:
+    """The timer: start the run once things are quiet, then poll it and draw its result."""
+    scene = bpy.context.scene
+    if RUNS.changed_at is not None:
+        waited = time.monotonic() - RUNS.changed_at
+        if waited < QUIET_S:
+            return QUIET_S - waited
+        RUNS.changed_at = None
+        start(scene)
+    if RUNS.thread is not None and RUNS.thread.is_alive():
+        return POLL_S
+    finish(scene)
+    return None
+
+
+def start(scene: bpy.types.Scene) -> None:
+    """Cancel the run under way and start one on the scene's map as it is now."""
+    RUNS.generation += 1
+    generation = RUNS.generation
+    settings = scene.qnav
+    try:
+        job = work.prepare(settings)
+    except work.AddonError as err:
+        settings.status = str(err)
+        RUNS.outcome = {}
+        return
+    outcome: dict = {"generation": generation}
+    RUNS.outcome = outcome
+    settings.status = "re-planning the edited map"
+
+    def progress(fraction: float, text: str) -> None:
+        if RUNS.generation != generation:
+            raise _Superseded
+        outcome["text"] = text
+
+    def run() -> None:
+        try:
+            outcome["mission"] = work.fly(*job, progress=progress)
+        except _Superseded:
+            outcome["superseded"] = True
+        except Exception as err:  # noqa: BLE001 - reported in the panel, never a traceback
+            outcome["error"] = f"{type(err).__name__}: {err}"
+
+    RUNS.thread = threading.Thread(target=run, daemon=True)
+    RUNS.thread.start()
+
+
+def finish(scene: bpy.types.Scene, timeout: float | None = None) -> dict | None:
+    """Wait for the run (up to ``timeout`` s) and draw it if it is the latest; returns what
+    was drawn, or None."""
+    if RUNS.thread is not None:
+        RUNS.thread.join(timeout)
+        if RUNS.thread.is_alive():
+            return None
+    outcome, RUNS.outcome = RUNS.outcome, {}
+    settings = scene.qnav
+    if outcome.get("generation") != RUNS.generation or "mission" not in outcome:
+        if "error" in outcome:
+            settings.status = outcome["error"]
+        return None
+    try:
+        built = work.draw(scene, settings, outcome["mission"])
+        settings.status = built["report"].message
+    except work.AddonError as err:
+        settings.status = str(err)
+        built = None
+    RUNS.signature = signature()
+    if not bpy.app.background:
+        bpy.ops.ed.undo_push(message="qnav re-plan")
+    return built
+
+
+def watch_from_now(scene: bpy.types.Scene) -> None:
+    """The scene as it is now counts as planned (after Load Map, or ticking the option)."""
+    reset()
+    if watching(scene):
+        RUNS.signature = signature()
+
+
+def reset() -> None:
+    """Forget the watched state (the add-on disabled, a file loaded)."""
+    RUNS.generation += 1
+    RUNS.signature = RUNS.changed_at = RUNS.thread = None
+    RUNS.outcome = {}
+
+
+def register() -> None:
+    bpy.app.handlers.depsgraph_update_post.append(on_depsgraph_update)
+
+
+def unregister() -> None:
+    if on_depsgraph_update in bpy.app.handlers.depsgraph_update_post:
+        bpy.app.handlers.depsgraph_update_post.remove(on_depsgraph_update)
+    if bpy.app.timers.is_registered(tick):
+        bpy.app.timers.unregister(tick)
+    reset()

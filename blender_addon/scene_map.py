@@ -1,0 +1,219 @@
+"""The map as the scene holds it: the blocks, boundary and markers the user may have moved,
+scaled, duplicated, added or deleted, read back into a ``qnav_core.maps.Map``, compared with its
+file and saved.
+
+What counts: every mesh object in the ``qnav map`` collection is a block (cubes drawn by Load Map,
+Add Block, Shift+D duplicates, a cube added there with Shift+A), except the boundary and the
+ground. A block is its world-space bounding box; one turned by anything but quarter turns is
+refused, naming it (a map block is an axis-aligned box: the planner could not fly around what the
+file would say). Its colour is its first material's, else its object colour.
+
+Precision: Blender keeps transforms in 32-bit floats, so a block read back from its transform is
+the file's number to ~1e-7 relative. Each drawn object remembers the file's own numbers (custom
+properties are doubles); a block whose box still matches them to within float32's rounding gives
+them back exactly, so Load Map then Save Map writes the numbers the file had.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import bpy
+import numpy as np
+
+from qnav_core.errors import QnavError
+from qnav_core.maps import COORDINATE_LIMIT_M, DEFAULT_COLOR, Map, read_map, to_json, to_text
+from qnav_core.outputs import write_bytes_atomic, write_text_atomic
+
+from .draw import COLLECTION
+
+MAP_PART = f"{COLLECTION} map"
+BOUNDARY = "qnav boundary"
+FLOAT32_MATCH = 4e-7
+"""Relative distance (a few float32 steps) within which a box read from Blender is taken to be
+the number the object remembers."""
+SCENE_SOURCE = "<the scene>"
+COLOR_MATCH = 0.13
+"""0-255 units: blocks share a material per colour rounded to 1e-3 of full scale (0.1275), so
+a material within that of the remembered colour is that colour."""
+
+
+class SceneMapError(QnavError):
+    """The scene's map cannot be read or saved: one line naming the object."""
+
+
+def has_scene_map() -> bool:
+    """Whether the scene holds a drawn map (its boundary box) to read back."""
+    return bpy.data.objects.get(BOUNDARY) is not None
+
+
+def _world_box(obj: bpy.types.Object) -> np.ndarray:
+    """The object's axis-aligned box in world coordinates; SceneMapError if it is turned."""
+    matrix = np.array(obj.matrix_world)
+    linear = matrix[:3, :3]
+    scale = np.linalg.norm(linear, axis=0)
+    if np.any(scale <= 0):
+        raise SceneMapError(f"{obj.name}: has no size along an axis (scale 0)")
+    unit = np.abs(linear / scale)
+    if not np.allclose(np.sort(unit, axis=0)[-1], 1.0, atol=1e-5) or not np.allclose(
+            unit.sum(axis=0), 1.0, atol=1e-5):
+        angle = math.degrees(math.acos(min(1.0, float(np.clip(np.trace(unit) - 1, -2, 2)) / 2)))
+        raise SceneMapError(f"{obj.name}: rotated by about {angle:.1f} degrees; map blocks are "
+                            "axis-aligned boxes (clear its rotation with Alt+R, or apply it)")
+    corners = np.array([corner[:] for corner in obj.bound_box])
+    world = corners @ linear.T + matrix[:3, 3]
+    return np.r_[world.min(axis=0), world.max(axis=0)]
+
+
+def _remembered(obj: bpy.types.Object, key: str, value: np.ndarray) -> np.ndarray:
+    """The object's remembered numbers if ``value`` is them to within float32 rounding."""
+    stored = obj.get(key)
+    if stored is None or len(stored) != len(value):
+        return value
+    stored = np.array(stored, dtype=float)
+    scale = max(1.0, float(np.abs(stored).max()))
+    return stored if np.abs(stored - value).max() <= FLOAT32_MATCH * scale else value
+
+
+def object_box(obj: bpy.types.Object) -> np.ndarray:
+    """The box a block (or the boundary) stands for; SceneMapError naming it if it cannot."""
+    return _checked_box(obj)
+
+
+def _checked_box(obj: bpy.types.Object) -> np.ndarray:
+    box = _remembered(obj, "qnav_box", _world_box(obj))
+    if np.any(box[3:] - box[:3] <= 0):
+        raise SceneMapError(f"{obj.name}: has no size along an axis")
+    if np.abs(box).max() > COORDINATE_LIMIT_M:
+        raise SceneMapError(f"{obj.name}: lies outside -1e6..1e6 m")
+    return box
+
+
+def _color(obj: bpy.types.Object) -> np.ndarray:
+    """0-255 RGB: the first material's colour, else the object's colour (the remembered
+    numbers when it is unchanged)."""
+    material = next((slot.material for slot in obj.material_slots if slot.material), None)
+    rgba = material.diffuse_color if material is not None else obj.color
+    rgb = np.array(rgba[:3], dtype=float) * 255.0
+    stored = obj.get("qnav_rgb")
+    if stored is not None and np.abs(np.array(stored) - rgb).max() <= COLOR_MATCH:
+        return np.array(stored, dtype=float)
+    return np.round(rgb, 3)
+
+
+def block_objects() -> list[bpy.types.Object]:
+    """The scene's blocks, in the file's order (drawn blocks by their index, duplicates after
+    their original, new ones last by name)."""
+    part = bpy.data.collections.get(MAP_PART)
+    if part is None:
+        return []
+    blocks = [obj for obj in part.objects
+              if obj.type == "MESH" and obj.get("qnav_role") not in ("boundary", "ground")]
+    return sorted(blocks, key=lambda o: (o.get("qnav_index", math.inf), o.name))
+
+
+def scene_map(settings) -> Map:
+    """The map the scene shows now; SceneMapError naming the object that cannot be a block."""
+    boundary = bpy.data.objects.get(BOUNDARY)
+    if boundary is None:
+        raise SceneMapError("no map in the scene: Load Map first")
+    blocks = block_objects()
+    boxes = np.array([_checked_box(obj) for obj in blocks]).reshape(-1, 6)
+    colors = np.array([_color(obj) for obj in blocks]).reshape(-1, 3)
+    markers = {name: np.array(obj.location, dtype=float)
+               for name in ("start", "goal") if (obj := bpy.data.objects.get(f"qnav {name}"))}
+    for name, point in markers.items():
+        remembered = boundary.get(f"qnav_{name}")
+        if remembered is not None:
+            markers[name] = _remembered_point(np.array(remembered, dtype=float), point)
+    margin = (float(f"{settings.margin:.7g}") if getattr(settings, "use_margin", False)
+              else boundary.get("qnav_map_margin"))
+    return Map(boundary=_checked_box(boundary), blocks=boxes, colors=colors,
+               start=markers.get("start"), goal=markers.get("goal"), margin=margin,
+               source=SCENE_SOURCE)
+
+
+def _remembered_point(stored: np.ndarray, point: np.ndarray) -> np.ndarray:
+    scale = max(1.0, float(np.abs(stored).max()))
+    return stored if np.abs(stored - point).max() <= FLOAT32_MATCH * scale else point
+
+
+def remember_mission(start, goal, map_margin: float | None, source: str) -> None:
+    """Keep the file's start, goal, margin line and path on the boundary object (doubles)."""
+    boundary = bpy.data.objects.get(BOUNDARY)
+    if boundary is None:
+        return
+    for name, point in (("start", start), ("goal", goal)):
+        if point is not None:
+            boundary[f"qnav_{name}"] = [float(v) for v in point]
+    if map_margin is not None:
+        boundary["qnav_map_margin"] = float(map_margin)
+    boundary["qnav_source"] = source
+
+
+def remember_saved(saved: Map, source: str) -> None:
+    """After saving: every object remembers the numbers now in the file (so that the next
+    comparison and save are exact), in the file's order."""
+    for index, (obj, box, rgb) in enumerate(zip(block_objects(), saved.blocks, saved.colors)):
+        obj["qnav_role"], obj["qnav_index"] = "block", index
+        obj["qnav_box"], obj["qnav_rgb"] = [float(v) for v in box], [float(v) for v in rgb]
+    boundary = bpy.data.objects[BOUNDARY]
+    boundary["qnav_box"] = [float(v) for v in saved.boundary]
+    for name in ("start", "goal"):
+        if f"qnav_{name}" in boundary:
+            del boundary[f"qnav_{name}"]
+    remember_mission(saved.start, saved.goal, saved.margin, source)
+
+
+def differences(edited: Map, path: str) -> str:
+    """How the scene's map differs from the file at ``path`` ("" when it does not, or when the
+    file cannot be read: then there is nothing to compare with)."""
+    try:
+        original = read_map(path)
+    except QnavError:
+        return ""
+    found = []
+    if not np.array_equal(edited.boundary, original.boundary):
+        found.append("the boundary")
+    before = {tuple(box) for box in original.blocks}
+    after = {tuple(box) for box in edited.blocks}
+    if len(after - before) or len(before - after) or len(edited.blocks) != len(original.blocks):
+        found.append(f"{len(after - before)} block(s) new or changed, "
+                     f"{len(before - after)} gone")
+    elif not np.allclose(edited.colors, original.colors, atol=1e-6):
+        found.append("block colours")
+    return ", ".join(found)
+
+
+def save_map(settings, path: str) -> tuple[Path, Path | None]:
+    """Write the scene's map to ``path`` (JSON for a ``.json`` name, else the course text)
+    atomically, and let the objects remember it. A file already there is kept beside it as
+    ``NAME.bak`` (never lost); returns (written, backup or None)."""
+    edited = scene_map(settings)
+    target = Path(path)
+    if target.is_dir() or not target.name:
+        raise SceneMapError(f"{path}: is a directory: give a file name")
+    text = to_json(edited) if target.suffix.lower() == ".json" else to_text(edited)
+    backup = None
+    if target.is_symlink():
+        raise SceneMapError(f"{path}: is a link: refusing to write through it")
+    if target.exists():
+        backup = target.with_name(target.name + ".bak")
+        try:
+            write_bytes_atomic(backup, target.read_bytes())
+        except (OSError, QnavError) as err:
+            raise SceneMapError(f"{backup}: cannot keep the old map there ({err})") from None
+    try:
+        write_text_atomic(target, text)
+    except (OSError, QnavError) as err:
+        raise SceneMapError(f"{path}: cannot write ({getattr(err, 'strerror', None) or err})") \
+            from None
+    remember_saved(edited, str(target))
+    settings.map_path = str(target)  # the scene is this file now
+    return target, backup
+
+
+def default_color() -> tuple[float, float, float, float]:
+    """New blocks' colour: the maps' default grey."""
+    return (*(c / 255.0 for c in DEFAULT_COLOR), 1.0)

@@ -1,0 +1,246 @@
+"""Blender as the map editor, in the bpy module: edit the drawn map with ordinary object edits,
+save it, plan the scene as edited, re-plan on change, the panel's report, undo. Expected maps
+are computed from the file's own numbers by hand (numpy on the parsed file), never by the code
+that reads the scene."""
+
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+
+import blender_addon  # noqa: E402
+from blender_addon import replan, scene_map, work  # noqa: E402
+from qnav_core.maps import read_map  # noqa: E402
+from qnav_core.resources import maps_dir  # noqa: E402
+from qnav_core.results import MissionReport, Status  # noqa: E402
+
+REAL = Path(__file__).resolve().parents[1] / "data" / "real_maps"
+ROUND_TRIP_MAPS = [maps_dir() / "window.txt", maps_dir() / "forest.txt", maps_dir() / "city.txt",
+                   REAL / "ece276b_monza.txt", REAL / "rotorpy_grid_forest.json",
+                   REAL / "own_forest.json", REAL / "own_swapped_corners.json"]
+
+
+@pytest.fixture
+def editor():
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    blender_addon.register()
+    yield bpy.context.scene
+    blender_addon.unregister()
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+
+
+def load(scene, path: Path):
+    scene.qnav.map_path = str(path)
+    work.load_map(scene, scene.qnav)
+    return read_map(path)
+
+
+def block(i: int):
+    return bpy.data.objects[f"qnav block {i}"]
+
+
+@pytest.mark.parametrize("path", ROUND_TRIP_MAPS, ids=lambda p: p.name)
+@pytest.mark.parametrize("suffix", [".txt", ".json"])
+def test_load_then_save_gives_the_same_map(editor, tmp_path, path, suffix):
+    original = load(editor, path)
+    assert work.unsaved_edits(editor.qnav) == ""
+    written, backup = scene_map.save_map(editor.qnav, str(tmp_path / f"saved{suffix}"))
+    assert backup is None
+    assert read_map(written) == original  # every number exactly, colours to 1e-9
+
+
+def test_edits_show_exactly(editor, tmp_path):
+    original = load(editor, maps_dir() / "forest.txt")
+    expected = original.blocks.copy()
+    colors = original.colors.copy()
+    block(0).location.x += 1.5  # move
+    scale = np.array(block(1).scale)
+    block(1).scale.z = scale[2] * 2.0  # scale about its centre
+    bpy.context.view_layer.update()
+    expected[0, [0, 3]] += 1.5
+    mid, half = (expected[1, 2] + expected[1, 5]) / 2, (expected[1, 5] - expected[1, 2])
+    expected[1, [2, 5]] = mid - half, mid + half
+    copy = block(2).copy()  # Shift+D: a linked copy of the object, moved along y
+    bpy.data.collections[scene_map.MAP_PART].objects.link(copy)
+    copy.location.y -= 2.0
+    duplicate = expected[2] - [0, 2.0, 0, 0, 2.0, 0]
+    bpy.data.objects.remove(block(3))  # delete
+    editor.cursor.location = (4.0, 5.0, 0.75)
+    assert bpy.ops.qnav.add_block(size=(1.0, 2.0, 1.5)) == {"FINISHED"}
+    bpy.context.view_layer.update()
+    added = np.array([3.5, 4.0, 0.0, 4.5, 6.0, 1.5])
+    want = np.vstack([expected[:3], duplicate, expected[4:], added])
+    want_colors = np.vstack([colors[:3], colors[2], colors[4:], [128.0, 128.0, 128.0]])
+    edited = scene_map.scene_map(editor.qnav)
+    assert np.allclose(edited.blocks, want, atol=2e-6)
+    assert np.allclose(edited.colors, want_colors, atol=0.13)
+    assert "1 block(s) new or changed" not in work.unsaved_edits(editor.qnav)
+    assert "block(s) new or changed" in work.unsaved_edits(editor.qnav)
+    saved, _ = scene_map.save_map(editor.qnav, str(tmp_path / "edited.txt"))
+    again = read_map(saved)
+    assert np.allclose(again.blocks, want, atol=2e-6) and again.boundary.tolist() == \
+        original.boundary.tolist()
+    assert work.unsaved_edits(editor.qnav) == ""  # the scene is its new file now
+    # The boundary is an editable box too.
+    bpy.data.objects[scene_map.BOUNDARY].scale.z *= 2
+    bpy.context.view_layer.update()
+    b = original.boundary
+    assert scene_map.scene_map(editor.qnav).boundary[5] == pytest.approx(
+        b[5] + (b[5] - b[2]) / 2, abs=1e-5)
+
+
+def test_a_turned_block_is_refused_by_name_and_a_quarter_turn_is_a_box(editor, tmp_path):
+    original = load(editor, maps_dir() / "window.txt")
+    block(1).rotation_euler.z = math.radians(90)
+    bpy.context.view_layer.update()
+    lo, hi = original.blocks[1, :3], original.blocks[1, 3:]
+    c, h = (lo + hi) / 2, (hi - lo) / 2
+    turned = np.r_[c - h[[1, 0, 2]], c + h[[1, 0, 2]]]
+    assert np.allclose(scene_map.scene_map(editor.qnav).blocks[1], turned, atol=1e-5)
+    block(1).rotation_euler.z = math.radians(30)
+    bpy.context.view_layer.update()
+    target = tmp_path / "out.txt"
+    with pytest.raises(scene_map.SceneMapError, match=r"qnav block 1: rotated by about 30.0"):
+        scene_map.save_map(editor.qnav, str(target))
+    assert not target.exists()
+    with pytest.raises(RuntimeError, match="qnav block 1: rotated"):
+        bpy.ops.qnav.save_map(filepath=str(target))
+    with pytest.raises(work.AddonError, match="qnav block 1: rotated"):
+        work.plan_and_fly(editor, editor.qnav)
+
+
+def test_save_keeps_the_file_it_replaces_and_refuses_links(editor, tmp_path):
+    load(editor, maps_dir() / "window.txt")
+    mine = tmp_path / "mine.txt"
+    mine.write_text("# my own notes\n")
+    block(0).location.z += 0.5
+    bpy.context.view_layer.update()
+    assert bpy.ops.qnav.save_map(filepath=str(mine)) == {"FINISHED"}
+    assert (tmp_path / "mine.txt.bak").read_text() == "# my own notes\n"
+    assert read_map(mine).blocks[0, 2] == pytest.approx(read_map(maps_dir() / "window.txt")
+                                                        .blocks[0, 2] + 0.5, abs=1e-6)
+    assert editor.qnav.map_path == str(mine)
+    link = tmp_path / "link.txt"
+    os.symlink(mine, link)
+    with pytest.raises(scene_map.SceneMapError, match="is a link"):
+        scene_map.save_map(editor.qnav, str(link))
+
+
+def test_plan_and_fly_plans_the_scene_as_edited(editor):
+    original = load(editor, maps_dir() / "window.txt")
+    moved = block(0)
+    moved.location.x += 0.4
+    bpy.context.view_layer.update()
+    before = {o.name: tuple(o.matrix_world.translation) for o in bpy.data.objects
+              if o.name.startswith("qnav block")}
+    built = work.plan_and_fly(editor, editor.qnav)
+    mission = built["mission"]
+    expected = original.blocks.copy()
+    expected[0, [0, 3]] += 0.4
+    assert np.allclose(mission.map.blocks, expected, atol=1e-6)  # the scene's map, not the file
+    assert any("planned the scene as edited" in note for note in mission.report.notes)
+    after = {o.name: tuple(o.matrix_world.translation) for o in bpy.data.objects
+             if o.name.startswith("qnav block")}
+    assert after == before  # the edited blocks are the user's: not redrawn from the file
+    shells = bpy.data.objects["qnav inflated"].data
+    corners = np.array([v.co[:] for v in shells.vertices]).reshape(-1, 8, 3)
+    grown = np.c_[expected[:, :3] - mission.report.margin_m, expected[:, 3:] + mission.report.margin_m]
+    assert np.allclose(np.c_[corners.min(1), corners.max(1)], grown, atol=1e-5)
+    # The panel's report.
+    s = editor.qnav
+    assert s.last_status == "success" and s.last_collision_time == -1.0
+    assert s.last_path_length == pytest.approx(mission.report.path_length_m, rel=1e-6)
+    assert s.last_flight_time == pytest.approx(mission.report.flight_time_s, rel=1e-6)
+    assert s.last_tracking_rms == pytest.approx(mission.report.tracking_rms_m, rel=1e-5)
+    assert s.last_min_clearance == pytest.approx(mission.report.min_clearance_m, rel=1e-5)
+
+
+def test_load_map_and_clear_ask_before_discarding_edits(editor):
+    load(editor, maps_dir() / "window.txt")
+    block(2).location.y += 1.0
+    bpy.context.view_layer.update()
+    for op in (bpy.ops.qnav.load_map, bpy.ops.qnav.clear):
+        with pytest.raises(RuntimeError, match="edits not in its file"):
+            op()
+        assert block(2).location.y == pytest.approx(
+            read_map(maps_dir() / "window.txt").blocks[2, [1, 4]].mean() + 1.0, abs=1e-6)
+    assert bpy.ops.qnav.load_map(discard_edits=True) == {"FINISHED"}
+    assert work.unsaved_edits(editor.qnav) == ""
+
+
+def test_replan_on_change_runs_the_latest_edit_only(editor):
+    original = load(editor, maps_dir() / "window.txt")
+    editor.qnav.replan_on_change = True
+    assert replan.watching(editor)
+    replan.on_depsgraph_update(editor)
+    assert replan.RUNS.changed_at is None  # nothing moved yet
+    block(0).location.x += 0.3
+    bpy.context.view_layer.update()
+    replan.on_depsgraph_update(editor)
+    assert replan.RUNS.changed_at is not None  # the timer would start the run when quiet
+    replan.start(editor)
+    first = replan.RUNS.outcome
+    block(0).location.x += 0.3  # moved again before the first run ended
+    bpy.context.view_layer.update()
+    replan.start(editor)
+    built = replan.finish(editor, timeout=120)
+    assert built is not None
+    assert first.get("superseded") or first.get("mission") is not None  # never drawn
+    expected = original.blocks[0].copy()
+    expected[[0, 3]] += 0.6
+    assert np.allclose(built["mission"].map.blocks[0], expected, atol=1e-6)
+    assert "qnav drone" in bpy.data.objects and editor.qnav.last_status == "success"
+
+
+def test_jump_to_collision(editor):
+    load(editor, maps_dir() / "window.txt")
+    s = editor.qnav
+    with pytest.raises(RuntimeError):  # no collision: the button's poll refuses
+        bpy.ops.qnav.jump_to_collision()
+    editor.frame_start, editor.frame_end, editor.render.fps = 1, 900, 30
+    work.record_report(s, MissionReport(status=Status.COLLISION, first_collision_s=4.5,
+                                        path_length_m=12.0, min_clearance_m=-0.01))
+    assert s.last_status == "collision" and s.last_min_clearance == pytest.approx(-0.01)
+    assert bpy.ops.qnav.jump_to_collision() == {"FINISHED"}
+    assert editor.frame_current == 1 + 135
+
+
+def snapshot() -> dict:
+    """The scene as a user sees it: every object's name, location and scale, and the report."""
+    objects = {o.name: (tuple(round(v, 6) for v in o.location), tuple(round(v, 6) for v in o.scale))
+               for o in bpy.context.scene.objects}
+    return {"objects": objects, "report": bpy.context.scene.qnav.last_status}
+
+
+def test_every_operator_is_undone_to_a_consistent_scene(editor, tmp_path):
+    """Each qnav operator is UNDO (so Blender stores a step when a user runs it; from a script
+    the bpy module stores steps only when told, so the test pushes them as the UI would), and
+    undoing it gives back the scene before, redoing the scene after, each still a map."""
+    from blender_addon.ops import CLASSES
+
+    assert all("UNDO" in cls.bl_options for cls in CLASSES)
+    editor.qnav.map_path = str(maps_dir() / "window.txt")
+    steps = [("load map", lambda: bpy.ops.qnav.load_map()),
+             ("add block", lambda: bpy.ops.qnav.add_block()),
+             ("plan & fly", lambda: bpy.ops.qnav.plan_fly()),
+             ("save map", lambda: bpy.ops.qnav.save_map(filepath=str(tmp_path / "m.txt"))),
+             ("clear", lambda: bpy.ops.qnav.clear())]
+    for name, run in steps:
+        bpy.ops.ed.undo_push(message=f"before {name}")
+        before = snapshot()
+        assert run() == {"FINISHED"}, name
+        bpy.ops.ed.undo_push(message=name)
+        changed = snapshot()
+        assert changed != before or name == "save map", name
+        bpy.ops.ed.undo()
+        assert snapshot() == before, name
+        if scene_map.has_scene_map():  # the scene undone to still reads as a map
+            scene_map.scene_map(bpy.context.scene.qnav)
+        bpy.ops.ed.redo()
+        assert snapshot() == changed, name
