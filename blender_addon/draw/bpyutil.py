@@ -53,7 +53,9 @@ def clear(scene: bpy.types.Scene, keep: tuple[str, ...] = ()) -> None:
         kept = {f"{COLLECTION} {part}" for part in keep}
         subs = [sub for sub in root.children_recursive if sub.name not in kept]
         objects = {obj for sub in subs for obj in sub.objects}
-        if not kept:
+        if kept:  # the parts stay, emptied: undoing a removed-and-remade part lost objects on 5.3
+            subs = []
+        else:
             objects |= set(root.objects)
             subs.append(root)
         # One batch call: removing thousands of objects one by one is quadratic.

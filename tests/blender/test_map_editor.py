@@ -212,10 +212,22 @@ def test_jump_to_collision(editor):
 
 
 def snapshot() -> dict:
-    """The scene as a user sees it: every object's name, location and scale, and the report."""
-    objects = {o.name: (tuple(round(v, 6) for v in o.location), tuple(round(v, 6) for v in o.scale))
-               for o in bpy.context.scene.objects}
-    return {"objects": objects, "report": bpy.context.scene.qnav.last_status}
+    """The scene as a user sees it: every object's name, location and scale (animated ones by
+    name only: their values follow the frame), and the panel's report."""
+    def pose(o):
+        if o.animation_data is not None and o.animation_data.action is not None:
+            return "animated"
+        return tuple(round(v, 6) for v in o.location), tuple(round(v, 6) for v in o.scale)
+
+    return {"objects": {o.name: pose(o) for o in bpy.context.scene.objects},
+            "report": bpy.context.scene.qnav.last_status}
+
+
+def changes(a: dict, b: dict) -> dict:
+    """What differs between two snapshots (empty: the same scene)."""
+    objects = {k: (a["objects"].get(k), b["objects"].get(k))
+               for k in set(a["objects"]) | set(b["objects"]) if a["objects"].get(k) != b["objects"].get(k)}
+    return {**objects, **({"report": (a["report"], b["report"])} if a["report"] != b["report"] else {})}
 
 
 def test_every_operator_is_undone_to_a_consistent_scene(editor, tmp_path):
@@ -239,8 +251,8 @@ def test_every_operator_is_undone_to_a_consistent_scene(editor, tmp_path):
         changed = snapshot()
         assert changed != before or name == "save map", name
         bpy.ops.ed.undo()
-        assert snapshot() == before, name
+        assert not changes(snapshot(), before), name
         if scene_map.has_scene_map():  # the scene undone to still reads as a map
             scene_map.scene_map(bpy.context.scene.qnav)
         bpy.ops.ed.redo()
-        assert snapshot() == changed, name
+        assert not changes(snapshot(), changed), name
