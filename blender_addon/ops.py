@@ -9,6 +9,7 @@ throw away edits of the scene's map: they ask first (from a script: ``discard_ed
 
 from __future__ import annotations
 
+import math
 import threading
 from pathlib import Path
 
@@ -39,7 +40,7 @@ class QNAV_OT_plan_fly(bpy.types.Operator):
             job = work.prepare(context.scene.qnav)
             if bpy.app.background or context.window is None:  # headless: no timers fire
                 built = work.draw(context.scene, context.scene.qnav, work.fly(*job))
-                self.report({"INFO"}, built["report"].message)
+                self.tell(context, built)
                 return {"FINISHED"}
         except work.AddonError as err:
             self.report({"ERROR"}, str(err))
@@ -91,8 +92,14 @@ class QNAV_OT_plan_fly(bpy.types.Operator):
             self.report({"ERROR"}, str(err))
             return {"FINISHED"} if state["mission"] is not None else {"CANCELLED"}
         context.scene.qnav.status = built["report"].message
-        self.report({"INFO"}, built["report"].message)
+        self.tell(context, built)
         return {"FINISHED"}
+
+    def tell(self, context, built: dict) -> None:
+        """The verdict in Blender's status bar, and that the scene was planned as edited."""
+        self.report({"INFO"}, built["report"].message)
+        if context.scene.qnav.last_scene_note:
+            self.report({"WARNING"}, context.scene.qnav.last_scene_note)
 
 
 class _GuardsEdits:
@@ -223,7 +230,7 @@ class QNAV_OT_jump_to_collision(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context) -> bool:
-        return context.scene.qnav.last_collision_time >= 0
+        return not math.isnan(context.scene.qnav.last_collision_time)
 
     def execute(self, context) -> set[str]:
         scene = context.scene

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import bpy
 
 from .props import mission_settings
@@ -52,16 +54,24 @@ class VIEW3D_PT_qnav(bpy.types.Panel):
         """The last mission's report: its verdict and the numbers a user checks first."""
         box.label(text=f"Last mission: {s.last_status}",
                   icon="CHECKMARK" if s.last_status == "success" else "ERROR")
-        for label, value, unit in (("Path length", s.last_path_length, "m"),
-                                   ("Flight time", s.last_flight_time, "s"),
-                                   ("Tracking RMS", s.last_tracking_rms * 100, "cm"),
-                                   ("Min clearance", s.last_min_clearance, "m")):
-            shown = f"{value:.2f} {unit}" if value == value and value >= -1e9 and (
-                label == "Min clearance" or value >= 0) else "-"
-            box.label(text=f"{label}: {shown}")
-        if s.last_collision_time >= 0:
+        for line in report_lines(s):
+            box.label(text=line)
+        if s.last_scene_note:
+            box.label(text=s.last_scene_note, icon="INFO")
+        if not math.isnan(s.last_collision_time):
             box.operator("qnav.jump_to_collision", icon="TIME",
                          text=f"Jump to first collision ({s.last_collision_time:.2f} s)")
+
+
+def report_lines(s) -> list[str]:
+    """The report's numbers as the panel shows them ("-" where the mission did not get so
+    far)."""
+    rows = (("Path length", s.last_path_length, 1.0, "m"),
+            ("Flight time", s.last_flight_time, 1.0, "s"),
+            ("Tracking RMS", s.last_tracking_rms, 100.0, "cm"),
+            ("Min clearance", s.last_min_clearance, 1.0, "m"))
+    return [f"{label}: {'-' if math.isnan(value) else f'{value * factor:.2f} {unit}'}"
+            for label, value, factor, unit in rows]
 
 
 CLASSES = (VIEW3D_PT_qnav,)

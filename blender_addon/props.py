@@ -21,6 +21,8 @@ from qnav_core.settings import Setting, build, default_of, walk
 MAPS = Path(__file__).resolve().parent.parent / "maps"
 """The bundled maps: beside the add-on in the repository and in the built extension alike."""
 
+NOT_REPORTED = float("nan")
+"""A report's number the mission did not reach (the report's None)."""
 BLENDER_UNITS = {"m": "LENGTH", "s": "TIME", "m/s": "VELOCITY", "m/s^2": "ACCELERATION"}
 """Setting units as Blender's property units (so the UI shows them in the scene's units)."""
 
@@ -107,14 +109,17 @@ def _annotations() -> dict[str, Any]:
                         "fly again (in the background; a newer change cancels the run)"),
         last_status=bpy.props.StringProperty(name="Last status", default=""),
         last_message=bpy.props.StringProperty(name="Last report", default=""),
-        last_path_length=bpy.props.FloatProperty(name="Path length (m)", default=-1.0),
-        last_flight_time=bpy.props.FloatProperty(name="Flight time (s)", default=-1.0),
-        last_tracking_rms=bpy.props.FloatProperty(name="Tracking RMS (m)", default=-1.0),
+        last_path_length=bpy.props.FloatProperty(name="Path length (m)", default=NOT_REPORTED),
+        last_flight_time=bpy.props.FloatProperty(name="Flight time (s)", default=NOT_REPORTED),
+        last_tracking_rms=bpy.props.FloatProperty(name="Tracking RMS (m)", default=NOT_REPORTED),
         last_min_clearance=bpy.props.FloatProperty(name="Min clearance (m)",
-                                                   default=float("nan")),
+                                                   default=NOT_REPORTED),
         last_collision_time=bpy.props.FloatProperty(
-            name="First collision (s)", default=-1.0,
-            description="Seconds of flight to the first collision (-1: none)"),
+            name="First collision (s)", default=NOT_REPORTED,
+            description="Seconds of flight to the first collision (NaN: none)"),
+        last_scene_note=bpy.props.StringProperty(
+            name="Scene note", default="",
+            description="How the planned scene differed from its map file"),
     )
     return props
 

@@ -14,7 +14,7 @@ from qnav_core.vehicles import load_vehicle
 
 from . import draw as builders
 from . import scene_map
-from .props import options_from_settings
+from .props import NOT_REPORTED, options_from_settings
 
 
 class AddonError(Exception):
@@ -99,8 +99,8 @@ def prepare(settings) -> tuple:
         except QnavError as err:
             raise AddonError(str(err)) from None
         changed = scene_map.differences(edited, path)
-        note = (f"planned the scene as edited ({changed} differ from {path}; Save Map keeps "
-                "them)" if changed else "")
+        note = (f"{SCENE_NOTE} ({changed} differ from {path}; Save Map keeps them)"
+                if changed else "")
         start, goal = (None, None) if settings.use_map_mission else mission_points(settings, {})
         return edited, options, start, goal, note
     data = map_arrays(path, options)
@@ -117,6 +117,7 @@ def fly(source, options: MissionOptions, start, goal, note: str = "",
     return mission
 
 
+SCENE_NOTE = "planned the scene as edited"
 DRAWN = (Status.SUCCESS, Status.COLLISION, Status.TIMEOUT)
 """Missions that flew, so there is a flight to draw (and a collision to jump to)."""
 
@@ -141,18 +142,18 @@ def draw(scene, settings, mission) -> dict:
 
 def record_report(settings, report) -> None:
     """The panel's copy of the last report (scene properties, so undo and saving the .blend
-    keep it consistent with the scene)."""
+    keep it consistent with the scene); NaN where the report has None."""
     def number(value) -> float:
-        return float(value) if value is not None else -1.0
+        return float(value) if value is not None else NOT_REPORTED
 
     settings.last_status = str(report.status)
     settings.last_message = report.message
     settings.last_path_length = number(report.path_length_m)
     settings.last_flight_time = number(report.flight_time_s)
     settings.last_tracking_rms = number(report.tracking_rms_m)
-    settings.last_min_clearance = report.min_clearance_m if report.min_clearance_m is not None \
-        else float("nan")
+    settings.last_min_clearance = number(report.min_clearance_m)
     settings.last_collision_time = number(report.first_collision_s)
+    settings.last_scene_note = next((n for n in report.notes if n.startswith(SCENE_NOTE)), "")
 
 
 def plan_and_fly(scene, settings, progress=None) -> dict:

@@ -154,7 +154,8 @@ def test_plan_and_fly_plans_the_scene_as_edited(editor):
     assert np.allclose(np.c_[corners.min(1), corners.max(1)], grown, atol=1e-5)
     # The panel's report.
     s = editor.qnav
-    assert s.last_status == "success" and s.last_collision_time == -1.0
+    assert s.last_status == "success" and math.isnan(s.last_collision_time)
+    assert s.last_scene_note.startswith("planned the scene as edited (1 block(s) new or changed")
     assert s.last_path_length == pytest.approx(mission.report.path_length_m, rel=1e-6)
     assert s.last_flight_time == pytest.approx(mission.report.flight_time_s, rel=1e-6)
     assert s.last_tracking_rms == pytest.approx(mission.report.tracking_rms_m, rel=1e-5)
@@ -256,3 +257,58 @@ def test_every_operator_is_undone_to_a_consistent_scene(editor, tmp_path):
             scene_map.scene_map(bpy.context.scene.qnav)
         bpy.ops.ed.redo()
         assert not changes(snapshot(), changed), name
+
+
+def test_a_cube_added_by_hand_counts_with_its_object_colour(editor):
+    """Shift+A > Cube (2 m, no material) put in the map's collection is a block."""
+    original = load(editor, maps_dir() / "window.txt")
+    bpy.ops.mesh.primitive_cube_add(size=2.0, location=(2.0, 7.0, 1.5))
+    cube = bpy.context.active_object
+    for owner in list(cube.users_collection):
+        owner.objects.unlink(cube)
+    bpy.data.collections[scene_map.MAP_PART].objects.link(cube)
+    cube.scale = (0.5, 1.0, 1.5)
+    cube.color = (1.0, 0.5, 0.0, 1.0)
+    bpy.context.view_layer.update()
+    edited = scene_map.scene_map(editor.qnav)
+    assert len(edited.blocks) == len(original.blocks) + 1
+    assert np.allclose(edited.blocks[-1], [1.5, 6.0, 0.0, 2.5, 8.0, 3.0], atol=1e-6)
+    assert np.allclose(edited.colors[-1], [255.0, 127.5, 0.0], atol=0.01)
+
+
+class FakeLayout:
+    """Records what a panel draws (labels and operators), as Blender's UILayout would show."""
+
+    def __init__(self, log):
+        self.log = log
+        self.active = True
+
+    def __getattr__(self, name):
+        if name in ("row", "column", "box"):
+            return lambda *a, **k: FakeLayout(self.log)
+        return lambda *a, **k: self.log.append((name, a, k))
+
+
+def test_the_panel_shows_the_last_report_and_the_collision_button(editor):
+    from blender_addon.panels import VIEW3D_PT_qnav
+
+    load(editor, maps_dir() / "window.txt")
+    work.record_report(editor.qnav, MissionReport(
+        status=Status.COLLISION, first_collision_s=4.5, path_length_m=12.345, flight_time_s=6.0,
+        tracking_rms_m=0.0123, min_clearance_m=-0.01))
+    log: list = []
+    panel = type("P", (), {"layout": FakeLayout(log),
+                           "draw_report": staticmethod(VIEW3D_PT_qnav.draw_report)})()
+    VIEW3D_PT_qnav.draw(panel, bpy.context)
+    labels = [k.get("text", a[0] if a else "") for name, a, k in log if name == "label"]
+    assert "Last mission: collision" in labels
+    assert {"Path length: 12.35 m", "Flight time: 6.00 s", "Tracking RMS: 1.23 cm",
+            "Min clearance: -0.01 m"} <= set(labels)
+    ops = [a[0] for name, a, k in log if name == "operator"]
+    assert "qnav.jump_to_collision" in ops and "qnav.save_map" in ops and "qnav.add_block" in ops
+    work.record_report(editor.qnav, MissionReport(status=Status.NO_PATH))
+    log.clear()
+    VIEW3D_PT_qnav.draw(panel, bpy.context)
+    labels = [k.get("text", a[0] if a else "") for name, a, k in log if name == "label"]
+    assert "Path length: -" in labels and "Min clearance: -" in labels
+    assert "qnav.jump_to_collision" not in [a[0] for name, a, k in log if name == "operator"]
