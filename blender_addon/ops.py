@@ -203,7 +203,7 @@ class QNAV_OT_save_map(bpy.types.Operator, ExportHelper):
     filter_glob: bpy.props.StringProperty(default="*.txt;*.json", options={"HIDDEN"})  # type: ignore[valid-type]
 
     def invoke(self, context, event) -> set[str]:
-        self.filepath = work.bpy_path(context.scene.qnav.map_path)
+        self.filepath = scene_map.suggested_path(work.bpy_path(context.scene.qnav.map_path))
         context.window_manager.fileselect_add(self)
         return {"RUNNING_MODAL"}
 

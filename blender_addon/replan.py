@@ -85,10 +85,19 @@ def tick() -> float | None:
             return QUIET_S - waited
         RUNS.changed_at = None
         start(scene)
-    if RUNS.thread is not None and RUNS.thread.is_alive():
+    if RUNS.thread is not None and RUNS.thread.is_alive() or dragging():
         return POLL_S
     finish(scene)
     return None
+
+
+def dragging() -> bool:
+    """Whether the user is still moving something (a transform: grab, scale, rotate): the
+    drawing waits for its end (``Window.modal_operators`` is Blender 4.2+; older ones draw at
+    once)."""
+    return any(op.bl_idname.startswith("TRANSFORM_OT")
+               for window in bpy.context.window_manager.windows
+               for op in getattr(window, "modal_operators", ()))
 
 
 def start(scene: bpy.types.Scene) -> None:
@@ -162,13 +171,22 @@ def reset() -> None:
     RUNS.outcome = {}
 
 
+@bpy.app.handlers.persistent
+def on_file_loaded(*_args) -> None:
+    """Another .blend opened: nothing of the last file's runs applies."""
+    reset()
+
+
 def register() -> None:
     bpy.app.handlers.depsgraph_update_post.append(on_depsgraph_update)
+    bpy.app.handlers.load_post.append(on_file_loaded)
 
 
 def unregister() -> None:
     if on_depsgraph_update in bpy.app.handlers.depsgraph_update_post:
         bpy.app.handlers.depsgraph_update_post.remove(on_depsgraph_update)
+    if on_file_loaded in bpy.app.handlers.load_post:
+        bpy.app.handlers.load_post.remove(on_file_loaded)
     if bpy.app.timers.is_registered(tick):
         bpy.app.timers.unregister(tick)
     reset()

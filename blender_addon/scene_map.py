@@ -119,6 +119,9 @@ def scene_map(settings) -> Map:
     if boundary is None:
         raise SceneMapError("no map in the scene: Load Map first")
     blocks = block_objects()
+    for obj in blocks + [boundary]:
+        if obj.mode == "EDIT":  # vertices moved in Edit Mode reach the mesh only when asked
+            obj.update_from_editmode()
     boxes = np.array([_checked_box(obj) for obj in blocks]).reshape(-1, 6)
     colors = np.array([_color(obj) for obj in blocks]).reshape(-1, 3)
     markers = {name: np.array(obj.location, dtype=float)
@@ -194,6 +197,9 @@ def save_map(settings, path: str) -> tuple[Path, Path | None]:
     target = Path(path)
     if target.is_dir() or not target.name:
         raise SceneMapError(f"{path}: is a directory: give a file name")
+    if target.resolve().parent == bundled_maps():
+        raise SceneMapError(f"{path}: is one of qnav's bundled maps (replaced by the next "
+                            "update): save your map under another folder")
     text = to_json(edited) if target.suffix.lower() == ".json" else to_text(edited)
     backup = None
     if target.is_symlink():
@@ -212,6 +218,23 @@ def save_map(settings, path: str) -> tuple[Path, Path | None]:
     remember_saved(edited, str(target))
     settings.map_path = str(target)  # the scene is this file now
     return target, backup
+
+
+def bundled_maps() -> Path:
+    """The folder of the maps that come with qnav."""
+    from .props import MAPS
+
+    return MAPS.resolve()
+
+
+def suggested_path(current: str) -> str:
+    """Where Save Map proposes to write: the map's own file, unless it is a bundled map (then
+    the same name beside the .blend file, or in the home folder)."""
+    path = Path(current)
+    if path.resolve().parent != bundled_maps():
+        return str(path)
+    folder = Path(bpy.path.abspath("//")) if bpy.data.filepath else Path.home()
+    return str(folder / f"{path.stem}_edited{path.suffix or '.txt'}")
 
 
 def default_color() -> tuple[float, float, float, float]:

@@ -132,6 +132,19 @@ def test_save_keeps_the_file_it_replaces_and_refuses_links(editor, tmp_path):
         scene_map.save_map(editor.qnav, str(link))
 
 
+def test_bundled_maps_are_not_overwritten(editor, tmp_path):
+    load(editor, maps_dir() / "window.txt")
+    bundled = scene_map.bundled_maps() / "window.txt"
+    before = bundled.read_bytes()
+    with pytest.raises(scene_map.SceneMapError, match="bundled maps"):
+        scene_map.save_map(editor.qnav, str(bundled))
+    assert bundled.read_bytes() == before and not bundled.with_name("window.txt.bak").exists()
+    suggested = Path(scene_map.suggested_path(str(bundled)))
+    assert suggested.name == "window_edited.txt" and suggested.parent != bundled.parent
+    mine = tmp_path / "mine.json"
+    assert scene_map.suggested_path(str(mine)) == str(mine)
+
+
 def test_plan_and_fly_plans_the_scene_as_edited(editor):
     original = load(editor, maps_dir() / "window.txt")
     moved = block(0)
