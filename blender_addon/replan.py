@@ -59,10 +59,29 @@ def watching(scene: bpy.types.Scene) -> bool:
     return bool(settings and settings.replan_on_change and work.edits_scene(settings))
 
 
+def touches_map(depsgraph) -> bool:
+    """Whether an update concerns the map's objects (a playing animation's do not: the
+    signature, ~15 ms on the city's 1,213 blocks, is then not computed)."""
+    if depsgraph is None:
+        return True
+    for update in depsgraph.updates:
+        block = getattr(update.id, "original", update.id)
+        changed = update.is_updated_transform or update.is_updated_geometry
+        if isinstance(block, bpy.types.Collection) and block.name == scene_map.MAP_PART:
+            return True
+        if isinstance(block, bpy.types.Object) and (changed or update.is_updated_shading) and (
+                block.name in (scene_map.BOUNDARY, "qnav start", "qnav goal")
+                or any(c.name == scene_map.MAP_PART for c in block.users_collection)):
+            return True
+        if isinstance(block, bpy.types.Scene) and changed:  # objects added or deleted
+            return True
+    return False
+
+
 @bpy.app.handlers.persistent
-def on_depsgraph_update(scene: bpy.types.Scene, _depsgraph=None) -> None:
+def on_depsgraph_update(scene: bpy.types.Scene, depsgraph=None) -> None:
     """Note a change of the map's objects and (re)start the quiet-time timer."""
-    if not watching(scene):
+    if not watching(scene) or not touches_map(depsgraph):
         return
     now = signature()
     if now == RUNS.signature:
