@@ -234,14 +234,15 @@ def snapshot() -> dict:
         return tuple(round(v, 6) for v in o.location), tuple(round(v, 6) for v in o.scale)
 
     return {"objects": {o.name: pose(o) for o in bpy.context.scene.objects},
-            "report": bpy.context.scene.qnav.last_status}
+            "report": bpy.context.scene.qnav.last_status, "frame": bpy.context.scene.frame_current}
 
 
 def changes(a: dict, b: dict) -> dict:
     """What differs between two snapshots (empty: the same scene)."""
     objects = {k: (a["objects"].get(k), b["objects"].get(k))
                for k in set(a["objects"]) | set(b["objects"]) if a["objects"].get(k) != b["objects"].get(k)}
-    return {**objects, **({"report": (a["report"], b["report"])} if a["report"] != b["report"] else {})}
+    others = {k: (a[k], b[k]) for k in ("report", "frame") if a[k] != b[k]}
+    return {**objects, **others}
 
 
 def test_every_operator_is_undone_to_a_consistent_scene(editor, tmp_path):
@@ -252,12 +253,21 @@ def test_every_operator_is_undone_to_a_consistent_scene(editor, tmp_path):
 
     assert all("UNDO" in cls.bl_options for cls in CLASSES)
     editor.qnav.map_path = str(maps_dir() / "window.txt")
-    steps = [("load map", lambda: bpy.ops.qnav.load_map()),
-             ("add block", lambda: bpy.ops.qnav.add_block()),
-             ("plan & fly", lambda: bpy.ops.qnav.plan_fly()),
-             ("save map", lambda: bpy.ops.qnav.save_map(filepath=str(tmp_path / "m.txt"))),
-             ("clear", lambda: bpy.ops.qnav.clear())]
-    for name, run in steps:
+    def collided() -> None:  # the report of a mission that hit something 4.5 s in
+        work.record_report(bpy.context.scene.qnav, MissionReport(
+            status=Status.COLLISION, first_collision_s=4.5))
+
+    steps = [("load map", None, lambda: bpy.ops.qnav.load_map()),
+             ("add block", None, lambda: bpy.ops.qnav.add_block()),
+             ("plan & fly", None, lambda: bpy.ops.qnav.plan_fly()),
+             ("jump to collision", collided, lambda: bpy.ops.qnav.jump_to_collision()),
+             ("save map", None, lambda: bpy.ops.qnav.save_map(filepath=str(tmp_path / "m.txt"))),
+             ("clear", None, lambda: bpy.ops.qnav.clear())]
+    assert {f"qnav.{name.replace(' & ', '_').replace(' ', '_')}" for name, _, _ in steps} == {
+        cls.bl_idname for cls in CLASSES}  # every operator
+    for name, setup, run in steps:
+        if setup is not None:
+            setup()
         bpy.ops.ed.undo_push(message=f"before {name}")
         before = snapshot()
         assert run() == {"FINISHED"}, name
