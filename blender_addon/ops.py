@@ -18,7 +18,7 @@ from bpy_extras.io_utils import ExportHelper
 
 from . import draw as builders
 from . import replan, scene_map, work
-from .draw.bpyutil import link, material
+from .draw.bpyutil import box_mesh, link, material
 
 
 class _Cancelled(Exception):
@@ -156,6 +156,9 @@ class QNAV_OT_clear(_GuardsEdits, bpy.types.Operator):
         return {"FINISHED"}
 
 
+NEW_BLOCK_MESH = "qnav block cube new"
+
+
 class QNAV_OT_add_block(bpy.types.Operator):
     bl_idname = "qnav.add_block"
     bl_label = "Add Block"
@@ -171,14 +174,9 @@ class QNAV_OT_add_block(bpy.types.Operator):
             return {"CANCELLED"}
         part = builders.collection(context.scene, "map")
         rgba = scene_map.default_color()
-        mesh = next((o.data for o in scene_map.block_objects()
-                     if o.material_slots and o.material_slots[0].material
-                     and o.material_slots[0].material.get(builders.TAG)
-                     and tuple(o.material_slots[0].material.diffuse_color) == rgba), None)
-        if mesh is None:
-            from .draw.bpyutil import box_mesh
-
-            mesh = box_mesh("qnav block cube new")
+        mesh = bpy.data.meshes.get(NEW_BLOCK_MESH)  # new blocks share one grey cube
+        if mesh is None or not mesh.get(builders.TAG):
+            mesh = box_mesh(NEW_BLOCK_MESH)
             mesh.materials.append(material("block new", rgba))
         obj = link(bpy.data.objects.new("qnav block new", mesh), part)
         obj.location = context.scene.cursor.location
