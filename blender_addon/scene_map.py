@@ -17,6 +17,7 @@ them back exactly, so Load Map then Save Map writes the numbers the file had.
 from __future__ import annotations
 
 import math
+from collections import Counter
 from pathlib import Path
 
 import bpy
@@ -33,7 +34,8 @@ BOUNDARY = "qnav boundary"
 FLOAT32_MATCH = 4e-7
 """Relative distance (a few float32 steps) within which a box read from Blender is taken to be
 the number the object remembers."""
-SCENE_SOURCE = "<the scene>"
+SCENE_SOURCE = "the scene"
+"""How messages name the scene's map: "the scene (room.txt as edited)"."""
 COLOR_MATCH = 0.13
 """0-255 units: blocks share a material per colour rounded to 1e-3 of full scale (0.1275), so
 a material within that of the remembered colour is that colour."""
@@ -134,7 +136,16 @@ def scene_map(settings) -> Map:
               else boundary.get("qnav_map_margin"))
     return Map(boundary=_checked_box(boundary), blocks=boxes, colors=colors,
                start=markers.get("start"), goal=markers.get("goal"), margin=margin,
-               source=SCENE_SOURCE)
+               source=scene_source(boundary.get("qnav_source")))
+
+
+def scene_source(file: str | None) -> str:
+    """The name messages give the scene's map."""
+    return f"{SCENE_SOURCE} ({Path(file).name} as edited)" if file else SCENE_SOURCE
+
+
+def is_scene_source(name: str) -> bool:
+    return name == SCENE_SOURCE or name.startswith(f"{SCENE_SOURCE} (")
 
 
 def _remembered_point(stored: np.ndarray, point: np.ndarray) -> np.ndarray:
@@ -179,13 +190,20 @@ def differences(edited: Map, path: str) -> str:
     found = []
     if not np.array_equal(edited.boundary, original.boundary):
         found.append("the boundary")
-    before = {tuple(box) for box in original.blocks}
-    after = {tuple(box) for box in edited.blocks}
-    if len(after - before) or len(before - after) or len(edited.blocks) != len(original.blocks):
-        found.append(f"{len(after - before)} block(s) new or changed, "
-                     f"{len(before - after)} gone")
-    elif not np.allclose(edited.colors, original.colors, atol=1e-6):
+    before = Counter(tuple(box) for box in original.blocks)
+    after = Counter(tuple(box) for box in edited.blocks)
+    gone, new = sum((before - after).values()), sum((after - before).values())
+    changed = min(gone, new)  # a moved or resized block is one gone and one new
+    counts = [(changed, "changed"), (new - changed, "added"), (gone - changed, "deleted")]
+    found += [f"{n} block{'s' if n > 1 else ''} {what}" for n, what in counts if n]
+    if not (gone or new) and not np.allclose(edited.colors, original.colors, atol=1e-6):
         found.append("block colours")
+    for name in ("start", "goal"):
+        a, b = getattr(edited, name), getattr(original, name)
+        if (a is None) != (b is None) or (a is not None and not np.array_equal(a, b)):
+            found.append(f"the {name}")
+    if edited.margin != original.margin:
+        found.append("the margin")
     return ", ".join(found)
 
 

@@ -3,6 +3,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 from qnav_core.errors import QnavError
@@ -99,13 +101,23 @@ def prepare(settings) -> tuple:
         except QnavError as err:
             raise AddonError(str(err)) from None
         changed = scene_map.differences(edited, path)
-        note = (f"{SCENE_NOTE} ({changed} differ from {path}; Save Map keeps them)"
+        note = (f"{SCENE_NOTE}: {changed} unlike {Path(path).name} (Save Map keeps the edits)"
                 if changed else "")
         start, goal = (None, None) if settings.use_map_mission else mission_points(settings, {})
+        needs_points(settings, edited.start, edited.goal, edited.source)
         return edited, options, start, goal, note
     data = map_arrays(path, options)
     start, goal = mission_points(settings, data)
+    needs_points(settings, start, goal, path)
     return path, options, start, goal, ""
+
+
+def needs_points(settings, start, goal, source: str) -> None:
+    """AddonError, with the panel's way out, when the map has no start or goal line to use."""
+    missing = [name for name, point in (("start", start), ("goal", goal)) if point is None]
+    if settings.use_map_mission and missing:
+        raise AddonError(f"{source}: no {' and no '.join(missing)} line: untick \"Map's start "
+                         "and goal\" and set them in the panel (or drag the spheres)")
 
 
 def fly(source, options: MissionOptions, start, goal, note: str = "",
@@ -128,7 +140,7 @@ def draw(scene, settings, mission) -> dict:
     record_report(settings, mission.report)
     if mission.status not in DRAWN:
         raise AddonError(f"{mission.status}: {mission.report.message}")
-    keep = mission.report.map == scene_map.SCENE_SOURCE  # planned on the scene's own map
+    keep = scene_map.is_scene_source(mission.report.map)  # planned on the scene's own map
     built = builders.build_scene(scene, mission.arrays(), tree=settings.draw_tree,
                                  inflated=settings.draw_inflated, keep_map=keep)
     if not keep and mission.map is not None:

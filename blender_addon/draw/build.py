@@ -42,8 +42,8 @@ def build_scene(scene: bpy.types.Scene, data: Arrays, *, tree: bool = True, infl
     if drone and "pos" in data:
         build_drone(scene, data, fps=fps, speed=speed)
     build_cameras(scene, data)
-    if data.get("start") is not None and not keep_map:
-        build_markers(scene, data.get("start"), data.get("goal"))
+    if data.get("start") is not None and not (keep_map and "qnav start" in bpy.data.objects):
+        build_markers(scene, data.get("start"), data.get("goal"))  # kept if the user has them
     if hasattr(scene.display, "shading"):
         scene.display.shading.color_type = "MATERIAL"
     return built

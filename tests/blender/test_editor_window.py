@@ -29,7 +29,7 @@ def test_moving_a_block_replans_and_undo_steps_back(tmp_path):
     assert r["load"] == ["FINISHED"] and r["translate"] == ["FINISHED"]
     assert r["last_status"] == "success" and r["drone"]
     assert r["block_x_after"] == pytest.approx(r["block_x_before"] + 0.4, abs=1e-5)
-    assert "1 block(s) new or changed, 1 gone" in r["edits"]
+    assert r["edits"] == "1 block changed"
     assert any("re-planning" in s for s in r["statuses"])
     assert not r["after_undo_drone"]  # the re-plan's drawing undone, the move kept
     assert r["after_undo_block_x"] == pytest.approx(r["block_x_after"], abs=1e-5)

@@ -80,8 +80,9 @@ def test_edits_show_exactly(editor, tmp_path):
     edited = scene_map.scene_map(editor.qnav)
     assert np.allclose(edited.blocks, want, atol=2e-6)
     assert np.allclose(edited.colors, want_colors, atol=0.13)
-    assert "1 block(s) new or changed" not in work.unsaved_edits(editor.qnav)
-    assert "block(s) new or changed" in work.unsaved_edits(editor.qnav)
+    # Boxes gone: 0, 1 (moved, scaled) and 3 (deleted); new: 0, 1, the duplicate and the added
+    # one. A box gone and one new count as one changed: 3 changed, 1 added.
+    assert work.unsaved_edits(editor.qnav) == "3 blocks changed, 1 block added"
     saved, _ = scene_map.save_map(editor.qnav, str(tmp_path / "edited.txt"))
     again = read_map(saved)
     assert np.allclose(again.blocks, want, atol=2e-6) and again.boundary.tolist() == \
@@ -168,7 +169,8 @@ def test_plan_and_fly_plans_the_scene_as_edited(editor):
     # The panel's report.
     s = editor.qnav
     assert s.last_status == "success" and math.isnan(s.last_collision_time)
-    assert s.last_scene_note.startswith("planned the scene as edited (1 block(s) new or changed")
+    assert s.last_scene_note == ("planned the scene as edited: 1 block changed unlike "
+                                 "window.txt (Save Map keeps the edits)")
     assert s.last_path_length == pytest.approx(mission.report.path_length_m, rel=1e-6)
     assert s.last_flight_time == pytest.approx(mission.report.flight_time_s, rel=1e-6)
     assert s.last_tracking_rms == pytest.approx(mission.report.tracking_rms_m, rel=1e-5)
@@ -335,3 +337,25 @@ def test_the_panel_shows_the_last_report_and_the_collision_button(editor):
     labels = [k.get("text", a[0] if a else "") for name, a, k in log if name == "label"]
     assert "Path length: -" in labels and "Min clearance: -" in labels
     assert "qnav.jump_to_collision" not in [a[0] for name, a, k in log if name == "operator"]
+
+
+def test_a_map_without_start_and_goal_lines(editor, tmp_path):
+    """A course map whose start and goal live elsewhere (its authors' code): the panel says how
+    to give them; given, the spheres appear and are saved with the edits, as is the margin."""
+    room = REAL / "ece276b_room.txt"
+    original = load(editor, room)
+    assert original.start is None and "qnav start" not in bpy.data.objects
+    with pytest.raises(work.AddonError, match=r"ece276b_room.txt as edited\): no start and no "
+                                              r"goal line: untick \"Map's start and goal\""):
+        work.plan_and_fly(editor, editor.qnav)
+    s = editor.qnav
+    s.use_map_mission = False
+    s.start, s.goal = (1.0, 5.0, 1.5), (9.0, 7.0, 1.5)  # starter_code/utils.py test_room()
+    s.use_margin, s.margin = True, 0.3
+    built = work.plan_and_fly(editor, s)
+    assert built["report"].status == "success"
+    assert tuple(bpy.data.objects["qnav goal"].location) == pytest.approx((9.0, 7.0, 1.5))
+    assert work.unsaved_edits(s) == "the start, the goal, the margin"
+    saved = read_map(scene_map.save_map(s, str(tmp_path / "room.txt"))[0])
+    assert saved.start.tolist() == [1.0, 5.0, 1.5] and saved.goal.tolist() == [9.0, 7.0, 1.5]
+    assert saved.margin == 0.3 and np.array_equal(saved.blocks, original.blocks)
