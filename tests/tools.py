@@ -43,3 +43,21 @@ def decode_video(mp4, size: tuple[int, int]):
     raw = subprocess.run([needs_tool("ffmpeg"), "-v", "error", "-i", str(mp4), "-f", "rawvideo",
                           "-pix_fmt", "rgb24", "-"], capture_output=True, check=True).stdout
     return np.frombuffer(raw, np.uint8).reshape(-1, size[1], size[0], 3)
+
+
+def run_window_session(cmd: list[str], timeout: float, env: dict[str, str]):
+    """Run a windowed Blender (under xvfb-run) in its own process group and, if it outlives
+    ``timeout`` (s), kill the whole group: killing xvfb-run alone would leave Blender and Xvfb
+    running. Returns the CompletedProcess (a timeout fails the test)."""
+    import signal
+    import subprocess
+
+    with subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                          env=env, start_new_session=True) as process:
+        try:
+            out, err = process.communicate(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            os.killpg(process.pid, signal.SIGKILL)
+            out, err = process.communicate()
+            pytest.fail(f"the Blender session took over {timeout:.0f} s: {err[-1500:]}")
+    return subprocess.CompletedProcess(cmd, process.returncode, out, err)

@@ -6,10 +6,9 @@ this: it has no event loop, so there the operator runs synchronously (test_addon
 from __future__ import annotations
 
 import json
-import subprocess
 from pathlib import Path
 
-from tools import needs_tool, subprocess_env
+from tools import needs_tool, run_window_session, subprocess_env
 
 ROOT = Path(__file__).resolve().parents[2]
 SESSION = Path(__file__).with_name("window_session.py")
@@ -20,8 +19,7 @@ def session(tmp_path: Path, mode: str) -> dict:
     cmd = [needs_tool("xvfb-run"), "-a", "-s", "-screen 0 1024x768x24", needs_tool("blender"),
            "--factory-startup", "--enable-event-simulate", "--python", str(SESSION), "--",
            str(ROOT), str(ROOT / "maps" / "window.txt"), str(out), mode]
-    done = subprocess.run(cmd, capture_output=True, text=True, timeout=300,
-                          env=subprocess_env(HOME=str(tmp_path)))
+    done = run_window_session(cmd, 300, subprocess_env(HOME=str(tmp_path)))
     assert out.exists(), done.stdout[-2000:] + done.stderr[-2000:]
     return json.loads(out.read_text())
 

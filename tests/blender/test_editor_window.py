@@ -6,11 +6,10 @@ re-plan and the move."""
 from __future__ import annotations
 
 import json
-import subprocess
 from pathlib import Path
 
 import pytest
-from tools import needs_tool, subprocess_env
+from tools import needs_tool, run_window_session, subprocess_env
 
 ROOT = Path(__file__).resolve().parents[2]
 SESSION = Path(__file__).with_name("editor_session.py")
@@ -21,8 +20,7 @@ def test_moving_a_block_replans_and_undo_steps_back(tmp_path):
     cmd = [needs_tool("xvfb-run"), "-a", "-s", "-screen 0 1024x768x24", needs_tool("blender"),
            "--factory-startup", "--python", str(SESSION), "--", str(ROOT),
            str(ROOT / "maps" / "window.txt"), str(out)]
-    done = subprocess.run(cmd, capture_output=True, text=True, timeout=300,
-                          env=subprocess_env(HOME=str(tmp_path)))
+    done = run_window_session(cmd, 300, subprocess_env(HOME=str(tmp_path)))
     assert out.exists(), done.stdout[-2000:] + done.stderr[-2000:]
     r = json.loads(out.read_text())
     assert r["outcome"] == "ended", r
