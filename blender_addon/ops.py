@@ -10,7 +10,6 @@ throw away edits of the scene's map: they ask first (from a script: ``discard_ed
 from __future__ import annotations
 
 import math
-import threading
 from pathlib import Path
 
 import bpy
@@ -19,10 +18,6 @@ from bpy_extras.io_utils import ExportHelper
 from . import draw as builders
 from . import replan, scene_map, work
 from .draw.bpyutil import box_mesh, link, material
-
-
-class _Cancelled(Exception):
-    pass
 
 
 class QNAV_OT_plan_fly(bpy.types.Operator):
@@ -45,24 +40,9 @@ class QNAV_OT_plan_fly(bpy.types.Operator):
         except work.AddonError as err:
             self.report({"ERROR"}, str(err))
             return {"CANCELLED"}
-        self._state = state = {"fraction": 0.0, "text": "plan", "mission": None, "error": None,
-                               "cancel": False}
-
-        def progress(fraction: float, text: str) -> None:
-            if state["cancel"]:
-                raise _Cancelled
-            state["fraction"], state["text"] = fraction, text
-
-        def run() -> None:
-            try:
-                state["mission"] = work.fly(*job, progress=progress)
-            except _Cancelled:
-                state["error"] = "cancelled"
-            except Exception as err:  # noqa: BLE001 - reported in the UI, never a traceback
-                state["error"] = f"{type(err).__name__}: {err}"
-
-        self._thread = threading.Thread(target=run, daemon=True)
-        self._thread.start()
+        self._cancel = False
+        self._state = {"fraction": 0.0, "text": "plan"}
+        self._thread = work.fly_in_thread(job, lambda: self._cancel, self._state)
         wm = context.window_manager
         self._timer = wm.event_timer_add(0.1, window=context.window)
         wm.progress_begin(0, 100)
@@ -72,7 +52,7 @@ class QNAV_OT_plan_fly(bpy.types.Operator):
     def modal(self, context, event) -> set[str]:
         state = self._state
         if event.type == "ESC":
-            state["cancel"] = True
+            self._cancel = True
         if event.type != "TIMER":
             return {"PASS_THROUGH"}
         wm = context.window_manager
@@ -83,14 +63,14 @@ class QNAV_OT_plan_fly(bpy.types.Operator):
         wm.event_timer_remove(self._timer)
         wm.progress_end()
         try:
-            if state["error"]:
-                raise work.AddonError(state["error"])
+            if "stopped" in state or "error" in state:
+                raise work.AddonError("cancelled" if "stopped" in state else state["error"])
             context.scene.qnav.status = "scene"
             built = work.draw(context.scene, context.scene.qnav, state["mission"])
         except work.AddonError as err:
             context.scene.qnav.status = str(err)
             self.report({"ERROR"}, str(err))
-            return {"FINISHED"} if state["mission"] is not None else {"CANCELLED"}
+            return {"FINISHED"} if "mission" in state else {"CANCELLED"}
         context.scene.qnav.status = built["report"].message
         self.tell(context, built)
         return {"FINISHED"}
@@ -110,19 +90,19 @@ class _GuardsEdits:
         description="Go on although the scene's map has edits not saved to its file")
 
     def invoke(self, context, event) -> set[str]:
-        self.edits = work.unsaved_edits(context.scene.qnav)
-        if self.edits:
-            self.discard_edits = True
+        if work.unsaved_edits(context.scene.qnav):
+            self.discard_edits = True  # what the user confirms (execute need not compare again)
             return context.window_manager.invoke_confirm(self, event)
         return self.execute(context)
 
     def refused(self, context) -> bool:
+        if self.discard_edits:
+            return False
         edits = work.unsaved_edits(context.scene.qnav)
-        if edits and not self.discard_edits:
+        if edits:
             self.report({"ERROR"}, f"the scene's map has edits not in its file ({edits}): "
                         "Save Map first, or confirm to discard them")
-            return True
-        return False
+        return bool(edits)
 
 
 class QNAV_OT_load_map(_GuardsEdits, bpy.types.Operator):

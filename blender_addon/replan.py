@@ -27,10 +27,6 @@ a drag's updates, short enough to feel immediate."""
 POLL_S = 0.1
 
 
-class _Superseded(Exception):
-    """A newer change started another run."""
-
-
 @dataclass
 class _Runs:
     generation: int = 0
@@ -130,25 +126,9 @@ def start(scene: bpy.types.Scene) -> None:
         settings.status = str(err)
         RUNS.outcome = {}
         return
-    outcome: dict = {"generation": generation}
-    RUNS.outcome = outcome
+    RUNS.outcome = {"generation": generation}
     settings.status = "re-planning the edited map"
-
-    def progress(fraction: float, text: str) -> None:
-        if RUNS.generation != generation:
-            raise _Superseded
-        outcome["text"] = text
-
-    def run() -> None:
-        try:
-            outcome["mission"] = work.fly(*job, progress=progress)
-        except _Superseded:
-            outcome["superseded"] = True
-        except Exception as err:  # noqa: BLE001 - reported in the panel, never a traceback
-            outcome["error"] = f"{type(err).__name__}: {err}"
-
-    RUNS.thread = threading.Thread(target=run, daemon=True)
-    RUNS.thread.start()
+    RUNS.thread = work.fly_in_thread(job, lambda: RUNS.generation != generation, RUNS.outcome)
 
 
 def finish(scene: bpy.types.Scene, timeout: float | None = None) -> dict | None:

@@ -25,9 +25,15 @@ import numpy as np
 
 from qnav_core.errors import QnavError
 from qnav_core.maps import COORDINATE_LIMIT_M, DEFAULT_COLOR, Map, read_map, to_json, to_text
-from qnav_core.outputs import write_bytes_atomic, write_text_atomic
+from qnav_core.outputs import (
+    OutputError,
+    check_output_file,
+    write_bytes_atomic,
+    write_text_atomic,
+)
 
 from .draw import COLLECTION
+from .draw.map import remember
 
 MAP_PART = f"{COLLECTION} map"
 BOUNDARY = "qnav boundary"
@@ -78,11 +84,6 @@ def _remembered(obj: bpy.types.Object, key: str, value: np.ndarray) -> np.ndarra
     return stored if np.abs(stored - value).max() <= FLOAT32_MATCH * scale else value
 
 
-def object_box(obj: bpy.types.Object) -> np.ndarray:
-    """The box a block (or the boundary) stands for; SceneMapError naming it if it cannot."""
-    return _checked_box(obj)
-
-
 def _checked_box(obj: bpy.types.Object) -> np.ndarray:
     box = _remembered(obj, "qnav_box", _world_box(obj))
     if np.any(box[3:] - box[:3] <= 0):
@@ -128,10 +129,7 @@ def scene_map(settings) -> Map:
     colors = np.array([_color(obj) for obj in blocks]).reshape(-1, 3)
     markers = {name: np.array(obj.location, dtype=float)
                for name in ("start", "goal") if (obj := bpy.data.objects.get(f"qnav {name}"))}
-    for name, point in markers.items():
-        remembered = boundary.get(f"qnav_{name}")
-        if remembered is not None:
-            markers[name] = _remembered_point(np.array(remembered, dtype=float), point)
+    markers = {name: _remembered(boundary, f"qnav_{name}", point) for name, point in markers.items()}
     margin = (float(f"{settings.margin:.7g}") if getattr(settings, "use_margin", False)
               else boundary.get("qnav_map_margin"))
     return Map(boundary=_checked_box(boundary), blocks=boxes, colors=colors,
@@ -146,11 +144,6 @@ def scene_source(file: str | None) -> str:
 
 def is_scene_source(name: str) -> bool:
     return name == SCENE_SOURCE or name.startswith(f"{SCENE_SOURCE} (")
-
-
-def _remembered_point(stored: np.ndarray, point: np.ndarray) -> np.ndarray:
-    scale = max(1.0, float(np.abs(stored).max()))
-    return stored if np.abs(stored - point).max() <= FLOAT32_MATCH * scale else point
 
 
 def remember_mission(start, goal, map_margin: float | None, source: str) -> None:
@@ -170,10 +163,9 @@ def remember_saved(saved: Map, source: str) -> None:
     """After saving: every object remembers the numbers now in the file (so that the next
     comparison and save are exact), in the file's order."""
     for index, (obj, box, rgb) in enumerate(zip(block_objects(), saved.blocks, saved.colors)):
-        obj["qnav_role"], obj["qnav_index"] = "block", index
-        obj["qnav_box"], obj["qnav_rgb"] = [float(v) for v in box], [float(v) for v in rgb]
+        remember(obj, "block", box, index=index, rgb=rgb)
     boundary = bpy.data.objects[BOUNDARY]
-    boundary["qnav_box"] = [float(v) for v in saved.boundary]
+    remember(boundary, "boundary", saved.boundary)
     for name in ("start", "goal"):
         if f"qnav_{name}" in boundary:
             del boundary[f"qnav_{name}"]
@@ -212,16 +204,15 @@ def save_map(settings, path: str) -> tuple[Path, Path | None]:
     atomically, and let the objects remember it. A file already there is kept beside it as
     ``NAME.bak`` (never lost); returns (written, backup or None)."""
     edited = scene_map(settings)
-    target = Path(path)
-    if target.is_dir() or not target.name:
-        raise SceneMapError(f"{path}: is a directory: give a file name")
+    try:
+        target = check_output_file(path, force=True)
+    except OutputError as err:
+        raise SceneMapError(str(err)) from None
     if target.resolve().parent == bundled_maps():
         raise SceneMapError(f"{path}: is one of qnav's bundled maps (replaced by the next "
                             "update): save your map under another folder")
     text = to_json(edited) if target.suffix.lower() == ".json" else to_text(edited)
     backup = None
-    if target.is_symlink():
-        raise SceneMapError(f"{path}: is a link: refusing to write through it")
     if target.exists():
         backup = target.with_name(target.name + ".bak")
         try:

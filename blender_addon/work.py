@@ -3,6 +3,8 @@
 
 from __future__ import annotations
 
+import threading
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -127,6 +129,32 @@ def fly(source, options: MissionOptions, start, goal, note: str = "",
     if note:
         mission.notes.append(note)
     return mission
+
+
+class _Stopped(Exception):
+    pass
+
+
+def fly_in_thread(job: tuple, stop: Callable[[], bool], outcome: dict) -> threading.Thread:
+    """Fly ``job`` (what ``prepare`` returned) in a daemon thread, filling ``outcome`` as it
+    goes: "fraction" and "text" at each progress report, then "mission"; or "stopped" once
+    ``stop()`` says so at a report; or "error" (one line for the UI, never a traceback)."""
+    def progress(fraction: float, text: str) -> None:
+        if stop():
+            raise _Stopped
+        outcome["fraction"], outcome["text"] = fraction, text
+
+    def run() -> None:
+        try:
+            outcome["mission"] = fly(*job, progress=progress)
+        except _Stopped:
+            outcome["stopped"] = True
+        except Exception as err:  # noqa: BLE001 - reported in the UI, never a traceback
+            outcome["error"] = f"{type(err).__name__}: {err}"
+
+    thread = threading.Thread(target=run, daemon=True)
+    thread.start()
+    return thread
 
 
 SCENE_NOTE = "planned the scene as edited"

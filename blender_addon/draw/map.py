@@ -18,25 +18,26 @@ DEFAULT_BLOCK_RGB = 128.0
 """Grey (0-255) for maps without block colours."""
 
 
-def _boxes(part: bpy.types.Collection, name: str, boxes: np.ndarray,
-           colors: np.ndarray) -> list[bpy.types.Object]:
-    """One object per box (xmin, ymin, zmin, xmax, ymax, zmax); boxes of one colour share one
-    cube mesh and its material (so the colour shows in Workbench's material mode, Cycles and
-    EEVEE alike)."""
+def _blocks(part: bpy.types.Collection, boxes: np.ndarray,
+            colors: np.ndarray) -> list[bpy.types.Object]:
+    """One object per box (xmin, ymin, zmin, xmax, ymax, zmax) in its colour (0-255), each
+    remembering the file's numbers; boxes of one colour share one cube mesh and its material
+    (so the colour shows in Workbench's material mode, Cycles and EEVEE alike)."""
     meshes: dict = {}
     objects = []
-    for i, (box, rgba) in enumerate(zip(boxes, colors)):
+    for i, (box, rgb) in enumerate(zip(boxes, colors)):
+        rgba = (*(np.asarray(rgb, dtype=float) / 255.0), 1.0)
         key = tuple(round(float(c), 3) for c in rgba)
         mesh = meshes.get(key)
         if mesh is None:
-            mesh = meshes[key] = box_mesh(f"qnav {name} cube {len(meshes)}")
+            mesh = meshes[key] = box_mesh(f"qnav block cube {len(meshes)}")
             label = " ".join(f"{c:.3f}" for c in key)
-            mesh.materials.append(material(f"{name} {label}", key))
-        obj = bpy.data.objects.new(f"qnav {name} {i}", mesh)
+            mesh.materials.append(material(f"block {label}", key))
+        obj = bpy.data.objects.new(f"qnav block {i}", mesh)
         obj.location = (box[:3] + box[3:]) / 2.0
         obj.scale = box[3:] - box[:3]
         obj.color = rgba
-        remember(obj, "block", box, index=i)
+        remember(obj, "block", box, index=i, rgb=rgb)
         objects.append(link(obj, part))
     return objects
 
@@ -65,8 +66,6 @@ def build_map(scene: bpy.types.Scene, data: Arrays, inflated: bool = True) -> di
     bound.display_type = "WIRE"
     bound.hide_render = True
     remember(bound, "boundary", b)
-    if data.get("map_margin") is not None:
-        bound["qnav_map_margin"] = float(data["map_margin"])
     link(bound, part)
     ground_mesh = box_mesh("qnav ground")
     ground_mesh.materials.append(material("ground", GROUND_RGBA))
@@ -81,11 +80,7 @@ def build_map(scene: bpy.types.Scene, data: Arrays, inflated: bool = True) -> di
     colors = data.get("colors")
     if colors is None:
         colors = np.full((len(blocks), 3), DEFAULT_BLOCK_RGB)
-    colors = np.asarray(colors).reshape(-1, 3)
-    rgba = np.c_[colors / 255.0, np.ones(len(colors))]
-    cubes = _boxes(part, "block", blocks, rgba)
-    for cube, rgb in zip(cubes, colors):
-        cube["qnav_rgb"] = [float(v) for v in rgb]
+    cubes = _blocks(part, blocks, np.asarray(colors).reshape(-1, 3))
     shells = build_shells(scene, blocks, float(data["margin"])) if inflated else 0
     return {"blocks": len(cubes), "inflated": shells}
 

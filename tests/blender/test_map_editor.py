@@ -129,7 +129,7 @@ def test_save_keeps_the_file_it_replaces_and_refuses_links(editor, tmp_path):
     assert editor.qnav.map_path == str(mine)
     link = tmp_path / "link.txt"
     os.symlink(mine, link)
-    with pytest.raises(scene_map.SceneMapError, match="is a link"):
+    with pytest.raises(scene_map.SceneMapError, match="is a symbolic link: refusing to write through it"):
         scene_map.save_map(editor.qnav, str(link))
 
 
@@ -207,7 +207,7 @@ def test_replan_on_change_runs_the_latest_edit_only(editor):
     replan.start(editor)
     built = replan.finish(editor, timeout=120)
     assert built is not None
-    assert first.get("superseded") or first.get("mission") is not None  # never drawn
+    assert first.get("stopped") or first.get("mission") is not None  # never drawn
     expected = original.blocks[0].copy()
     expected[[0, 3]] += 0.6
     assert np.allclose(built["mission"].map.blocks[0], expected, atol=1e-6)
