@@ -104,4 +104,8 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    try:
+        raise SystemExit(main())
+    except KeyboardInterrupt:  # the worktree and the Blender sessions are gone by now
+        print("benchmarks/addon.py: interrupted", file=sys.stderr)
+        raise SystemExit(130) from None
