@@ -16,7 +16,7 @@ sys.path.insert(0, str(ROOT))
 
 import bpy  # noqa: E402
 
-from qnav_core.arrays import MissionArrays  # noqa: E402
+from qnav_core.mission.arrays import MissionArrays  # noqa: E402
 
 result: dict = {"stamps": []}
 

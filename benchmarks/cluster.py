@@ -3,7 +3,7 @@
     python benchmarks/cluster.py [--seeds 6] [--iterations 500] [--frames 60] [--resolution 1280x720]
 
 Rows (every cluster is Dask's own ``dask scheduler`` and ``dask worker`` processes on 127.0.0.1,
-started here by ``qnav_core.cluster.local_cluster``, two single-thread workers on this machine):
+started here by ``qnav_core.batch.cluster.local_cluster``, two single-thread workers on this machine):
 
 - overhead per task: 200 tasks that do nothing, through local processes (2 at once) and through
   the cluster (2 workers): wall time per task, in ms;
@@ -24,12 +24,12 @@ import tempfile
 import time
 from pathlib import Path
 
-from qnav_core.bench import bench_jobs, run_bench
-from qnav_core.cluster import DaskExecutor, local_cluster
-from qnav_core.executor import ProcessExecutor
-from qnav_core.mission import MissionOptions
-from qnav_core.resources import maps_dir
-from qnav_core.settings import replace_setting
+from qnav_core.base.resources import maps_dir
+from qnav_core.base.settings import replace_setting
+from qnav_core.batch.bench import bench_jobs, run_bench
+from qnav_core.batch.cluster import DaskExecutor, local_cluster
+from qnav_core.batch.executor import ProcessExecutor
+from qnav_core.mission.run import MissionOptions
 
 ROOT = Path(__file__).resolve().parents[1]
 RENDER = ROOT / "scripts" / "render_mission.py"

@@ -18,11 +18,11 @@ import argparse
 import math
 import time
 
+from qnav_core.base.resources import maps_dir
 from qnav_core.export import ExportError, MissionFiles, TelloOptions, tello_moves
 from qnav_core.export.crazyflie import FIRMWARE_MAX_PIECES
 from qnav_core.export.refit import refit
-from qnav_core.mission import MissionOptions, run_mission
-from qnav_core.resources import maps_dir
+from qnav_core.mission.run import MissionOptions, run_mission
 
 MAPS = ("forest", "maze", "window", "building", "slalom", "corridor", "city")
 

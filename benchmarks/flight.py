@@ -85,12 +85,11 @@ from importlib.metadata import version
 
 import numpy as np
 
-from qnav_core.control import CascadedPID, Reference
-from qnav_core.dynamics import Quadrotor, hover_state
-from qnav_core.maps import read_map
+from qnav_core.base.resources import maps_dir
+from qnav_core.flight.control import CascadedPID, Reference
+from qnav_core.flight.dynamics import Quadrotor, hover_state
+from qnav_core.flight.simulate import simulate
 from qnav_core.planning import PlannerOptions, plan
-from qnav_core.resources import maps_dir
-from qnav_core.simulate import simulate
 from qnav_core.trajectory import (
     FlatOutputs,
     Limits,
@@ -100,7 +99,8 @@ from qnav_core.trajectory import (
 )
 from qnav_core.trajectory.analytic import Helix
 from qnav_core.vehicles import GRAVITY, Vehicle, load_vehicle
-from qnav_core.world import World
+from qnav_core.world.maps import read_map
+from qnav_core.world.space import World
 
 try:
     from rotorpy.controllers.quadrotor_control import SE3Control

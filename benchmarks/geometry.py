@@ -19,9 +19,9 @@ from pathlib import Path
 
 import numpy as np
 
-from qnav_core.maps import parse_text, read_map
-from qnav_core.resources import maps_dir
-from qnav_core.world import World
+from qnav_core.base.resources import maps_dir
+from qnav_core.world.maps import parse_text, read_map
+from qnav_core.world.space import World
 
 
 def random_segments(world: World, length: float, n: int, rng) -> tuple[np.ndarray, np.ndarray]:

@@ -43,12 +43,12 @@ from pathlib import Path
 
 import numpy as np
 
-import qnav_core.references
-from qnav_core.maps import read_map
+import qnav_core.world.references
+from qnav_core.base.resources import bundled_maps
 from qnav_core.planning import PlannerOptions, plan
-from qnav_core.references import reference_length
-from qnav_core.resources import bundled_maps
-from qnav_core.world import World
+from qnav_core.world.maps import read_map
+from qnav_core.world.references import reference_length
+from qnav_core.world.space import World
 
 QNAV_PLANNERS = {"qnav informed": "informed", "qnav rrtstar": "rrtstar", "qnav rrtconnect": "rrtconnect"}
 OMPL_PLANNERS = {
@@ -225,7 +225,7 @@ def run_trial_in_child(spec: dict) -> dict:
 def reference_lengths(paths: list[Path], cache: Path) -> dict[str, float | None]:
     """A near-optimal path length per map, from the cache when the map, the margin, the grid size
     and the reference code all match."""
-    code = hashlib.sha1(Path(qnav_core.references.__file__).read_bytes()).hexdigest()
+    code = hashlib.sha1(Path(qnav_core.world.references.__file__).read_bytes()).hexdigest()
     stored = json.loads(cache.read_text()) if cache.exists() else {}
     out: dict[str, float | None] = {}
     for path in paths:

@@ -53,7 +53,7 @@ spread over the video, or over the 8 stills)."""
 
 def decode(mp4: Path) -> np.ndarray:
     """Every frame of an MP4, (n, h, w, 3) uint8, decoded by ffmpeg."""
-    from qnav_core.video import find_ffmpeg
+    from qnav_core.scene.video import find_ffmpeg
 
     probe = subprocess.run([find_ffmpeg(), "-i", str(mp4)], capture_output=True, text=True).stderr
     width, height = map(int, re.search(r", (\d{2,5})x(\d{2,5})", probe).groups())

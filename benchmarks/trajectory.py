@@ -71,9 +71,8 @@ from math import factorial
 
 import numpy as np
 
-from qnav_core.maps import read_map
+from qnav_core.base.resources import maps_dir
 from qnav_core.planning import PlannerOptions, plan
-from qnav_core.resources import maps_dir
 from qnav_core.trajectory import (
     GRAVITY,
     TIME_METHODS,
@@ -87,7 +86,8 @@ from qnav_core.trajectory import (
     fit,
     minimum_snap,
 )
-from qnav_core.world import World
+from qnav_core.world.maps import read_map
+from qnav_core.world.space import World
 
 try:
     import rotorpy.trajectories.minsnap as rp_minsnap

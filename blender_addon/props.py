@@ -1,6 +1,6 @@
 """The scene's qnav settings (a PropertyGroup on ``Scene.qnav``).
 
-The mission's properties are derived from ``MissionOptions``' settings (``qnav_core.settings``):
+The mission's properties are derived from ``MissionOptions``' settings (``qnav_core.base.settings``):
 each has the setting's name, default, range, choices and help, so that the add-on cannot
 disagree with the command line. A setting whose default is None (the margin: the map's own line)
 gets a ``use_<name>`` switch: off means None.
@@ -13,10 +13,10 @@ from typing import Any
 
 import bpy
 
-from qnav_core.arguments import help_text
-from qnav_core.mission import MissionOptions
-from qnav_core.resources import DEFAULT_MAP
-from qnav_core.settings import Setting, build, default_of, walk
+from qnav_core.base.resources import DEFAULT_MAP
+from qnav_core.base.settings import Setting, build, default_of, walk
+from qnav_core.cli.arguments import help_text
+from qnav_core.mission.run import MissionOptions
 
 MAPS = Path(__file__).resolve().parent.parent / "maps"
 """The bundled maps: beside the add-on in the repository and in the built extension alike."""

@@ -413,13 +413,13 @@ def render_video_incremental(scene: bpy.types.Scene, path: Path, camera: str, fr
     """The video of a fixed camera, each frame rendered only where it differs from the frame
     before (a window about the drone at both frames; see ``changed_window``) and pasted into
     it, the first frame whole; then encoded once with ffmpeg in Blender's video settings
-    (``qnav_core.video.encode_stream``). The same picture as ``render_video`` at a fraction of
+    (``qnav_core.scene.video.encode_stream``). The same picture as ``render_video`` at a fraction of
     the pixels: Workbench's time per frame goes with the pixels it renders. ``reach`` (m): how
     far from the drone's centre anything of the drone or its trail's new piece is drawn;
     ``shadow_floor``: the floor's height, for engines that cast the sun's shadows (Cycles)."""
     import tempfile
 
-    from qnav_core.video import encode_stream
+    from qnav_core.scene.video import encode_stream
 
     first, last = frames or (scene.frame_start, scene.frame_end)
     cam = _video_frames_as_png(scene, camera, compression=0)  # read back at once: no squeezing

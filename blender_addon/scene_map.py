@@ -1,5 +1,5 @@
 """The map as the scene holds it: the blocks, boundary and markers the user may have moved,
-scaled, duplicated, added or deleted, read back into a ``qnav_core.maps.Map``, compared with its
+scaled, duplicated, added or deleted, read back into a ``qnav_core.world.maps.Map``, compared with its
 file and saved.
 
 What counts: every mesh object in the ``qnav map`` collection is a block (cubes drawn by Load Map,
@@ -23,14 +23,14 @@ from pathlib import Path
 import bpy
 import numpy as np
 
-from qnav_core.errors import QnavError
-from qnav_core.maps import COORDINATE_LIMIT_M, DEFAULT_COLOR, Map, read_map, to_json, to_text
-from qnav_core.outputs import (
+from qnav_core.base.errors import QnavError
+from qnav_core.base.outputs import (
     OutputError,
     check_output_file,
     write_bytes_atomic,
     write_text_atomic,
 )
+from qnav_core.world.maps import COORDINATE_LIMIT_M, DEFAULT_COLOR, Map, read_map, to_json, to_text
 
 from .draw import COLLECTION
 from .draw.map import remember

@@ -9,12 +9,12 @@ from pathlib import Path
 
 import numpy as np
 
-from qnav_core.errors import QnavError
-from qnav_core.maps import read_map
-from qnav_core.margins import resolve_margins
-from qnav_core.mission import Mission, MissionOptions, run_mission
-from qnav_core.results import Status
+from qnav_core.base.errors import QnavError
+from qnav_core.mission.results import Status
+from qnav_core.mission.run import Mission, MissionOptions, run_mission
 from qnav_core.vehicles import load_vehicle
+from qnav_core.world.maps import read_map
+from qnav_core.world.margins import resolve_margins
 
 from . import draw as builders
 from . import scene_map

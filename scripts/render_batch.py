@@ -20,12 +20,12 @@ import argparse
 import sys
 from pathlib import Path
 
-from qnav_core.arguments import make_parser
-from qnav_core.errors import QnavError
-from qnav_core.executor import Crashed, make_executor
-from qnav_core.maps import MapFile
-from qnav_core.outputs import OutputFolder, write_text_atomic
-from qnav_core.render_tasks import render_mission_task
+from qnav_core.base.errors import QnavError
+from qnav_core.base.outputs import OutputFolder, write_text_atomic
+from qnav_core.batch.executor import Crashed, make_executor
+from qnav_core.batch.render_tasks import render_mission_task
+from qnav_core.cli.arguments import make_parser
+from qnav_core.world.maps import MapFile
 
 PROG = "render_batch.py"
 

@@ -56,7 +56,7 @@ def _frames(text: str) -> tuple[int, int]:
 
 def build_parser() -> argparse.ArgumentParser:
     from blender_addon.render import CAMERAS, ENGINES
-    from qnav_core.arguments import add_map_arguments, add_mission_arguments, count, make_parser, positive
+    from qnav_core.cli.arguments import add_map_arguments, add_mission_arguments, count, make_parser, positive
 
     parser = make_parser(
         prog=PROG, description="Fly (or load) a qnav mission and render its figures and a video.")
@@ -109,8 +109,8 @@ def log(text: str) -> None:
 
 def load_npz(path: str) -> dict:
     """The checked arrays of a mission.npz, as the scene builders take them."""
-    from qnav_core.arrays import MissionArrays
-    from qnav_core.errors import QnavError
+    from qnav_core.base.errors import QnavError
+    from qnav_core.mission.arrays import MissionArrays
 
     try:
         return MissionArrays.load(path).to_dict()
@@ -121,13 +121,13 @@ def load_npz(path: str) -> dict:
 def fly(args: argparse.Namespace, out) -> tuple[dict, int, str]:
     """The mission's arrays, its exit code and its one-line outcome; its files written to the
     ``OutputFolder`` out."""
-    from qnav_core.arguments import mission_options_from_args
-    from qnav_core.console import ProgressBar
-    from qnav_core.errors import QnavError
-    from qnav_core.mission import run_mission
-    from qnav_core.report import write_outputs
-    from qnav_core.resources import default_map_path
-    from qnav_core.results import Status
+    from qnav_core.base.console import ProgressBar
+    from qnav_core.base.errors import QnavError
+    from qnav_core.base.resources import default_map_path
+    from qnav_core.cli.arguments import mission_options_from_args
+    from qnav_core.mission.report import write_outputs
+    from qnav_core.mission.results import Status
+    from qnav_core.mission.run import run_mission
 
     try:
         options = mission_options_from_args(args)
@@ -149,9 +149,9 @@ def fly(args: argparse.Namespace, out) -> tuple[dict, int, str]:
 def render(args: argparse.Namespace) -> int:
     """Render into ``--out`` (checked, locked and cleared first); 0, or the mission's code."""
     from blender_addon import render as renders
-    from qnav_core.errors import QnavError
-    from qnav_core.outputs import OutputFolder
-    from qnav_core.report import OUTPUTS
+    from qnav_core.base.errors import QnavError
+    from qnav_core.base.outputs import OutputFolder
+    from qnav_core.mission.report import OUTPUTS
 
     names = {*OUTPUTS, *(f"{figure}_{camera}.png" for figure in renders.FIGURES
                          for camera in renders.STILL_CAMERAS),
@@ -240,7 +240,7 @@ def render_the_video(args: argparse.Namespace, scene, out: Path, data: dict,
     if args.jobs > 1 or args.scheduler:
         return [render_split_video(args, out, frames or (1, scene.frame_end))]
     if incremental(args):
-        from qnav_core.drawing import drone_size
+        from qnav_core.scene.drawing import drone_size
 
         return [renders.render_video_incremental(
             scene, path, args.camera, frames,
@@ -255,8 +255,8 @@ def incremental(args: argparse.Namespace) -> bool:
     Workbench or Cycles, with ffmpeg to encode the frames (else, or with --legacy,
     Blender renders and encodes every frame whole; EEVEE's screen-space effects reach too far
     for windows)."""
-    from qnav_core.errors import QnavError
-    from qnav_core.video import find_ffmpeg
+    from qnav_core.base.errors import QnavError
+    from qnav_core.scene.video import find_ffmpeg
 
     if args.legacy or args.engine == "eevee" or args.camera == "chase":
         return False
@@ -273,8 +273,8 @@ def render_split_video(args: argparse.Namespace, out: Path, frames: tuple[int, i
     workers) and joined into ``flight_<camera>.mp4``; the same frames as one process."""
     import bpy
 
-    from qnav_core.errors import QnavError
-    from qnav_core.video import render_video_in_chunks
+    from qnav_core.base.errors import QnavError
+    from qnav_core.scene.video import render_video_in_chunks
 
     npz = Path(args.from_npz) if args.from_npz else out / "mission.npz"
     options = ["--engine", args.engine, "--samples", str(args.samples), "--resolution",

@@ -22,8 +22,8 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import minimize
 
-from qnav_core.control import Gains
-from qnav_core.simulate import simulate
+from qnav_core.flight.control import Gains
+from qnav_core.flight.simulate import simulate
 from qnav_core.trajectory.analytic import Helix, Setpoint
 from qnav_core.vehicles import load_vehicle, vehicle_names
 

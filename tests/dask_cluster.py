@@ -1,4 +1,4 @@
-"""A real local Dask cluster for tests (``qnav_core.cluster.local_cluster``: Dask's own
+"""A real local Dask cluster for tests (``qnav_core.batch.cluster.local_cluster``: Dask's own
 commands on 127.0.0.1), with a client for the test's own looks at it."""
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ def local_cluster(workers: int = 2, cwd: Path | None = None) -> Iterator[LocalCl
         if os.environ.get("CI"):
             pytest.fail("dask is not installed, but CI must have it (the test extra)")
         pytest.skip("dask is not installed")
-    from qnav_core.cluster import local_cluster as start
+    from qnav_core.batch.cluster import local_cluster as start
 
     # The workers' environment without what bpy set in this process (see tools.subprocess_env).
     with start(workers, env=subprocess_env(), cwd=cwd) as address:

@@ -2,14 +2,14 @@
 ``qnav`` collection with one sub-collection per part, one module per part drawn (``map``,
 ``tree``, ``path``, ``drone``, ``cameras``, ``markers``; ``build`` draws them all). The
 numbers they draw (sizes, chains, speed bins, frames, camera paths) come from
-``qnav_core.drawing``; the bpy helpers they share live in ``bpyutil``.
+``qnav_core.scene.drawing``; the bpy helpers they share live in ``bpyutil``.
 
 Frames: Blender's world is qnav's (z up, metres).
 """
 
 from __future__ import annotations
 
-from qnav_core.drawing import FPS
+from qnav_core.scene.drawing import FPS
 
 from .bpyutil import COLLECTION, PARTS, TAG, clear, collection, keyframes, tag
 from .build import build_scene

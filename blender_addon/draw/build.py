@@ -5,7 +5,7 @@ from __future__ import annotations
 import bpy
 import numpy as np
 
-from qnav_core.drawing import FPS, Arrays
+from qnav_core.scene.drawing import FPS, Arrays
 
 from .bpyutil import clear
 from .cameras import build_cameras

@@ -7,7 +7,7 @@ import bpy
 import numpy as np
 from mathutils import Vector
 
-from qnav_core.drawing import FPS, Arrays, chase_camera_path, drawing_scale, framing_corners
+from qnav_core.scene.drawing import FPS, Arrays, chase_camera_path, drawing_scale, framing_corners
 
 from ..compat import new_fcurve
 from .bpyutil import COLLECTION, animate, collection, keyframes, link, tag

@@ -9,7 +9,7 @@ import bmesh
 import bpy
 import numpy as np
 
-from qnav_core.drawing import FPS, Arrays, drawing_scale, drone_size, flight_frames
+from qnav_core.scene.drawing import FPS, Arrays, drawing_scale, drone_size, flight_frames
 
 from ..compat import new_fcurve
 from .bpyutil import animate, box_mesh, collection, keyframes, link, material, poly_curve, tag

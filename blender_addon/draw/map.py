@@ -8,7 +8,7 @@ from __future__ import annotations
 import bpy
 import numpy as np
 
-from qnav_core.drawing import Arrays, drawing_scale
+from qnav_core.scene.drawing import Arrays, drawing_scale
 
 from .bpyutil import box_mesh, boxes_mesh, collection, link, material
 

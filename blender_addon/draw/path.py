@@ -6,7 +6,7 @@ from __future__ import annotations
 import bpy
 import numpy as np
 
-from qnav_core.drawing import (
+from qnav_core.scene.drawing import (
     SPEED_BINS,
     TRAJECTORY_SIMPLIFY,
     Arrays,

@@ -5,7 +5,7 @@ from __future__ import annotations
 import bpy
 import numpy as np
 
-from qnav_core.drawing import TREE_SIMPLIFY, Arrays, drawing_scale, simplify_polyline, tree_chains
+from qnav_core.scene.drawing import TREE_SIMPLIFY, Arrays, drawing_scale, simplify_polyline, tree_chains
 
 from .bpyutil import collection, material, poly_curve
 

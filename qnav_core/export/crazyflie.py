@@ -16,9 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..arguments import count, number
-from ..outputs import write_text_atomic
-from ..world import format_point
+from ..base.outputs import write_text_atomic
+from ..cli.arguments import count, number
+from ..world.space import format_point
 from .exporter import Export, destination, yaw_choice
 from .mission_files import ExportError, MissionFiles
 from .refit import refit, yaw_at_knots

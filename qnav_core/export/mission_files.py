@@ -8,16 +8,16 @@ from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
 
-from ..arrays import MissionArrays, MissionArraysError
-from ..errors import ExportError, QnavError
-from ..maps import Map
-from ..mission import Mission
-from ..report import ARRAYS, REPORT
-from ..results import MissionReport
+from ..base.errors import ExportError, QnavError
+from ..mission.arrays import MissionArrays, MissionArraysError
+from ..mission.report import ARRAYS, REPORT
+from ..mission.results import MissionReport
+from ..mission.run import Mission
 from ..trajectory import Trajectory
 from ..trajectory.yaw import YAW_MODES, YawProfile
 from ..vehicles import DEFAULT_VEHICLE, Vehicle, load_vehicle, vehicle_names
-from ..world import World
+from ..world.maps import Map
+from ..world.space import World
 
 
 @dataclass(frozen=True)

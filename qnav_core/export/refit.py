@@ -8,13 +8,13 @@ import math
 
 import numpy as np
 
-from ..endpoints import leg_world, resting_on
-from ..errors import QnavError
-from ..geometry import polyline_corners
-from ..mission import judge
-from ..simulate import simulate
+from ..base.errors import QnavError
+from ..flight.simulate import simulate
+from ..mission.run import judge
 from ..trajectory import Limits, Trajectory, TrajectoryOptions, build_trajectory
 from ..trajectory.yaw import YawProfile
+from ..world.endpoints import leg_world, resting_on
+from ..world.geometry import polyline_corners
 from .mission_files import ExportError, MissionFiles
 
 LEG_GROWTH = 1.25

@@ -7,8 +7,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ..errors import QnavError
-from ..outputs import OutputError
+from ..base.errors import QnavError
+from ..base.outputs import OutputError
 from .exporter import Export, Exporter, destination
 from .mission_files import ExportError, MissionFiles
 from .registry import EXPORTERS

@@ -28,11 +28,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ..arguments import count, positive
-from ..endpoints import SURFACE_TOLERANCE_M
-from ..geometry import polyline_corners
-from ..outputs import write_text_atomic
-from ..world import World
+from ..base.outputs import write_text_atomic
+from ..cli.arguments import count, positive
+from ..world.endpoints import SURFACE_TOLERANCE_M
+from ..world.geometry import polyline_corners
+from ..world.space import World
 from .exporter import Export, destination
 from .mission_files import ExportError, MissionFiles
 

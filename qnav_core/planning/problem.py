@@ -8,11 +8,11 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from ..endpoints import EndKind, Endpoint, classify_endpoints, leg_world, same_point
-from ..errors import OptionsError, PlanningError, WorldError
-from ..margins import ALLOWANCE_LADDER, Margins
+from ..base.errors import OptionsError, PlanningError, WorldError
 from ..vehicles import load_vehicle
-from ..world import World
+from ..world.endpoints import EndKind, Endpoint, classify_endpoints, leg_world, same_point
+from ..world.margins import ALLOWANCE_LADDER, Margins
+from ..world.space import World
 from .registry import planner_name, search_function
 from .search import PlannerOptions, Progress, SearchRecord, path_length
 from .shortcut import shorten

@@ -8,8 +8,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ..errors import OptionsError
-from ..world import World
+from ..base.errors import OptionsError
+from ..world.space import World
 from .rrt_connect import rrt_connect
 from .rrt_star import rrt_star
 from .search import PlannerOptions, Progress, SearchRecord

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..world import World
+from ..world.space import World
 from .sampling import FreeSampler
 from .search import Budget, PlannerOptions, Progress, SearchRecord, connect, path_length
 from .tree import Tree

@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from ..world import World
+from ..world.space import World
 from .rrt_connect import rrt_connect
 from .sampling import FreeSampler, InformedSampler
 from .search import (

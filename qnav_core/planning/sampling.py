@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..world import World
+from ..world.space import World
 
 BATCH = 256
 

@@ -10,9 +10,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import OptionsError
-from ..settings import check_all, setting
-from ..world import World
+from ..base.errors import OptionsError
+from ..base.settings import check_all, setting
+from ..world.space import World
 
 Progress = Callable[[float, str], None]
 """progress(fraction done 0-1, status text); called a few times a second at most."""

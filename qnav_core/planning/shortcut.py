@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..world import World
+from ..world.space import World
 from .search import path_length
 
 RELAX_TOLERANCE_M = 1e-3

@@ -20,9 +20,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import TrajectoryError
-from ..settings import check_all, nested, setting
-from ..world import World
+from ..base.errors import TrajectoryError
+from ..base.settings import check_all, nested, setting
+from ..world.space import World
 from .minsnap import minimum_snap
 from .polynomial import Trajectory
 from .timing import Limits, allocate_times, balance_times, scale_to_limits

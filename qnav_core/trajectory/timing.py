@@ -25,8 +25,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import minimize
 
-from ..errors import OptionsError, TrajectoryError
-from ..settings import check_all, setting
+from ..base.errors import OptionsError, TrajectoryError
+from ..base.settings import check_all, setting
 from .minsnap import coefficients, snap_cost, snap_cost_gradient, solve_end_states
 from .polynomial import derivative_coeffs, horner
 

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import OptionsError
+from ..base.errors import OptionsError
 
 DATA_FILE = Path(__file__).with_name("vehicles.toml")
 DEFAULT_VEHICLE = "tello"

@@ -11,7 +11,7 @@ bpy = pytest.importorskip("bpy")
 import blender_addon  # noqa: E402
 from blender_addon import draw as builders  # noqa: E402
 from blender_addon import work  # noqa: E402
-from qnav_core.resources import maps_dir  # noqa: E402
+from qnav_core.base.resources import maps_dir  # noqa: E402
 
 
 @pytest.fixture
@@ -50,7 +50,7 @@ def test_plan_and_fly_builds_the_mission(registered):
     blocks = [o for o in bpy.data.objects if o.name.startswith("qnav block ")]
     assert len(blocks) == 4  # one cube per block of the window map
     # The shells: one object whose boxes are the map's blocks grown by the judged margin.
-    from qnav_core.maps import read_map
+    from qnav_core.world.maps import read_map
 
     m = read_map(settings.map_path)
     shells = bpy.data.objects["qnav inflated"].data

@@ -11,9 +11,9 @@ bpy = pytest.importorskip("bpy")
 
 import blender_addon  # noqa: E402
 from blender_addon import work  # noqa: E402
-from qnav_core.arguments import help_text  # noqa: E402
-from qnav_core.mission import MissionOptions  # noqa: E402
-from qnav_core.settings import default_of, walk  # noqa: E402
+from qnav_core.base.settings import default_of, walk  # noqa: E402
+from qnav_core.cli.arguments import help_text  # noqa: E402
+from qnav_core.mission.run import MissionOptions  # noqa: E402
 
 UI_SETTINGS = [(path, f, spec) for path, f, spec in walk(MissionOptions) if spec.ui]
 

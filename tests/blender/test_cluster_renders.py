@@ -16,7 +16,7 @@ import pytest
 from dask_cluster import local_cluster
 from tools import decode_video, subprocess_env
 
-from qnav_core.video import chunk_ranges, encode_frames
+from qnav_core.scene.video import chunk_ranges, encode_frames
 
 pytest.importorskip("bpy")
 

@@ -15,7 +15,7 @@ bpy = pytest.importorskip("bpy")
 
 import blender_addon  # noqa: E402
 from blender_addon import render, work  # noqa: E402
-from qnav_core.resources import maps_dir  # noqa: E402
+from qnav_core.base.resources import maps_dir  # noqa: E402
 
 pytestmark = pytest.mark.skipif(
     bpy.app.version < (5, 0, 0),

@@ -17,10 +17,10 @@ structural_similarity = pytest.importorskip("skimage.metrics").structural_simila
 
 from blender_addon import draw as builders  # noqa: E402
 from blender_addon import render as renders  # noqa: E402
-from qnav_core.mission import MissionOptions, run_mission  # noqa: E402
-from qnav_core.resources import maps_dir  # noqa: E402
-from qnav_core.settings import replace_setting  # noqa: E402
-from qnav_core.video import encode_frames  # noqa: E402
+from qnav_core.base.resources import maps_dir  # noqa: E402
+from qnav_core.base.settings import replace_setting  # noqa: E402
+from qnav_core.mission.run import MissionOptions, run_mission  # noqa: E402
+from qnav_core.scene.video import encode_frames  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 SCRIPT = ROOT / "scripts" / "render_mission.py"

@@ -16,9 +16,9 @@ bpy = pytest.importorskip("bpy")
 
 import blender_addon  # noqa: E402
 from blender_addon import replan, scene_map, work  # noqa: E402
-from qnav_core.maps import read_map  # noqa: E402
-from qnav_core.resources import maps_dir  # noqa: E402
-from qnav_core.results import MissionReport, Status  # noqa: E402
+from qnav_core.base.resources import maps_dir  # noqa: E402
+from qnav_core.mission.results import MissionReport, Status  # noqa: E402
+from qnav_core.world.maps import read_map  # noqa: E402
 
 REAL = Path(__file__).resolve().parents[1] / "data" / "real_maps"
 ROUND_TRIP_MAPS = [maps_dir() / "window.txt", maps_dir() / "forest.txt", maps_dir() / "city.txt",

@@ -10,11 +10,11 @@ import shutil
 import numpy as np
 import pytest
 
-from qnav_core.arrays import PARTS, MissionArrays, MissionArraysError
-from qnav_core.errors import QnavError
-from qnav_core.maps import Map
-from qnav_core.mission import MissionOptions, run_mission
-from qnav_core.resources import maps_dir
+from qnav_core.base.errors import QnavError
+from qnav_core.base.resources import maps_dir
+from qnav_core.mission.arrays import PARTS, MissionArrays, MissionArraysError
+from qnav_core.mission.run import MissionOptions, run_mission
+from qnav_core.world.maps import Map
 
 
 @pytest.fixture(scope="module")

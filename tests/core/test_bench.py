@@ -18,8 +18,8 @@ import time
 
 import pytest
 
-from qnav_core.bench import BENCH_FIELDS
-from qnav_core.resources import maps_dir
+from qnav_core.base.resources import maps_dir
+from qnav_core.batch.bench import BENCH_FIELDS
 
 WINDOW = str(maps_dir() / "window.txt")
 INTERRUPTED = re.compile(

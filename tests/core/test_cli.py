@@ -8,8 +8,8 @@ import sys
 import pytest
 
 from qnav_core import __version__
-from qnav_core.cli import main
-from qnav_core.resources import bundled_maps, default_map_path
+from qnav_core.base.resources import bundled_maps, default_map_path
+from qnav_core.cli.main import main
 
 
 def run(*args: str) -> subprocess.CompletedProcess:

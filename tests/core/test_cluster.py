@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 from dask_cluster import local_cluster
 
-from qnav_core.resources import maps_dir
+from qnav_core.base.resources import maps_dir
 
 pytest.importorskip("distributed")
 
@@ -85,7 +85,7 @@ def test_a_bench_on_a_cluster_loses_nothing_when_a_worker_dies(tmp_path):
 
 
 def test_an_unreachable_scheduler_is_one_line_and_writes_nothing(tmp_path):
-    from qnav_core.cluster import free_port
+    from qnav_core.batch.cluster import free_port
 
     for address, needle in ((f"tcp://127.0.0.1:{free_port()}", "cannot reach the Dask scheduler"),
                             ("nonsense", "is not a Dask scheduler address")):

@@ -1,4 +1,4 @@
-"""What the scene shows, as numbers (``qnav_core.drawing``), without Blender: each against a
+"""What the scene shows, as numbers (``qnav_core.scene.drawing``), without Blender: each against a
 brute-force loop or an analytic result."""
 
 from __future__ import annotations
@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from qnav_core import drawing
+from qnav_core.scene import drawing
 
 
 def random_forest(seed: int, n: int = 300) -> np.ndarray:

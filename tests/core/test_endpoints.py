@@ -1,4 +1,4 @@
-"""The one classification of starts and goals (qnav_core.endpoints): free, in the margin (the
+"""The one classification of starts and goals (qnav_core.world.endpoints): free, in the margin (the
 shortest way out, boundary and blocks together), on a surface (take-off, landing), or refused
 with the distance and the block named; and the missions it makes possible."""
 
@@ -11,13 +11,13 @@ import sys
 import numpy as np
 import pytest
 
-from qnav_core.endpoints import EndKind, classify_endpoint
-from qnav_core.errors import PlanningError
-from qnav_core.maps import parse_text
-from qnav_core.mission import MissionOptions, run_mission
+from qnav_core.base.errors import PlanningError
+from qnav_core.mission.results import Status
+from qnav_core.mission.run import MissionOptions, run_mission
 from qnav_core.planning import PlannerOptions, plan
-from qnav_core.results import Status
-from qnav_core.world import World
+from qnav_core.world.endpoints import EndKind, classify_endpoint
+from qnav_core.world.maps import parse_text
+from qnav_core.world.space import World
 
 COURSE = parse_text("boundary -2 0 0 20 5 6\nblock 4 0 0 5 3 6\nblock 8 1 0 9 2 1.5\n", "course.txt")
 PLANNING = World(COURSE, 0.28)

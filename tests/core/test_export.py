@@ -13,8 +13,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from qnav_core.arrays import MissionArrays
-from qnav_core.cli import main
+from qnav_core.base.outputs import OutputFolder
+from qnav_core.base.resources import maps_dir
+from qnav_core.cli.main import main
 from qnav_core.export import (
     EXPORTERS,
     Export,
@@ -30,12 +31,11 @@ from qnav_core.export import (
     tello_moves,
     tello_options_from_args,
 )
-from qnav_core.maps import Map
-from qnav_core.mission import MissionOptions, run_mission
-from qnav_core.outputs import OutputFolder
-from qnav_core.report import OUTPUTS, write_outputs
-from qnav_core.resources import maps_dir
-from qnav_core.world import World
+from qnav_core.mission.arrays import MissionArrays
+from qnav_core.mission.report import OUTPUTS, write_outputs
+from qnav_core.mission.run import MissionOptions, run_mission
+from qnav_core.world.maps import Map
+from qnav_core.world.space import World
 
 ORIGIN = (2.0, -1.0, 0.5)
 
@@ -262,7 +262,7 @@ def test_tello_speeds_follow_the_trajectory_capped():
 
 @pytest.mark.parametrize("seed", range(5))
 def test_polyline_corners_against_cross_products(seed):
-    from qnav_core.geometry import polyline_corners
+    from qnav_core.world.geometry import polyline_corners
 
     rng = np.random.default_rng(seed)
     corners = rng.uniform(0, 10, (6, 3))
@@ -348,7 +348,7 @@ def flags_of(parser: argparse.ArgumentParser) -> list[str]:
 
 
 def cli_export_parser() -> argparse.ArgumentParser:
-    from qnav_core.cli import build_parser
+    from qnav_core.cli.main import build_parser
 
     sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
     return sub.choices["export"]

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from qnav_core.resources import maps_dir
+from qnav_core.base.resources import maps_dir
 
 NPZ = "mission.npz"
 REPORT = "report.json"

@@ -10,9 +10,9 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from qnav_core.control import CascadedPID, Gains, Mixer, Reference
-from qnav_core.dynamics import Quadrotor, hover_state
-from qnav_core.simulate import Wind, simulate
+from qnav_core.flight.control import CascadedPID, Gains, Mixer, Reference
+from qnav_core.flight.dynamics import Quadrotor, hover_state
+from qnav_core.flight.simulate import Wind, simulate
 from qnav_core.trajectory.analytic import Helix, Setpoint
 from qnav_core.vehicles import GRAVITY, load_vehicle, vehicle_names
 

@@ -18,10 +18,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from qnav_core import maps
-from qnav_core.arguments import QnavArgumentParser, make_parser, map_path, number, whole_number
-from qnav_core.cli import build_parser
-from qnav_core.errors import (
+from qnav_core.base.errors import (
     MapError,
     OptionsError,
     PlanningError,
@@ -29,15 +26,18 @@ from qnav_core.errors import (
     TrajectoryError,
     WorldError,
 )
-from qnav_core.maps import Map, parse_json, parse_text, read_map
+from qnav_core.base.resources import default_map_path
+from qnav_core.cli.arguments import QnavArgumentParser, make_parser, map_path, number, whole_number
+from qnav_core.cli.main import build_parser
+from qnav_core.flight.simulate import simulate
 from qnav_core.planning import PlannerOptions, plan
 from qnav_core.planning.search import MAX_CONNECT_POINTS, connect, free_volume
 from qnav_core.planning.shortcut import MAX_RESAMPLE_POINTS, resample
-from qnav_core.resources import default_map_path
-from qnav_core.simulate import simulate
 from qnav_core.trajectory import Limits, Trajectory, TrajectoryOptions, YawProfile, build_trajectory
 from qnav_core.trajectory import build as trajectory_build
-from qnav_core.world import World
+from qnav_core.world import maps
+from qnav_core.world.maps import Map, parse_json, parse_text, read_map
+from qnav_core.world.space import World
 
 ROOT = Path(__file__).resolve().parents[2]
 FOREST = str(ROOT / "maps" / "forest.txt")

@@ -9,7 +9,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from qnav_core.maps import (
+from qnav_core.base.resources import bundled_maps
+from qnav_core.world.maps import (
     DEFAULT_COLOR,
     Map,
     MapError,
@@ -20,7 +21,6 @@ from qnav_core.maps import (
     to_text,
     write_map,
 )
-from qnav_core.resources import bundled_maps
 
 
 def test_tolerant_text():

@@ -12,11 +12,11 @@ import numpy as np
 import pytest
 from brute import brute_inside
 
-from qnav_core.maps import read_map
-from qnav_core.mission import MissionOptions, point_mass_time, run_mission
-from qnav_core.resources import bundled_maps, maps_dir
+from qnav_core.base.resources import bundled_maps, maps_dir
+from qnav_core.mission.run import MissionOptions, point_mass_time, run_mission
 from qnav_core.vehicles import load_vehicle
-from qnav_core.world import World
+from qnav_core.world.maps import read_map
+from qnav_core.world.space import World
 
 NPZ_KEYS = ("tree_nodes", "tree_parents", "waypoints_raw", "waypoints", "t_des", "pos_des",
             "vel_des", "acc_des", "yaw_des", "t", "pos", "vel", "quat", "omega", "rotor_speeds",

@@ -16,8 +16,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from qnav_core.outputs import LOCK, MANIFEST, OutputError, OutputFolder, check_output_file
-from qnav_core.resources import maps_dir
+from qnav_core.base.outputs import LOCK, MANIFEST, OutputError, OutputFolder, check_output_file
+from qnav_core.base.resources import maps_dir
 
 WINDOW = str(maps_dir() / "window.txt")
 SEALED = "boundary 0 0 0 10 10 3\nblock 5 0 0 5.5 10 3\nstart 1 1 1\ngoal 9 9 1\n"

@@ -39,9 +39,9 @@ def wheel(tmp_path_factory) -> Path:
 def test_the_wheel_carries_every_bundled_map(wheel):
     with zipfile.ZipFile(wheel) as archive:
         names = set(archive.namelist())
-    expected = {f"qnav_core/bundled_maps/{p.name}" for p in (ROOT / "maps").glob("*.txt")}
+    expected = {f"qnav_core/base/bundled_maps/{p.name}" for p in (ROOT / "maps").glob("*.txt")}
     assert len(expected) >= 7 and expected <= names
-    assert {"qnav_core/vehicles/vehicles.toml", "qnav_core/control/gains.toml"} <= names
+    assert {"qnav_core/vehicles/vehicles.toml", "qnav_core/flight/control/gains.toml"} <= names
 
 
 def test_qnav_flies_from_a_wheel_installed_outside_the_checkout(wheel, tmp_path):
@@ -54,7 +54,7 @@ def test_qnav_flies_from_a_wheel_installed_outside_the_checkout(wheel, tmp_path)
     # The installed copy comes first on the path (the checkout's editable finder comes last).
     env = subprocess_env(PYTHONPATH=str(site))
     where = subprocess.run(
-        [sys.executable, "-c", "import json, qnav_core, qnav_core.resources as r;"
+        [sys.executable, "-c", "import json, qnav_core, qnav_core.base.resources as r;"
          " print(json.dumps([qnav_core.__file__, str(r.default_map_path())]))"],
         capture_output=True, text=True, cwd=work, env=env, timeout=60)
     assert where.returncode == 0, where.stderr

@@ -12,16 +12,16 @@ import numpy as np
 import pytest
 from brute import polyline_collides
 
-from qnav_core.endpoints import classify_endpoint, leg_world
-from qnav_core.errors import OptionsError
-from qnav_core.maps import Map, parse_text, read_map
+from qnav_core.base.errors import OptionsError
+from qnav_core.base.resources import maps_dir
 from qnav_core.planning import PlannerOptions, PlanningError, plan, plan_auto_margin
 from qnav_core.planning.neighbors import NearestNeighbors
 from qnav_core.planning.sampling import InformedSampler
 from qnav_core.planning.shortcut import shortcut_greedy, shortcut_random, shorten
-from qnav_core.references import reference_length
-from qnav_core.resources import maps_dir
-from qnav_core.world import World
+from qnav_core.world.endpoints import classify_endpoint, leg_world
+from qnav_core.world.maps import Map, parse_text, read_map
+from qnav_core.world.references import reference_length
+from qnav_core.world.space import World
 
 
 def iterations(n: int, planner: str = "informed", seed: int = 0, **kw) -> PlannerOptions:

@@ -10,13 +10,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from qnav_core.endpoints import classify_endpoint
-from qnav_core.maps import read_map
-from qnav_core.margins import resolve_margins
-from qnav_core.mission import MissionOptions, run_mission
-from qnav_core.results import Status
+from qnav_core.mission.results import Status
+from qnav_core.mission.run import MissionOptions, run_mission
 from qnav_core.vehicles import load_vehicle
-from qnav_core.world import Obstacles
+from qnav_core.world.endpoints import classify_endpoint
+from qnav_core.world.maps import read_map
+from qnav_core.world.margins import resolve_margins
+from qnav_core.world.space import Obstacles
 
 DATA = Path(__file__).resolve().parents[1] / "data" / "real_maps"
 MISSIONS = tomllib.loads((DATA / "missions.toml").read_text())["mission"]

@@ -6,18 +6,18 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from qnav_core import mission as mission_module
-from qnav_core.control import CascadedPID
-from qnav_core.errors import QnavError
-from qnav_core.maps import parse_text
-from qnav_core.mission import MissionOptions, run_mission
+from qnav_core.base.errors import QnavError
+from qnav_core.flight.control import CascadedPID
+from qnav_core.flight.simulate import simulate
+from qnav_core.mission import run as mission_module
+from qnav_core.mission.results import Status
+from qnav_core.mission.run import MissionOptions, run_mission
 from qnav_core.planning import PlannerOptions, plan
 from qnav_core.planning.search import SearchRecord
-from qnav_core.results import Status
-from qnav_core.simulate import simulate
 from qnav_core.trajectory.analytic import Helix
 from qnav_core.vehicles import load_vehicle
-from qnav_core.world import Obstacles, World
+from qnav_core.world.maps import parse_text
+from qnav_core.world.space import Obstacles, World
 
 OPEN = parse_text("boundary 0 0 0 10 10 5\nblock 4 4 0 6 6 5\nstart 1 1 1\ngoal 9 1 1\n", "open.txt")
 
@@ -96,7 +96,7 @@ def test_a_programming_error_is_not_reported_as_bad_input(monkeypatch):
 
 
 def test_qnav_errors_are_not_value_errors():
-    from qnav_core import errors
+    from qnav_core.base import errors
 
     for name in ("MapError", "WorldError", "PlanningError", "TrajectoryError", "ExportError",
                  "OptionsError"):

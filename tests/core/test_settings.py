@@ -8,12 +8,12 @@ import dataclasses
 
 import pytest
 
-from qnav_core.arguments import settings_from_args
-from qnav_core.cli import build_parser
-from qnav_core.errors import OptionsError
-from qnav_core.mission import MissionOptions
+from qnav_core.base.errors import OptionsError
+from qnav_core.base.settings import build, default_of, parameters, replace_setting, walk
+from qnav_core.cli.arguments import settings_from_args
+from qnav_core.cli.main import build_parser
+from qnav_core.mission.run import MissionOptions
 from qnav_core.planning import PlannerOptions
-from qnav_core.settings import build, default_of, parameters, replace_setting, walk
 
 SETTINGS = [(path, f, spec) for path, f, spec in walk(MissionOptions)]
 

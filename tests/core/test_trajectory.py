@@ -9,8 +9,7 @@ import numpy as np
 import pytest
 from brute import brute_inside
 
-from qnav_core.errors import OptionsError
-from qnav_core.maps import parse_text
+from qnav_core.base.errors import OptionsError
 from qnav_core.trajectory import (
     GRAVITY,
     Limits,
@@ -23,7 +22,8 @@ from qnav_core.trajectory import (
     minimum_snap,
 )
 from qnav_core.trajectory.minsnap import snap_cost, snap_cost_gradient, solve_end_states
-from qnav_core.world import World
+from qnav_core.world.maps import parse_text
+from qnav_core.world.space import World
 
 
 def dense_minimum_snap(waypoints: np.ndarray, durations: np.ndarray):
@@ -234,9 +234,9 @@ def test_bad_inputs():
 
 @pytest.mark.parametrize("name", ["window", "forest", "maze"])
 def test_planned_paths_become_clean_trajectories(name):
-    from qnav_core.maps import read_map
+    from qnav_core.base.resources import maps_dir
     from qnav_core.planning import PlannerOptions, plan
-    from qnav_core.resources import maps_dir
+    from qnav_core.world.maps import read_map
 
     world = World(read_map(maps_dir() / f"{name}.txt"))
     result = plan(world, world.map.start, world.map.goal,

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from brute import brute_distance, brute_inside, dense_samples
 
-from qnav_core.maps import Map, parse_text
-from qnav_core.world import DEFAULT_MARGIN_M, World, WorldError
+from qnav_core.world.maps import Map, parse_text
+from qnav_core.world.space import DEFAULT_MARGIN_M, World, WorldError
 
 SAMPLE_STEP = 1e-3  # dense_samples' default spacing
 

@@ -1,0 +1,305 @@
+"""``qnav bench``: many missions through the executor seam, one CSV row each, nothing lost.
+
+Each row is appended to the CSV (and flushed to the disk) as its mission ends, so a bench that is
+interrupted (Ctrl-C, SIGTERM) or killed keeps every finished mission; ``resume=True`` then runs
+only the missions the file does not have yet. A worker process that dies becomes a ``crashed``
+row (rerun by the next resume) and the others go on. A row's identity is its map (the path as
+given), its seed and ``options``, a key of every other setting it was flown with
+(``options_key``).
+
+The command line (``qnav_core/cli.py``) parses the arguments and prints; this module runs.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import io
+import json
+import os
+import signal
+import statistics
+import threading
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import closing, contextmanager
+from dataclasses import dataclass
+from dataclasses import fields as dataclass_fields
+from pathlib import Path
+from typing import Any, TextIO
+
+from ..base.errors import QnavError
+from ..base.outputs import check_output_file
+from ..base.settings import parameters, replace_setting
+from ..mission.results import MissionReport
+from ..mission.run import MissionOptions, run_mission
+from ..world.maps import MapFile
+from .executor import Crashed, held_signals, make_executor
+
+BENCH_FIELDS = tuple(f.name for f in dataclass_fields(MissionReport)
+                     if f.name not in ("qnav_version", "parameters", "notes", "start", "goal")
+                     ) + ("options",)
+"""The CSV's columns: every scalar of the mission report, then ``options`` (``options_key``)."""
+
+CRASHED = "crashed"
+"""The status of a mission whose worker process died (not a ``Status``: the mission never
+reported)."""
+
+_NUMBERS = {f.name: int if str(f.type).startswith("int") else float
+            for f in dataclass_fields(MissionReport) if str(f.type).split(" ")[0] in ("int", "float")}
+"""The numeric columns, read back as numbers (an empty cell is None)."""
+
+Job = tuple[str, MissionOptions]
+"""One mission: the map as given and its options (seed included)."""
+
+
+class BenchError(Exception):
+    """The CSV cannot be used (exists without resume or force, foreign columns, ...)."""
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the bench's own process like Ctrl-C's KeyboardInterrupt."""
+
+
+@dataclass
+class BenchOutcome:
+    """What a bench did: the latest row of each of its missions, sorted by map then seed."""
+
+    rows: list[dict]
+    total: int
+    """Missions in the bench."""
+    skipped: int
+    """Missions already done in the CSV (resume)."""
+    ran: int
+    """Rows written by this run."""
+    interrupted_by: int | None = None
+    """SIGINT or SIGTERM if the bench was interrupted."""
+    retried: int = 0
+    """Missions a cluster ran again because their worker was lost mid-task."""
+
+    @property
+    def finished(self) -> int:
+        """Missions with a row: done before this run, or written by it."""
+        return self.skipped + self.ran
+
+    @property
+    def exit_code(self) -> int:
+        if self.interrupted_by is not None:
+            return 128 + self.interrupted_by
+        return 0 if all(r.get("status") == "success" for r in self.rows) else 1
+
+
+def bench_jobs(maps: Sequence[str], seeds: int, options: MissionOptions) -> list[Job]:
+    """Every map with seeds 0..seeds-1."""
+    return [(str(m), replace_setting(options, seed=seed)) for m in maps for seed in range(seeds)]
+
+
+def options_key(options: MissionOptions) -> str:
+    """12 hex digits naming every setting but the seed: rows flown otherwise are other jobs."""
+    values = {k: v for k, v in parameters(options).items() if k != "seed"}
+    text = json.dumps(values, sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:12]
+
+
+def job_identity(job: Job) -> tuple[str, str, str]:
+    path, options = job
+    return str(path), str(options.seed), options_key(options)
+
+
+def row_identity(row: dict) -> tuple[str, str, str]:
+    return str(row.get("map", "")), str(row.get("seed", "")), str(row.get("options", ""))
+
+
+Task = tuple[str, MissionOptions, "MapFile | None"]
+"""What a worker gets for one job: the map as given, its options, and the map file's bytes
+(read once by the client, so that a cluster's worker needs no access to the file; None when the
+client could not read it, and then the mission reports why, as it would have there)."""
+
+
+def _tasks(jobs: Sequence[Job]) -> list[Task]:
+    files: dict[str, MapFile | None] = {}
+    for path, _ in jobs:
+        if path not in files:
+            try:
+                files[path] = MapFile.read(path)
+            except QnavError:
+                files[path] = None
+    return [(path, options, files[path]) for path, options in jobs]
+
+
+def _bench_one(task: Task) -> dict:
+    """One mission of ``qnav bench``, in a worker: never raises (a crash becomes a row)."""
+    path, options, map_file = task
+    # Test hook (tests/core/test_bench.py): the mission of this seed kills its own worker.
+    if os.environ.get("QNAV_BENCH_TEST_KILL_SEED") == str(options.seed):
+        os.kill(os.getpid(), signal.SIGKILL)
+    try:
+        return run_mission(map_file or path, options).report.to_dict()
+    except Exception as err:  # noqa: BLE001 - one failing mission must not stop the others
+        return {"map": str(path), "seed": options.seed, "status": "error",
+                "message": f"{type(err).__name__}: {err}"}
+
+
+def bench_row(job: Job | Task, result: dict | Crashed) -> dict:
+    """The CSV row of a finished job: its report, or a ``crashed`` row naming how it died."""
+    path, options = job[:2]
+    if isinstance(result, Crashed):
+        result = {"status": CRASHED, "message": result.describe()}
+    return {**result, "map": str(path), "seed": options.seed, "options": options_key(options)}
+
+
+def run_bench(jobs: Sequence[Job], out: Path, *, workers: int = 1, resume: bool = False,
+              force: bool = False, progress: Callable[[float, str], None] | None = None,
+              scheduler: str | None = None) -> BenchOutcome:
+    """Fly the jobs not yet in ``out`` (all of them unless ``resume``), appending a row as each
+    ends: ``workers`` local processes, or the Dask cluster at ``scheduler``. Ctrl-C or SIGTERM
+    stops the bench (the running missions are dropped, the finished ones kept): the outcome says
+    so. Raises BenchError before anything runs if ``out`` cannot be used (and ClusterError if
+    the cluster cannot be)."""
+    executor = make_executor(workers, scheduler)  # a cluster is reached (or not) before any work
+    try:
+        earlier = open_bench_csv(out, resume=resume, force=force,
+                                 inputs=[path for path, _ in jobs])
+    except BenchError:
+        getattr(executor, "close", lambda: None)()
+        raise
+    done = {row_identity(r) for r in earlier if r.get("status") != CRASHED}
+    todo = [job for job in jobs if job_identity(job) not in done]
+    outcome = BenchOutcome(rows=[], total=len(jobs), skipped=len(jobs) - len(todo), ran=0)
+    fresh: list[dict] = []
+    progress = progress or (lambda fraction, text: None)
+    with open(out, "a", newline="", encoding="utf-8") as handle, _sigterm_interrupts():
+        try:
+            if handle.tell() == 0:
+                append_line(handle, BENCH_FIELDS)
+            progress(outcome.skipped / max(len(jobs), 1), f"{outcome.skipped} of {len(jobs)} missions")
+            with closing(executor.submit_all(_bench_one, _tasks(todo))) as results:
+                for job, result in results:
+                    row = bench_row(job, result)
+                    with held_signals():  # on disk and counted, or neither
+                        append_line(handle, [row.get(name) for name in BENCH_FIELDS])
+                        fresh.append(row)
+                        outcome.ran += 1
+                    progress(outcome.finished / len(jobs), f"{outcome.finished} of {len(jobs)} missions")
+        except KeyboardInterrupt as err:
+            outcome.interrupted_by = signal.SIGTERM if isinstance(err, Terminated) else signal.SIGINT
+        outcome.retried = getattr(executor, "retried", 0) if todo else 0
+    latest = {row_identity(r): r for r in [*earlier, *fresh]}
+    mine = [latest[key] for key in map(job_identity, jobs) if key in latest]
+    outcome.rows = sorted(mine, key=lambda r: (str(r.get("map", "")), _seed(r)))
+    return outcome
+
+
+def append_line(handle: TextIO, cells: Sequence[Any]) -> None:
+    """One CSV line in one write(), flushed to the disk: a line on disk is always whole. Line
+    breaks inside a cell become spaces (so one line is one row)."""
+    buffer = io.StringIO()
+    csv.writer(buffer).writerow(
+        [c.replace("\r", " ").replace("\n", " ") if isinstance(c, str) else c for c in cells])
+    try:
+        handle.write(buffer.getvalue())
+        handle.flush()
+        os.fsync(handle.fileno())
+    except OSError as err:
+        raise BenchError(f"{handle.name}: cannot write: {err.strerror or err}") from None
+
+
+def open_bench_csv(out: Path, *, resume: bool, force: bool, inputs: Sequence[str] = ()) -> list[dict]:
+    """Check that ``out`` can take the bench's rows (``outputs.check_output_file``: not a link,
+    a folder or one of the ``inputs``) and return the rows already there (resume; a truncated
+    last line is cut off the file). Without resume, an existing file is refused unless
+    ``force``, which empties it."""
+    if out.is_file() and not (resume or force):
+        raise BenchError(f"{out} exists; pass --resume to finish its bench or --force to replace it")
+    try:
+        check_output_file(out, True, inputs)
+    except QnavError as err:
+        raise BenchError(str(err)) from None
+    if not out.exists():
+        return []
+    if not resume:
+        out.write_bytes(b"")
+        return []
+    return _read_rows(out)
+
+
+def _read_rows(out: Path) -> list[dict]:
+    data = out.read_bytes()
+    whole = data[:data.rfind(b"\n") + 1]  # a last line without its end was cut short: drop it
+    header = _header_line().encode()
+    if not (whole.startswith(header) or (not whole and header.startswith(data))):
+        raise BenchError(f"{out}: not a CSV of this qnav's bench (its columns differ); pass"
+                         " --force to replace it or choose another --out")
+    if len(whole) < len(data):
+        os.truncate(out, len(whole))
+    rows = []
+    for cells in csv.reader(io.StringIO(whole[len(header):].decode("utf-8", errors="replace"))):
+        if len(cells) == len(BENCH_FIELDS):
+            rows.append({name: _parse_cell(name, cell) for name, cell in zip(BENCH_FIELDS, cells)})
+    return rows
+
+
+def _header_line() -> str:
+    buffer = io.StringIO()
+    csv.writer(buffer).writerow(BENCH_FIELDS)
+    return buffer.getvalue()
+
+
+def _parse_cell(name: str, cell: str) -> Any:
+    if name not in _NUMBERS:
+        return cell
+    if cell == "":
+        return None
+    try:
+        return _NUMBERS[name](cell)
+    except ValueError:
+        return cell
+
+
+def _seed(row: dict) -> int:
+    try:
+        return int(row.get("seed", 0))
+    except (TypeError, ValueError):
+        return 0
+
+
+@contextmanager
+def _sigterm_interrupts() -> Iterator[None]:
+    """SIGTERM raises ``Terminated`` in this process (never in a forked worker, which resets it)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    main = os.getpid()
+
+    def interrupt(signum, frame) -> None:
+        if os.getpid() == main:
+            raise Terminated
+
+    previous = signal.signal(signal.SIGTERM, interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def bench_summary(rows: list[dict]) -> str:
+    """Per map: success rate and medians of the main figures."""
+    def median(values) -> float:
+        values = [v for v in values if isinstance(v, (int, float)) and v == v]
+        return statistics.median(values) if values else float("nan")
+
+    header = (f"{'map':<16} {'success':>8} {'plan s':>7} {'traj s':>7} {'sim s':>7} "
+              f"{'flight s':>9} {'vs pm':>6} {'rms cm':>7} {'clear m':>8}")
+    lines = [header, "-" * len(header)]
+    for name in sorted({r.get("map", "") for r in rows}):
+        group = [r for r in rows if r.get("map") == name]
+        ok = sum(r.get("status") == "success" for r in group)
+        lines.append(
+            f"{Path(name).stem:<16} {ok:>4}/{len(group):<3} "
+            f"{median(r.get('planning_time_s') for r in group):>7.2f} "
+            f"{median(r.get('trajectory_time_s') for r in group):>7.2f} "
+            f"{median(r.get('simulation_wall_time_s') for r in group):>7.2f} "
+            f"{median(r.get('flight_time_s') for r in group):>9.2f} "
+            f"{median(r.get('flight_vs_point_mass') for r in group):>6.2f} "
+            f"{median(r.get('tracking_rms_m') for r in group) * 100:>7.2f} "
+            f"{median(r.get('min_clearance_m') for r in group):>8.3f}")
+    return "\n".join(lines)

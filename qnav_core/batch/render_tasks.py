@@ -1,0 +1,86 @@
+"""Renders as tasks for the executor seam: ``scripts/render_mission.py`` run where the work runs
+(a local process or a Dask worker, with bpy or a Blender binary), its inputs sent as bytes and its
+files handed back as bytes, so that a worker needs no file of the client's. Tasks never raise: a
+failure is a result."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from ..base.errors import QnavError
+
+
+def python_or_blender(blender: str | None) -> list[str]:
+    """How a worker starts ``render_mission.py``: a Blender binary, or this Python (bpy)."""
+    from ..base.resources import render_script
+
+    if blender:
+        return [blender, "-b", "--python-exit-code", "1", "--python", str(render_script()), "--"]
+    return [sys.executable, str(render_script())]
+
+
+def render_chunk(job: dict) -> dict:
+    """One chunk of a video, where the work runs (a local process or a Dask worker): the
+    mission's ``mission.npz`` bytes and the render's options in, the frames' PNG bytes out, so
+    that the worker needs no file of the client's. Never raises: a failure is a result."""
+    with tempfile.TemporaryDirectory(prefix="qnav-chunk-") as temp:
+        npz, out = Path(temp) / "mission.npz", Path(temp) / "frames"
+        npz.write_bytes(job["npz"])
+        first, last = job["frames"]
+        try:
+            cmd = [*python_or_blender(job.get("blender")), "--from-npz", str(npz), "--no-stills",
+                   "--frame-images", "--frames", f"{first}-{last}", *job["args"], "--out", str(out)]
+        except QnavError as err:
+            return {"code": 2, "message": str(err), "frames": {}}
+        done = subprocess.run(cmd, capture_output=True, text=True)
+        frames = {p.name: p.read_bytes() for p in sorted(out.glob("frame_*.png"))}
+        return {"code": done.returncode, "frames": frames,
+                "message": _last_line(done.stderr) or done.stderr.strip()[-500:]}
+
+
+def _last_line(log: str) -> str:
+    lines = [line for line in log.splitlines() if line.startswith("render_mission.py:")]
+    return lines[-1].removeprefix("render_mission.py: ") if lines else ""
+
+
+def render_mission_task(job: dict) -> dict:
+    """One mission of ``render_batch.py``: ``render_mission.py MAP --seed N [extra]``.
+
+    With ``job["shared_out"]`` the render writes straight into ``job["out"]`` (this machine's
+    disk, or a file system every worker shares) with its log beside it. Otherwise the map's
+    bytes come in the job, the render runs in a temporary folder and its files and log go back
+    as bytes for the client to write."""
+    t0 = time.perf_counter()
+    if job["shared_out"]:
+        args = [job["map"], "--seed", str(job["seed"]), "--out", job["out"], *job["extra"]]
+        try:
+            cmd = [*python_or_blender(job["blender"]), *args]
+            with open(job["out"] + ".log", "w") as log:
+                code = subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT).returncode
+            text = Path(job["out"] + ".log").read_text(errors="replace")
+        except (OSError, QnavError) as err:
+            return {"code": 2, "seconds": time.perf_counter() - t0, "message": str(err)}
+        return {"code": code, "seconds": time.perf_counter() - t0, "message": _last_line(text)}
+    with tempfile.TemporaryDirectory(prefix="qnav-render-") as temp:
+        # The map under the name the client gave (relative to the render's working folder), so
+        # that the report and the messages name it as the client does.
+        given = Path(job["map"])
+        name = given if not given.is_absolute() and ".." not in given.parts else Path(given.name)
+        map_path, out = Path(temp) / "work" / name, Path(temp) / "out"
+        map_path.parent.mkdir(parents=True, exist_ok=True)
+        map_path.write_bytes(job["map_data"])
+        args = [str(name), "--seed", str(job["seed"]), "--out", str(out), *job["extra"]]
+        try:
+            cmd = [*python_or_blender(job["blender"]), *args]
+        except QnavError as err:
+            return {"code": 2, "seconds": time.perf_counter() - t0, "message": str(err)}
+        done = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                              text=True, errors="replace", cwd=Path(temp) / "work")
+        files = {p.name: p.read_bytes() for p in sorted(out.glob("*"))
+                 if p.is_file() and not p.name.startswith(".")} if out.is_dir() else {}
+        return {"code": done.returncode, "seconds": time.perf_counter() - t0,
+                "message": _last_line(done.stdout), "log": done.stdout, "files": files}

@@ -1,0 +1,7 @@
+"""``python -m qnav_core.cli``: the same as the ``qnav`` command."""
+
+import sys
+
+from .main import main
+
+sys.exit(main())

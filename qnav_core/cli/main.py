@@ -1,0 +1,357 @@
+"""The ``qnav`` command line: argparse front end, and the only place that prints or exits.
+
+Exit codes: 0 success, 2 bad input (a one-line message on stderr, never a traceback),
+3 no path found (or no feasible trajectory), 4 collision or timeout in flight, 130 interrupted.
+"""
+
+from __future__ import annotations
+
+import os
+
+# qnav's linear algebra is small; BLAS worker threads only spin against each other (L-BFGS-B
+# ran 6x slower with them on a loaded 2-core machine). Set before numpy loads.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import signal  # noqa: E402
+import sys  # noqa: E402
+from collections.abc import Sequence  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+from .. import __version__  # noqa: E402
+from ..base.console import ProgressBar  # noqa: E402
+from ..base.errors import QnavError  # noqa: E402
+from ..base.outputs import OutputFolder, check_output_file, write_text_atomic  # noqa: E402
+from ..base.resources import default_map_path  # noqa: E402
+from ..batch.bench import BenchError, bench_jobs, bench_summary, run_bench  # noqa: E402
+from ..batch.cluster import ClusterError  # noqa: E402
+from ..export import (  # noqa: E402
+    ExportError,
+    MissionFiles,
+    add_export_arguments,
+    export_all,
+    export_paths,
+    load_mission_files,
+    tello_options_from_args,
+)
+from ..export.tello import lift_ground_points  # noqa: E402
+from ..mission.report import OUTPUTS, write_outputs  # noqa: E402
+from ..mission.results import Status  # noqa: E402
+from ..mission.run import MissionOptions, read_mission_map, run_mission  # noqa: E402
+from ..planning import PlannerOptions, plan_with_margins  # noqa: E402
+from ..vehicles import load_vehicle  # noqa: E402
+from ..world.endpoints import classify_endpoint, same_point  # noqa: E402
+from ..world.maps import read_map  # noqa: E402
+from ..world.margins import resolve_margins  # noqa: E402
+from ..world.space import Obstacles, format_point  # noqa: E402
+from .arguments import (  # noqa: E402
+    add_map_arguments,
+    add_mission_arguments,
+    add_settings,
+    count,
+    make_parser,
+    map_path,
+    mission_options_from_args,
+    settings_from_args,
+)
+
+EXIT_BAD_INPUT = 2
+EXIT_NO_PATH = 3
+
+
+class CommandError(Exception):
+    """An error the user can fix; printed as one line, exit code ``code``."""
+
+    def __init__(self, message: str, code: int = EXIT_BAD_INPUT):
+        super().__init__(message)
+        self.code = code
+
+
+def refuse_overwrite(path: Path, force: bool, inputs: Sequence = ()) -> None:
+    """An output file checked before any work (``outputs.check_output_file``)."""
+    try:
+        check_output_file(path, force, [p for p in inputs if p])
+    except QnavError as err:
+        raise CommandError(str(err)) from None
+
+
+def cmd_check(args: argparse.Namespace) -> int:
+    """Validate a map and its mission; print a summary line, then one line per point saying
+    exactly what ``qnav fly`` will do there (the same classification)."""
+    try:
+        map_ = read_map(map_path(args), strict=args.strict)
+        map_ = map_.with_mission(start=args.start, goal=args.goal)
+        vehicle = load_vehicle(args.drone or load_vehicle().key)
+        margins = resolve_margins(args.margin, map_, vehicle)
+        planning = Obstacles(map_).free_space(margins.planning)
+        lines = [
+            f"{map_.source}: boundary {format_point(map_.boundary[:3])}-"
+            f"{format_point(map_.boundary[3:])} m, {map_.n_blocks}"
+            f" block{'s' if map_.n_blocks != 1 else ''}, margin {margins.judged:g} m (planned at"
+            f" {margins.planning:g} m for the {vehicle.key}, half-size {vehicle.half_size:g} m)"]
+        for name, point in (("start", map_.start), ("goal", map_.goal)):
+            lines.append(f"no {name}" if point is None else
+                         classify_endpoint(planning, point, name, margins.body,
+                                           margins.allowance).note)
+        if map_.start is not None and map_.goal is not None and same_point(map_.start, map_.goal):
+            lines.append("start and goal are the same point: the drone hovers there")
+    except QnavError as err:
+        raise CommandError(str(err)) from None
+    print("\n".join(lines))
+    for note in (*map_.notes, margins.note()):
+        if note:
+            print(f"note: {note}")
+    return 0
+
+
+def cmd_plan(args: argparse.Namespace) -> int:
+    """Plan a path and write it, with the tree and statistics, as JSON."""
+    out = Path(args.out)
+    refuse_overwrite(out, args.force, [args.map])
+    try:
+        options = settings_from_args(PlannerOptions, args)
+        map_ = read_mission_map(map_path(args), args.start, args.goal,
+                                strict=args.strict)
+        margins = resolve_margins(args.margin, map_, load_vehicle())
+        obstacles = Obstacles(map_)
+        with ProgressBar("plan") as bar:
+            result, margins = plan_with_margins(obstacles.free_space(margins.planning), map_.start,
+                                                map_.goal, margins, options, bar)
+    except QnavError as err:
+        raise CommandError(str(err)) from None
+    record = {"qnav_version": __version__, "map": map_.source, "judged_margin": margins.judged,
+              **result.to_dict()}
+    try:
+        write_text_atomic(out, json.dumps(record, indent=1) + "\n")
+    except QnavError as err:
+        raise CommandError(str(err)) from None
+    for note in (*map_.notes, margins.note(), *result.notes):
+        if note:
+            print(f"note: {note}")
+    if not result.ok:
+        print(f"qnav plan: {result.message} ({result.planner}, seed {result.seed}); wrote {out}",
+              file=sys.stderr)
+        return Status.NO_PATH.exit_code
+    first = f"{result.time_to_first_s:.3f} s" if result.time_to_first_s is not None else "-"
+    print(f"{map_.source}: {result.message} (raw {result.cost_m:.2f} m), margin {result.margin:g} m,"
+          f" first solution {first}, {result.iterations:,} iterations, {result.node_count:,} nodes"
+          f" in {result.planning_time_s:.2f} s -> {out}")
+    return 0
+
+
+def mission_options(args: argparse.Namespace) -> MissionOptions:
+    try:
+        return mission_options_from_args(args)
+    except QnavError as err:
+        raise CommandError(str(err)) from None
+
+
+def cmd_fly(args: argparse.Namespace) -> int:
+    """The whole mission; writes report.json, mission.npz and plots into --out."""
+    out = Path(args.out)
+    options = mission_options(args)
+    folder = OutputFolder(out, OUTPUTS, force=args.force, inputs=[args.map])
+    try:
+        folder.open()  # checked, locked and cleared before any work
+        with ProgressBar("fly") as bar:
+            mission = run_mission(map_path(args), options, start=args.start,
+                                  goal=args.goal, progress=bar, strict=args.strict)
+        notes = write_outputs(mission, folder, plots=not args.no_plots)
+        folder.finish()
+    except QnavError as err:
+        raise CommandError(str(err)) from None
+    finally:
+        folder.close()
+    r = mission.report
+    for note in mission.notes + notes:
+        print(f"note: {note}", file=sys.stderr)
+    if mission.status == Status.SUCCESS:
+        print(f"qnav fly: success: {r.message}; path {r.path_length_m:.2f} m, flight"
+              f" {r.flight_time_s:.2f} s, min clearance {r.min_clearance_m:.3f} m -> {out}",
+              file=sys.stderr)
+    else:
+        print(f"qnav fly: {mission.status}: {r.message} -> {out}", file=sys.stderr)
+    return mission.exit_code
+
+
+def export_source(args: argparse.Namespace) -> MissionFiles:
+    """The mission to export: a folder of qnav fly, or a map flown here and now."""
+    source = Path(args.source)
+    if source.is_dir():
+        return load_mission_files(source)
+    if not source.exists():
+        raise CommandError(f"{source}: no such mission folder or map")
+    fly_args = argparse.Namespace(**{**vars(args), "yaw": "follow" if args.yaw == "follow"
+                                     else "constant"})
+    try:
+        map_ = read_map(source, strict=args.strict).with_mission(start=args.start, goal=args.goal)
+    except QnavError as err:
+        raise CommandError(str(err)) from None
+    start, goal = lift_ground_points(map_.start, map_.goal, map_.boundary,
+                                     tello_options_from_args(args))
+    with ProgressBar("fly") as bar:
+        mission = run_mission(map_, mission_options(fly_args), start=start, goal=goal,
+                              progress=bar)
+    if mission.status == Status.INVALID_INPUT:
+        raise CommandError(mission.report.message)
+    return MissionFiles.from_mission(mission, str(source))
+
+
+def cmd_export(args: argparse.Namespace) -> int:
+    """Write every requested export (Crazyswarm CSV, Tello SDK script, ...) of a successful mission."""
+    try:
+        paths = export_paths(args)
+    except ExportError as err:
+        raise CommandError(str(err)) from None
+    for path in paths:
+        refuse_overwrite(path, args.force, [args.source, args.map if "map" in args else None])
+    try:
+        files = export_source(args)
+        lines = export_all(files, args)
+    except ExportError as err:
+        raise CommandError(str(err)) from None
+    for line in lines:
+        print(line, file=sys.stderr)
+    return 0
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    """Many missions in parallel (``qnav_core.batch.bench``): a CSV row each as it ends, a summary."""
+    out = Path(args.out)
+    jobs = bench_jobs(args.maps or [str(default_map_path())], args.seeds, mission_options(args))
+    with ProgressBar("bench") as bar:
+        try:
+            outcome = run_bench(jobs, out, workers=args.jobs, resume=args.resume,
+                                force=args.force, progress=bar, scheduler=args.scheduler)
+        except (BenchError, ClusterError) as err:
+            raise CommandError(str(err)) from None
+    if outcome.interrupted_by is not None:
+        print(f"qnav bench: interrupted after {outcome.finished} of {outcome.total} missions;"
+              " rerun with --resume to finish", file=sys.stderr)
+        return outcome.exit_code
+    print(bench_summary(outcome.rows))
+    if args.scheduler is not None:
+        print(f"{outcome.retried} of {outcome.ran} missions ran again on another Dask worker"
+              " (theirs was lost mid-task)")
+    if outcome.skipped and not outcome.ran:
+        print(f"nothing to run: all {outcome.total} missions are already in {out}")
+    else:
+        print(f"wrote {outcome.ran} rows to {out}"
+              + (f" ({outcome.skipped} missions were already there)" if outcome.skipped else ""))
+    return outcome.exit_code
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = make_parser(
+        prog="qnav",
+        description="Autonomous quadrotor navigation in a known 3D world: plan, smooth, fly, show.",
+    )
+    parser.add_argument("--version", action="version", version=f"qnav {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+
+    check = sub.add_parser(
+        "check", help="validate a map and say what fly will do at its start and goal",
+        description="Read a map, build the inflated world and classify the start and goal as"
+                    " qnav fly does: free, in the margin (left along the shortest way out), or on"
+                    " a surface (take-off, landing). Prints a summary line and one line per point;"
+                    " exit code 2 on a bad map or an unusable start/goal.",
+    )
+    add_map_arguments(check)
+    add_settings(check, MissionOptions, only={"drone"})
+    check.set_defaults(run=cmd_check)
+
+    plan_cmd = sub.add_parser(
+        "plan", help="plan a collision-free path and write it as JSON",
+        description="Plan with RRT* (connect strategy, anytime, informed) or RRT-Connect, shorten"
+                    " the path, and write waypoints, shortcut waypoints, statistics and the tree."
+                    " Exit code 3 when no path is found within the budget.",
+    )
+    add_map_arguments(plan_cmd, auto_margin=True)
+    add_settings(plan_cmd, PlannerOptions)
+    plan_cmd.add_argument("--out", required=True, metavar="FILE", help="plan file to write (JSON)")
+    plan_cmd.add_argument("--force", action="store_true", help="replace FILE if it exists")
+    plan_cmd.set_defaults(run=cmd_plan)
+
+    fly = sub.add_parser(
+        "fly", help="plan, smooth and fly a mission; write report.json, mission.npz and plots",
+        description="The whole mission: plan, shorten, build the trajectory, fly it in the"
+                    " simulation and judge it. Exit codes: 0 success, 2 invalid input, 3 no path"
+                    " or infeasible, 4 collision or timeout.",
+    )
+    add_map_arguments(fly, auto_margin=True)
+    add_mission_arguments(fly)
+    fly.add_argument("--out", required=True, metavar="DIR", help="folder for the mission's files")
+    fly.add_argument("--force", action="store_true", help="write into a non-empty DIR")
+    fly.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    fly.set_defaults(run=cmd_fly)
+
+    export = sub.add_parser(
+        "export", help="write a mission for a real drone: Crazyflie CSV, Tello SDK script",
+        description="Export a successful mission (a folder of qnav fly, or a map flown now with"
+                    " the usual options) as Crazyswarm's uav_trajectory CSV (one row per"
+                    " polynomial piece: duration, then x, y, z and yaw coefficients in ascending"
+                    " powers of local time) and/or a DJI Tello SDK 2.0 command script.",
+    )
+    export.add_argument("source", metavar="MISSION",
+                        help="folder written by qnav fly, or a map (then flown with the options below)")
+    add_map_arguments(export, auto_margin=True, positional=False)
+    add_mission_arguments(export, yaw=False)
+    add_export_arguments(export)
+    export.add_argument("--force", action="store_true", help="replace existing files")
+    export.set_defaults(run=cmd_export)
+
+    bench = sub.add_parser(
+        "bench", help="fly many maps and seeds in parallel; CSV rows and a summary",
+        description="Fly every MAP with seeds 0..N-1 in parallel worker processes (or on a Dask"
+                    " cluster with --scheduler), appending each"
+                    " mission's CSV row as it ends. One failing mission never stops the others; a"
+                    " worker that dies becomes a 'crashed' row. Ctrl-C keeps the finished rows"
+                    " (exit code 130; 143 on SIGTERM) and --resume finishes the bench. Exit code 1"
+                    " if any mission failed.",
+    )
+    bench.add_argument("maps", nargs="*", metavar="MAP", help="map files (default: the default map)")
+    bench.add_argument("--seeds", type=count, default=3, metavar="N", help="seeds per map (default 3)")
+    bench.add_argument("--jobs", type=count, default=os.cpu_count() or 1, metavar="J",
+                       help="worker processes (default: one per core)")
+    bench.add_argument("--scheduler", metavar="ADDRESS",
+                       help="run the missions on this Dask cluster (tcp://HOST:8786) instead of"
+                            " local processes; needs the 'cluster' extra")
+    add_settings(bench, MissionOptions, only={"margin"})
+    add_mission_arguments(bench)
+    bench.add_argument("--out", required=True, metavar="FILE", help="CSV file to append the rows to")
+    existing = bench.add_mutually_exclusive_group()
+    existing.add_argument("--force", action="store_true", help="replace FILE if it exists")
+    existing.add_argument("--resume", action="store_true",
+                          help="keep FILE's rows and run only the missions it lacks (or that crashed)")
+    bench.set_defaults(run=cmd_bench)
+    return parser
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread so that every ``finally`` runs (outputs cleaned up)."""
+
+
+def _on_sigterm(signum, frame) -> None:
+    raise Terminated
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    try:
+        return args.run(args)
+    except CommandError as err:
+        print(f"qnav {args.command}: error: {err}", file=sys.stderr)
+        return err.code
+    except Terminated:
+        print(f"qnav {args.command}: terminated (SIGTERM); unfinished outputs removed",
+              file=sys.stderr)
+        return 143
+    except KeyboardInterrupt:
+        print(f"qnav {args.command}: interrupted; unfinished outputs removed", file=sys.stderr)
+        return 130
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+

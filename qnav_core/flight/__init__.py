@@ -1,0 +1,1 @@
+"""Flight: the rigid-body dynamics, the cascaded controller and the simulation loop. Above world."""

@@ -1,0 +1,351 @@
+"""``mission.npz`` as one typed object: ``MissionArrays``, its parts, and their validation.
+
+The file is what Blender draws and what ``qnav export`` reads, so its schema lives here once
+instead of being implied by its writer and each reader. It has four parts: the map (always),
+then the plan, the trajectory and the flight, each either wholly present or wholly absent (a
+mission that stopped early has only the parts it reached; a later part needs the earlier ones).
+
+Frames and units everywhere: world frame, z up, metres, seconds, radians; quaternions are
+(w, x, y, z), rotating body vectors (FLU) into the world. Arrays are float64 unless noted.
+
+A file that is not what qnav writes raises ``MissionArraysError``: one line, ``PATH: problem``,
+naming the key and what was expected and found.
+"""
+
+from __future__ import annotations
+
+import math
+import zipfile
+import zlib
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from ..base.errors import QnavError
+from ..base.outputs import OutputError, write_atomic
+
+if TYPE_CHECKING:
+    from ..flight.simulate import FlightLog
+    from ..planning import PlanResult
+    from ..trajectory import Trajectory
+    from ..world.maps import Map
+
+DESIRED_RATE_HZ = 100.0
+"""Sampling rate of the desired trajectory (``t_des`` ... ``yaw_des``)."""
+
+PARTS: dict[str, tuple[str, ...]] = {
+    "map": ("boundary", "blocks", "colors", "margin", "start", "goal"),
+    "plan": ("tree_nodes", "tree_parents", "waypoints_raw", "waypoints"),
+    "trajectory": ("t_des", "pos_des", "vel_des", "acc_des", "yaw_des", "knots", "coeffs",
+                   "yaw_knots"),
+    "flight": ("t", "pos", "vel", "quat", "omega", "rotor_speeds"),
+}
+"""The keys of each part, in the file's order."""
+
+OPTIONAL_IN_PART = {"map": ("start", "goal"), "trajectory": ("yaw_knots",)}
+"""Keys a part may lack: ``start`` and ``goal`` (together; a map without a mission), and
+``yaw_knots`` (files written before qnav had an export; the yaw is then rebuilt)."""
+
+_INT = "int"
+_FLOAT = "float"
+# key: (dtype, shape pattern, must be finite). A pattern's letters are lengths shared between
+# keys: B blocks, K tree nodes, R raw waypoints, W waypoints, S desired samples, M trajectory
+# pieces ("M+1": one more), N flight steps.
+_SCHEMA: dict[str, tuple[str, tuple, bool]] = {
+    "boundary": (_FLOAT, (6,), True),
+    "blocks": (_FLOAT, ("B", 6), True),
+    "colors": (_FLOAT, ("B", 3), True),
+    "margin": (_FLOAT, (), False),
+    "start": (_FLOAT, (3,), True),
+    "goal": (_FLOAT, (3,), True),
+    "tree_nodes": (_FLOAT, ("K", 3), True),
+    "tree_parents": (_INT, ("K",), False),
+    "waypoints_raw": (_FLOAT, ("R", 3), True),
+    "waypoints": (_FLOAT, ("W", 3), True),
+    "t_des": (_FLOAT, ("S",), True),
+    "pos_des": (_FLOAT, ("S", 3), True),
+    "vel_des": (_FLOAT, ("S", 3), True),
+    "acc_des": (_FLOAT, ("S", 3), True),
+    "yaw_des": (_FLOAT, ("S",), True),
+    "knots": (_FLOAT, ("M+1",), True),
+    "coeffs": (_FLOAT, ("M", 3, 8), True),
+    "yaw_knots": (_FLOAT, ("M+1",), True),
+    "t": (_FLOAT, ("N",), True),
+    "pos": (_FLOAT, ("N", 3), True),
+    "vel": (_FLOAT, ("N", 3), True),
+    "quat": (_FLOAT, ("N", 4), True),
+    "omega": (_FLOAT, ("N", 3), True),
+    "rotor_speeds": (_FLOAT, ("N", 4), True),
+}
+
+
+class MissionArraysError(QnavError):
+    """A ``mission.npz`` (or its dict) that is not what qnav writes: ``PATH: problem``."""
+
+
+@dataclass(frozen=True, eq=False)
+class MissionArrays:
+    """Every array of ``mission.npz``; ``None`` marks a part (or optional key) that is absent."""
+
+    # --- map: always present
+    boundary: np.ndarray
+    """(6,) float: the world's box, xmin, ymin, zmin, xmax, ymax, zmax (m)."""
+    blocks: np.ndarray
+    """(B, 6) float: the obstacles, one box per row as ``boundary`` (m); B may be 0."""
+    colors: np.ndarray
+    """(B, 3) float: each block's RGB colour, 0-255."""
+    margin: np.ndarray
+    """() float: the judged obstacle inflation (m); NaN when the mission stopped before it."""
+    start: np.ndarray | None = None
+    """(3,) float: the start (m), with ``goal``; absent for a map without a mission."""
+    goal: np.ndarray | None = None
+    """(3,) float: the goal (m), with ``start``."""
+    # --- plan
+    tree_nodes: np.ndarray | None = None
+    """(K, 3) float: the search tree's nodes (m)."""
+    tree_parents: np.ndarray | None = None
+    """(K,) int: each node's parent index into ``tree_nodes``, -1 for a root."""
+    waypoints_raw: np.ndarray | None = None
+    """(R, 3) float: the tree's path (m), start to goal; R = 0 without a path."""
+    waypoints: np.ndarray | None = None
+    """(W, 3) float: the shortcut path (m); with a trajectory, the trajectory's own waypoints
+    (split legs and repairs included), one per knot (W = M + 1)."""
+    # --- trajectory: sampled at DESIRED_RATE_HZ from 0 to its duration, and its polynomials
+    t_des: np.ndarray | None = None
+    """(S,) float: sample times (s), from 0 to the trajectory's duration."""
+    pos_des: np.ndarray | None = None
+    """(S, 3) float: desired position (m)."""
+    vel_des: np.ndarray | None = None
+    """(S, 3) float: desired velocity (m/s)."""
+    acc_des: np.ndarray | None = None
+    """(S, 3) float: desired acceleration (m/s^2)."""
+    yaw_des: np.ndarray | None = None
+    """(S,) float: desired yaw about z (rad)."""
+    knots: np.ndarray | None = None
+    """(M + 1,) float: piece start times (s), 0 to the duration, non-decreasing."""
+    coeffs: np.ndarray | None = None
+    """(M, 3, 8) float: ``coeffs[i, axis, k]`` multiplies ``tau**k`` on piece i, tau the local
+    time (s) from ``knots[i]``; axis x, y, z; gives metres (``trajectory/polynomial.py``)."""
+    yaw_knots: np.ndarray | None = None
+    """(M + 1,) float: yaw at the knots (rad), blended by a smootherstep between them; absent in
+    files older than the export."""
+    # --- flight: every simulation step
+    t: np.ndarray | None = None
+    """(N,) float: simulation time (s)."""
+    pos: np.ndarray | None = None
+    """(N, 3) float: flown position (m)."""
+    vel: np.ndarray | None = None
+    """(N, 3) float: flown velocity (m/s)."""
+    quat: np.ndarray | None = None
+    """(N, 4) float: attitude, unit quaternion (w, x, y, z), body (FLU) to world."""
+    omega: np.ndarray | None = None
+    """(N, 3) float: body angular rates (rad/s), in the body frame."""
+    rotor_speeds: np.ndarray | None = None
+    """(N, 4) float: rotor speeds (rad/s)."""
+
+    @property
+    def has_plan(self) -> bool:
+        """The planner ran (its tree is there, even without a path)."""
+        return self.tree_nodes is not None
+
+    @property
+    def has_trajectory(self) -> bool:
+        """A trajectory was built: what an export needs."""
+        return self.knots is not None
+
+    @property
+    def has_flight(self) -> bool:
+        """The trajectory was flown in the simulation: what the video animates."""
+        return self.t is not None
+
+    @classmethod
+    def from_parts(cls, map_: Map, margin: float | None, plan: PlanResult | None = None,
+                   trajectory: Trajectory | None = None, flight: FlightLog | None = None,
+                   desired_rate_hz: float = DESIRED_RATE_HZ) -> MissionArrays:
+        """What a mission produced, as the file stores it (``margin`` None: not known, NaN)."""
+        out: dict[str, np.ndarray] = {
+            "boundary": map_.boundary, "blocks": map_.blocks, "colors": map_.colors,
+            "margin": np.array(np.nan if margin is None else margin)}
+        if map_.start is not None and map_.goal is not None:
+            out.update(start=map_.start, goal=map_.goal)
+        if plan is not None:
+            out.update(tree_nodes=plan.tree_nodes, tree_parents=plan.tree_parents,
+                       waypoints_raw=plan.waypoints_raw,
+                       waypoints=trajectory.waypoints if trajectory is not None else plan.waypoints)
+        if trajectory is not None:
+            samples = trajectory.sample(desired_rate_hz)
+            out.update(t_des=samples.t, pos_des=samples.pos, vel_des=samples.vel,
+                       acc_des=samples.acc, yaw_des=samples.yaw, knots=trajectory.knots,
+                       coeffs=trajectory.coeffs, yaw_knots=trajectory.yaw_profile.values)
+        if flight is not None:
+            out.update(t=flight.t, pos=flight.pos, vel=flight.vel, quat=flight.quat,
+                       omega=flight.omega, rotor_speeds=flight.rotor_speeds)
+        return cls(**out)
+
+    def to_dict(self) -> dict[str, np.ndarray]:
+        """The file's contents, in its order; absent parts left out."""
+        return {f.name: getattr(self, f.name) for f in fields(self) if getattr(self, f.name) is not None}
+
+    @classmethod
+    def from_dict(cls, arrays: Mapping[str, object], source: str = "<arrays>") -> MissionArrays:
+        """Checked arrays; MissionArraysError names ``source`` and the first broken key.
+        Unknown keys are ignored (a newer qnav may add some)."""
+        checked = _validate(arrays, str(source))
+        return cls(**checked)
+
+    def save(self, path: str | Path) -> None:
+        """Write the npz (compressed) atomically (``outputs.write_atomic``): a crash or a full
+        disk never leaves half a file where the old one was."""
+        arrays = self.to_dict()
+        try:
+            write_atomic(Path(path), lambda handle: np.savez_compressed(handle, **arrays))
+        except OSError as err:
+            raise MissionArraysError(f"{path}: cannot write ({err.strerror or err})") from None
+        except OutputError as err:
+            raise MissionArraysError(str(err)) from None
+
+    @classmethod
+    def load(cls, path: str | Path) -> MissionArrays:
+        """Read and check a ``mission.npz`` (never unpickles)."""
+        path = Path(path)
+        if not path.exists():
+            raise MissionArraysError(f"{path}: no such file")
+        if not path.is_file():
+            raise MissionArraysError(f"{path}: not a file")
+        try:
+            with open(path, "rb") as handle:
+                head = handle.read(4)
+        except OSError as err:
+            raise MissionArraysError(f"{path}: cannot read ({err.strerror or err})") from None
+        if not head:
+            raise MissionArraysError(f"{path}: empty file, not a mission.npz")
+        if head != b"PK\x03\x04":
+            raise MissionArraysError(f"{path}: not a mission.npz (not a zip archive)")
+        arrays = {}
+        try:
+            with np.load(path, allow_pickle=False) as npz:
+                for key in npz.files:
+                    try:
+                        arrays[key] = npz[key]
+                    except ValueError as err:
+                        if "Object arrays" in str(err):
+                            raise MissionArraysError(f"{path}: {key}: an object array (needs"
+                                                     " pickle), expected numbers") from None
+                        raise MissionArraysError(f"{path}: {key}: unreadable ({err})") from None
+                    except (OSError, EOFError, zipfile.BadZipFile, zlib.error) as err:
+                        raise MissionArraysError(f"{path}: {key}: truncated or damaged"
+                                                 f" ({err or type(err).__name__})") from None
+        except MissionArraysError:
+            raise
+        except (OSError, ValueError, EOFError, zipfile.BadZipFile) as err:
+            raise MissionArraysError(f"{path}: not a mission.npz (truncated or damaged: {err})") from None
+        return cls.from_dict(arrays, str(path))
+
+
+def _validate(arrays: Mapping[str, object], source: str) -> dict[str, np.ndarray]:
+    """The arrays qnav's schema knows, converted and checked (see ``_SCHEMA``)."""
+    present = {}
+    for part, keys in PARTS.items():
+        optional = OPTIONAL_IN_PART.get(part, ())
+        have = [k for k in keys if k in arrays]
+        needed = [k for k in keys if k not in optional]
+        lacking = [k for k in needed if k not in arrays]
+        if part == "map" and lacking:
+            raise MissionArraysError(f"{source}: no {', '.join(lacking)} (not a mission.npz of"
+                                     " qnav fly)")
+        if have and lacking:
+            raise MissionArraysError(f"{source}: {part} part incomplete: has {', '.join(have)} but"
+                                     f" not {', '.join(lacking)}")
+        present[part] = bool(have)
+    if ("start" in arrays) != ("goal" in arrays):
+        raise MissionArraysError(f"{source}: {'start' if 'start' in arrays else 'goal'} without"
+                                 f" {'goal' if 'start' in arrays else 'start'}")
+    for later, earlier in (("trajectory", "plan"), ("flight", "trajectory")):
+        if present[later] and not present[earlier]:
+            raise MissionArraysError(f"{source}: {later} part without the {earlier} part"
+                                     f" ({', '.join(PARTS[earlier])})")
+    out: dict[str, np.ndarray] = {}
+    dims: dict[str, tuple[int, str]] = {}
+    for key, (kind, pattern, finite) in _SCHEMA.items():
+        if key not in arrays:
+            continue
+        array = _typed(arrays[key], key, kind, source)
+        _check_shape(array, key, pattern, dims, source)
+        if finite and not np.all(np.isfinite(array)):
+            bad = np.argwhere(~np.isfinite(array))[0]
+            where = f" at {tuple(int(i) for i in bad)}" if array.ndim else ""
+            raise MissionArraysError(f"{source}: {key}: non-finite value{where}")
+        out[key] = array
+    _check_values(out, source)
+    return out
+
+
+def _typed(value: object, key: str, kind: str, source: str) -> np.ndarray:
+    array = np.asarray(value)
+    if array.dtype.kind == "O":
+        raise MissionArraysError(f"{source}: {key}: an object array, expected numbers")
+    allowed = "iu" if kind == _INT else "fiu"
+    if array.dtype.kind not in allowed:
+        raise MissionArraysError(f"{source}: {key}: dtype {array.dtype}, expected"
+                                 f" {'integers' if kind == _INT else 'floats'}")
+    if kind == _FLOAT and array.dtype.kind != "f":
+        array = array.astype(float)
+    return array
+
+
+def _check_shape(array: np.ndarray, key: str, pattern: tuple, dims: dict[str, tuple[int, str]],
+                 source: str) -> None:
+    """Match ``array.shape`` to ``pattern``, binding its letters on first sight."""
+    shown = "(" + ", ".join(str(p) for p in pattern) + ("," if len(pattern) == 1 else "") + ")"
+    if array.ndim != len(pattern):
+        raise MissionArraysError(f"{source}: {key}: shape {array.shape}, expected {shown}")
+    for size, want in zip(array.shape, pattern):
+        if isinstance(want, int):
+            if size != want:
+                raise MissionArraysError(f"{source}: {key}: shape {array.shape}, expected {shown}")
+            continue
+        letter, offset = (want[0], 1) if want.endswith("+1") else (want, 0)
+        if letter not in dims:
+            if size - offset < 0:
+                raise MissionArraysError(f"{source}: {key}: shape {array.shape}, expected {shown}")
+            dims[letter] = (size - offset, key)
+        value, origin = dims[letter]
+        if size != value + offset:
+            raise MissionArraysError(f"{source}: {key}: shape {array.shape}, expected {shown} with"
+                                     f" {letter} = {value} (from {origin})")
+
+
+def _check_values(out: dict[str, np.ndarray], source: str) -> None:
+    """What shapes alone do not say: a box with min < max, parents in the tree, one waypoint
+    per knot, knots in order."""
+    boundary = out["boundary"]
+    if not np.all(boundary[:3] < boundary[3:]):
+        raise MissionArraysError(f"{source}: boundary: min {tuple(boundary[:3].tolist())} not below"
+                                 f" max {tuple(boundary[3:].tolist())}")
+    margin = float(out["margin"])
+    if not math.isnan(margin) and not (math.isfinite(margin) and margin >= 0.0):
+        raise MissionArraysError(f"{source}: margin: {margin}, expected a finite number >= 0 (or NaN)")
+    if "tree_parents" in out:
+        parents = out["tree_parents"]
+        wrong = (parents < -1) | (parents >= len(parents))
+        if wrong.any():
+            i = int(np.flatnonzero(wrong)[0])
+            raise MissionArraysError(f"{source}: tree_parents: parent {int(parents[i])} of node {i}"
+                                     f" is not -1 or a node index below {len(parents)}")
+    if "knots" in out:
+        knots = out["knots"]
+        if len(knots) < 2:
+            raise MissionArraysError(f"{source}: knots: {len(knots)} knot(s), a trajectory needs"
+                                     " at least 2")
+        back = np.flatnonzero(np.diff(knots) < 0)
+        if len(back):
+            raise MissionArraysError(f"{source}: knots: not in time order (knot {back[0] + 1} at"
+                                     f" {knots[back[0] + 1]:g} s is before knot {back[0]})")
+        if len(out["waypoints"]) != len(knots):
+            raise MissionArraysError(f"{source}: waypoints: {len(out['waypoints'])} rows, expected one"
+                                     f" per knot ({len(knots)})")
+    if "t" in out and len(out["t"]) == 0:
+        raise MissionArraysError(f"{source}: t: no flight steps")

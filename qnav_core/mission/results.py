@@ -1,0 +1,166 @@
+"""What a mission ends with: its ``Status`` (which knows its exit code) and its typed report,
+the contract that ``report.json`` holds. One function writes it, one reads it back."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from dataclasses import dataclass, field
+from enum import StrEnum
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..base.errors import QnavError
+
+
+class Status(StrEnum):
+    """Every status a mission can end with, in the order they are decided."""
+
+    INVALID_INPUT = "invalid_input"
+    NO_PATH = "no_path"
+    INFEASIBLE = "infeasible"
+    """No trajectory within the limits and free space."""
+    COLLISION = "collision"
+    TIMEOUT = "timeout"
+    """Never settled at the goal."""
+    SUCCESS = "success"
+
+    @property
+    def exit_code(self) -> int:
+        """What ``qnav fly`` exits with: 0 success, 2 bad input, 3 no path or infeasible,
+        4 collision or timeout."""
+        return _EXIT_CODES[self]
+
+
+_EXIT_CODES = {Status.SUCCESS: 0, Status.INVALID_INPUT: 2, Status.NO_PATH: 3,
+               Status.INFEASIBLE: 3, Status.COLLISION: 4, Status.TIMEOUT: 4}
+
+
+class ReportError(QnavError):
+    """A report.json that is not a mission report of qnav's."""
+
+
+@dataclass
+class MissionReport:
+    """report.json: everything a mission decided and measured (SI units; None: not reached)."""
+
+    status: Status = Status.INVALID_INPUT
+    message: str = ""
+    qnav_version: str = ""
+    map: str = ""
+    seed: int = 0
+    parameters: dict[str, Any] = field(default_factory=dict)
+    """Every setting by name (``settings.parameters``), as flown."""
+    drone: str | None = None
+    start: list[float] | None = None
+    goal: list[float] | None = None
+    margin_m: float | None = None
+    """The judged margin: the verdict's inflation."""
+    planning_margin_m: float | None = None
+    """The margin planned in: the judged one plus the tracking allowance."""
+    notes: list[str] = field(default_factory=list)
+    planning_time_s: float | None = None
+    plan_iterations: int | None = None
+    plan_nodes: int | None = None
+    path_length_m: float | None = None
+    trajectory_time_s: float | None = None
+    """Wall time spent building the trajectory."""
+    trajectory_duration_s: float | None = None
+    trajectory_waypoints: int | None = None
+    point_mass_time_s: float | None = None
+    """Fastest rest-to-rest time over the path's length within the limits (a lower bound)."""
+    simulation_wall_time_s: float | None = None
+    flight_time_s: float | None = None
+    """When the final hold at the goal began."""
+    flight_vs_point_mass: float | None = None
+    goal_error_m: float | None = None
+    tracking_rms_m: float | None = None
+    tracking_max_m: float | None = None
+    max_speed_mps: float | None = None
+    max_tilt_deg: float | None = None
+    collision: bool | None = None
+    min_clearance_m: float | None = None
+    """Distance from the flown positions to the raw obstacles and boundary, minus the drone's
+    half-size (negative: the body touched something)."""
+    first_collision_s: float | None = None
+
+    @property
+    def exit_code(self) -> int:
+        return Status(self.status).exit_code
+
+    @property
+    def ok(self) -> bool:
+        return self.status == Status.SUCCESS
+
+    def update(self, **values: Any) -> None:
+        """Set several fields at once (unknown names are a programming error)."""
+        for name, value in values.items():
+            if name not in _FIELDS:
+                raise AttributeError(f"MissionReport has no field {name!r}")
+            setattr(self, name, value)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready: every field, non-finite floats as null."""
+        return {f.name: _jsonable(getattr(self, f.name)) for f in dataclasses.fields(self)}
+
+    @classmethod
+    def from_dict(cls, data: Any, source: str = "report.json") -> MissionReport:
+        """A report read back; ReportError names the broken item."""
+        if not isinstance(data, dict):
+            raise ReportError(f"{source}: not a JSON object")
+        known = {k: v for k, v in data.items() if k in _FIELDS}
+        try:
+            known["status"] = Status(known.get("status"))
+        except ValueError:
+            raise ReportError(f"{source}: status {data.get('status')!r} is not one of"
+                              f" {', '.join(s.value for s in Status)}") from None
+        for name in ("parameters",):
+            if not isinstance(known.get(name, {}), dict):
+                raise ReportError(f"{source}: {name} is not an object")
+        for name in ("notes",):
+            if not isinstance(known.get(name, []), list):
+                raise ReportError(f"{source}: {name} is not a list")
+        for f in dataclasses.fields(cls):
+            value = known.get(f.name)
+            if f.name.endswith(("_m", "_s", "_mps", "_deg")) and value is not None:
+                if isinstance(value, bool) or not isinstance(value, (int, float)):
+                    raise ReportError(f"{source}: {f.name} is not a number ({value!r})")
+        return cls(**known)
+
+    def write(self, path: Path) -> None:
+        """report.json, written atomically (a temporary file renamed into place)."""
+        from ..base.outputs import write_text_atomic
+
+        write_text_atomic(path, json.dumps(self.to_dict(), indent=1) + "\n")
+
+    @classmethod
+    def read(cls, path: Path) -> MissionReport:
+        try:
+            data = json.loads(Path(path).read_text())
+        except (OSError, UnicodeDecodeError, ValueError) as err:
+            raise ReportError(f"{path}: not readable JSON ({err})") from None
+        return cls.from_dict(data, str(path))
+
+
+_FIELDS = {f.name for f in dataclasses.fields(MissionReport)}
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, Status):
+        return value.value
+    if isinstance(value, dict):
+        return {k: _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _jsonable(value.tolist())
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (np.floating, float)):
+        return None if not math.isfinite(float(value)) else float(value)
+    if isinstance(value, np.integer):
+        return int(value)
+    return value

@@ -1,0 +1,314 @@
+"""The whole mission: read the map, plan, smooth, fly, and judge. Plain data in, plain data out.
+
+``run_mission`` is a short sequence of stages, each a function returning its typed result:
+``read_mission_map`` -> ``resolve_margins`` -> ``plan_with_margins`` -> ``build_flight_trajectory``
+-> ``simulate`` -> ``judge``; the report (``results.MissionReport``) records each stage's figures.
+
+The verdict is zero-tolerance: the flown path must stay in the open free space of the inflated
+world (touching an inflated block is a collision), checked on every simulation step from the
+moment the drone is at the start. Where the start or goal lies inside the margin (see the
+planner's escape legs), the stretch before the drone first reaches free space and after it last
+leaves it is checked against the raw obstacles grown by the drone's half-size instead.
+``min_clearance_m`` is the distance from the flown positions to the raw obstacles and boundary,
+minus the drone's half-size (negative: the body touched something).
+
+Statuses, in the order they are decided: see ``results.Status``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .. import __version__
+from ..base.errors import MapError, QnavError, TrajectoryError
+from ..base.settings import build, check_all, nested, parameters, setting
+from ..flight.simulate import FlightLog, FlightOptions, simulate
+from ..planning import PlannerOptions, PlanResult, plan_with_margins
+from ..trajectory import Trajectory, TrajectoryOptions, YawProfile, build_trajectory
+from ..vehicles import DEFAULT_VEHICLE, Vehicle, load_vehicle
+from ..world.endpoints import leg_world
+from ..world.maps import Map, MapFile, read_map
+from ..world.margins import Margins, resolve_margins
+from ..world.space import DEFAULT_MARGIN_M, SAFETY_DISTANCE_M, Obstacles, World
+from .results import MissionReport, Status
+
+HOVER_S = 1.0
+"""How long a mission whose start is its goal holds there before the final hold is judged."""
+
+MAX_FLIGHT_S = 3600.0
+"""Longest flight simulated (an hour: far beyond any bundled map's few minutes)."""
+
+Progress = Callable[[float, str], None]
+
+
+@dataclass(frozen=True)
+class MissionOptions:
+    """Every knob of a mission, each default stated once in the innermost group; all of them go
+    into ``report.json``'s ``parameters`` by name."""
+
+    planner: PlannerOptions = nested(PlannerOptions)
+    trajectory: TrajectoryOptions = nested(TrajectoryOptions)
+    flight: FlightOptions = nested(FlightOptions)
+    margin: float | str | None = setting(
+        None, "--margin", "obstacle inflation", unit="m", minimum=0.0, words=("auto",),
+        metavar="M", default_text=f"the map's margin line, else the drone's half-size plus"
+        f" {SAFETY_DISTANCE_M:g} m, {DEFAULT_MARGIN_M:g} m for the {DEFAULT_VEHICLE.title()};"
+        " 'auto': the largest margin, down to the drone's half-size, that admits a path",
+        ui_default=DEFAULT_MARGIN_M)
+    """Metres, ``"auto"``, or None for the map's own / the default (``margins.resolve_margins``)."""
+
+    def __post_init__(self) -> None:
+        check_all(self)
+
+    @classmethod
+    def of(cls, **named) -> MissionOptions:
+        """Options by setting name (``MissionOptions.of(seed=3, v_max=1.5)``), the rest default."""
+        return build(cls, named)
+
+    @property
+    def seed(self) -> int:
+        return self.planner.seed
+
+
+@dataclass
+class Mission:
+    """What a mission produced: the report (the contract) and the pieces behind it."""
+
+    report: MissionReport
+    map: Map | None = None
+    margins: Margins | None = None
+    plan: PlanResult | None = None
+    trajectory: Trajectory | None = None
+    flight: FlightLog | None = None
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def status(self) -> Status:
+        return self.report.status
+
+    @property
+    def exit_code(self) -> int:
+        return self.report.exit_code
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The ``mission.npz`` contents (``arrays.MissionArrays``, keys in the README)."""
+        from .arrays import MissionArrays
+
+        if self.map is None:
+            return {}
+        margin = self.report.margin_m if self.report.margin_m is not None else math.nan
+        return MissionArrays.from_parts(self.map, margin, self.plan, self.trajectory,
+                                        self.flight).to_dict()
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """The verdict's numbers from the flown states (see the module docstring)."""
+
+    collision: bool
+    min_clearance_m: float
+    first_collision_s: float | None
+
+
+def point_mass_time(length: float, v_max: float, a_max: float) -> float:
+    """Fastest rest-to-rest time over ``length`` metres with |v| <= v_max, |a| <= a_max: the
+    bound a flight is compared with (corners ignored, so it is a lower bound)."""
+    if length <= v_max**2 / a_max:
+        return 2.0 * math.sqrt(length / a_max)
+    return length / v_max + v_max / a_max
+
+
+def judge(judged: World, curve: World, legs: World, flight: FlightLog,
+          half_size: float) -> Verdict:
+    """Zero-tolerance verdict of a flight: in the ``judged`` world from the first moment the
+    drone is in the ``curve`` world's free space (where its trajectory was made to stay) to the
+    last; the end legs before and after (take-off, landing, ways out of the margin) in ``legs``
+    (``endpoints.leg_world``: the drone's own size, its resting surface allowed)."""
+    pos = flight.pos
+    free = curve.points_free(pos)
+    checked = np.zeros(len(pos), dtype=bool)
+    if free.any():
+        first, last = np.flatnonzero(free)[[0, -1]]
+        checked[first : last + 1] = True
+    segment_ok = np.ones(len(pos) - 1, dtype=bool)
+    both = checked[:-1] & checked[1:]
+    segment_ok[both] = judged.segments_free(pos[:-1][both], pos[1:][both])
+    rest = ~both
+    segment_ok[rest] = legs.segments_free(pos[:-1][rest], pos[1:][rest])
+    clearance = np.where(checked, judged.clearance(pos, boundary=True),
+                         legs.clearance(pos)) - half_size
+    return Verdict(
+        collision=bool(not segment_ok.all() or clearance.min() < 0.0),
+        min_clearance_m=float(clearance.min()),
+        first_collision_s=(float(flight.t[np.flatnonzero(~segment_ok)[0]])
+                           if not segment_ok.all() else None),
+    )
+
+
+def read_mission_map(map_source: str | Map | MapFile, start=None, goal=None, *,
+                     strict: bool = False) -> Map:
+    """The map with the mission's start and goal (given ones replace the map's lines);
+    ``strict``: see ``maps.read_map``."""
+    if isinstance(map_source, Map):
+        map_ = map_source
+    elif isinstance(map_source, MapFile):
+        map_ = map_source.parse(strict=strict)
+    else:
+        map_ = read_map(map_source, strict=strict)
+    map_ = map_.with_mission(start=start, goal=goal)
+    for name, point in (("start", map_.start), ("goal", map_.goal)):
+        if point is None:
+            raise MapError(map_.source, None, f"no {name}: give one or add a '{name}' line")
+    return map_
+
+
+def build_flight_trajectory(result: PlanResult, obstacles: Obstacles, margins: Margins,
+                            options: TrajectoryOptions, legs: World) -> Trajectory:
+    """The plan's waypoints as a trajectory whose curve stays in the free space of
+    ``margins.curve``; the end legs (not free there) are checked against ``legs`` instead. A
+    path of one point (start = goal) is a hover. TrajectoryError if none fits the limits, free
+    space or the flight-time cap."""
+    if len(result.waypoints) == 1:
+        return hover(result.waypoints[0], HOVER_S)
+    world = obstacles.free_space(margins.curve)
+    relaxed = ~world.segments_free(result.waypoints[:-1], result.waypoints[1:])
+    trajectory = build_trajectory(result.waypoints, world, options, relaxed_legs=relaxed,
+                                  relaxed_world=legs)
+    if trajectory.duration > MAX_FLIGHT_S:
+        raise TrajectoryError(f"the trajectory would take {trajectory.duration:.0f} s, over the"
+                              f" {MAX_FLIGHT_S:.0f} s a flight may last")
+    return trajectory
+
+
+def hover(point: np.ndarray, duration: float) -> Trajectory:
+    """Holding still at ``point`` for ``duration`` seconds: one constant polynomial."""
+    coeffs = np.zeros((1, 3, 8))
+    coeffs[0, :, 0] = point
+    knots = np.array([0.0, duration])
+    return Trajectory(knots, coeffs, np.array([point, point]), YawProfile.constant(knots))
+
+
+def end_legs_world(map_: Map, plan: PlanResult, body_half_size: float) -> World:
+    """The world both end legs are judged in (``endpoints.leg_world``, without the surfaces
+    the drone rests on at either end)."""
+    supports = tuple(end.support for end in plan.endpoints)
+    return leg_world(map_, body_half_size, supports)
+
+
+def flight_figures(flight: FlightLog, trajectory: Trajectory, goal: np.ndarray) -> dict:
+    """The report's tracking figures of a flight."""
+    error = flight.tracking_error[flight.t <= trajectory.duration]
+    return dict(
+        simulation_wall_time_s=flight.wall_time_s,
+        flight_time_s=flight.hold_start_s,
+        goal_error_m=float(np.linalg.norm(flight.pos[-1] - goal)),
+        tracking_rms_m=float(np.sqrt(np.mean(error**2))),
+        tracking_max_m=float(error.max()),
+        max_speed_mps=float(np.linalg.norm(flight.vel, axis=1).max()),
+        max_tilt_deg=float(flight.tilt_deg.max()),
+    )
+
+
+def run_mission(
+    map_source: str | Map | MapFile,
+    options: MissionOptions | None = None,
+    *,
+    start=None,
+    goal=None,
+    progress: Progress | None = None,
+    strict: bool = False,
+) -> Mission:
+    """Plan, smooth, fly and judge. ``map_source`` is a path or a ``Map``; never raises for bad
+    input (the report says ``invalid_input`` and why): only qnav's own errors are caught."""
+    options = options or MissionOptions()
+    report = MissionReport(qnav_version=__version__,
+                           map=str(getattr(map_source, "source", map_source)),
+                           seed=options.seed, parameters=parameters(options))
+    mission = Mission(report)
+
+    def stage(name: str) -> Progress:
+        def report_progress(fraction: float, text: str) -> None:
+            if progress is not None:
+                progress(fraction, f"{name}: {text}")
+        return report_progress
+
+    try:
+        mission.map = map_ = read_mission_map(map_source, start, goal, strict=strict)
+        mission.notes.extend(map_.notes)
+        report.update(start=map_.start.tolist(), goal=map_.goal.tolist())
+        vehicle = load_vehicle(options.flight.drone)
+        obstacles = Obstacles(map_)
+        margins = resolve_margins(options.margin, map_, vehicle)
+        if margins.note():
+            mission.notes.append(margins.note())
+        result, margins = plan_with_margins(obstacles.free_space(margins.planning), map_.start,
+                                            map_.goal, margins, options.planner, stage("plan"))
+    except QnavError as err:
+        report.message = str(err)
+        return mission
+    mission.plan, mission.margins = result, margins
+    mission.notes.extend(result.notes)
+    report.update(margin_m=margins.judged, planning_margin_m=margins.planning,
+                  planning_time_s=result.planning_time_s, plan_iterations=result.iterations,
+                  plan_nodes=result.node_count, notes=mission.notes)
+    if not result.ok:
+        report.update(status=Status.NO_PATH, message=result.message)
+        return mission
+    report.path_length_m = result.shortcut_cost_m
+    if not _fly(mission, obstacles, vehicle, options, stage("flight")):
+        return mission
+    _conclude(mission)
+    return mission
+
+
+def _fly(mission: Mission, obstacles: Obstacles, vehicle: Vehicle, options: MissionOptions,
+         progress: Progress) -> bool:
+    """Trajectory and flight stages; False (report filled in) when no trajectory is feasible."""
+    report, result, margins = mission.report, mission.plan, mission.margins
+    t0 = time.perf_counter()
+    legs = end_legs_world(mission.map, result, margins.body)
+    try:
+        trajectory = build_flight_trajectory(result, obstacles, margins, options.trajectory, legs)
+    except QnavError as err:
+        report.update(status=Status.INFEASIBLE, message=f"no feasible trajectory: {err}",
+                      trajectory_time_s=time.perf_counter() - t0)
+        return False
+    mission.trajectory = trajectory
+    limits = options.trajectory.limits
+    report.update(trajectory_time_s=time.perf_counter() - t0,
+                  trajectory_duration_s=trajectory.duration,
+                  trajectory_waypoints=len(trajectory.waypoints),
+                  point_mass_time_s=point_mass_time(result.shortcut_cost_m, limits.v_max,
+                                                    limits.a_max))
+    if len(result.waypoints) == 1:
+        mission.notes.append("start and goal are the same point: the drone hovers there")
+    flight = simulate(trajectory, vehicle, wind=options.flight.wind_model(options.seed),
+                      progress=progress)
+    mission.flight = flight
+    verdict = judge(obstacles.free_space(margins.judged), obstacles.free_space(margins.curve),
+                    legs, flight, vehicle.half_size)
+    report.update(drone=vehicle.key, collision=verdict.collision,
+                  min_clearance_m=verdict.min_clearance_m,
+                  first_collision_s=verdict.first_collision_s,
+                  **flight_figures(flight, trajectory, mission.map.goal))
+    return True
+
+
+def _conclude(mission: Mission) -> None:
+    """The status of a flown mission."""
+    report, flight = mission.report, mission.flight
+    if flight.hold_start_s is not None and report.point_mass_time_s:
+        report.flight_vs_point_mass = flight.hold_start_s / report.point_mass_time_s
+    if report.collision:
+        report.update(status=Status.COLLISION, message=f"collision at t = {report.first_collision_s}"
+                      f" s, min clearance {report.min_clearance_m:.3f} m")
+    elif not flight.held:
+        report.update(status=Status.TIMEOUT, message="the drone did not settle at the goal in time")
+    else:
+        report.update(status=Status.SUCCESS, message=f"reached the goal in {flight.hold_start_s:.2f}"
+                      f" s, tracking RMS {report.tracking_rms_m * 100:.1f} cm")

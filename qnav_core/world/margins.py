@@ -1,0 +1,79 @@
+"""The margins a mission uses, resolved once, recorded in the report, and never re-derived.
+
+- ``judged``: the verdict's inflation (the user's ``--margin``, else the map's ``margin`` line,
+  else the drone's half-size plus the safety distance);
+- ``planning``: what the path and the trajectory are planned in, ``judged`` plus a tracking
+  allowance (a taut path touches the inflated obstacles at its bends, and the tracked flight
+  deviates by millimetres, so the plan keeps this much room);
+- ``body``: the drone's half-size (``vehicles.toml``), the floor of every margin;
+- ``curve``: what the trajectory's curve is checked against, halfway between: the path lies on
+  the planning margin's surface where it rounds an obstacle, so the polynomials need some room
+  beyond it, and the tracked flight the rest of the allowance.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+from ..base.errors import OptionsError
+from ..vehicles import Vehicle
+from .maps import Map
+from .space import SAFETY_DISTANCE_M
+
+TRACKING_ALLOWANCE_M = 0.03
+"""Extra inflation for planning and the trajectory, on top of the judged margin: several times
+the controller's helix RMS error. Halved, then dropped, with a note, when no path exists with it."""
+
+ALLOWANCE_LADDER = (TRACKING_ALLOWANCE_M, TRACKING_ALLOWANCE_M / 2, 0.0)
+"""Allowances tried in turn: narrow gaps may admit only a thinner one."""
+
+
+@dataclass(frozen=True)
+class Margins:
+    """The resolved margins of one mission, metres (see the module docstring)."""
+
+    judged: float
+    planning: float
+    body: float
+    allowance: float
+    """The tracking allowance planned with (``planning - judged`` but for rounding and floors)."""
+    auto: bool = False
+    """``--margin auto``: ``judged`` is the upper bound until the planner has chosen."""
+    floored_from: float | None = None
+    """The margin asked for, when it was below the drone's half-size and raised to it."""
+
+    @property
+    def curve(self) -> float:
+        return self.judged + 0.5 * self.allowance
+
+    def with_allowance(self, allowance: float) -> Margins:
+        return replace(self, planning=self.judged + allowance, allowance=allowance)
+
+    def chosen(self, planning: float) -> Margins:
+        """After ``--margin auto`` chose a planning margin: the judged one below it."""
+        return replace(self, planning=planning, judged=max(planning - self.allowance, self.body),
+                       auto=False)
+
+    def note(self) -> str:
+        """What the user should be told about these margins (empty: nothing)."""
+        if self.floored_from is None:
+            return ""
+        return (f"margin {self.floored_from:g} m is below the drone's half-size {self.body:g} m:"
+                f" judged at {self.judged:g} m, planned at {self.planning:g} m")
+
+
+def resolve_margins(requested: float | str | None, map_: Map, vehicle: Vehicle,
+                    allowance: float = TRACKING_ALLOWANCE_M) -> Margins:
+    """The margins for ``requested`` (metres, ``"auto"`` or None) on ``map_`` for ``vehicle``."""
+    auto = requested == "auto"
+    if requested is None or auto:
+        judged = map_.margin if map_.margin is not None else vehicle.half_size + SAFETY_DISTANCE_M
+    else:
+        judged = float(requested)
+    if judged < 0:
+        raise OptionsError(f"--margin: {judged:g} is outside 0 <= margin")
+    floored = judged if judged < vehicle.half_size else None
+    judged = max(judged, vehicle.half_size)
+    return Margins(judged=judged, planning=judged + allowance, body=vehicle.half_size,
+                   allowance=allowance, auto=auto, floored_from=floored)
+

@@ -1,0 +1,406 @@
+"""The planning world: a map's obstacles inflated by a margin, so that the drone is a point.
+
+Frames and units: world frame, z up, metres. Inflation is a Minkowski sum with a cube of
+half-side ``margin`` (every block grows by ``margin`` on every side, the boundary shrinks by it).
+Free space is *open*: a point on the surface of an inflated block, or on the shrunk boundary, is
+in collision, as the course's rules say touching counts.
+
+The default margin is the drone's half-size (from ``vehicles.toml``, the one source of it) plus
+``SAFETY_DISTANCE_M``. A map's raw obstacles are built once (``Obstacles``: the clearance index
+shared by every margin); each margin's inflated free space is derived from them and cached.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from ..base.errors import WorldError
+from ..vehicles import Vehicle, load_vehicle
+from .broadphase import UniformGrid
+from .geometry import (
+    points_in_boxes,
+    segment_hits_box,
+    segments_hit_boxes,
+    signed_distance_to_boxes,
+)
+from .maps import Map
+
+SAFETY_DISTANCE_M = 0.18
+"""Room for tracking error and gusts on top of the body: several times the few-centimetre RMS
+error the controller is tuned for, so that a tracked trajectory keeps its body clear."""
+
+
+def default_margin(vehicle: Vehicle | None = None) -> float:
+    """Inflation used when neither the caller nor the map names one: the drone's half-size plus
+    the safety distance (0.25 m for the default Tello)."""
+    return (vehicle or load_vehicle()).half_size + SAFETY_DISTANCE_M
+
+
+DEFAULT_MARGIN_M = default_margin()
+"""The default drone's default margin, 0.25 m."""
+
+_SCALAR_MAX_CELLS = 64
+"""Above this many grid cells a single segment goes to the vectorised path instead."""
+
+_SCALAR_ALL_BOXES = 8
+"""With this few blocks, the scalar paths test them all (cheaper than asking the grid)."""
+
+_PAIR_CHUNK = 200_000
+"""Segment/box pairs tested at once when no broad phase prunes them (bounds memory)."""
+
+
+@dataclass(frozen=True)
+class PointCheck:
+    """Where a start or goal lies: ``free``, ``outside``, ``in_obstacle`` or ``in_margin``."""
+
+    name: str
+    point: np.ndarray
+    status: str
+    message: str
+    clearance: float
+    """Distance to the nearest raw obstacle or boundary wall, metres (<= 0 inside one)."""
+    block: int = -1
+    """Index of the block concerned, -1 for none or the boundary."""
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "free"
+
+
+def _is_real(value) -> bool:
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
+
+
+def check_map(map_: Map) -> None:
+    """WorldError, naming the map and the box, for what ``maps.read_map`` never gives but a
+    ``Map`` built directly can hold: boxes of the wrong shape, coordinates that are not finite
+    (or whose differences are not), a block whose corners are out of order."""
+    if not isinstance(map_, Map):
+        raise WorldError(f"a world is made from a Map, not {type(map_).__name__}")
+    source, boundary, blocks = map_.source, map_.boundary, map_.blocks
+    if boundary.shape != (6,) or blocks.ndim != 2 or blocks.shape[1] != 6:
+        raise WorldError(f"{source}: the boundary needs 6 numbers and each block 6 (shapes"
+                         f" {boundary.shape} and {blocks.shape})")
+    with np.errstate(over="ignore", invalid="ignore"):
+        boundary_ok = np.isfinite(boundary).all() and np.isfinite(boundary[3:] - boundary[:3]).all()
+        blocks_ok = np.isfinite(blocks).all(axis=1) & np.isfinite(blocks[:, 3:] - blocks[:, :3]).all(axis=1)
+    if not boundary_ok:
+        raise WorldError(f"{source}: the boundary {format_point(boundary)} is not finite")
+    if not blocks_ok.all():
+        k = int(np.flatnonzero(~blocks_ok)[0])
+        raise WorldError(f"{source}: {map_.block_label(k)} {format_point(blocks[k])} is not finite")
+    reversed_ = np.flatnonzero((blocks[:, :3] > blocks[:, 3:]).any(axis=1))
+    if reversed_.size:
+        k = int(reversed_[0])
+        raise WorldError(f"{source}: {map_.block_label(k)} {format_point(blocks[k])} has a minimum"
+                         " above its maximum")
+
+
+def format_point(p) -> str:
+    return "(" + ", ".join(f"{float(v):g}" for v in p) + ")"
+
+
+class World:
+    """Free-space queries on a map inflated by ``margin`` metres; all queries are vectorised.
+
+    ``margin``: the argument, else the map's own ``margin`` line, else ``DEFAULT_MARGIN_M``.
+    ``broad_phase=False`` tests every block on every query (for benchmarks and references).
+    """
+
+    def __init__(self, map_: Map, margin: float | None = None, *, broad_phase: bool = True,
+                 obstacles: Obstacles | None = None):
+        check_map(map_)
+        self.obstacles = obstacles if obstacles is not None else Obstacles(map_)
+        if margin is None:
+            margin = map_.margin if map_.margin is not None else DEFAULT_MARGIN_M
+        if not _is_real(margin) or not np.isfinite(margin) or margin < 0:
+            raise WorldError(f"{map_.source}: margin must be a finite number >= 0, got {str(margin):.40}")
+        self.map = map_
+        self.margin = float(margin)
+        self.bound_lo = map_.boundary[:3] + self.margin
+        self.bound_hi = map_.boundary[3:] - self.margin
+        if np.any(self.bound_lo >= self.bound_hi):
+            size = map_.boundary[3:] - map_.boundary[:3]
+            raise WorldError(
+                f"{map_.source}: a margin of {self.margin:g} m leaves no free space inside the"
+                f" boundary ({' x '.join(f'{s:g}' for s in size)} m)"
+            )
+        self.lo = map_.blocks[:, :3] - self.margin
+        self.hi = map_.blocks[:, 3:] + self.margin
+        # Plain lists of the same numbers for the scalar fast paths.
+        self._bound_lists = (self.bound_lo.tolist(), self.bound_hi.tolist())
+        self._box_lists = (self.lo.tolist(), self.hi.tolist())
+        self.grid = (
+            UniformGrid(self.lo, self.hi, map_.boundary[:3], map_.boundary[3:])
+            if broad_phase and len(self.lo)
+            else None
+        )
+
+    @property
+    def n_blocks(self) -> int:
+        return len(self.lo)
+
+    # ------------------------------------------------------------------ points and segments
+
+    def inside_boundary(self, points: np.ndarray) -> np.ndarray:
+        """True where points lie strictly inside the shrunk boundary."""
+        points = np.asarray(points, dtype=float)
+        return np.all((points > self.bound_lo) & (points < self.bound_hi), axis=-1)
+
+    def points_free(self, points: np.ndarray) -> np.ndarray:
+        """(N, 3) points -> (N,) True where free: inside the boundary, outside every inflated block."""
+        points = np.atleast_2d(np.asarray(points, dtype=float))
+        free = self.inside_boundary(points)
+        if self.n_blocks == 0:
+            return free
+        if self.grid is None:
+            inside = np.zeros(len(points), dtype=bool)
+            for start in range(0, len(points), max(1, _PAIR_CHUNK // self.n_blocks)):
+                chunk = points[start : start + max(1, _PAIR_CHUNK // self.n_blocks)]
+                inside[start : start + len(chunk)] = points_in_boxes(
+                    chunk[:, None, :], self.lo[None], self.hi[None]
+                ).any(axis=1)
+            return free & ~inside
+        owner, box = self.grid.point_candidates(points)
+        hit = points_in_boxes(points[owner], self.lo[box], self.hi[box])
+        free[owner[hit]] = False
+        return free
+
+    def point_free(self, point) -> bool:
+        """One point: plain-Python fast path (see ``segment_free``)."""
+        p = [float(v) for v in point]
+        lo_b, hi_b = self._bound_lists
+        if not all(lo_b[i] < p[i] < hi_b[i] for i in range(3)):
+            return False
+        if self.n_blocks == 0:
+            return True
+        if self.grid is None:
+            return bool(self.points_free(np.array([p]))[0])
+        lo, hi = self._box_lists
+        candidates = (range(self.n_blocks) if self.n_blocks <= _SCALAR_ALL_BOXES
+                      else self.grid.boxes_near(p, p, 8))
+        for box in candidates:
+            if all(lo[box][i] <= p[i] <= hi[box][i] for i in range(3)):
+                return False
+        return True
+
+    def segment_candidates(self, p0, p1) -> np.ndarray:
+        """Indices of the blocks the broad phase hands to the exact test for one segment."""
+        if self.grid is None:
+            return np.arange(self.n_blocks)
+        _, boxes = self.grid.segment_candidates(
+            np.asarray(p0, dtype=float)[None], np.asarray(p1, dtype=float)[None]
+        )
+        return boxes
+
+    def segments_free(self, p0: np.ndarray, p1: np.ndarray) -> np.ndarray:
+        """(N, 3), (N, 3) -> (N,) True where the closed segment p0-p1 lies in free space.
+
+        Exact: the boundary is convex, so a segment stays inside it when both ends do; each
+        candidate block is then tested with the slab method.
+        """
+        p0 = np.atleast_2d(np.asarray(p0, dtype=float))
+        p1 = np.atleast_2d(np.asarray(p1, dtype=float))
+        p0, p1 = np.broadcast_arrays(p0, p1)
+        free = self.inside_boundary(p0) & self.inside_boundary(p1)
+        todo = np.flatnonzero(free)
+        if todo.size == 0 or self.n_blocks == 0:
+            return free
+        a, b = p0[todo], p1[todo]
+        if self.grid is None:
+            blocked = np.zeros(len(todo), dtype=bool)
+            step = max(1, _PAIR_CHUNK // self.n_blocks)
+            for start in range(0, len(todo), step):
+                sl = slice(start, start + step)
+                blocked[sl] = segments_hit_boxes(
+                    a[sl, None, :], b[sl, None, :], self.lo[None], self.hi[None]
+                ).any(axis=1)
+        else:
+            seg, box = self.grid.segment_candidates(a, b)
+            hit = segments_hit_boxes(a[seg], b[seg], self.lo[box], self.hi[box])
+            blocked = np.zeros(len(todo), dtype=bool)
+            blocked[seg[hit]] = True
+        free[todo[blocked]] = False
+        return free
+
+    def segment_free(self, p0, p1) -> bool:
+        """One segment: plain-Python fast path when it spans few grid cells (the planner's case)."""
+        a = [float(v) for v in p0]
+        b = [float(v) for v in p1]
+        lo_b, hi_b = self._bound_lists
+        for axis in range(3):
+            if not (lo_b[axis] < a[axis] < hi_b[axis] and lo_b[axis] < b[axis] < hi_b[axis]):
+                return False
+        if self.n_blocks == 0:
+            return True
+        if self.grid is None:
+            return bool(self.segments_free(np.array([a]), np.array([b]))[0])
+        if self.n_blocks <= _SCALAR_ALL_BOXES:
+            candidates = range(self.n_blocks)
+        else:
+            seg_lo = [a[i] if a[i] < b[i] else b[i] for i in range(3)]
+            seg_hi = [b[i] if a[i] < b[i] else a[i] for i in range(3)]
+            candidates = self.grid.boxes_near(seg_lo, seg_hi, _SCALAR_MAX_CELLS)
+            if candidates is None:
+                return bool(self.segments_free(np.array([a]), np.array([b]))[0])
+        lo, hi = self._box_lists
+        for box in candidates:
+            if segment_hits_box(a, b, lo[box], hi[box]):
+                return False
+        return True
+
+    def path_free(self, waypoints: np.ndarray) -> bool:
+        """True when every leg of a polyline is free."""
+        waypoints = np.asarray(waypoints, dtype=float)
+        if len(waypoints) == 1:
+            return self.point_free(waypoints[0])
+        return bool(self.segments_free(waypoints[:-1], waypoints[1:]).all())
+
+    # --------------------------------------------------------------------------- clearance
+
+    @property
+    def _raw_index(self) -> _BoxIndex:
+        return self.obstacles.raw_index
+
+    @cached_property
+    def _inflated_index(self):
+        return _BoxIndex(self.lo, self.hi)
+
+    def nearest_obstacle(
+        self, points: np.ndarray, *, inflated: bool = False
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Signed distance (metres, negative inside) from each point to the nearest block, and
+        that block's index (-1 and +inf on a map without blocks). Raw blocks unless ``inflated``.
+        Exact outside all blocks; inside overlapping blocks it is the deepest single block's depth."""
+        index = self._inflated_index if inflated else self._raw_index
+        return index.nearest(np.atleast_2d(np.asarray(points, dtype=float)))
+
+    def clearance(
+        self, points: np.ndarray, *, inflated: bool = False, boundary: bool = False
+    ) -> np.ndarray:
+        """Distance from each point to the nearest block (and the boundary walls if asked)."""
+        distance, _ = self.nearest_obstacle(points, inflated=inflated)
+        if boundary:
+            distance = np.minimum(distance, self.boundary_distance(points, inflated=inflated))
+        return distance
+
+    def boundary_distance(self, points: np.ndarray, *, inflated: bool = False) -> np.ndarray:
+        """Distance from each point to the nearest boundary wall, positive inside."""
+        points = np.atleast_2d(np.asarray(points, dtype=float))
+        lo = self.bound_lo if inflated else self.map.boundary[:3]
+        hi = self.bound_hi if inflated else self.map.boundary[3:]
+        return np.minimum(points - lo, hi - points).min(axis=1)
+
+    # ------------------------------------------------------------------------- validation
+
+    def classify(self, point, name: str = "point") -> PointCheck:
+        """Say whether a start or goal is usable, and if not, exactly why."""
+        p = np.asarray(point, dtype=float).reshape(3)
+        where = f"{name} {format_point(p)}"
+        raw_lo, raw_hi = self.map.boundary[:3], self.map.boundary[3:]
+        if not np.all(np.isfinite(p)):
+            return PointCheck(name, p, "outside", f"{where} is not a finite point", -np.inf)
+        wall = float(self.boundary_distance(p[None])[0])
+        if wall <= 0.0:
+            return PointCheck(
+                name, p, "outside",
+                f"{where} is outside the boundary {format_point(raw_lo)}-{format_point(raw_hi)}",
+                wall,
+            )
+        dist, block = self.nearest_obstacle(p[None])
+        dist, block = float(dist[0]), int(block[0])
+        if block >= 0 and dist <= 0.0:
+            return PointCheck(
+                name, p, "in_obstacle", f"{where} is inside {self.map.block_label(block)}", dist, block
+            )
+        near_block = block >= 0 and dist <= wall
+        clearance = dist if near_block else wall
+        what = self.map.block_label(block) if near_block else "the boundary"
+        if clearance <= self.margin:
+            return PointCheck(
+                name, p, "in_margin",
+                f"{where} is {clearance:.3g} m from {what}, inside the {self.margin:g} m margin"
+                f" by {self.margin - clearance:.3g} m",
+                clearance, block if near_block else -1,
+            )
+        return PointCheck(
+            name, p, "free", f"{where} is free, {clearance:.3g} m from {what}",
+            clearance, block if near_block else -1,
+        )
+
+
+class Obstacles:
+    """A map's raw obstacles, built once: the clearance index that every margin shares, and each
+    margin's inflated free space (a ``World``), made on first use and kept."""
+
+    def __init__(self, map_: Map):
+        self.map = map_
+        self._worlds: dict[float, World] = {}
+
+    @cached_property
+    def raw_index(self) -> _BoxIndex:
+        return _BoxIndex(self.map.blocks[:, :3], self.map.blocks[:, 3:])
+
+    def free_space(self, margin: float) -> World:
+        """The world inflated by ``margin`` metres (the same object for the same margin)."""
+        key = float(margin)
+        world = self._worlds.get(key)
+        if world is None:
+            world = self._worlds[key] = World(self.map, key, obstacles=self)
+        return world
+
+
+class _BoxIndex:
+    """Nearest-box queries: a KD-tree over box centres, made exact by a bound on box size.
+
+    The distance to a box is at least the distance to its centre minus its half-diagonal, so
+    after a first guess ``d`` from the nearest few centres, only centres within ``d`` plus the
+    largest half-diagonal can hold a nearer box. Boxes much larger than the typical one would
+    widen that ball for everyone: they are kept apart and always tested directly.
+    """
+
+    FIRST_GUESS = 8
+
+    def __init__(self, lo: np.ndarray, hi: np.ndarray):
+        self.lo, self.hi = lo, hi
+        radius = 0.5 * np.linalg.norm(hi - lo, axis=1)
+        big = radius > 4.0 * np.median(radius) if len(radius) else np.zeros(0, dtype=bool)
+        self.big = np.flatnonzero(big)
+        self.small = np.flatnonzero(~big)
+        self.reach = float(radius[self.small].max()) if self.small.size else 0.0
+        self.tree = cKDTree(0.5 * (lo + hi)[self.small]) if self.small.size else None
+
+    def nearest(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        n = len(points)
+        best = np.full(n, np.inf)
+        best_box = np.full(n, -1, dtype=np.int64)
+
+        def offer(owner: np.ndarray, boxes: np.ndarray) -> None:
+            d = signed_distance_to_boxes(points[owner], self.lo[boxes], self.hi[boxes])
+            order = np.lexsort((d, owner))
+            owner, d, boxes = owner[order], d[order], boxes[order]
+            first = np.r_[True, owner[1:] != owner[:-1]] if owner.size else owner.astype(bool)
+            o, dd, bb = owner[first], d[first], boxes[first]
+            better = dd < best[o]
+            best[o[better]] = dd[better]
+            best_box[o[better]] = bb[better]
+
+        if self.big.size:
+            offer(np.repeat(np.arange(n), self.big.size), np.tile(self.big, n))
+        if self.tree is not None:
+            k = min(self.FIRST_GUESS, self.small.size)
+            _, nn = self.tree.query(points, k=k)
+            nn = np.asarray(nn).reshape(n, k)
+            offer(np.repeat(np.arange(n), k), self.small[nn.ravel()])
+            lists = self.tree.query_ball_point(points, np.maximum(best, 0.0) + self.reach)
+            counts = np.fromiter((len(item) for item in lists), dtype=np.int64, count=n)
+            if counts.sum():
+                flat = np.fromiter(
+                    (i for item in lists for i in item), dtype=np.int64, count=int(counts.sum())
+                )
+                offer(np.repeat(np.arange(n), counts), self.small[flat])
+        return best, best_box
