@@ -1,4 +1,4 @@
-"""What a mission ends with: its ``Status`` (which knows its exit code) and its typed report,
+"""What a mission ends with: its ``Status`` (``base.status``: it knows its exit code) and its typed report,
 the contract that ``report.json`` holds. One function writes it, one reads it back."""
 
 from __future__ import annotations
@@ -7,36 +7,13 @@ import dataclasses
 import json
 import math
 from dataclasses import dataclass, field
-from enum import StrEnum
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from ..base.errors import QnavError
-
-
-class Status(StrEnum):
-    """Every status a mission can end with, in the order they are decided."""
-
-    INVALID_INPUT = "invalid_input"
-    NO_PATH = "no_path"
-    INFEASIBLE = "infeasible"
-    """No trajectory within the limits and free space."""
-    COLLISION = "collision"
-    TIMEOUT = "timeout"
-    """Never settled at the goal."""
-    SUCCESS = "success"
-
-    @property
-    def exit_code(self) -> int:
-        """What ``qnav fly`` exits with: 0 success, 2 bad input, 3 no path or infeasible,
-        4 collision or timeout."""
-        return _EXIT_CODES[self]
-
-
-_EXIT_CODES = {Status.SUCCESS: 0, Status.INVALID_INPUT: 2, Status.NO_PATH: 3,
-               Status.INFEASIBLE: 3, Status.COLLISION: 4, Status.TIMEOUT: 4}
+from ..base.status import Status
 
 
 class ReportError(QnavError):
