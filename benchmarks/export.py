@@ -53,7 +53,7 @@ def main() -> int:
             refit_cols = f"{'-':>6} {'-':>8} {'-':>6}  ({err})"
         wall = time.perf_counter() - t0
         try:
-            moves, _ = tello_moves(traj.waypoints, traj.knots, files.world, files.body,
+            moves, _ = tello_moves(traj.waypoints, traj.knots, files.spaces.judged, files.spaces.body,
                                    TelloOptions())
             tello = (f"{len(moves):>11}"
                      f" {sum(math.hypot(m.dx, m.dy, m.dz) / m.speed for m in moves):>8.1f}")

@@ -89,7 +89,7 @@ from qnav_core.base.resources import maps_dir
 from qnav_core.flight.control import CascadedPID, Reference
 from qnav_core.flight.dynamics import Quadrotor, hover_state
 from qnav_core.flight.simulate import simulate
-from qnav_core.planning import PlannerOptions, plan
+from qnav_core.planning import PlannerOptions, PlanningProblem, solve
 from qnav_core.trajectory import (
     FlatOutputs,
     Limits,
@@ -439,7 +439,8 @@ def trajectories(map_name: str, quick: bool) -> tuple[list[tuple[str, Flyable]],
     """The helix and the planned map trajectories, with the planner's waypoint count."""
     m = read_map(maps_dir() / f"{map_name}.txt")
     world = World(m)
-    r = plan(world, m.start, m.goal, PlannerOptions(time_budget=None, max_iterations=3000, seed=0))
+    r = solve(PlanningProblem.in_world(world, m.start, m.goal),
+              PlannerOptions(time_budget=None, max_iterations=3000, seed=0))
     if r.status != "success":
         raise SystemExit(f"planner found no path on {map_name}: {r.message}")
     out: list[tuple[str, Flyable]] = [("helix 1 m/s", Helix()), ("helix 2 m/s", Helix(speed=2.0))]

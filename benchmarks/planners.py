@@ -45,7 +45,7 @@ import numpy as np
 
 import qnav_core.world.references
 from qnav_core.base.resources import bundled_maps
-from qnav_core.planning import PlannerOptions, plan
+from qnav_core.planning import PlannerOptions, PlanningProblem, solve
 from qnav_core.world.maps import read_map
 from qnav_core.world.references import reference_length
 from qnav_core.world.space import World
@@ -94,7 +94,8 @@ def _outcome(
 
 def run_qnav(world: World, start, goal, planner: str, seed: int, budget: float, early: float) -> dict:
     """One run of a qnav planner (``informed``, ``rrtstar`` or ``rrtconnect``)."""
-    r = plan(world, start, goal, PlannerOptions(planner=planner, time_budget=budget, seed=seed))
+    r = solve(PlanningProblem.in_world(world, start, goal),
+              PlannerOptions(planner=planner, time_budget=budget, seed=seed))
     history = [(float(t), float(cost)) for t, _, cost in r.cost_history]
     out = _outcome(r.ok, history, early, r.cost_m, r.shortcut_cost_m, r.ok and world.path_free(r.waypoints))
     out["time_to_first_s"] = r.time_to_first_s

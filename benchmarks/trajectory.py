@@ -72,7 +72,7 @@ from math import factorial
 import numpy as np
 
 from qnav_core.base.resources import maps_dir
-from qnav_core.planning import PlannerOptions, plan
+from qnav_core.planning import PlannerOptions, PlanningProblem, solve
 from qnav_core.trajectory import (
     GRAVITY,
     TIME_METHODS,
@@ -436,7 +436,8 @@ def robustness(rotorpy: RotorPy, seeds: int) -> None:
         world, raw = World(m), World(m, margin=0.0)
         margins.add(f"{world.margin:g}")
         for seed in range(seeds):
-            r = plan(world, m.start, m.goal, PlannerOptions(time_budget=None, max_iterations=3000, seed=seed))
+            r = solve(PlanningProblem.in_world(world, m.start, m.goal),
+                      PlannerOptions(time_budget=None, max_iterations=3000, seed=seed))
             label = f"{name} s{seed}"
             if r.status != "success":
                 rows.append([label, "planner found no path", "-", "-", "-", "-", "-", r.message])

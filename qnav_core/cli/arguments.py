@@ -1,6 +1,7 @@
 """Command-line arguments derived from the settings (``qnav_core.base.settings``), for the ``qnav``
 commands and the scripts alike: the flags, their help (with the true default), their parsing and
-their checks all come from the settings' fields, so that none is restated here."""
+their checks all come from the settings' fields, so that none is restated here. The number
+types (``number``, ``count``, ...) are ``world.number_types``', shared with the exporters."""
 
 from __future__ import annotations
 
@@ -12,16 +13,20 @@ from typing import Any
 from ..base.errors import OptionsError
 from ..base.resources import default_map_path
 from ..base.settings import Setting, build, default_of, walk
-from ..world.maps import COORDINATE_LIMIT_M, COORDINATE_RANGE_TEXT, SHOWN_CHARS, decimal, shown
+from ..world.maps import SHOWN_CHARS
+from ..world.number_types import (  # noqa: F401 - the number types of every script, from here
+    coordinate,
+    count,
+    number,
+    positive,
+    whole_number,
+)
 
 NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
 r"""What argparse takes for a negative number (a value) rather than an option: its own pattern
 (``^-\d+$|^-\d*\.\d+$``) misses exponents, so ``--goal 1 1 -1e-3`` would read ``-1e-3`` as
 an unknown option. (``\d`` here also matches other scripts' digits, so that ``-١`` reaches the
 number type and its message instead of passing for an option.)"""
-
-_WHOLE = re.compile(r"[+-]?\d+", re.ASCII)
-
 
 class QnavArgumentParser(argparse.ArgumentParser):
     """An ``ArgumentParser`` that takes negative numbers in scientific notation as values
@@ -39,56 +44,6 @@ class QnavArgumentParser(argparse.ArgumentParser):
 def make_parser(**kwargs: Any) -> QnavArgumentParser:
     """The argument parser of every qnav command and script (see ``QnavArgumentParser``)."""
     return QnavArgumentParser(**kwargs)
-
-
-def number(text: str) -> float:
-    """A finite decimal number in ASCII: an optional sign, digits with an optional fraction, an
-    optional exponent (Python's ``float`` would also take ``١``, ``１``, ``1_0`` and spaces)."""
-    try:
-        return decimal(text)
-    except ValueError as err:
-        raise argparse.ArgumentTypeError(str(err)) from None
-
-
-def whole_number(text: str) -> int:
-    """A whole number in ASCII digits, with an optional sign (``int`` would take other scripts'
-    digits and underscores too)."""
-    if not _WHOLE.fullmatch(text):
-        raise argparse.ArgumentTypeError(f"{shown(text)} is not a whole number")
-    try:
-        return int(text)
-    except ValueError:  # more digits than Python converts (4,300)
-        raise argparse.ArgumentTypeError(f"{shown(text)} has too many digits") from None
-
-
-def _cut(text: str) -> str:
-    """A valid but perhaps enormous token (a million zeros) as a message repeats it."""
-    return text if len(text) <= SHOWN_CHARS else text[:SHOWN_CHARS] + "..."
-
-
-def positive(text: str) -> float:
-    """A finite number > 0."""
-    value = number(text)
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f"must be > 0, got {_cut(text)}")
-    return value
-
-
-def count(text: str) -> int:
-    """A whole number >= 1."""
-    value = whole_number(text)
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1, got {_cut(text)}")
-    return value
-
-
-def coordinate(text: str) -> float:
-    """A coordinate in metres: a number within ``maps.COORDINATE_LIMIT_M`` (the limit map files
-    have)."""
-    value = number(text)
-    if abs(value) > COORDINATE_LIMIT_M:
-        raise argparse.ArgumentTypeError(f"{value:g} is outside {COORDINATE_RANGE_TEXT}")
-    return value
 
 
 def map_argument(text: str) -> str:

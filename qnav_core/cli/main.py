@@ -39,12 +39,13 @@ from ..export.tello import lift_ground_points  # noqa: E402
 from ..mission.report import OUTPUTS, write_outputs  # noqa: E402
 from ..mission.results import Status  # noqa: E402
 from ..mission.run import MissionOptions, read_mission_map, run_mission  # noqa: E402
-from ..planning import PlannerOptions, plan_with_margins  # noqa: E402
+from ..planning import PlannerOptions, PlanningProblem, solve  # noqa: E402
 from ..vehicles import load_vehicle  # noqa: E402
 from ..world.endpoints import classify_endpoint, same_point  # noqa: E402
+from ..world.free_spaces import free_spaces  # noqa: E402
 from ..world.maps import read_map  # noqa: E402
 from ..world.margins import resolve_margins  # noqa: E402
-from ..world.space import Obstacles, format_point  # noqa: E402
+from ..world.space import format_point  # noqa: E402
 from .arguments import (  # noqa: E402
     add_map_arguments,
     add_mission_arguments,
@@ -84,7 +85,7 @@ def cmd_check(args: argparse.Namespace) -> int:
         map_ = map_.with_mission(start=args.start, goal=args.goal)
         vehicle = load_vehicle(args.drone or load_vehicle().key)
         margins = resolve_margins(args.margin, map_, vehicle)
-        planning = Obstacles(map_).free_space(margins.planning)
+        planning = free_spaces(map_, margins).planning
         lines = [
             f"{map_.source}: boundary {format_point(map_.boundary[:3])}-"
             f"{format_point(map_.boundary[3:])} m, {map_.n_blocks}"
@@ -114,10 +115,10 @@ def cmd_plan(args: argparse.Namespace) -> int:
         map_ = read_mission_map(map_path(args), args.start, args.goal,
                                 strict=args.strict)
         margins = resolve_margins(args.margin, map_, load_vehicle())
-        obstacles = Obstacles(map_)
+        problem = PlanningProblem.of(free_spaces(map_, margins), map_.start, map_.goal)
         with ProgressBar("plan") as bar:
-            result, margins = plan_with_margins(obstacles.free_space(margins.planning), map_.start,
-                                                map_.goal, margins, options, bar)
+            result = solve(problem, options, bar)
+        margins = result.spaces.margins
     except QnavError as err:
         raise CommandError(str(err)) from None
     record = {"qnav_version": __version__, "map": map_.source, "judged_margin": margins.judged,

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from ..base.outputs import write_text_atomic
-from ..cli.arguments import count, number
+from ..world.number_types import count, number
 from ..world.space import format_point
 from .exporter import Export, destination, yaw_choice
 from .mission_files import ExportError, MissionFiles

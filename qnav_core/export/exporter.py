@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Protocol, runtime_checkable
 
-from ..cli.arguments import number
+from ..world.number_types import number
 from .mission_files import MissionFiles
 
 

@@ -16,14 +16,17 @@ from ..mission.run import Mission
 from ..trajectory import Trajectory
 from ..trajectory.yaw import YAW_MODES, YawProfile
 from ..vehicles import DEFAULT_VEHICLE, Vehicle, load_vehicle, vehicle_names
+from ..world.endpoints import resting_on
+from ..world.free_spaces import FreeSpaces, free_spaces
 from ..world.maps import Map
-from ..world.space import World
+from ..world.margins import Margins
 
 
 @dataclass(frozen=True)
 class MissionFiles:
-    """The mission to export. Its worlds and drone are built once, on first use (a frozen
-    dataclass without slots lets ``cached_property`` store them in ``__dict__``)."""
+    """The mission to export. Its free spaces and drone are built once, on first use (a frozen
+    dataclass without slots lets ``cached_property`` store them in ``__dict__``), or are the
+    mission's own when it was just flown."""
 
     report: MissionReport
     trajectory: Trajectory
@@ -31,11 +34,8 @@ class MissionFiles:
     margin: float
     """The judged margin (m): what every exported straight move must keep from the blocks."""
     source: str
-
-    @cached_property
-    def world(self) -> World:
-        """The map inflated by the judged margin."""
-        return World(self.map, self.margin)
+    flown_in: FreeSpaces | None = None
+    """The mission's own free spaces, when the mission was flown in this process."""
 
     @cached_property
     def vehicle(self) -> Vehicle:
@@ -44,9 +44,23 @@ class MissionFiles:
         return load_vehicle(drone or DEFAULT_VEHICLE)
 
     @cached_property
-    def body(self) -> World:
-        """The world grown by the drone's own half-size only (take-off, landing, re-fits)."""
-        return World(self.map, self.vehicle.half_size)
+    def spaces(self) -> FreeSpaces:
+        """The mission's free spaces: its own, or made again from the margins its report
+        records and what the flight's ends rest on."""
+        if self.flown_in is not None:
+            return self.flown_in
+        judged = self.margin
+        planning = self.report.planning_margin_m
+        planning = judged if planning is None else float(planning)
+        margins = Margins(judged=judged, planning=planning, body=self.vehicle.half_size,
+                          allowance=planning - judged)
+        recorded = self.report.curve_margin_m
+        if recorded is not None and abs(recorded - margins.curve) > 1e-9:
+            raise ExportError(f"{self.source}: curve_margin_m {recorded:g} is not halfway between"
+                              f" margin_m {judged:g} and planning_margin_m {planning:g}")
+        ends = self.trajectory.waypoints[[0, -1]]
+        return free_spaces(self.map, margins).resting_on(
+            tuple(resting_on(self.map, point) for point in ends))
 
     @classmethod
     def from_mission(cls, mission: Mission, source: str = "<mission>") -> MissionFiles:
@@ -54,7 +68,7 @@ class MissionFiles:
             raise ExportError(f"{source}: the mission ended in {mission.status}"
                               f" ({mission.report.message}); only a successful mission is exported")
         return cls(mission.report, mission.trajectory, mission.map, float(mission.report.margin_m),
-                   source)
+                   source, mission.spaces)
 
 
 def _finite(value: object) -> bool:
@@ -66,9 +80,11 @@ def check_report(report: MissionReport, path: Path) -> MissionReport:
     ``MissionReport.from_dict`` checks: ExportError ``FILE: key: problem``."""
     if not _finite(report.margin_m) or report.margin_m < 0:
         raise ExportError(f"{path}: margin_m: {report.margin_m!r}, expected a finite number >= 0")
-    if report.planning_margin_m is not None and not _finite(report.planning_margin_m):
-        raise ExportError(f"{path}: planning_margin_m: {report.planning_margin_m!r}, expected a"
-                          " finite number")
+    for key in ("planning_margin_m", "curve_margin_m"):
+        value = getattr(report, key)
+        if value is not None and not (_finite(value) and value >= report.margin_m):
+            raise ExportError(f"{path}: {key}: {value!r}, expected a finite number >="
+                              f" margin_m ({report.margin_m:g})")
     params = report.parameters
     for key in ("v_max", "a_max"):
         if params.get(key) is not None and not (_finite(params[key]) and params[key] > 0):

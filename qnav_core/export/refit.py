@@ -9,11 +9,9 @@ import math
 import numpy as np
 
 from ..base.errors import QnavError
-from ..flight.simulate import simulate
-from ..mission.run import judge
+from ..mission.run import fly_and_judge
 from ..trajectory import Limits, Trajectory, TrajectoryOptions, build_trajectory
 from ..trajectory.yaw import YawProfile
-from ..world.endpoints import leg_world, resting_on
 from ..world.geometry import polyline_corners
 from .mission_files import ExportError, MissionFiles
 
@@ -29,15 +27,9 @@ def refit(files: MissionFiles, max_pieces: int) -> Trajectory:
     if len(corners) - 1 > max_pieces:
         raise ExportError(f"the path has {len(corners) - 1} straight legs, so even unsplit the"
                           f" trajectory needs more than {max_pieces} pieces")
-    body = files.body
-    planning_margin = files.report.planning_margin_m
-    # The curve's world, as the mission made it: halfway between the judged and planning margins.
-    planning = files.world.obstacles.free_space(
-        0.5 * (files.margin + float(files.margin if planning_margin is None else planning_margin)))
-    waypoints = files.trajectory.waypoints
-    legs = leg_world(files.map, body.margin, (resting_on(files.map, waypoints[0]),
-                                              resting_on(files.map, waypoints[-1])))
-    relaxed = ~planning.segments_free(corners[:-1], corners[1:])
+    spaces = files.spaces
+    curve = spaces.curve  # the mission's curve world: what the re-fit's curve keeps to as well
+    relaxed = ~curve.segments_free(corners[:-1], corners[1:])
     limits = Limits(v_max=float(params.get("v_max") or Limits().v_max),
                     a_max=float(params.get("a_max") or Limits().a_max))
     longest = float(np.linalg.norm(np.diff(corners, axis=0), axis=1).max())
@@ -46,16 +38,15 @@ def refit(files: MissionFiles, max_pieces: int) -> Trajectory:
         options = TrajectoryOptions(limits=limits, yaw=params.get("yaw") or "constant",
                                     max_leg=max_leg)
         try:
-            trajectory = build_trajectory(corners, planning, options, relaxed_legs=relaxed,
-                                          relaxed_world=legs)
+            trajectory = build_trajectory(corners, curve, options, relaxed_legs=relaxed,
+                                          relaxed_world=spaces.legs)
         except QnavError:
             continue
         if trajectory.n_segments <= max_pieces:
             break
     else:
         raise ExportError(f"no collision-free re-fit with at most {max_pieces} pieces")
-    flight = simulate(trajectory, files.vehicle)
-    verdict = judge(files.world, planning, legs, flight, body.margin)
+    flight, verdict = fly_and_judge(trajectory, spaces, files.vehicle)
     if verdict.collision or not flight.held:
         raise ExportError(f"the re-fit with {trajectory.n_segments} pieces does not fly the mission"
                           f" safely in simulation (min clearance {verdict.min_clearance_m:.3f} m)")

@@ -29,9 +29,9 @@ from pathlib import Path
 import numpy as np
 
 from ..base.outputs import write_text_atomic
-from ..cli.arguments import count, positive
 from ..world.endpoints import SURFACE_TOLERANCE_M
 from ..world.geometry import polyline_corners
+from ..world.number_types import count, positive
 from ..world.space import World
 from .exporter import Export, destination
 from .mission_files import ExportError, MissionFiles
@@ -271,7 +271,7 @@ class TelloExporter:
         path = destination(self, args)
         options = tello_options_from_args(args)
         moves, reached = tello_moves(files.trajectory.waypoints, files.trajectory.knots,
-                                     files.world, files.body, options)
+                                     files.spaces.judged, files.spaces.body, options)
         surfaces = (surface_below(files.map, reached[0]), surface_below(files.map, reached[-1]))
         script = tello_script(moves, reached, files.source, options, surfaces)
         return Export(path, script, (), (f"qnav export: {path}: Tello script, {len(moves)} moves",))

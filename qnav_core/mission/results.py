@@ -38,6 +38,9 @@ class MissionReport:
     """The judged margin: the verdict's inflation."""
     planning_margin_m: float | None = None
     """The margin planned in: the judged one plus the tracking allowance."""
+    curve_margin_m: float | None = None
+    """The margin the trajectory's curve was kept in (halfway into the allowance): what the
+    export's re-fit keeps its curve in too."""
     notes: list[str] = field(default_factory=list)
     planning_time_s: float | None = None
     plan_iterations: int | None = None

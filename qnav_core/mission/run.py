@@ -1,8 +1,10 @@
 """The whole mission: read the map, plan, smooth, fly, and judge. Plain data in, plain data out.
 
 ``run_mission`` is a short sequence of stages, each a function returning its typed result:
-``read_mission_map`` -> ``resolve_margins`` -> ``plan_with_margins`` -> ``build_flight_trajectory``
--> ``simulate`` -> ``judge``; the report (``results.MissionReport``) records each stage's figures.
+``read_mission_map`` -> ``resolve_margins`` -> ``free_spaces`` -> ``solve`` (a
+``PlanningProblem``) -> ``fly_and_judge`` (``build_flight_trajectory``, ``simulate``, ``judge``);
+every stage after the plan works in the plan's ``FreeSpaces``, and the report
+(``results.MissionReport``) records each stage's figures.
 
 The verdict is zero-tolerance: the flown path must stay in the open free space of the inflated
 world (touching an inflated block is a collision), checked on every simulation step from the
@@ -27,14 +29,13 @@ import numpy as np
 from .. import __version__
 from ..base.errors import MapError, QnavError, TrajectoryError
 from ..base.settings import build, check_all, nested, parameters, setting
-from ..flight.simulate import FlightLog, FlightOptions, simulate
-from ..planning import PlannerOptions, PlanResult, plan_with_margins
+from ..flight.simulate import FlightLog, FlightOptions, Wind, simulate
+from ..planning import PlannerOptions, PlanningProblem, PlanResult, path_length, solve
 from ..trajectory import Trajectory, TrajectoryOptions, YawProfile, build_trajectory
 from ..vehicles import DEFAULT_VEHICLE, Vehicle, load_vehicle
-from ..world.endpoints import leg_world
+from ..world.free_spaces import FreeSpaces, free_spaces
 from ..world.maps import Map, MapFile, read_map
-from ..world.margins import Margins, resolve_margins
-from ..world.space import DEFAULT_MARGIN_M, SAFETY_DISTANCE_M, Obstacles, World
+from ..world.margins import DEFAULT_MARGIN_M, SAFETY_DISTANCE_M, Margins, resolve_margins
 from .results import MissionReport, Status
 
 HOVER_S = 1.0
@@ -81,11 +82,16 @@ class Mission:
 
     report: MissionReport
     map: Map | None = None
-    margins: Margins | None = None
+    spaces: FreeSpaces | None = None
+    """The free spaces the plan ended with (its margins, what its ends rest on)."""
     plan: PlanResult | None = None
     trajectory: Trajectory | None = None
     flight: FlightLog | None = None
     notes: list[str] = field(default_factory=list)
+
+    @property
+    def margins(self) -> Margins | None:
+        return self.spaces.margins if self.spaces is not None else None
 
     @property
     def status(self) -> Status:
@@ -123,12 +129,13 @@ def point_mass_time(length: float, v_max: float, a_max: float) -> float:
     return length / v_max + v_max / a_max
 
 
-def judge(judged: World, curve: World, legs: World, flight: FlightLog,
-          half_size: float) -> Verdict:
+def judge(spaces: FreeSpaces, flight: FlightLog) -> Verdict:
     """Zero-tolerance verdict of a flight: in the ``judged`` world from the first moment the
     drone is in the ``curve`` world's free space (where its trajectory was made to stay) to the
     last; the end legs before and after (take-off, landing, ways out of the margin) in ``legs``
-    (``endpoints.leg_world``: the drone's own size, its resting surface allowed)."""
+    (the drone's own size, its resting surface allowed)."""
+    judged, curve, legs = spaces.judged, spaces.curve, spaces.legs
+    half_size = spaces.margins.body
     pos = flight.pos
     free = curve.points_free(pos)
     checked = np.zeros(len(pos), dtype=bool)
@@ -167,18 +174,17 @@ def read_mission_map(map_source: str | Map | MapFile, start=None, goal=None, *,
     return map_
 
 
-def build_flight_trajectory(result: PlanResult, obstacles: Obstacles, margins: Margins,
-                            options: TrajectoryOptions, legs: World) -> Trajectory:
-    """The plan's waypoints as a trajectory whose curve stays in the free space of
-    ``margins.curve``; the end legs (not free there) are checked against ``legs`` instead. A
-    path of one point (start = goal) is a hover. TrajectoryError if none fits the limits, free
-    space or the flight-time cap."""
-    if len(result.waypoints) == 1:
-        return hover(result.waypoints[0], HOVER_S)
-    world = obstacles.free_space(margins.curve)
-    relaxed = ~world.segments_free(result.waypoints[:-1], result.waypoints[1:])
-    trajectory = build_trajectory(result.waypoints, world, options, relaxed_legs=relaxed,
-                                  relaxed_world=legs)
+def build_flight_trajectory(waypoints: np.ndarray, spaces: FreeSpaces,
+                            options: TrajectoryOptions) -> Trajectory:
+    """The waypoints as a trajectory whose curve stays in ``spaces.curve``; the end legs (not
+    free there) are checked against ``spaces.legs`` instead. A path of one point (start = goal)
+    is a hover. TrajectoryError if none fits the limits, free space or the flight-time cap."""
+    if len(waypoints) == 1:
+        return hover(waypoints[0], HOVER_S)
+    world = spaces.curve
+    relaxed = ~world.segments_free(waypoints[:-1], waypoints[1:])
+    trajectory = build_trajectory(waypoints, world, options, relaxed_legs=relaxed,
+                                  relaxed_world=spaces.legs)
     if trajectory.duration > MAX_FLIGHT_S:
         raise TrajectoryError(f"the trajectory would take {trajectory.duration:.0f} s, over the"
                               f" {MAX_FLIGHT_S:.0f} s a flight may last")
@@ -191,13 +197,6 @@ def hover(point: np.ndarray, duration: float) -> Trajectory:
     coeffs[0, :, 0] = point
     knots = np.array([0.0, duration])
     return Trajectory(knots, coeffs, np.array([point, point]), YawProfile.constant(knots))
-
-
-def end_legs_world(map_: Map, plan: PlanResult, body_half_size: float) -> World:
-    """The world both end legs are judged in (``endpoints.leg_world``, without the surfaces
-    the drone rests on at either end)."""
-    supports = tuple(end.support for end in plan.endpoints)
-    return leg_world(map_, body_half_size, supports)
 
 
 def flight_figures(flight: FlightLog, trajectory: Trajectory, goal: np.ndarray) -> dict:
@@ -242,38 +241,41 @@ def run_mission(
         mission.notes.extend(map_.notes)
         report.update(start=map_.start.tolist(), goal=map_.goal.tolist())
         vehicle = load_vehicle(options.flight.drone)
-        obstacles = Obstacles(map_)
         margins = resolve_margins(options.margin, map_, vehicle)
         if margins.note():
             mission.notes.append(margins.note())
-        result, margins = plan_with_margins(obstacles.free_space(margins.planning), map_.start,
-                                            map_.goal, margins, options.planner, stage("plan"))
+        problem = PlanningProblem.of(free_spaces(map_, margins), map_.start, map_.goal)
+        result = solve(problem, options.planner, stage("plan"))
     except QnavError as err:
         report.message = str(err)
         return mission
-    mission.plan, mission.margins = result, margins
+    mission.plan, mission.spaces = result, result.spaces
+    margins = result.spaces.margins
     mission.notes.extend(result.notes)
     report.update(margin_m=margins.judged, planning_margin_m=margins.planning,
+                  curve_margin_m=margins.curve,
                   planning_time_s=result.planning_time_s, plan_iterations=result.iterations,
                   plan_nodes=result.node_count, notes=mission.notes)
     if not result.ok:
         report.update(status=Status.NO_PATH, message=result.message)
         return mission
     report.path_length_m = result.shortcut_cost_m
-    if not _fly(mission, obstacles, vehicle, options, stage("flight")):
+    if len(result.waypoints) == 1:
+        mission.notes.append("start and goal are the same point: the drone hovers there")
+    if not _fly(mission, result.waypoints, vehicle, options, stage("flight")):
         return mission
     _conclude(mission)
     return mission
 
 
-def _fly(mission: Mission, obstacles: Obstacles, vehicle: Vehicle, options: MissionOptions,
+def _fly(mission: Mission, waypoints: np.ndarray, vehicle: Vehicle, options: MissionOptions,
          progress: Progress) -> bool:
-    """Trajectory and flight stages; False (report filled in) when no trajectory is feasible."""
-    report, result, margins = mission.report, mission.plan, mission.margins
+    """Trajectory, flight and verdict stages; False (report filled in) when no trajectory is
+    feasible."""
+    report, spaces = mission.report, mission.spaces
     t0 = time.perf_counter()
-    legs = end_legs_world(mission.map, result, margins.body)
     try:
-        trajectory = build_flight_trajectory(result, obstacles, margins, options.trajectory, legs)
+        trajectory = build_flight_trajectory(waypoints, spaces, options.trajectory)
     except QnavError as err:
         report.update(status=Status.INFEASIBLE, message=f"no feasible trajectory: {err}",
                       trajectory_time_s=time.perf_counter() - t0)
@@ -283,20 +285,24 @@ def _fly(mission: Mission, obstacles: Obstacles, vehicle: Vehicle, options: Miss
     report.update(trajectory_time_s=time.perf_counter() - t0,
                   trajectory_duration_s=trajectory.duration,
                   trajectory_waypoints=len(trajectory.waypoints),
-                  point_mass_time_s=point_mass_time(result.shortcut_cost_m, limits.v_max,
+                  point_mass_time_s=point_mass_time(path_length(waypoints), limits.v_max,
                                                     limits.a_max))
-    if len(result.waypoints) == 1:
-        mission.notes.append("start and goal are the same point: the drone hovers there")
-    flight = simulate(trajectory, vehicle, wind=options.flight.wind_model(options.seed),
-                      progress=progress)
-    mission.flight = flight
-    verdict = judge(obstacles.free_space(margins.judged), obstacles.free_space(margins.curve),
-                    legs, flight, vehicle.half_size)
+    mission.flight, verdict = fly_and_judge(trajectory, spaces, vehicle,
+                                            options.flight.wind_model(options.seed), progress)
     report.update(drone=vehicle.key, collision=verdict.collision,
                   min_clearance_m=verdict.min_clearance_m,
                   first_collision_s=verdict.first_collision_s,
-                  **flight_figures(flight, trajectory, mission.map.goal))
+                  **flight_figures(mission.flight, trajectory, mission.map.goal))
     return True
+
+
+def fly_and_judge(trajectory: Trajectory, spaces: FreeSpaces, vehicle: Vehicle,
+                  wind: Wind | None = None, progress: Progress | None = None
+                  ) -> tuple[FlightLog, Verdict]:
+    """Fly ``trajectory`` in the simulation and judge the flight in ``spaces``: the mission's
+    last stage, and the export's check of its re-fit (a trajectory not flown is not exported)."""
+    flight = simulate(trajectory, vehicle, wind=wind, progress=progress)
+    return flight, judge(spaces, flight)
 
 
 def _conclude(mission: Mission) -> None:

@@ -1,18 +1,22 @@
-"""Path planning: RRT* with the connect strategy (plain or informed), RRT-Connect, shortcutting."""
+"""Path planning: RRT* with the connect strategy (plain or informed), RRT-Connect, shortcutting.
+One problem (``PlanningProblem``), one solver (``solve``), one result (``PlanResult``)."""
 
-from .problem import PlanningError, PlanResult, plan, plan_auto_margin, plan_with_margins
-from .registry import PLANNERS, planner_name, search_function
-from .search import PlannerOptions, path_length
+from .common import path_length
+from .options import PlannerOptions
+from .problem import PlanningError, PlanningProblem, PlanResult
+from .registry import PLANNERS, Planner, planner_for, planner_name, search_function
+from .solve import solve
 
 __all__ = [
     "PLANNERS",
     "PlanResult",
+    "Planner",
     "PlannerOptions",
     "PlanningError",
+    "PlanningProblem",
     "path_length",
-    "plan",
-    "plan_auto_margin",
-    "plan_with_margins",
+    "planner_for",
     "planner_name",
     "search_function",
+    "solve",
 ]

@@ -7,12 +7,27 @@ either end takes whole."""
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from ..world.space import World
+from .common import (
+    TRAPPED,
+    Budget,
+    Grown,
+    GrowState,
+    Progress,
+    SearchRecord,
+    connect,
+    grown,
+    path_length,
+)
 from .sampling import FreeSampler
-from .search import Budget, PlannerOptions, Progress, SearchRecord, connect, path_length
 from .tree import Tree
+
+if TYPE_CHECKING:
+    from .options import PlannerOptions
 
 MAX_PASSAGES = 64
 """Passages kept waiting for a tree at once."""
@@ -30,72 +45,27 @@ def rrt_connect(
     progress: Progress | None = None,
     budget: Budget | None = None,
 ) -> SearchRecord:
-    """Grow both trees until they meet or ``budget`` (default: from ``options``) ends."""
+    """Grow both trees until they meet or ``budget`` (default: from ``options``) ends.
+
+    Time to a solution through a narrow gap is heavy-tailed: trees that grew into dead ends stay
+    there. So the trees restart from scratch after ``RESTART_AFTER`` iterations, doubling each
+    time."""
     budget = budget or Budget(options, progress)
-    trees = [Tree(start), Tree(goal)]  # trees[0] grows from the start
-    sampler = FreeSampler(world, rng, options.bridge_fraction)
-    grow, other = 0, 1
-    reach = options.connect_reach(world)
-    iteration = 0
-    path = None
-    # Time to a solution through a narrow gap is heavy-tailed: trees that grew into dead ends
-    # stay there. Restart from scratch after RESTART_AFTER iterations, doubling each time.
-    span = RESTART_AFTER
-    restart_at = span
-
-    def status() -> str:
-        return f"rrtconnect: {trees[0].n + trees[1].n:,} nodes, no path yet"
-
-    # Passages: free straight runs through narrow gaps, found from bridge samples. A tree that
-    # reaches one end of a passage takes it whole (its nodes are grafted on), which is how the
-    # trees get through gaps that random extensions almost never thread.
-    passages: list[list[list[float]]] = []
-
-    def meet(a: int, node: int) -> np.ndarray | None:
-        """CONNECT the other tree toward node ``node`` of tree ``a``; the path if they meet."""
-        b = 1 - a
-        reached = trees[a].pos[node].tolist()
-        joined = _extend(world, trees[b], reached, reach)
-        if joined < 0 or trees[b].pos[joined].tolist() != reached:
-            return None
-        ends = {a: node, b: joined}
-        head = trees[0].path_to(ends[0])
-        tail = trees[1].path_to(ends[1])[::-1]
-        return np.vstack([head, tail[1:]])
-
-    while path is None and not budget.exhausted(iteration, status):
+    search = _TwoTrees(world, start, goal, options, rng)
+    iteration, path = 0, None
+    span = restart_at = RESTART_AFTER
+    while path is None and not budget.exhausted(iteration, search.status):
         iteration += 1
-        target = sampler.sample()
-        if sampler.last_gap is not None and len(passages) < MAX_PASSAGES:
-            passages.extend(sampler.passages(target, sampler.last_gap))
-        new = _extend_once(world, trees[grow], target, reach)
-        if new >= 0:
-            path = meet(grow, new)
-        if path is None and passages:
-            k = int(rng.integers(len(passages)))
-            for chain in (passages[k], passages[k][::-1]):
-                node = _extend(world, trees[grow], chain[0], reach)
-                if node >= 0 and trees[grow].pos[node].tolist() == chain[0]:
-                    for point in chain[1:]:
-                        node = trees[grow].add(point, node, 0.0)
-                    passages.pop(k)
-                    path = meet(grow, node)
-                    break
-        grow, other = other, grow
+        path = search.iterate()
         if path is None and iteration >= restart_at:
-            trees = [Tree(start), Tree(goal)]
-            passages.clear()
+            search.restart()
             span *= 2
             restart_at = iteration + span
     elapsed = budget.elapsed()
-    offset = trees[0].n
-    parents = np.concatenate(
-        [trees[0].parent, np.where(trees[1].parent >= 0, trees[1].parent + offset, -1)]
-    )
     return SearchRecord(
         path=path,
-        tree_nodes=np.vstack([trees[0].pos, trees[1].pos]),
-        tree_parents=parents,
+        tree_nodes=np.vstack([t.pos for t in search.trees]),
+        tree_parents=search.parents(),
         iterations=iteration,
         time_s=elapsed,
         time_to_first_s=elapsed if path is not None else None,
@@ -103,26 +73,92 @@ def rrt_connect(
     )
 
 
-def _extend_once(world: World, tree: Tree, target, reach: float) -> int:
+class _TwoTrees:
+    """The two trees, the sampler and the passages of one RRT-Connect search.
+
+    Passages: free straight runs through narrow gaps, found from bridge samples. A tree that
+    reaches one end of a passage takes it whole (its nodes are grafted on), which is how the
+    trees get through gaps that random extensions almost never thread."""
+
+    def __init__(self, world: World, start, goal, options: PlannerOptions,
+                 rng: np.random.Generator):
+        self.world, self.start, self.goal, self.rng = world, start, goal, rng
+        self.sampler = FreeSampler(world, rng, options.bridge_fraction)
+        self.reach = options.connect_reach(world)
+        self.grow = 0  # the tree extended next; trees[0] grows from the start
+        self.restart()
+
+    def restart(self) -> None:
+        self.trees = [Tree(self.start), Tree(self.goal)]
+        self.passages: list[list[list[float]]] = []
+
+    def status(self) -> str:
+        return f"rrtconnect: {self.trees[0].n + self.trees[1].n:,} nodes, no path yet"
+
+    def iterate(self) -> np.ndarray | None:
+        """EXTEND the growing tree toward a sample and CONNECT the other to it (or graft a
+        passage); then the trees swap roles. The path, when they meet."""
+        tree = self.trees[self.grow]
+        target = self.sampler.sample()
+        if self.sampler.last_gap is not None and len(self.passages) < MAX_PASSAGES:
+            self.passages.extend(self.sampler.passages(target, self.sampler.last_gap))
+        step = _extend_once(self.world, tree, target, self.reach)
+        path = self.meet(self.grow, step.node) if step.state != GrowState.TRAPPED else None
+        if path is None and self.passages:
+            path = self._take_passage(tree)
+        self.grow = 1 - self.grow
+        return path
+
+    def _take_passage(self, tree: Tree) -> np.ndarray | None:
+        k = int(self.rng.integers(len(self.passages)))
+        for chain in (self.passages[k], self.passages[k][::-1]):
+            step = _extend(self.world, tree, chain[0], self.reach)
+            if step.state == GrowState.REACHED:
+                node = step.node
+                for point in chain[1:]:
+                    node = tree.add(point, node, 0.0)
+                self.passages.pop(k)
+                return self.meet(self.grow, node)
+        return None
+
+    def meet(self, a: int, node: int) -> np.ndarray | None:
+        """CONNECT the other tree toward node ``node`` of tree ``a``; the path if they meet."""
+        b = 1 - a
+        joined = _extend(self.world, self.trees[b], self.trees[a].pos[node].tolist(), self.reach)
+        if joined.state != GrowState.REACHED:
+            return None
+        ends = {a: node, b: joined.node}
+        head = self.trees[0].path_to(ends[0])
+        tail = self.trees[1].path_to(ends[1])[::-1]
+        return np.vstack([head, tail[1:]])
+
+    def parents(self) -> np.ndarray:
+        """Both trees' parents as one forest (-1 for the two roots)."""
+        offset = self.trees[0].n
+        second = self.trees[1].parent
+        return np.concatenate([self.trees[0].parent, np.where(second >= 0, second + offset, -1)])
+
+
+def _extend_once(world: World, tree: Tree, target, reach: float) -> Grown:
     """EXTEND: one step of at most ``reach`` from the nearest node toward ``target``, added if
-    free; the new node, or -1."""
+    free."""
     node = tree.nn.nearest(target)
     origin = tree.pos[node]
     delta = np.asarray(target, dtype=float) - origin
     distance = float(np.linalg.norm(delta))
     if distance == 0.0:
-        return -1
+        return TRAPPED
     point = (origin + delta * (reach / distance)).tolist() if distance > reach else list(target)
     if not world.segment_free(origin, point):
-        return -1
-    return tree.add(point, node, 0.0)
+        return TRAPPED
+    return grown(tree.add(point, node, 0.0), distance <= reach)
 
 
-def _extend(world: World, tree: Tree, target, step: float) -> int:
-    """Connect the tree's nearest node toward ``target``; the last node added, or -1."""
+def _extend(world: World, tree: Tree, target, step: float) -> Grown:
+    """CONNECT the tree's nearest node toward ``target``, step by step until blocked."""
     node = tree.nn.nearest(target)
-    last = -1
+    last = None
     for point in connect(world, tree.pos[node], target, step):
         node = tree.add(point, node, 0.0)
         last = node
-    return last
+    return grown(last, last is not None and tree.pos[last].tolist() == list(target))

@@ -12,23 +12,26 @@ its first solution with RRT-Connect, whose path then enters the RRT* tree node b
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..world.space import World
-from .rrt_connect import rrt_connect
-from .sampling import FreeSampler, InformedSampler
-from .search import (
+from .common import (
     Budget,
-    PlannerOptions,
     Progress,
     SearchRecord,
     connect,
     path_length,
     rrt_star_gamma,
 )
+from .rrt_connect import rrt_connect
+from .sampling import FreeSampler, InformedSampler
 from .shortcut import resample
 from .tree import Tree
+
+if TYPE_CHECKING:
+    from .options import PlannerOptions
 
 _EPS = 1e-9
 
@@ -61,7 +64,7 @@ def rrt_star(
     seed = rrt_connect(world, start, goal, options, rng, budget=budget) if informed else None
     sampler = FreeSampler(world, rng, options.bridge_fraction)
     spheroid = InformedSampler(world, rng, start, goal) if informed else None
-    goal_node = -1
+    goal_node: int | None = None
     history: list[tuple[float, int, float]] = []
     time_to_first = None
     best = math.inf
@@ -73,20 +76,20 @@ def rrt_star(
         history.append((budget.elapsed(), iteration, best))
 
     def status() -> str:
-        cost = f"best {best:.2f} m" if goal_node >= 0 else "no path yet"
+        cost = f"best {best:.2f} m" if goal_node is not None else "no path yet"
         return f"{label}: {tree.n:,} nodes, {cost}"
 
     while not budget.exhausted(iteration, status):
         iteration += 1
-        target = _target(rng, options, goal, goal_node >= 0, sampler, spheroid, best)
+        target = _target(rng, options, goal, goal_node is not None, sampler, spheroid, best)
         goal_node = _grow(world, tree, target, goal, goal_node, step, gamma, eta, budget)
-        if goal_node >= 0 and tree.cost[goal_node] < best - _EPS:
+        if goal_node is not None and tree.cost[goal_node] < best - _EPS:
             best = float(tree.cost[goal_node])
             history.append((budget.elapsed(), iteration, best))
             if time_to_first is None:
                 time_to_first = budget.elapsed()
     return SearchRecord(
-        path=tree.path_to(goal_node) if goal_node >= 0 else None,
+        path=tree.path_to(goal_node) if goal_node is not None else None,
         tree_nodes=tree.pos.copy(),
         tree_parents=tree.parent.copy(),
         iterations=iteration,
@@ -120,30 +123,31 @@ def _target(rng: np.random.Generator, options: PlannerOptions, goal: list[float]
     return target
 
 
-def _grow(world: World, tree: Tree, target, goal: list[float], goal_node: int, step: float,
-          gamma: float, eta: float, budget: Budget | None = None) -> int:
+def _grow(world: World, tree: Tree, target, goal: list[float], goal_node: int | None, step: float,
+          gamma: float, eta: float, budget: Budget | None = None) -> int | None:
     """CONNECT from the nearest node toward ``target``, each new node RRT*-inserted (stopping
     early once ``budget`` is out of time: a tiny step lays many nodes in one iteration); returns
-    the goal's node (``goal_node``, or the first new one to reach the goal, or -1)."""
+    the goal's node (``goal_node``, or the first new one to reach the goal, or None)."""
     previous = tree.nn.nearest(target)
     for point in connect(world, tree.pos[previous], target, step):
         node = _insert(world, tree, point, previous, gamma, eta)
         previous = node
-        if goal_node < 0:
+        if goal_node is None:
             goal_node = _reach_goal(world, tree, point, node, goal, step)
         if budget is not None and budget.out_of_time():
             break
     return goal_node
 
 
-def _reach_goal(world: World, tree: Tree, point, node: int, goal: list[float], step: float) -> int:
+def _reach_goal(world: World, tree: Tree, point, node: int, goal: list[float], step: float
+                ) -> int | None:
     """The goal's node if new node ``node`` (at ``point``) is the goal or sees it within a step
-    (then the goal is added under it), else -1."""
+    (then the goal is added under it), else None."""
     if point == goal:
         return node
     if _distance(point, goal) <= step and world.segment_free(point, goal):
         return tree.add(goal, node, tree.cost[node] + _distance(point, goal))
-    return -1
+    return None
 
 
 def _distance(a, b) -> float:

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..world.space import World
-from .search import path_length
+from .common import path_length
 
 RELAX_TOLERANCE_M = 1e-3
 """``relax`` stops once a sweep shortens the path by less than this."""

@@ -27,16 +27,42 @@ import numpy as np
 
 from ..base.errors import PlanningError, WorldError
 from .maps import Map
-from .space import World, format_point
+from .space import LEG_WIDENING_TOLERANCE_M, World, format_point
 
 ESCAPE_TOLERANCE = 1e-6
 """How far past the margin's surface an end leg ends, metres (free space is open)."""
 
-SURFACE_TOLERANCE_M = 1e-3
+SURFACE_TOLERANCE_M = LEG_WIDENING_TOLERANCE_M
 """A point within 1 mm of a floor or a block's top (above or below) rests on it."""
 
 SAME_POINT_M = 1e-6
 """A start and goal closer than this are the same point: the drone only hovers."""
+
+
+@dataclass(frozen=True)
+class Support:
+    """What a start or goal rests on: the floor (``block`` None) or a block (its index)."""
+
+    block: int | None = None
+
+    @property
+    def is_floor(self) -> bool:
+        return self.block is None
+
+    def label(self, map_: Map) -> str:
+        return "on the floor" if self.is_floor else f"on top of {map_.block_label(self.block)}"
+
+    def height(self, map_: Map) -> float:
+        """The surface's z, metres."""
+        return float(map_.boundary[2] if self.is_floor else map_.blocks[self.block, 5])
+
+
+FLOOR = Support()
+
+
+def resting_blocks(supports: tuple[Support | None, ...]) -> tuple[int, ...]:
+    """The blocks among ``supports`` (the end legs' world leaves them out)."""
+    return tuple(s.block for s in supports if s is not None and s.block is not None)
 
 
 class EndKind(StrEnum):
@@ -59,8 +85,8 @@ class Endpoint:
     to ``point`` (goal); just ``point`` for a free one."""
     note: str
     """What the mission does there, one line, e.g. ``start on the floor: take-off to 0.30 m``."""
-    support: int | None = None
-    """The block it rests on (-1: the floor), or None."""
+    support: Support | None = None
+    """What it rests on (the floor or a block), or None."""
 
     @property
     def plan_point(self) -> np.ndarray:
@@ -107,40 +133,21 @@ def _ray_exit(world: World, p: np.ndarray, u: np.ndarray, limit: float) -> float
     return np.inf
 
 
-def leg_world(map_: Map, body_half_size: float, supports: tuple[int | None, ...] = ()) -> World:
-    """The world the end legs are judged in: raw blocks grown by the drone's half-size, without
-    the blocks it rests on, and the boundary widened so that the body may touch or cross it by
-    its own half-size (plus the surface tolerance)."""
-    keep = np.ones(map_.n_blocks, dtype=bool)
-    for s in supports:
-        if s is not None and s >= 0:
-            keep[s] = False
-    widen = 2.0 * body_half_size + SURFACE_TOLERANCE_M
-    relaxed = Map(boundary=map_.boundary + np.r_[-widen, -widen, -widen, widen, widen, widen],
-                  blocks=map_.blocks[keep], colors=map_.colors[keep], source=map_.source,
-                  block_lines=tuple(np.asarray(map_.block_lines)[keep].tolist()))
-    return World(relaxed, body_half_size)
-
-
-def resting_on(map_: Map, p: np.ndarray) -> int | None:
-    """What ``p`` rests on: a block's index (the highest top within tolerance under it), -1 for
-    the floor, None for nothing."""
+def resting_on(map_: Map, p: np.ndarray) -> Support | None:
+    """What ``p`` rests on: a block (the highest top within tolerance under it), the floor, or
+    nothing (None)."""
     b = map_.blocks
     on_top = ((np.abs(b[:, 5] - p[2]) <= SURFACE_TOLERANCE_M)
               & (b[:, 0] <= p[0]) & (p[0] <= b[:, 3]) & (b[:, 1] <= p[1]) & (p[1] <= b[:, 4]))
     if on_top.any():
-        return int(np.flatnonzero(on_top)[np.argmax(b[on_top, 5])])
+        return Support(int(np.flatnonzero(on_top)[np.argmax(b[on_top, 5])]))
     if abs(p[2] - map_.boundary[2]) <= SURFACE_TOLERANCE_M:
-        return -1
+        return FLOOR
     return None
 
 
-def _surface_name(map_: Map, support: int) -> str:
-    return "on the floor" if support < 0 else f"on top of {map_.block_label(support)}"
-
-
 def _refuse_unusable(world: World, p: np.ndarray, name: str, body: float,
-                     support: int | None) -> None:
+                     support: Support | None) -> None:
     """PlanningError for a point outside the boundary by more than the body, or whose body
     overlaps a block (other than the one it rests on)."""
     where = f"{name} {format_point(p)}"
@@ -152,9 +159,8 @@ def _refuse_unusable(world: World, p: np.ndarray, name: str, body: float,
                             f" by {outside:.3g} m, more than the drone's half-size {body:g} m")
     if m.n_blocks == 0:
         return
-    others = m.blocks if support is None or support < 0 else np.delete(m.blocks, support, axis=0)
-    index = np.arange(m.n_blocks) if support is None or support < 0 else np.delete(
-        np.arange(m.n_blocks), support)
+    index = np.delete(np.arange(m.n_blocks), resting_blocks((support,)))
+    others = m.blocks[index]
     if len(others) == 0:
         return
     gaps = np.maximum(np.maximum(others[:, :3] - p, p - others[:, 3:]), 0.0)
@@ -227,7 +233,7 @@ def classify_endpoint(world: World, point, name: str, body_half_size: float,
     _refuse_unusable(world, p, name, body_half_size, support)
     if world.point_free(p):
         return Endpoint(name, p, EndKind.FREE, p[None], f"{name} {format_point(p)}: free")
-    legs = leg_world(world.map, body_half_size, (support,))
+    legs = world.obstacles.legs(body_half_size, resting_blocks((support,)))
     if support is not None:
         return _surface_endpoint(world, legs, p, name, support, depth)
     found = _escape(world, legs, p, depth)
@@ -244,15 +250,15 @@ def classify_endpoint(world: World, point, name: str, body_half_size: float,
     return Endpoint(name, p, EndKind.IN_MARGIN, leg, note)
 
 
-def _surface_endpoint(world: World, legs: World, p: np.ndarray, name: str, support: int,
+def _surface_endpoint(world: World, legs: World, p: np.ndarray, name: str, support: Support,
                       depth: float) -> Endpoint:
     """Take-off from (landing on) a surface: straight up out of the margin, then, if a wall or a
     block is still within the margin there, the shortest way out of it."""
-    surface = world.map.boundary[2] if support < 0 else world.map.blocks[support, 5]
+    surface = support.height(world.map)
     top = np.array([p[0], p[1], surface + world.margin + depth + ESCAPE_TOLERANCE])
     if depth > 0.0 and (top[2] >= world.bound_hi[2] or not legs.segment_free(p, top)):
         top[2] = surface + world.margin + ESCAPE_TOLERANCE  # no room for the allowance above
-    where = f"{name} {format_point(p)} {_surface_name(world.map, support)}"
+    where = f"{name} {format_point(p)} {support.label(world.map)}"
     if not legs.segment_free(p, top) or top[2] >= world.bound_hi[2]:
         raise PlanningError(f"{where}, but there is no room to climb {top[2] - p[2]:.3g} m above it")
     points = [p, top]

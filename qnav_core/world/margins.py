@@ -1,7 +1,7 @@
 """The margins a mission uses, resolved once, recorded in the report, and never re-derived.
 
-- ``judged``: the verdict's inflation (the user's ``--margin``, else the map's ``margin`` line,
-  else the drone's half-size plus the safety distance);
+- ``judged``: the verdict's inflation (the user's ``--margin``, else ``default_margin``: the
+  map's ``margin`` line, else the drone's half-size plus the safety distance);
 - ``planning``: what the path and the trajectory are planned in, ``judged`` plus a tracking
   allowance (a taut path touches the inflated obstacles at its bends, and the tracked flight
   deviates by millimetres, so the plan keeps this much room);
@@ -16,9 +16,12 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 from ..base.errors import OptionsError
-from ..vehicles import Vehicle
+from ..vehicles import Vehicle, load_vehicle
 from .maps import Map
-from .space import SAFETY_DISTANCE_M
+
+SAFETY_DISTANCE_M = 0.18
+"""Room for tracking error and gusts on top of the body: several times the few-centimetre RMS
+error the controller is tuned for, so that a tracked trajectory keeps its body clear."""
 
 TRACKING_ALLOWANCE_M = 0.03
 """Extra inflation for planning and the trajectory, on top of the judged margin: several times
@@ -46,6 +49,12 @@ class Margins:
     def curve(self) -> float:
         return self.judged + 0.5 * self.allowance
 
+    @classmethod
+    def exact(cls, margin: float, body: float) -> Margins:
+        """Planned and judged at ``margin`` as it is, without an allowance (a problem posed in
+        one given world: tests, benchmarks, references)."""
+        return cls(judged=float(margin), planning=float(margin), body=float(body), allowance=0.0)
+
     def with_allowance(self, allowance: float) -> Margins:
         return replace(self, planning=self.judged + allowance, allowance=allowance)
 
@@ -62,12 +71,25 @@ class Margins:
                 f" judged at {self.judged:g} m, planned at {self.planning:g} m")
 
 
+def default_margin(map_: Map | None = None, vehicle: Vehicle | None = None) -> float:
+    """The margin used when the user names none (the one statement of the rule): the map's own
+    ``margin`` line, else the drone's half-size plus the safety distance (0.25 m for the default
+    Tello)."""
+    if map_ is not None and map_.margin is not None:
+        return float(map_.margin)
+    return (vehicle or load_vehicle()).half_size + SAFETY_DISTANCE_M
+
+
+DEFAULT_MARGIN_M = default_margin()
+"""The default drone's default margin, 0.25 m."""
+
+
 def resolve_margins(requested: float | str | None, map_: Map, vehicle: Vehicle,
                     allowance: float = TRACKING_ALLOWANCE_M) -> Margins:
     """The margins for ``requested`` (metres, ``"auto"`` or None) on ``map_`` for ``vehicle``."""
     auto = requested == "auto"
     if requested is None or auto:
-        judged = map_.margin if map_.margin is not None else vehicle.half_size + SAFETY_DISTANCE_M
+        judged = default_margin(map_, vehicle)
     else:
         judged = float(requested)
     if judged < 0:

@@ -5,21 +5,20 @@ half-side ``margin`` (every block grows by ``margin`` on every side, the boundar
 Free space is *open*: a point on the surface of an inflated block, or on the shrunk boundary, is
 in collision, as the course's rules say touching counts.
 
-The default margin is the drone's half-size (from ``vehicles.toml``, the one source of it) plus
-``SAFETY_DISTANCE_M``. A map's raw obstacles are built once (``Obstacles``: the clearance index
-shared by every margin); each margin's inflated free space is derived from them and cached.
+A map's raw obstacles are built once (``Obstacles``: the clearance index shared by every margin);
+each margin's inflated free space is derived from them and cached, and this module is the only
+one that makes a ``World``: the rest of qnav asks ``Obstacles`` or ``free_spaces.FreeSpaces``.
+Without a margin, a World takes ``margins.default_margin`` (the one statement of that rule).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
 from scipy.spatial import cKDTree
 
 from ..base.errors import WorldError
-from ..vehicles import Vehicle, load_vehicle
 from .broadphase import UniformGrid
 from .geometry import (
     points_in_boxes,
@@ -28,20 +27,11 @@ from .geometry import (
     signed_distance_to_boxes,
 )
 from .maps import Map
+from .margins import default_margin
 
-SAFETY_DISTANCE_M = 0.18
-"""Room for tracking error and gusts on top of the body: several times the few-centimetre RMS
-error the controller is tuned for, so that a tracked trajectory keeps its body clear."""
-
-
-def default_margin(vehicle: Vehicle | None = None) -> float:
-    """Inflation used when neither the caller nor the map names one: the drone's half-size plus
-    the safety distance (0.25 m for the default Tello)."""
-    return (vehicle or load_vehicle()).half_size + SAFETY_DISTANCE_M
-
-
-DEFAULT_MARGIN_M = default_margin()
-"""The default drone's default margin, 0.25 m."""
+LEG_WIDENING_TOLERANCE_M = 1e-3
+"""How much further than its half-size the body may cross the boundary on an end leg: the
+tolerance within which a point rests on a surface (``endpoints.SURFACE_TOLERANCE_M``)."""
 
 _SCALAR_MAX_CELLS = 64
 """Above this many grid cells a single segment goes to the vectorised path instead."""
@@ -51,24 +41,6 @@ _SCALAR_ALL_BOXES = 8
 
 _PAIR_CHUNK = 200_000
 """Segment/box pairs tested at once when no broad phase prunes them (bounds memory)."""
-
-
-@dataclass(frozen=True)
-class PointCheck:
-    """Where a start or goal lies: ``free``, ``outside``, ``in_obstacle`` or ``in_margin``."""
-
-    name: str
-    point: np.ndarray
-    status: str
-    message: str
-    clearance: float
-    """Distance to the nearest raw obstacle or boundary wall, metres (<= 0 inside one)."""
-    block: int = -1
-    """Index of the block concerned, -1 for none or the boundary."""
-
-    @property
-    def ok(self) -> bool:
-        return self.status == "free"
 
 
 def _is_real(value) -> bool:
@@ -107,7 +79,7 @@ def format_point(p) -> str:
 class World:
     """Free-space queries on a map inflated by ``margin`` metres; all queries are vectorised.
 
-    ``margin``: the argument, else the map's own ``margin`` line, else ``DEFAULT_MARGIN_M``.
+    ``margin``: the argument, else ``margins.default_margin(map_)``.
     ``broad_phase=False`` tests every block on every query (for benchmarks and references).
     """
 
@@ -116,7 +88,7 @@ class World:
         check_map(map_)
         self.obstacles = obstacles if obstacles is not None else Obstacles(map_)
         if margin is None:
-            margin = map_.margin if map_.margin is not None else DEFAULT_MARGIN_M
+            margin = default_margin(map_)
         if not _is_real(margin) or not np.isfinite(margin) or margin < 0:
             raise WorldError(f"{map_.source}: margin must be a finite number >= 0, got {str(margin):.40}")
         self.map = map_
@@ -297,41 +269,6 @@ class World:
 
     # ------------------------------------------------------------------------- validation
 
-    def classify(self, point, name: str = "point") -> PointCheck:
-        """Say whether a start or goal is usable, and if not, exactly why."""
-        p = np.asarray(point, dtype=float).reshape(3)
-        where = f"{name} {format_point(p)}"
-        raw_lo, raw_hi = self.map.boundary[:3], self.map.boundary[3:]
-        if not np.all(np.isfinite(p)):
-            return PointCheck(name, p, "outside", f"{where} is not a finite point", -np.inf)
-        wall = float(self.boundary_distance(p[None])[0])
-        if wall <= 0.0:
-            return PointCheck(
-                name, p, "outside",
-                f"{where} is outside the boundary {format_point(raw_lo)}-{format_point(raw_hi)}",
-                wall,
-            )
-        dist, block = self.nearest_obstacle(p[None])
-        dist, block = float(dist[0]), int(block[0])
-        if block >= 0 and dist <= 0.0:
-            return PointCheck(
-                name, p, "in_obstacle", f"{where} is inside {self.map.block_label(block)}", dist, block
-            )
-        near_block = block >= 0 and dist <= wall
-        clearance = dist if near_block else wall
-        what = self.map.block_label(block) if near_block else "the boundary"
-        if clearance <= self.margin:
-            return PointCheck(
-                name, p, "in_margin",
-                f"{where} is {clearance:.3g} m from {what}, inside the {self.margin:g} m margin"
-                f" by {self.margin - clearance:.3g} m",
-                clearance, block if near_block else -1,
-            )
-        return PointCheck(
-            name, p, "free", f"{where} is free, {clearance:.3g} m from {what}",
-            clearance, block if near_block else -1,
-        )
-
 
 class Obstacles:
     """A map's raw obstacles, built once: the clearance index that every margin shares, and each
@@ -340,6 +277,7 @@ class Obstacles:
     def __init__(self, map_: Map):
         self.map = map_
         self._worlds: dict[float, World] = {}
+        self._legs: dict[tuple[float, tuple[int, ...]], World] = {}
 
     @cached_property
     def raw_index(self) -> _BoxIndex:
@@ -351,6 +289,23 @@ class Obstacles:
         world = self._worlds.get(key)
         if world is None:
             world = self._worlds[key] = World(self.map, key, obstacles=self)
+        return world
+
+    def legs(self, body_half_size: float, resting_on: tuple[int, ...] = ()) -> World:
+        """The world the end legs are judged in: the raw blocks grown by the drone's half-size,
+        without the blocks it rests on (their indices), and the boundary widened so that the
+        body may touch or cross it by its own half-size plus ``widening_tolerance``."""
+        key = (float(body_half_size), tuple(sorted(set(resting_on))))
+        world = self._legs.get(key)
+        if world is None:
+            keep = np.ones(self.map.n_blocks, dtype=bool)
+            keep[list(key[1])] = False
+            m = self.map
+            widen = 2.0 * key[0] + LEG_WIDENING_TOLERANCE_M
+            relaxed = Map(boundary=m.boundary + np.r_[-widen, -widen, -widen, widen, widen, widen],
+                          blocks=m.blocks[keep], colors=m.colors[keep], source=m.source,
+                          block_lines=tuple(np.asarray(m.block_lines)[keep].tolist()))
+            world = self._legs[key] = World(relaxed, key[0])
         return world
 
 

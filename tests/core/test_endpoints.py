@@ -14,8 +14,8 @@ import pytest
 from qnav_core.base.errors import PlanningError
 from qnav_core.mission.results import Status
 from qnav_core.mission.run import MissionOptions, run_mission
-from qnav_core.planning import PlannerOptions, plan
-from qnav_core.world.endpoints import EndKind, classify_endpoint
+from qnav_core.planning import PlannerOptions, PlanningProblem, solve
+from qnav_core.world.endpoints import FLOOR, EndKind, classify_endpoint
 from qnav_core.world.maps import parse_text
 from qnav_core.world.space import World
 
@@ -55,7 +55,7 @@ def test_in_the_margin_leaves_by_the_shortest_way(point, exit_point, where):
 
 def test_on_the_floor_takes_off_and_lands_vertically():
     start, goal = ends((1, 1, 0), "start"), ends((12, 3, 0), "goal")
-    assert start.kind == goal.kind == EndKind.ON_SURFACE and start.support == -1
+    assert start.kind == goal.kind == EndKind.ON_SURFACE and start.support == FLOOR
     assert start.note == "start (1, 1, 0) on the floor: take-off to 0.28 m above it"
     assert goal.note == "goal (12, 3, 0) on the floor: landing from 0.28 m above it"
     assert np.allclose(start.leg, [[1, 1, 0], [1, 1, 0.28]], atol=1e-5)  # straight up
@@ -116,7 +116,7 @@ def test_start_equal_to_goal_hovers():
     assert m.status == Status.SUCCESS and m.report.path_length_m == 0.0
     assert "start and goal are the same point: the drone hovers there" in m.report.notes
     assert np.abs(m.flight.pos - [1, 1, 1]).max() < 1e-6
-    result = plan(PLANNING, (1, 1, 1), (1, 1, 1), PlannerOptions(time_budget=5.0))
+    result = solve(PlanningProblem.in_world(PLANNING, (1, 1, 1), (1, 1, 1)), PlannerOptions(time_budget=5.0))
     assert result.ok and result.planning_time_s == 0.0 and result.iterations == 0
 
 

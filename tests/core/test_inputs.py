@@ -30,8 +30,8 @@ from qnav_core.base.resources import default_map_path
 from qnav_core.cli.arguments import QnavArgumentParser, make_parser, map_path, number, whole_number
 from qnav_core.cli.main import build_parser
 from qnav_core.flight.simulate import simulate
-from qnav_core.planning import PlannerOptions, plan
-from qnav_core.planning.search import MAX_CONNECT_POINTS, connect, free_volume
+from qnav_core.planning import PlannerOptions, PlanningProblem, solve
+from qnav_core.planning.common import MAX_CONNECT_POINTS, connect, free_volume
 from qnav_core.planning.shortcut import MAX_RESAMPLE_POINTS, resample
 from qnav_core.trajectory import Limits, Trajectory, TrajectoryOptions, YawProfile, build_trajectory
 from qnav_core.trajectory import build as trajectory_build
@@ -202,7 +202,7 @@ def test_a_step_longer_than_the_map_is_refused_by_plan():
     m = read_map(FOREST)
     world = World(m, 0.25)
     with pytest.raises(OptionsError, match=r"--step: 30 m is more than the map's diagonal, 28.72 m"):
-        plan(world, m.start, m.goal, PlannerOptions(step=30.0, max_iterations=10))
+        solve(PlanningProblem.in_world(world, m.start, m.goal), PlannerOptions(step=30.0, max_iterations=10))
 
 
 def test_free_volume_and_connect_survive_a_boundary_beyond_floats():
@@ -351,7 +351,7 @@ def test_a_map_with_nan_boxes_is_refused_by_world():
 def test_plan_refuses_points_that_are_not_finite_points(start, message):
     m = read_map(FOREST)
     with pytest.raises(PlanningError, match=message):
-        plan(World(m, 0.25), start, m.goal, PlannerOptions(max_iterations=10))
+        solve(PlanningProblem.in_world(World(m, 0.25), start, m.goal), PlannerOptions(max_iterations=10))
 
 
 def _line_trajectory(duration: float, coeff: float = 0.0) -> Trajectory:

@@ -42,11 +42,22 @@ def resolve(importer: str, is_package: bool, node: ast.ImportFrom) -> str:
     return ".".join(base + ([node.module] if node.module else []))
 
 
+def runtime_nodes(tree: ast.AST) -> list[ast.AST]:
+    """Every node but those under ``if TYPE_CHECKING:``: imports for annotations only, which
+    never run (so they make no cycle and cross no layer at run time)."""
+    skipped = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.If) and isinstance(node.test, ast.Name) \
+                and node.test.id == "TYPE_CHECKING":
+            skipped |= {id(n) for child in node.body for n in ast.walk(child)}
+    return [node for node in ast.walk(tree) if id(node) not in skipped]
+
+
 def imports_of(name: str, path: Path, known: dict[str, Path]) -> set[str]:
-    """Every module of ``known`` that ``name`` imports, with the packages a Python import runs
-    on the way (``from a.b import c`` runs ``a/__init__`` and ``a/b/__init__`` first)."""
+    """Every module of ``known`` that ``name`` imports at run time, with the packages a Python
+    import runs on the way (``from a.b import c`` runs ``a/__init__`` and ``a/b/__init__``)."""
     targets = set()
-    for node in ast.walk(ast.parse(path.read_text())):
+    for node in runtime_nodes(ast.parse(path.read_text())):
         if isinstance(node, ast.Import):
             targets |= {alias.name for alias in node.names}
         elif isinstance(node, ast.ImportFrom):
@@ -140,6 +151,12 @@ def cycles(edges: dict[str, set[str]]) -> list[list[str]]:
         if node not in index:
             visit(node)
     return found
+
+
+def test_imports_for_annotations_only_are_not_counted():
+    tree = ast.parse("from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    import a\nimport b\n")
+    names = [a.name for n in runtime_nodes(tree) if isinstance(n, ast.Import) for a in n.names]
+    assert names == ["b"]
 
 
 def test_cycle_finder_finds_a_known_cycle():

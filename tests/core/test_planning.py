@@ -14,12 +14,13 @@ from brute import polyline_collides
 
 from qnav_core.base.errors import OptionsError
 from qnav_core.base.resources import maps_dir
-from qnav_core.planning import PlannerOptions, PlanningError, plan, plan_auto_margin
+from qnav_core.planning import PlannerOptions, PlanningError, PlanningProblem, solve
 from qnav_core.planning.neighbors import NearestNeighbors
 from qnav_core.planning.sampling import InformedSampler
 from qnav_core.planning.shortcut import shortcut_greedy, shortcut_random, shorten
-from qnav_core.world.endpoints import classify_endpoint, leg_world
+from qnav_core.world.endpoints import classify_endpoint
 from qnav_core.world.maps import Map, parse_text, read_map
+from qnav_core.world.margins import Margins
 from qnav_core.world.references import reference_length
 from qnav_core.world.space import World
 
@@ -48,7 +49,7 @@ def test_paths_are_collision_free_by_dense_check(name, planner):
     world = load(name)
     # Plain RRT* (the original work's) needs more samples through the narrow window.
     n = 10_000 if planner == "rrtstar" else 5000
-    result = plan(world, world.map.start, world.map.goal, iterations(n, planner))
+    result = solve(PlanningProblem.in_world(world, world.map.start, world.map.goal), iterations(n, planner))
     assert result.ok, result.message
     for path in (result.waypoints_raw, result.waypoints):
         assert np.array_equal(path[0], world.map.start) and np.array_equal(path[-1], world.map.goal)
@@ -59,7 +60,8 @@ def test_paths_are_collision_free_by_dense_check(name, planner):
 
 def test_tree_costs_stay_consistent_after_rewiring():
     world = load("forest")
-    result = plan(world, world.map.start, world.map.goal, iterations(1500, "rrtstar"))
+    result = solve(PlanningProblem.in_world(world, world.map.start, world.map.goal),
+                   iterations(1500, "rrtstar"))
     nodes, parents = result.tree_nodes, result.tree_parents
     assert parents[0] == -1 and np.all(parents[1:] >= 0) and np.all(parents[1:] < len(nodes))
     # The raw path is the tree's path to the goal: its length is the goal node's cost, and
@@ -94,9 +96,9 @@ def test_rewired_costs_equal_parent_chain_lengths():
 
 def test_deterministic_for_a_seed():
     world = load("forest")
-    a = plan(world, world.map.start, world.map.goal, iterations(800, seed=5))
-    b = plan(world, world.map.start, world.map.goal, iterations(800, seed=5))
-    c = plan(world, world.map.start, world.map.goal, iterations(800, seed=6))
+    a = solve(PlanningProblem.in_world(world, world.map.start, world.map.goal), iterations(800, seed=5))
+    b = solve(PlanningProblem.in_world(world, world.map.start, world.map.goal), iterations(800, seed=5))
+    c = solve(PlanningProblem.in_world(world, world.map.start, world.map.goal), iterations(800, seed=6))
     assert np.array_equal(a.waypoints, b.waypoints) and np.array_equal(a.tree_nodes, b.tree_nodes)
     assert not np.array_equal(a.tree_nodes, c.tree_nodes)
 
@@ -108,7 +110,7 @@ def test_sealed_goal_has_no_path():
     )
     world = World(parse_text(text), 0.25)
     options = PlannerOptions(time_budget=0.5, seed=0)
-    result = plan(world, [1, 1, 1], [7.5, 7.5, 7.5], options)
+    result = solve(PlanningProblem.in_world(world, [1, 1, 1], [7.5, 7.5, 7.5]), options)
     assert result.status == "no_path"
     assert result.message.startswith("no path found within 0.5 s, ") and "samples" in result.message
     assert result.planning_time_s < 1.5 and len(result.waypoints) == 0
@@ -119,7 +121,8 @@ def test_empty_map_converges_to_the_straight_line():
     straight = float(np.linalg.norm([8, 7, 6]))
     costs = []
     for n in (300, 5000):
-        result = plan(world, [1, 1, 1], [9, 8, 7], iterations(n, "rrtstar", seed=3, goal_bias=0.0))
+        result = solve(PlanningProblem.in_world(world, [1, 1, 1], [9, 8, 7]),
+                       iterations(n, "rrtstar", seed=3, goal_bias=0.0))
         costs.append(result.cost_m / straight)
     assert costs[1] < costs[0] and costs[1] < 1.02
 
@@ -128,7 +131,7 @@ def test_window_cost_close_to_analytic_and_grid_references():
     world = load("window")
     grid = reference_length(world, world.map.start, world.map.goal, max_cells=150_000)
     assert grid == pytest.approx(WINDOW_OPTIMUM, rel=0.02)  # the references agree
-    result = plan(world, world.map.start, world.map.goal, iterations(6000))
+    result = solve(PlanningProblem.in_world(world, world.map.start, world.map.goal), iterations(6000))
     assert result.ok
     assert WINDOW_OPTIMUM - 1e-6 <= result.shortcut_cost_m <= 1.03 * WINDOW_OPTIMUM
     assert result.shortcut_cost_m <= 1.03 * grid
@@ -158,7 +161,7 @@ def test_start_in_the_margin_leaves_it_along_the_shortest_way():
     start = [3.9, 5, 3]  # 0.1 m from the block's -x face: 0.15 m inside the margin
     end = classify_endpoint(world, start, "start", 0.07)
     assert np.allclose(end.leg, [start, [3.75, 5, 3]], atol=1e-5)  # the shortest way: along -x
-    result = plan(world, start, [9, 5, 8], iterations(1500))
+    result = solve(PlanningProblem.in_world(world, start, [9, 5, 8]), iterations(1500))
     assert result.ok
     assert any("margin: leaves it along the shortest straight way" in note for note in result.notes)
     # The path goes straight from the start to its next corner (the shortest way out's point
@@ -167,12 +170,12 @@ def test_start_in_the_margin_leaves_it_along_the_shortest_way():
     line = np.array(start) + np.linspace(0, 1, 2001)[:, None] * (first - np.array(start))
     free = world.points_free(line)
     assert not free[0] and free[-1] and np.all(np.diff(free.astype(int)) >= 0)  # out, never back
-    assert leg_world(world.map, 0.07).segment_free(start, first)
+    assert world.obstacles.legs(0.07).segment_free(start, first)
     assert not polyline_collides(world, result.waypoints[1:])
     with pytest.raises(PlanningError, match="half-size"):
-        plan(world, [3.95, 5, 3], [9, 5, 8], iterations(10))
+        solve(PlanningProblem.in_world(world, [3.95, 5, 3], [9, 5, 8]), iterations(10))
     with pytest.raises(PlanningError, match="inside block 0"):
-        plan(world, [5, 5, 3], [9, 5, 8], iterations(10))
+        solve(PlanningProblem.in_world(world, [5, 5, 3], [9, 5, 8]), iterations(10))
 
 
 def test_auto_margin_finds_the_largest_workable_margin():
@@ -181,8 +184,10 @@ def test_auto_margin_finds_the_largest_workable_margin():
             "block 2.9 0 1.8 3.1 2.8 2.2\nblock 2.9 3.2 1.8 3.1 6 2.2\n")
     world = World(parse_text(text), 0.25)
     start, goal = [1, 1, 1], [5, 5, 3]
-    assert not plan(world, start, goal, iterations(3000)).ok
-    result = plan_auto_margin(world, start, goal, iterations(8000))
+    assert not solve(PlanningProblem.in_world(world, start, goal), iterations(3000)).ok
+    auto = Margins(judged=0.25, planning=0.25, body=0.07, allowance=0.0, auto=True)
+    problem = PlanningProblem.in_world(world, start, goal)
+    result = solve(problem.with_margins(auto), iterations(8000))
     # Bisection with finite probes gives a lower bound on the true 0.2 m; it must be close.
     assert result.ok and 0.12 <= result.margin < 0.2
     assert any("--margin auto" in note for note in result.notes)

@@ -12,8 +12,8 @@ from qnav_core.flight.simulate import simulate
 from qnav_core.mission import run as mission_module
 from qnav_core.mission.results import Status
 from qnav_core.mission.run import MissionOptions, run_mission
-from qnav_core.planning import PlannerOptions, plan
-from qnav_core.planning.search import SearchRecord
+from qnav_core.planning import PlannerOptions, PlanningProblem, solve
+from qnav_core.planning.common import SearchRecord
 from qnav_core.trajectory.analytic import Helix
 from qnav_core.vehicles import load_vehicle
 from qnav_core.world.maps import parse_text
@@ -32,7 +32,8 @@ def straight_line(world, start, goal, options, rng, progress=None) -> SearchReco
 
 def test_a_search_function_is_accepted_in_place_of_a_name():
     world = World(OPEN)
-    result = plan(world, OPEN.start, OPEN.goal, PlannerOptions(planner=straight_line))
+    result = solve(PlanningProblem.in_world(world, OPEN.start, OPEN.goal),
+                   PlannerOptions(planner=straight_line))
     assert result.ok and result.planner == "straight_line"
     assert np.array_equal(result.waypoints, [OPEN.start, OPEN.goal])
     # A whole mission flies with it, and the report names it.
@@ -90,7 +91,7 @@ def test_a_programming_error_is_not_reported_as_bad_input(monkeypatch):
     def broken(*args, **kwargs):
         raise KeyError("a bug")
 
-    monkeypatch.setattr(mission_module, "plan_with_margins", broken)
+    monkeypatch.setattr(mission_module, "solve", broken)
     with pytest.raises(KeyError):
         run_mission(OPEN)
 

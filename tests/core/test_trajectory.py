@@ -235,12 +235,12 @@ def test_bad_inputs():
 @pytest.mark.parametrize("name", ["window", "forest", "maze"])
 def test_planned_paths_become_clean_trajectories(name):
     from qnav_core.base.resources import maps_dir
-    from qnav_core.planning import PlannerOptions, plan
+    from qnav_core.planning import PlannerOptions, PlanningProblem, solve
     from qnav_core.world.maps import read_map
 
     world = World(read_map(maps_dir() / f"{name}.txt"))
-    result = plan(world, world.map.start, world.map.goal,
-                  PlannerOptions(time_budget=None, max_iterations=3000, seed=2))
+    result = solve(PlanningProblem.in_world(world, world.map.start, world.map.goal),
+                   PlannerOptions(time_budget=None, max_iterations=3000, seed=2))
     trajectory = build_trajectory(result.waypoints, world)
     samples = trajectory.evaluate(np.linspace(0, trajectory.duration, 40_000)).pos
     assert not leaves_free_space(world, samples)

@@ -7,7 +7,8 @@ import pytest
 from brute import brute_distance, brute_inside, dense_samples
 
 from qnav_core.world.maps import Map, parse_text
-from qnav_core.world.space import DEFAULT_MARGIN_M, World, WorldError
+from qnav_core.world.margins import DEFAULT_MARGIN_M
+from qnav_core.world.space import World, WorldError
 
 SAMPLE_STEP = 1e-3  # dense_samples' default spacing
 
@@ -129,21 +130,6 @@ def test_margin_defaults_and_errors():
         World(m, 0.5)
     with pytest.raises(WorldError, match=">= 0"):
         World(m, -1)
-
-
-def test_classify_start_and_goal():
-    world = World(parse_text("boundary 0 0 0 10 10 10\n# c\nblock 4 4 0 6 6 10\n"), 0.25)
-    assert world.classify([1, 1, 1], "start").ok
-    outside = world.classify([11, 1, 1], "start")
-    assert outside.status == "outside" and "outside the boundary" in outside.message
-    inside = world.classify([5, 5, 5], "goal")
-    assert inside.status == "in_obstacle" and "block 0 (line 3)" in inside.message
-    margin = world.classify([3.9, 5, 5], "goal")
-    assert margin.status == "in_margin"
-    assert "0.1 m from block 0 (line 3)" in margin.message and "by 0.15 m" in margin.message
-    wall = world.classify([0.1, 1, 1], "start")
-    assert wall.status == "in_margin" and "the boundary" in wall.message
-    assert world.classify([np.nan, 1, 1]).status == "outside"
 
 
 def test_empty_world():
