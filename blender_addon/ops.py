@@ -1,6 +1,7 @@
-"""Operators: thin shells over ``work``. Plan & Fly runs the mission in a worker thread; a timer
-hands its progress and result to the main thread (Blender's data may only change there). Without
-a window (``blender -b``, the bpy module) timers never fire, so it then runs synchronously.
+"""Operators: thin shells over ``work``. Plan & Fly flies its ``FlightJob`` as a ``FlightRun`` in
+a worker thread; a timer hands the run's progress and result to the main thread (Blender's data
+may only change there), Esc cancels it. Without a window (``blender -b``, the bpy module) timers
+never fire, so it then runs synchronously.
 
 Every operator is undoable (``UNDO``: Blender stores the scene before it, so Ctrl+Z gives back
 the scene as it was, qnav's objects and the panel's report with it). Load Map and Clear would
@@ -16,8 +17,9 @@ import bpy
 from bpy_extras.io_utils import ExportHelper
 
 from . import draw as builders
-from . import replan, scene_map, work
+from . import names, replan, scene_map, work
 from .draw.bpyutil import box_mesh, link, material
+from .jobs import FlightRun
 
 
 class QNAV_OT_plan_fly(bpy.types.Operator):
@@ -28,21 +30,19 @@ class QNAV_OT_plan_fly(bpy.types.Operator):
     bl_options = {"REGISTER", "UNDO"}
 
     _timer = None
-    _thread = None
+    _run: FlightRun | None = None
 
     def execute(self, context) -> set[str]:
         try:
             job = work.prepare(context.scene.qnav)
             if bpy.app.background or context.window is None:  # headless: no timers fire
-                built = work.draw(context.scene, context.scene.qnav, work.fly(*job))
+                built = work.draw(context.scene, context.scene.qnav, job.fly())
                 self.tell(context, built)
                 return {"FINISHED"}
         except work.AddonError as err:
             self.report({"ERROR"}, str(err))
             return {"CANCELLED"}
-        self._cancel = False
-        self._state = {"fraction": 0.0, "text": "plan"}
-        self._thread = work.fly_in_thread(job, lambda: self._cancel, self._state)
+        self._run = FlightRun(job).start()
         wm = context.window_manager
         self._timer = wm.event_timer_add(0.1, window=context.window)
         wm.progress_begin(0, 100)
@@ -50,27 +50,31 @@ class QNAV_OT_plan_fly(bpy.types.Operator):
         return {"RUNNING_MODAL"}
 
     def modal(self, context, event) -> set[str]:
-        state = self._state
+        run = self._run
         if event.type == "ESC":
-            self._cancel = True
+            run.cancel()
         if event.type != "TIMER":
             return {"PASS_THROUGH"}
         wm = context.window_manager
-        wm.progress_update(int(100 * state["fraction"]))
-        context.scene.qnav.status = state["text"]
-        if self._thread.is_alive():
+        wm.progress_update(int(100 * run.fraction))
+        context.scene.qnav.status = run.text
+        if run.alive:
             return {"PASS_THROUGH"}
         wm.event_timer_remove(self._timer)
         wm.progress_end()
+        return self.ended(context, run)
+
+    def ended(self, context, run: FlightRun) -> set[str]:
+        """Draw the run's mission, or report why there is none (cancelled, an error)."""
         try:
-            if "stopped" in state or "error" in state:
-                raise work.AddonError("cancelled" if "stopped" in state else state["error"])
+            if run.mission is None:
+                raise work.AddonError("cancelled" if run.stopped else run.error)
             context.scene.qnav.status = "scene"
-            built = work.draw(context.scene, context.scene.qnav, state["mission"])
+            built = work.draw(context.scene, context.scene.qnav, run.mission)
         except work.AddonError as err:
             context.scene.qnav.status = str(err)
             self.report({"ERROR"}, str(err))
-            return {"FINISHED"} if "mission" in state else {"CANCELLED"}
+            return {"FINISHED"} if run.mission is not None else {"CANCELLED"}
         context.scene.qnav.status = built["report"].message
         self.tell(context, built)
         return {"FINISHED"}
@@ -136,9 +140,6 @@ class QNAV_OT_clear(_GuardsEdits, bpy.types.Operator):
         return {"FINISHED"}
 
 
-NEW_BLOCK_MESH = "qnav block cube new"
-
-
 class QNAV_OT_add_block(bpy.types.Operator):
     bl_idname = "qnav.add_block"
     bl_label = "Add Block"
@@ -154,15 +155,15 @@ class QNAV_OT_add_block(bpy.types.Operator):
             return {"CANCELLED"}
         part = builders.collection(context.scene, "map")
         rgba = scene_map.default_color()
-        mesh = bpy.data.meshes.get(NEW_BLOCK_MESH)  # new blocks share one grey cube
-        if mesh is None or not mesh.get(builders.TAG):
-            mesh = box_mesh(NEW_BLOCK_MESH)
+        mesh = bpy.data.meshes.get(names.NEW_BLOCK_MESH)  # new blocks share one grey cube
+        if mesh is None or not mesh.get(names.TAG):
+            mesh = box_mesh(names.NEW_BLOCK_MESH)
             mesh.materials.append(material("block new", rgba))
-        obj = link(bpy.data.objects.new("qnav block new", mesh), part)
+        obj = link(bpy.data.objects.new(names.NEW_BLOCK, mesh), part)
         obj.location = context.scene.cursor.location
         obj.scale = self.size
         obj.color = rgba
-        obj["qnav_role"] = "block"
+        obj[names.ROLE] = names.ROLE_BLOCK
         for other in context.selected_objects:
             other.select_set(False)
         obj.select_set(True)

@@ -6,7 +6,7 @@ import math
 
 import bpy
 
-from .props import mission_settings
+from .options import mission_settings
 
 
 class VIEW3D_PT_qnav(bpy.types.Panel):

@@ -1,35 +1,27 @@
 """The scene's qnav settings (a PropertyGroup on ``Scene.qnav``).
 
-The mission's properties are derived from ``MissionOptions``' settings (``qnav_core.base.settings``):
-each has the setting's name, default, range, choices and help, so that the add-on cannot
-disagree with the command line. A setting whose default is None (the margin: the map's own line)
-gets a ``use_<name>`` switch: off means None.
+The mission's properties are derived from ``MissionOptions``' settings (``qnav_core.base.settings``,
+listed by ``options.mission_settings``): each has the setting's name, default, range, choices and
+help, so that the add-on cannot disagree with the command line. A setting whose default is None
+(the margin: the map's own line) gets a ``use_<name>`` switch: off means None. Reading them back
+into options is ``options``' job, so that the work never imports these properties.
 """
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Any
 
 import bpy
 
-from qnav_core.base.resources import DEFAULT_MAP
-from qnav_core.base.settings import Setting, build, default_of, walk
+from qnav_core.base.resources import default_map_path
+from qnav_core.base.settings import Setting
 from qnav_core.cli.arguments import help_text
-from qnav_core.mission.run import MissionOptions
 
-MAPS = Path(__file__).resolve().parent.parent / "maps"
-"""The bundled maps: beside the add-on in the repository and in the built extension alike."""
+from . import replan
+from .options import NOT_REPORTED, mission_settings
 
-NOT_REPORTED = float("nan")
-"""A report's number the mission did not reach (the report's None)."""
 BLENDER_UNITS = {"m": "LENGTH", "s": "TIME", "m/s": "VELOCITY", "m/s^2": "ACCELERATION"}
 """Setting units as Blender's property units (so the UI shows them in the scene's units)."""
-
-
-def mission_settings() -> list[tuple[Setting, Any]]:
-    """The settings the add-on shows, with their dataclass defaults."""
-    return [(spec, default_of(f)) for _, f, spec in walk(MissionOptions) if spec.ui]
 
 
 def setting_property(spec: Setting, default: Any) -> Any:
@@ -57,36 +49,15 @@ def setting_property(spec: Setting, default: Any) -> Any:
                                    **limits)
 
 
-def options_from_settings(settings: Any) -> MissionOptions:
-    """The mission's options from the scene's properties (``use_<name>`` off: None)."""
-    values = {}
-    for spec, default in mission_settings():
-        if default is None and not getattr(settings, f"use_{spec.name}"):
-            values[spec.name] = None
-            continue
-        value = getattr(settings, spec.name)
-        values[spec.name] = (tuple(map(_float32, value)) if spec.size > 1
-                             else _float32(value) if isinstance(value, float) else value)
-    return build(MissionOptions, values)
-
-
-def _float32(value: float) -> float:
-    """Blender keeps float properties in 32 bits: 0.6 reads back as 0.6000000238. Seven
-    significant digits (float32's precision) give back the number the user typed."""
-    return float(f"{value:.7g}")
-
-
 def _watch_from_now(settings, _context) -> None:
     """Ticking Re-plan on change: the scene as it is now is the one already planned."""
-    from . import replan
-
     replan.watch_from_now(settings.id_data)
 
 
 def _annotations() -> dict[str, Any]:
     props: dict[str, Any] = {
         "map_path": bpy.props.StringProperty(name="Map", subtype="FILE_PATH",
-                                             default=str(MAPS / DEFAULT_MAP)),
+                                             default=str(default_map_path())),
         "use_map_mission": bpy.props.BoolProperty(
             name="Map's start and goal", default=True,
             description="Use the map file's start and goal lines (else the markers below)"),

@@ -1,7 +1,7 @@
 """Re-plan on change: shortly after the user stops moving, scaling, adding or deleting a block
 (or the boundary, or a marker), the mission runs again in a worker thread and the drawing
-updates. A newer change cancels the run under way (its progress callback stops it at the next
-report), so only the last edit's mission is drawn.
+updates. A newer change cancels the run under way (a ``FlightRun``: it stops at its next
+progress report), so only the last edit's mission is drawn.
 
 Blender calls ``on_depsgraph_update`` after every change of the scene; it compares a cheap
 signature of the map's objects with the last one and, when it changed, (re)starts a quiet-time
@@ -12,14 +12,14 @@ stack. Without a window timers never fire: tests call ``start`` and ``finish`` t
 
 from __future__ import annotations
 
-import threading
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import bpy
 import numpy as np
 
-from . import scene_map, work
+from . import names, scene_map, work
+from .jobs import FlightRun
 
 QUIET_S = 0.6
 """How long nothing must move before the mission runs again (s): longer than the gaps between
@@ -29,11 +29,18 @@ POLL_S = 0.1
 
 @dataclass
 class _Runs:
-    generation: int = 0
+    """The watched state: the map's last signature, when it last changed, and the newest run
+    (the only one that may be drawn: starting another or resetting cancels it)."""
+
     signature: bytes | None = None
     changed_at: float | None = None
-    thread: threading.Thread | None = None
-    outcome: dict = field(default_factory=dict)
+    run: FlightRun | None = None
+
+    def replace(self, run: FlightRun | None) -> None:
+        """Make ``run`` the newest, cancelling the one under way."""
+        if self.run is not None:
+            self.run.cancel()
+        self.run = run
 
 
 RUNS = _Runs()
@@ -42,7 +49,7 @@ RUNS = _Runs()
 def signature() -> bytes:
     """The map's objects as bytes (names, transforms, colours): equal bytes, same map."""
     objects = scene_map.block_objects()
-    for name in (scene_map.BOUNDARY, "qnav start", "qnav goal"):
+    for name in (names.BOUNDARY, *names.MARKERS):
         if (obj := bpy.data.objects.get(name)) is not None:
             objects.append(obj)
     parts = [obj.name.encode() + np.array(obj.matrix_world, dtype=np.float32).tobytes()
@@ -63,11 +70,11 @@ def touches_map(depsgraph) -> bool:
     for update in depsgraph.updates:
         block = getattr(update.id, "original", update.id)
         changed = update.is_updated_transform or update.is_updated_geometry
-        if isinstance(block, bpy.types.Collection) and block.name == scene_map.MAP_PART:
+        if isinstance(block, bpy.types.Collection) and block.name == names.MAP_PART:
             return True
         if isinstance(block, bpy.types.Object) and (changed or update.is_updated_shading) and (
-                block.name in (scene_map.BOUNDARY, "qnav start", "qnav goal")
-                or any(c.name == scene_map.MAP_PART for c in block.users_collection)):
+                block.name in (names.BOUNDARY, *names.MARKERS)
+                or any(c.name == names.MAP_PART for c in block.users_collection)):
             return True
         if isinstance(block, bpy.types.Scene) and changed:  # objects added or deleted
             return True
@@ -100,7 +107,7 @@ def tick() -> float | None:
             return QUIET_S - waited
         RUNS.changed_at = None
         start(scene)
-    if RUNS.thread is not None and RUNS.thread.is_alive() or dragging():
+    if RUNS.run is not None and RUNS.run.alive or dragging():
         return POLL_S
     finish(scene)
     return None
@@ -117,42 +124,39 @@ def dragging() -> bool:
 
 def start(scene: bpy.types.Scene) -> None:
     """Cancel the run under way and start one on the scene's map as it is now."""
-    RUNS.generation += 1
-    generation = RUNS.generation
     settings = scene.qnav
     try:
         job = work.prepare(settings)
     except work.AddonError as err:
+        RUNS.replace(None)
         settings.status = str(err)
-        RUNS.outcome = {}
         return
-    RUNS.outcome = {"generation": generation}
+    RUNS.replace(FlightRun(job))
     settings.status = "re-planning the edited map"
-    RUNS.thread = work.fly_in_thread(job, lambda: RUNS.generation != generation, RUNS.outcome)
+    RUNS.run.start()
 
 
 def finish(scene: bpy.types.Scene, timeout: float | None = None) -> dict | None:
-    """Wait for the run (up to ``timeout`` s) and draw it if it is the latest; returns what
-    was drawn, or None."""
-    if RUNS.thread is not None:
-        RUNS.thread.join(timeout)
-        if RUNS.thread.is_alive():
-            return None
-    outcome, RUNS.outcome = RUNS.outcome, {}
+    """Wait for the newest run (up to ``timeout`` s) and draw its mission; returns what was
+    drawn, or None (still flying, none, cancelled, or failed: its error in the status)."""
+    run = RUNS.run
+    if run is not None and not run.wait(timeout):
+        return None
+    RUNS.run = None
     settings = scene.qnav
-    if outcome.get("generation") != RUNS.generation or "mission" not in outcome:
-        if "error" in outcome:
-            settings.status = outcome["error"]
+    if run is None or run.cancelled or run.mission is None:
+        if run is not None and run.error:
+            settings.status = run.error
         return None
     try:
-        built = work.draw(scene, settings, outcome["mission"])
+        built = work.draw(scene, settings, run.mission)
         settings.status = built["report"].message
     except work.AddonError as err:
         settings.status = str(err)
         built = None
     RUNS.signature = signature()
     if not bpy.app.background:
-        bpy.ops.ed.undo_push(message="qnav re-plan")
+        bpy.ops.ed.undo_push(message=names.REPLAN_UNDO)
     return built
 
 
@@ -165,9 +169,8 @@ def watch_from_now(scene: bpy.types.Scene) -> None:
 
 def reset() -> None:
     """Forget the watched state (the add-on disabled, a file loaded)."""
-    RUNS.generation += 1
-    RUNS.signature = RUNS.changed_at = RUNS.thread = None
-    RUNS.outcome = {}
+    RUNS.replace(None)
+    RUNS.signature = RUNS.changed_at = None
 
 
 @bpy.app.handlers.persistent

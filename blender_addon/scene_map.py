@@ -30,13 +30,13 @@ from qnav_core.base.outputs import (
     write_bytes_atomic,
     write_text_atomic,
 )
+from qnav_core.base.resources import maps_dir
 from qnav_core.world.maps import COORDINATE_LIMIT_M, DEFAULT_COLOR, Map, read_map, to_json, to_text
 
-from .draw import COLLECTION
+from . import names
 from .draw.map import remember
+from .options import float32
 
-MAP_PART = f"{COLLECTION} map"
-BOUNDARY = "qnav boundary"
 FLOAT32_MATCH = 4e-7
 """Relative distance (a few float32 steps) within which a box read from Blender is taken to be
 the number the object remembers."""
@@ -53,7 +53,7 @@ class SceneMapError(QnavError):
 
 def has_scene_map() -> bool:
     """Whether the scene holds a drawn map (its boundary box) to read back."""
-    return bpy.data.objects.get(BOUNDARY) is not None
+    return bpy.data.objects.get(names.BOUNDARY) is not None
 
 
 def _world_box(obj: bpy.types.Object) -> np.ndarray:
@@ -85,7 +85,7 @@ def _remembered(obj: bpy.types.Object, key: str, value: np.ndarray) -> np.ndarra
 
 
 def _checked_box(obj: bpy.types.Object) -> np.ndarray:
-    box = _remembered(obj, "qnav_box", _world_box(obj))
+    box = _remembered(obj, names.BOX, _world_box(obj))
     if np.any(box[3:] - box[:3] <= 0):
         raise SceneMapError(f"{obj.name}: has no size along an axis")
     if np.abs(box).max() > COORDINATE_LIMIT_M:
@@ -99,7 +99,7 @@ def _color(obj: bpy.types.Object) -> np.ndarray:
     material = next((slot.material for slot in obj.material_slots if slot.material), None)
     rgba = material.diffuse_color if material is not None else obj.color
     rgb = np.array(rgba[:3], dtype=float) * 255.0
-    stored = obj.get("qnav_rgb")
+    stored = obj.get(names.RGB)
     if stored is not None and np.abs(np.array(stored) - rgb).max() <= COLOR_MATCH:
         return np.array(stored, dtype=float)
     return np.round(rgb, 3)
@@ -108,17 +108,17 @@ def _color(obj: bpy.types.Object) -> np.ndarray:
 def block_objects() -> list[bpy.types.Object]:
     """The scene's blocks, in the file's order (drawn blocks by their index, duplicates after
     their original, new ones last by name)."""
-    part = bpy.data.collections.get(MAP_PART)
+    part = bpy.data.collections.get(names.MAP_PART)
     if part is None:
         return []
-    blocks = [obj for obj in part.objects
-              if obj.type == "MESH" and obj.get("qnav_role") not in ("boundary", "ground")]
-    return sorted(blocks, key=lambda o: (o.get("qnav_index", math.inf), o.name))
+    blocks = [obj for obj in part.objects if obj.type == "MESH"
+              and obj.get(names.ROLE) not in (names.ROLE_BOUNDARY, names.ROLE_GROUND)]
+    return sorted(blocks, key=lambda o: (o.get(names.INDEX, math.inf), o.name))
 
 
 def scene_map(settings) -> Map:
     """The map the scene shows now; SceneMapError naming the object that cannot be a block."""
-    boundary = bpy.data.objects.get(BOUNDARY)
+    boundary = bpy.data.objects.get(names.BOUNDARY)
     if boundary is None:
         raise SceneMapError("no map in the scene: Load Map first")
     blocks = block_objects()
@@ -127,14 +127,15 @@ def scene_map(settings) -> Map:
             obj.update_from_editmode()
     boxes = np.array([_checked_box(obj) for obj in blocks]).reshape(-1, 6)
     colors = np.array([_color(obj) for obj in blocks]).reshape(-1, 3)
-    markers = {name: np.array(obj.location, dtype=float)
-               for name in ("start", "goal") if (obj := bpy.data.objects.get(f"qnav {name}"))}
-    markers = {name: _remembered(boundary, f"qnav_{name}", point) for name, point in markers.items()}
-    margin = (float(f"{settings.margin:.7g}") if getattr(settings, "use_margin", False)
-              else boundary.get("qnav_map_margin"))
+    markers = {name: np.array(obj.location, dtype=float) for name in names.MARKER_POINTS
+               if (obj := bpy.data.objects.get(names.marker(name)))}
+    markers = {name: _remembered(boundary, names.remembered_point(name), point)
+               for name, point in markers.items()}
+    margin = (float32(settings.margin) if getattr(settings, "use_margin", False)
+              else boundary.get(names.MAP_MARGIN))
     return Map(boundary=_checked_box(boundary), blocks=boxes, colors=colors,
                start=markers.get("start"), goal=markers.get("goal"), margin=margin,
-               source=scene_source(boundary.get("qnav_source")))
+               source=scene_source(boundary.get(names.SOURCE)))
 
 
 def scene_source(file: str | None) -> str:
@@ -148,15 +149,15 @@ def is_scene_source(name: str) -> bool:
 
 def remember_mission(start, goal, map_margin: float | None, source: str) -> None:
     """Keep the file's start, goal, margin line and path on the boundary object (doubles)."""
-    boundary = bpy.data.objects.get(BOUNDARY)
+    boundary = bpy.data.objects.get(names.BOUNDARY)
     if boundary is None:
         return
-    for name, point in (("start", start), ("goal", goal)):
+    for name, point in zip(names.MARKER_POINTS, (start, goal)):
         if point is not None:
-            boundary[f"qnav_{name}"] = [float(v) for v in point]
+            boundary[names.remembered_point(name)] = [float(v) for v in point]
     if map_margin is not None:
-        boundary["qnav_map_margin"] = float(map_margin)
-    boundary["qnav_source"] = source
+        boundary[names.MAP_MARGIN] = float(map_margin)
+    boundary[names.SOURCE] = source
 
 
 def remember_saved(saved: Map, source: str) -> None:
@@ -164,11 +165,11 @@ def remember_saved(saved: Map, source: str) -> None:
     comparison and save are exact), in the file's order."""
     for index, (obj, box, rgb) in enumerate(zip(block_objects(), saved.blocks, saved.colors)):
         remember(obj, "block", box, index=index, rgb=rgb)
-    boundary = bpy.data.objects[BOUNDARY]
-    remember(boundary, "boundary", saved.boundary)
-    for name in ("start", "goal"):
-        if f"qnav_{name}" in boundary:
-            del boundary[f"qnav_{name}"]
+    boundary = bpy.data.objects[names.BOUNDARY]
+    remember(boundary, names.ROLE_BOUNDARY, saved.boundary)
+    for name in names.MARKER_POINTS:
+        if names.remembered_point(name) in boundary:
+            del boundary[names.remembered_point(name)]
     remember_mission(saved.start, saved.goal, saved.margin, source)
 
 
@@ -208,7 +209,7 @@ def save_map(settings, path: str) -> tuple[Path, Path | None]:
         target = check_output_file(path, force=True)
     except OutputError as err:
         raise SceneMapError(str(err)) from None
-    if target.resolve().parent == bundled_maps():
+    if is_bundled(target):
         raise SceneMapError(f"{path}: is one of qnav's bundled maps (replaced by the next "
                             "update): save your map under another folder")
     text = to_json(edited) if target.suffix.lower() == ".json" else to_text(edited)
@@ -229,18 +230,16 @@ def save_map(settings, path: str) -> tuple[Path, Path | None]:
     return target, backup
 
 
-def bundled_maps() -> Path:
-    """The folder of the maps that come with qnav."""
-    from .props import MAPS
-
-    return MAPS.resolve()
+def is_bundled(path: Path) -> bool:
+    """Whether ``path`` is one of the maps that come with qnav (``resources`` knows where)."""
+    return path.resolve().parent == maps_dir().resolve()
 
 
 def suggested_path(current: str) -> str:
     """Where Save Map proposes to write: the map's own file, unless it is a bundled map (then
     the same name beside the .blend file, or in the home folder)."""
     path = Path(current)
-    if path.resolve().parent != bundled_maps():
+    if not is_bundled(path):
         return str(path)
     folder = Path(bpy.path.abspath("//")) if bpy.data.filepath else Path.home()
     return str(folder / f"{path.stem}_edited{path.suffix or '.txt'}")

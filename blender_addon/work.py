@@ -1,24 +1,27 @@
 """The add-on's work as plain functions: what the operators run, and what tests call directly
-(in the ``bpy`` module timers never fire, so nothing here may depend on one)."""
+(in the ``bpy`` module timers never fire, so nothing here may depend on one).
+
+``prepare`` reads a ``FlightJob`` from the scene (main thread), the job flies anywhere
+(``FlightJob.fly``, or a ``FlightRun`` in a worker thread), and ``draw`` turns its mission into
+the scene (main thread again)."""
 
 from __future__ import annotations
 
-import threading
-from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
 from qnav_core.base.errors import QnavError
 from qnav_core.mission.results import Status
-from qnav_core.mission.run import Mission, MissionOptions, run_mission
+from qnav_core.mission.run import MissionOptions
 from qnav_core.vehicles import load_vehicle
 from qnav_core.world.maps import read_map
 from qnav_core.world.margins import resolve_margins
 
 from . import draw as builders
-from . import scene_map
-from .props import NOT_REPORTED, options_from_settings
+from . import names, scene_map
+from .jobs import FlightJob, Progress
+from .options import NOT_REPORTED, options_from_settings
 
 
 class AddonError(Exception):
@@ -86,15 +89,15 @@ def edits_scene(settings) -> bool:
     """Whether Plan & Fly plans the scene's map (drawn from this file) rather than the file."""
     import bpy
 
-    boundary = bpy.data.objects.get(scene_map.BOUNDARY)
-    return boundary is not None and boundary.get("qnav_source") == bpy_path(settings.map_path)
+    boundary = bpy.data.objects.get(names.BOUNDARY)
+    return boundary is not None and boundary.get(names.SOURCE) == bpy_path(settings.map_path)
 
 
-def prepare(settings) -> tuple:
-    """Read everything the mission needs from Blender (main thread only): (map, options,
-    start, goal, note). The map is the scene's as edited once it is drawn from this file (the
-    note then says how it differs from the file), else the file. Raises AddonError on a bad
-    map or scene, before anything changes."""
+def prepare(settings) -> FlightJob:
+    """Read everything the mission needs from Blender (main thread only) as a job. The map is
+    the scene's as edited once it is drawn from this file (the job's note then says how it
+    differs from the file), else the file. Raises AddonError on a bad map or scene, before
+    anything changes."""
     path = bpy_path(settings.map_path)
     options = mission_options(settings)
     if edits_scene(settings):
@@ -107,11 +110,11 @@ def prepare(settings) -> tuple:
                 if changed else "")
         start, goal = (None, None) if settings.use_map_mission else mission_points(settings, {})
         needs_points(settings, edited.start, edited.goal, edited.source)
-        return edited, options, start, goal, note
+        return FlightJob(edited, options, start, goal, note)
     data = map_arrays(path, options)
     start, goal = mission_points(settings, data)
     needs_points(settings, start, goal, path)
-    return path, options, start, goal, ""
+    return FlightJob(path, options, start, goal)
 
 
 def needs_points(settings, start, goal, source: str) -> None:
@@ -120,41 +123,6 @@ def needs_points(settings, start, goal, source: str) -> None:
     if settings.use_map_mission and missing:
         raise AddonError(f"{source}: no {' and no '.join(missing)} line: untick \"Map's start "
                          "and goal\" and set them in the panel (or drag the spheres)")
-
-
-def fly(source, options: MissionOptions, start, goal, note: str = "",
-        progress=None) -> Mission:
-    """The mission itself: no Blender data touched, so it may run in a worker thread."""
-    mission = run_mission(source, options, start=start, goal=goal, progress=progress)
-    if note:
-        mission.notes.append(note)
-    return mission
-
-
-class _Stopped(Exception):
-    pass
-
-
-def fly_in_thread(job: tuple, stop: Callable[[], bool], outcome: dict) -> threading.Thread:
-    """Fly ``job`` (what ``prepare`` returned) in a daemon thread, filling ``outcome`` as it
-    goes: "fraction" and "text" at each progress report, then "mission"; or "stopped" once
-    ``stop()`` says so at a report; or "error" (one line for the UI, never a traceback)."""
-    def progress(fraction: float, text: str) -> None:
-        if stop():
-            raise _Stopped
-        outcome["fraction"], outcome["text"] = fraction, text
-
-    def run() -> None:
-        try:
-            outcome["mission"] = fly(*job, progress=progress)
-        except _Stopped:
-            outcome["stopped"] = True
-        except Exception as err:  # noqa: BLE001 - reported in the UI, never a traceback
-            outcome["error"] = f"{type(err).__name__}: {err}"
-
-    thread = threading.Thread(target=run, daemon=True)
-    thread.start()
-    return thread
 
 
 SCENE_NOTE = "planned the scene as edited"
@@ -196,9 +164,9 @@ def record_report(settings, report) -> None:
     settings.last_scene_note = next((n for n in report.notes if n.startswith(SCENE_NOTE)), "")
 
 
-def plan_and_fly(scene, settings, progress=None) -> dict:
+def plan_and_fly(scene, settings, progress: Progress | None = None) -> dict:
     """Prepare, fly and draw, synchronously (what Plan & Fly does, without the thread)."""
-    return draw(scene, settings, fly(*prepare(settings), progress=progress))
+    return draw(scene, settings, prepare(settings).fly(progress))
 
 
 def bpy_path(path: str) -> str:

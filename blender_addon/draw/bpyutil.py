@@ -14,11 +14,8 @@ import bpy
 import numpy as np
 
 from ..compat import material_nodes
-
-COLLECTION = "qnav"
-PARTS = ("map", "inflated", "tree", "path", "trajectory", "drone", "cameras", "markers")
-"""Sub-collections of ``qnav``: renders show a figure by hiding the others."""
-TAG = "qnav"
+from ..names import COLLECTION, TAG, part_collection
+from ..names import PARTS as PARTS  # here since before names.py: draw re-exports it
 
 
 def tag(block: bpy.types.ID) -> bpy.types.ID:
@@ -36,7 +33,7 @@ def collection(scene: bpy.types.Scene, part: str | None = None) -> bpy.types.Col
         scene.collection.children.link(root)
     if part is None:
         return root
-    name = f"{COLLECTION} {part}"
+    name = part_collection(part)
     sub = bpy.data.collections.get(name)
     if sub is None:
         sub = tag(bpy.data.collections.new(name))
@@ -50,7 +47,7 @@ def clear(scene: bpy.types.Scene, keep: tuple[str, ...] = ()) -> None:
     names parts to leave as they are (the map the user edits, its markers)."""
     root = bpy.data.collections.get(COLLECTION)
     if root is not None:
-        kept = {f"{COLLECTION} {part}" for part in keep}
+        kept = {part_collection(part) for part in keep}
         subs = [sub for sub in root.children_recursive if sub.name not in kept]
         objects = {obj for sub in subs for obj in sub.objects}
         if kept:  # the parts stay, emptied: undoing a removed-and-remade part lost objects on 5.3

@@ -7,6 +7,7 @@ import numpy as np
 
 from qnav_core.scene.drawing import FPS, Arrays
 
+from .. import names
 from .bpyutil import clear
 from .cameras import build_cameras
 from .drone import build_drone
@@ -42,7 +43,7 @@ def build_scene(scene: bpy.types.Scene, data: Arrays, *, tree: bool = True, infl
     if drone and "pos" in data:
         build_drone(scene, data, fps=fps, speed=speed)
     build_cameras(scene, data)
-    if data.get("start") is not None and not (keep_map and "qnav start" in bpy.data.objects):
+    if data.get("start") is not None and not (keep_map and names.marker("start") in bpy.data.objects):
         build_markers(scene, data.get("start"), data.get("goal"))  # kept if the user has them
     if hasattr(scene.display, "shading"):
         scene.display.shading.color_type = "MATERIAL"

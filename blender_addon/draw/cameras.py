@@ -9,6 +9,7 @@ from mathutils import Vector
 
 from qnav_core.scene.drawing import FPS, Arrays, chase_camera_path, drawing_scale, framing_corners
 
+from .. import names
 from ..compat import new_fcurve
 from .bpyutil import COLLECTION, animate, collection, keyframes, link, tag
 
@@ -29,8 +30,8 @@ def _content_top() -> float | None:
     if root is None:
         return None
     tops = [(obj.matrix_world @ Vector(corner)).z for sub in root.children
-            if sub.name != f"{COLLECTION} cameras" for obj in sub.objects
-            if obj.type in {"MESH", "CURVE"} and not obj.name.startswith("qnav boundary")
+            if sub.name != names.part_collection("cameras") for obj in sub.objects
+            if obj.type in {"MESH", "CURVE"} and not obj.name.startswith(names.BOUNDARY)
             for corner in obj.bound_box]
     return max(tops) if tops else None
 
@@ -41,7 +42,7 @@ def fit_cameras(scene: bpy.types.Scene, boundary) -> None:
     coords = framing_corners(boundary, _content_top()).ravel().tolist()
     depsgraph = bpy.context.evaluated_depsgraph_get()
     for name in ("oblique", "top"):
-        obj = bpy.data.objects.get(f"qnav camera {name}")
+        obj = bpy.data.objects.get(names.camera(name))
         if obj is None:
             continue
         location, ortho_scale = obj.camera_fit_coords(depsgraph, coords)
@@ -61,7 +62,7 @@ def build_cameras(scene: bpy.types.Scene, data: Arrays) -> dict[str, bpy.types.O
     extent = float(np.linalg.norm(b[3:] - b[:3]))
     cams = {}
     oblique = tag(bpy.data.cameras.new("qnav oblique"))
-    obj = link(bpy.data.objects.new("qnav camera oblique", oblique), part)
+    obj = link(bpy.data.objects.new(names.camera("oblique"), oblique), part)
     obj.location = center + np.array(OBLIQUE_DIRECTION) * extent
     _look_at(obj, center)
     oblique.clip_start = 0.01 * drawing_scale(b)
@@ -70,7 +71,7 @@ def build_cameras(scene: bpy.types.Scene, data: Arrays) -> dict[str, bpy.types.O
     top = tag(bpy.data.cameras.new("qnav top"))
     top.type = "ORTHO"
     top.clip_end = extent * 10
-    obj = link(bpy.data.objects.new("qnav camera top", top), part)
+    obj = link(bpy.data.objects.new(names.camera("top"), top), part)
     obj.location = (center[0], center[1], b[5] + extent)
     cams["top"] = obj
     scene.camera = cams["oblique"]
@@ -92,12 +93,12 @@ def build_chase_camera(scene: bpy.types.Scene, data: Arrays, fps: int = FPS,
     camera.clip_start = 0.01
     diagonal = float(np.linalg.norm(np.ptp(np.asarray(data["boundary"]).reshape(2, 3), axis=0)))
     camera.clip_end = diagonal * 10
-    obj = link(bpy.data.objects.new("qnav camera chase", camera), part)
+    obj = link(bpy.data.objects.new(names.camera("chase"), camera), part)
     action = animate(obj, "qnav chase camera")
     for i in range(3):
         keyframes(new_fcurve(action, obj, "location", i), frames, cam_pos[:, i])
     track = obj.constraints.new("TRACK_TO")
-    track.target = bpy.data.objects.get("qnav drone")
+    track.target = bpy.data.objects.get(names.DRONE)
     track.track_axis = "TRACK_NEGATIVE_Z"
     track.up_axis = "UP_Y"
     return obj

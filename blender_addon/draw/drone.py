@@ -11,6 +11,7 @@ import numpy as np
 
 from qnav_core.scene.drawing import FPS, Arrays, drawing_scale, drone_size, flight_frames
 
+from .. import names
 from ..compat import new_fcurve
 from .bpyutil import animate, box_mesh, collection, keyframes, link, material, poly_curve, tag
 
@@ -73,7 +74,7 @@ def build_drone(scene: bpy.types.Scene, data: Arrays, size: float | None = None,
     quat = np.asarray(data["quat"], dtype=float)
     duration = float(t[-1])
     frames, sample = flight_frames(t, fps, speed)
-    root = link(bpy.data.objects.new("qnav drone", None), part)
+    root = link(bpy.data.objects.new(names.DRONE, None), part)
     root.empty_display_size = size * 0.3
     root.rotation_mode = "QUATERNION"
     _, rotors = _drone_parts(root, part, size)

@@ -10,6 +10,7 @@ import numpy as np
 
 from qnav_core.scene.drawing import Arrays, drawing_scale
 
+from .. import names
 from .bpyutil import box_mesh, boxes_mesh, collection, link, material
 
 GROUND_RGBA = (0.82, 0.82, 0.8, 1.0)
@@ -33,11 +34,11 @@ def _blocks(part: bpy.types.Collection, boxes: np.ndarray,
             mesh = meshes[key] = box_mesh(f"qnav block cube {len(meshes)}")
             label = " ".join(f"{c:.3f}" for c in key)
             mesh.materials.append(material(f"block {label}", key))
-        obj = bpy.data.objects.new(f"qnav block {i}", mesh)
+        obj = bpy.data.objects.new(names.block(i), mesh)
         obj.location = (box[:3] + box[3:]) / 2.0
         obj.scale = box[3:] - box[:3]
         obj.color = rgba
-        remember(obj, "block", box, index=i, rgb=rgb)
+        remember(obj, names.ROLE_BLOCK, box, index=i, rgb=rgb)
         objects.append(link(obj, part))
     return objects
 
@@ -46,12 +47,12 @@ def remember(obj: bpy.types.Object, role: str, box, index: int | None = None,
              rgb=None) -> None:
     """Keep what the file said on the object (custom properties are doubles, Blender's
     transforms 32-bit floats): saving an unmoved block writes the file's own numbers back."""
-    obj["qnav_role"] = role
-    obj["qnav_box"] = [float(v) for v in box]
+    obj[names.ROLE] = role
+    obj[names.BOX] = [float(v) for v in box]
     if index is not None:
-        obj["qnav_index"] = index
+        obj[names.INDEX] = index
     if rgb is not None:
-        obj["qnav_rgb"] = [float(v) for v in rgb]
+        obj[names.RGB] = [float(v) for v in rgb]
 
 
 def build_map(scene: bpy.types.Scene, data: Arrays, inflated: bool = True) -> dict[str, int]:
@@ -60,22 +61,22 @@ def build_map(scene: bpy.types.Scene, data: Arrays, inflated: bool = True) -> di
     shells."""
     part = collection(scene, "map")
     b = np.asarray(data["boundary"], dtype=float)
-    bound = bpy.data.objects.new("qnav boundary", box_mesh("qnav boundary"))
+    bound = bpy.data.objects.new(names.BOUNDARY, box_mesh(names.BOUNDARY))
     bound.location = (b[:3] + b[3:]) / 2.0
     bound.scale = b[3:] - b[:3]
     bound.display_type = "WIRE"
     bound.hide_render = True
-    remember(bound, "boundary", b)
+    remember(bound, names.ROLE_BOUNDARY, b)
     link(bound, part)
-    ground_mesh = box_mesh("qnav ground")
+    ground_mesh = box_mesh(names.GROUND)
     ground_mesh.materials.append(material("ground", GROUND_RGBA))
-    ground = link(bpy.data.objects.new("qnav ground", ground_mesh), part)
+    ground = link(bpy.data.objects.new(names.GROUND, ground_mesh), part)
     thickness = 0.01 * drawing_scale(b)
     ground.location = ((b[0] + b[3]) / 2, (b[1] + b[4]) / 2, b[2] - thickness / 2 - 1e-3)
     ground.scale = (b[3] - b[0], b[4] - b[1], thickness)
     ground.hide_viewport = True  # in the viewport it would hide what sits on the floor
     ground.hide_select = True
-    ground["qnav_role"] = "ground"
+    ground[names.ROLE] = names.ROLE_GROUND
     blocks = np.asarray(data["blocks"]).reshape(-1, 6)
     colors = data.get("colors")
     if colors is None:

@@ -5,9 +5,10 @@ from __future__ import annotations
 
 import bpy
 
+from .. import names
 from .bpyutil import collection, link, material, sphere_mesh
 
-MARKERS = {"start": (0.9, 0.1, 0.1, 1.0), "goal": (0.1, 0.8, 0.1, 1.0)}
+MARKERS = dict(zip(names.MARKER_POINTS, ((0.9, 0.1, 0.1, 1.0), (0.1, 0.8, 0.1, 1.0))))
 """Start in red, goal in green: spheres the user may drag, read back before planning."""
 
 
@@ -22,7 +23,7 @@ def build_markers(scene: bpy.types.Scene, start, goal,
             continue
         mesh = sphere_mesh(f"qnav {name} marker", radius)
         mesh.materials.append(material(name, MARKERS[name]))
-        obj = link(bpy.data.objects.new(f"qnav {name}", mesh), part)
+        obj = link(bpy.data.objects.new(names.marker(name), mesh), part)
         obj.location = tuple(float(v) for v in point)
         obj.color = MARKERS[name]
         out[name] = obj
@@ -32,4 +33,4 @@ def build_markers(scene: bpy.types.Scene, start, goal,
 def marker_positions() -> dict[str, tuple[float, float, float]]:
     """Where the user left the start and goal spheres (only those that exist)."""
     return {name: tuple(obj.location) for name in MARKERS
-            if (obj := bpy.data.objects.get(f"qnav {name}")) is not None}
+            if (obj := bpy.data.objects.get(names.marker(name))) is not None}

@@ -11,7 +11,8 @@ bpy = pytest.importorskip("bpy")
 import blender_addon  # noqa: E402
 from blender_addon import draw as builders  # noqa: E402
 from blender_addon import work  # noqa: E402
-from qnav_core.base.resources import maps_dir  # noqa: E402
+from blender_addon.jobs import FlightJob, FlightRun  # noqa: E402
+from qnav_core.base.resources import default_map_path, maps_dir  # noqa: E402
 
 
 @pytest.fixture
@@ -153,3 +154,25 @@ def test_plan_fly_operator_headless(registered):
     assert "qnav drone" in bpy.data.objects
     assert bpy.ops.qnav.clear() == {"FINISHED"}
     assert "qnav drone" not in bpy.data.objects
+
+
+def test_a_flight_run_ends_in_its_mission_its_cancel_or_its_error(registered):
+    """What Plan & Fly and re-plan read from a worker: progress, then exactly one outcome."""
+    settings = registered.qnav
+    assert settings.map_path == str(default_map_path())  # the bundled maps, found by resources
+    settings.map_path = str(maps_dir() / "window.txt")
+    job = work.prepare(settings)
+    assert isinstance(job, FlightJob) and job.source == settings.map_path and job.note == ""
+    flown = FlightRun(job).start()
+    assert flown.wait(120)
+    assert flown.mission is not None and flown.mission.status == "success"
+    assert not flown.stopped and flown.error is None and not flown.cancelled
+    assert 0.0 < flown.fraction <= 1.0 and flown.text.startswith("flight: ")
+    cancelled = FlightRun(job)
+    cancelled.cancel()  # before its first progress report: it stops there
+    assert cancelled.start().wait(120)
+    assert cancelled.stopped and cancelled.mission is None and cancelled.error is None
+    broken = FlightRun(FlightJob(42, job.options)).start()  # not a map: a bug, not a report
+    assert broken.wait(120)
+    assert broken.error == "TypeError: expected str, bytes or os.PathLike object, not int"
+    assert broken.mission is None and not broken.stopped

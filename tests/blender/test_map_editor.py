@@ -15,7 +15,7 @@ import pytest
 bpy = pytest.importorskip("bpy")
 
 import blender_addon  # noqa: E402
-from blender_addon import replan, scene_map, work  # noqa: E402
+from blender_addon import names, replan, scene_map, work  # noqa: E402
 from qnav_core.base.resources import maps_dir  # noqa: E402
 from qnav_core.mission.results import MissionReport, Status  # noqa: E402
 from qnav_core.world.maps import read_map  # noqa: E402
@@ -67,7 +67,7 @@ def test_edits_show_exactly(editor, tmp_path):
     mid, half = (expected[1, 2] + expected[1, 5]) / 2, (expected[1, 5] - expected[1, 2])
     expected[1, [2, 5]] = mid - half, mid + half
     copy = block(2).copy()  # Shift+D: a linked copy of the object, moved along y
-    bpy.data.collections[scene_map.MAP_PART].objects.link(copy)
+    bpy.data.collections[names.MAP_PART].objects.link(copy)
     copy.location.y -= 2.0
     duplicate = expected[2] - [0, 2.0, 0, 0, 2.0, 0]
     bpy.data.objects.remove(block(3))  # delete
@@ -89,7 +89,7 @@ def test_edits_show_exactly(editor, tmp_path):
         original.boundary.tolist()
     assert work.unsaved_edits(editor.qnav) == ""  # the scene is its new file now
     # The boundary is an editable box too.
-    bpy.data.objects[scene_map.BOUNDARY].scale.z *= 2
+    bpy.data.objects[names.BOUNDARY].scale.z *= 2
     bpy.context.view_layer.update()
     b = original.boundary
     assert scene_map.scene_map(editor.qnav).boundary[5] == pytest.approx(
@@ -135,7 +135,7 @@ def test_save_keeps_the_file_it_replaces_and_refuses_links(editor, tmp_path):
 
 def test_bundled_maps_are_not_overwritten(editor, tmp_path):
     load(editor, maps_dir() / "window.txt")
-    bundled = scene_map.bundled_maps() / "window.txt"
+    bundled = maps_dir() / "window.txt"
     before = bundled.read_bytes()
     with pytest.raises(scene_map.SceneMapError, match="bundled maps"):
         scene_map.save_map(editor.qnav, str(bundled))
@@ -201,13 +201,13 @@ def test_replan_on_change_runs_the_latest_edit_only(editor):
     replan.on_depsgraph_update(editor)
     assert replan.RUNS.changed_at is not None  # the timer would start the run when quiet
     replan.start(editor)
-    first = replan.RUNS.outcome
+    first = replan.RUNS.run
     block(0).location.x += 0.3  # moved again before the first run ended
     bpy.context.view_layer.update()
     replan.start(editor)
     built = replan.finish(editor, timeout=120)
     assert built is not None
-    assert first.get("stopped") or first.get("mission") is not None  # never drawn
+    assert first.cancelled and (first.stopped or first.mission is not None)  # never drawn
     expected = original.blocks[0].copy()
     expected[[0, 3]] += 0.6
     assert np.allclose(built["mission"].map.blocks[0], expected, atol=1e-6)
@@ -291,7 +291,7 @@ def test_a_cube_added_by_hand_counts_with_its_object_colour(editor):
     cube = bpy.context.active_object
     for owner in list(cube.users_collection):
         owner.objects.unlink(cube)
-    bpy.data.collections[scene_map.MAP_PART].objects.link(cube)
+    bpy.data.collections[names.MAP_PART].objects.link(cube)
     cube.scale = (0.5, 1.0, 1.5)
     cube.color = (1.0, 0.5, 0.0, 1.0)
     bpy.context.view_layer.update()
