@@ -71,6 +71,7 @@ class FlightRun:
 
     @property
     def cancelled(self) -> bool:
+        """Whether ``cancel`` was called (the run may still have finished its mission)."""
         return self._cancel.is_set()
 
     @property
@@ -79,7 +80,8 @@ class FlightRun:
         return self._thread.is_alive()
 
     def wait(self, timeout: float | None = None) -> bool:
-        """Wait for the worker (up to ``timeout`` s); whether it has ended."""
+        """Wait for the worker (up to ``timeout`` s); whether it has ended (a run never
+        started counts as ended: there is nothing to wait for)."""
         if self._thread.ident is not None:
             self._thread.join(timeout)
         return not self.alive
