@@ -45,12 +45,12 @@ import numpy as np
 
 import qnav_core.world.references
 from qnav_core.base.resources import bundled_maps
-from qnav_core.planning import PlannerOptions, PlanningProblem, solve
+from qnav_core.planning import PlannerOptions, PlanningProblem, registry, solve
 from qnav_core.world.maps import read_map
 from qnav_core.world.references import reference_length
 from qnav_core.world.space import World
 
-QNAV_PLANNERS = {"qnav informed": "informed", "qnav rrtstar": "rrtstar", "qnav rrtconnect": "rrtconnect"}
+QNAV_PLANNERS = {f"qnav {name}": name for name in registry.PLANNERS}
 OMPL_PLANNERS = {
     "OMPL RRTstar": "RRTstar",
     "OMPL InformedRRTstar": "InformedRRTstar",
@@ -58,7 +58,9 @@ OMPL_PLANNERS = {
     "OMPL RRTConnect": "RRTConnect",
 }
 PLANNERS = [*QNAV_PLANNERS, *OMPL_PLANNERS]
-STOPS_AT_FIRST = {"qnav rrtconnect", "OMPL RRTConnect"}
+STOPS_AT_FIRST = {label for label, name in QNAV_PLANNERS.items()
+                  if not registry.PLANNERS[name].refines} | {"OMPL RRTConnect"}
+"""Planners whose run ends at the first solution (qnav's declare it in its registry)."""
 
 OMPL_RANGE_M = {"RRTstar": 0.6, "InformedRRTstar": 0.6}
 """qnav's RRT* step as the range of OMPL's RRT* planners; others keep OMPL's default."""

@@ -490,11 +490,14 @@ def test_a_failed_write_keeps_the_old_file(flown, tmp_path, monkeypatch):
 
 def test_mission_files_build_their_worlds_once(flown):
     files = load_mission_files(flown[1])
-    assert files.world is files.world and files.body is files.body
-    assert files.vehicle is files.vehicle and files.body.margin == files.vehicle.half_size
-    assert files.world.margin == files.margin == flown[0].report.margin_m
+    spaces = files.spaces
+    assert files.spaces is spaces and spaces.judged is spaces.judged and spaces.body is spaces.body
+    assert files.vehicle is files.vehicle and spaces.body.margin == files.vehicle.half_size
+    assert spaces.judged.margin == files.margin == flown[0].report.margin_m
+    # The curve's world made again from report.json is the one the mission flew in.
+    assert spaces.curve.margin == flown[0].spaces.curve.margin == flown[0].report.curve_margin_m
     again = MissionFiles.from_mission(flown[0], "now")
-    assert again.world is again.world and again.world is not files.world
+    assert again.spaces is flown[0].spaces and again.spaces.judged is not spaces.judged
 
 
 @pytest.mark.parametrize(("change", "item"), [
