@@ -107,12 +107,6 @@ class MissionReport:
                     raise ReportError(f"{source}: {f.name} is not a number ({value!r})")
         return cls(**known)
 
-    def write(self, path: Path) -> None:
-        """report.json, written atomically (a temporary file renamed into place)."""
-        from ..base.outputs import write_text_atomic
-
-        write_text_atomic(path, json.dumps(self.to_dict(), indent=1) + "\n")
-
     @classmethod
     def read(cls, path: Path) -> MissionReport:
         try:

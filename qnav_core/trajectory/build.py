@@ -67,12 +67,6 @@ class TrajectoryOptions:
         check_all(self)
 
 
-def clean_waypoints(waypoints: np.ndarray, tolerance: float = 1e-9) -> np.ndarray:
-    """Drop exact repeats (a zero-length leg has no direction or time); nothing else is dropped."""
-    waypoints = np.asarray(waypoints, dtype=float).reshape(-1, 3)
-    return waypoints[_distinct(waypoints, tolerance)]
-
-
 def _distinct(waypoints: np.ndarray, tolerance: float = 1e-9) -> np.ndarray:
     """True for each waypoint farther than ``tolerance`` from the one before (the first too)."""
     return np.r_[True, np.linalg.norm(np.diff(waypoints, axis=0), axis=1) > tolerance]

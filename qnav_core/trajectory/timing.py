@@ -27,11 +27,9 @@ from scipy.optimize import minimize
 
 from ..base.errors import OptionsError, TrajectoryError
 from ..base.settings import check_all, setting
+from ..vehicles import GRAVITY
 from .minsnap import coefficients, snap_cost, snap_cost_gradient, solve_end_states
 from .polynomial import derivative_coeffs, horner
-
-GRAVITY = 9.81
-"""m/s^2, standard gravity rounded as in RotorPy."""
 
 TIME_METHODS = ("lbfgs", "cobyla")
 

@@ -21,6 +21,8 @@ from ..base.errors import OptionsError
 DATA_FILE = Path(__file__).with_name("vehicles.toml")
 DEFAULT_VEHICLE = "tello"
 GRAVITY = 9.81
+"""m/s^2, standard gravity rounded as in RotorPy: one value for the simulator, the controller
+and the trajectory's thrust limit."""
 
 
 @dataclass(frozen=True)
