@@ -7,7 +7,7 @@ row (rerun by the next resume) and the others go on. A row's identity is its map
 given), its seed and ``options``, a key of every other setting it was flown with
 (``options_key``).
 
-The command line (``qnav_core/cli.py``) parses the arguments and prints; this module runs.
+The command line (``qnav_core/cli/main.py``) parses the arguments and prints; this module runs.
 """
 
 from __future__ import annotations
@@ -19,17 +19,18 @@ import json
 import os
 import signal
 import statistics
-import threading
-from collections.abc import Callable, Iterator, Sequence
-from contextlib import closing, contextmanager
+from collections.abc import Callable, Sequence
+from contextlib import closing
 from dataclasses import dataclass
 from dataclasses import fields as dataclass_fields
 from pathlib import Path
 from typing import Any, TextIO
 
 from ..base.errors import QnavError
+from ..base.interrupts import interrupting_signal, sigterm_interrupts
 from ..base.outputs import check_output_file
 from ..base.settings import parameters, replace_setting
+from ..base.status import EXIT_FAILED, Status, signal_exit_code
 from ..mission.results import MissionReport
 from ..mission.run import MissionOptions, run_mission
 from ..world.maps import MapFile
@@ -40,10 +41,6 @@ BENCH_FIELDS = tuple(f.name for f in dataclass_fields(MissionReport)
                      ) + ("options",)
 """The CSV's columns: every scalar of the mission report, then ``options`` (``options_key``)."""
 
-CRASHED = "crashed"
-"""The status of a mission whose worker process died (not a ``Status``: the mission never
-reported)."""
-
 _NUMBERS = {f.name: int if str(f.type).startswith("int") else float
             for f in dataclass_fields(MissionReport) if str(f.type).split(" ")[0] in ("int", "float")}
 """The numeric columns, read back as numbers (an empty cell is None)."""
@@ -52,12 +49,9 @@ Job = tuple[str, MissionOptions]
 """One mission: the map as given and its options (seed included)."""
 
 
-class BenchError(Exception):
-    """The CSV cannot be used (exists without resume or force, foreign columns, ...)."""
-
-
-class Terminated(KeyboardInterrupt):
-    """SIGTERM, raised in the bench's own process like Ctrl-C's KeyboardInterrupt."""
+class BenchError(QnavError):
+    """The CSV cannot be used (exists without resume or force, foreign columns, ...): a
+    ``QnavError``, so that the command line prints it as one line like any other."""
 
 
 @dataclass
@@ -84,8 +78,8 @@ class BenchOutcome:
     @property
     def exit_code(self) -> int:
         if self.interrupted_by is not None:
-            return 128 + self.interrupted_by
-        return 0 if all(r.get("status") == "success" for r in self.rows) else 1
+            return signal_exit_code(self.interrupted_by)
+        return 0 if all(r.get("status") == Status.SUCCESS for r in self.rows) else EXIT_FAILED
 
 
 def bench_jobs(maps: Sequence[str], seeds: int, options: MissionOptions) -> list[Job]:
@@ -135,7 +129,7 @@ def _bench_one(task: Task) -> dict:
     try:
         return run_mission(map_file or path, options).report.to_dict()
     except Exception as err:  # noqa: BLE001 - one failing mission must not stop the others
-        return {"map": str(path), "seed": options.seed, "status": "error",
+        return {"map": str(path), "seed": options.seed, "status": Status.ERROR,
                 "message": f"{type(err).__name__}: {err}"}
 
 
@@ -143,7 +137,7 @@ def bench_row(job: Job | Task, result: dict | Crashed) -> dict:
     """The CSV row of a finished job: its report, or a ``crashed`` row naming how it died."""
     path, options = job[:2]
     if isinstance(result, Crashed):
-        result = {"status": CRASHED, "message": result.describe()}
+        result = {"status": Status.CRASHED, "message": result.describe()}
     return {**result, "map": str(path), "seed": options.seed, "options": options_key(options)}
 
 
@@ -162,12 +156,12 @@ def run_bench(jobs: Sequence[Job], out: Path, *, workers: int = 1, resume: bool 
     except BenchError:
         getattr(executor, "close", lambda: None)()
         raise
-    done = {row_identity(r) for r in earlier if r.get("status") != CRASHED}
+    done = {row_identity(r) for r in earlier if r.get("status") != Status.CRASHED}
     todo = [job for job in jobs if job_identity(job) not in done]
     outcome = BenchOutcome(rows=[], total=len(jobs), skipped=len(jobs) - len(todo), ran=0)
     fresh: list[dict] = []
     progress = progress or (lambda fraction, text: None)
-    with open(out, "a", newline="", encoding="utf-8") as handle, _sigterm_interrupts():
+    with open(out, "a", newline="", encoding="utf-8") as handle, sigterm_interrupts():
         try:
             if handle.tell() == 0:
                 append_line(handle, BENCH_FIELDS)
@@ -181,7 +175,7 @@ def run_bench(jobs: Sequence[Job], out: Path, *, workers: int = 1, resume: bool 
                         outcome.ran += 1
                     progress(outcome.finished / len(jobs), f"{outcome.finished} of {len(jobs)} missions")
         except KeyboardInterrupt as err:
-            outcome.interrupted_by = signal.SIGTERM if isinstance(err, Terminated) else signal.SIGINT
+            outcome.interrupted_by = interrupting_signal(err)
         outcome.retried = getattr(executor, "retried", 0) if todo else 0
     latest = {row_identity(r): r for r in [*earlier, *fresh]}
     mine = [latest[key] for key in map(job_identity, jobs) if key in latest]
@@ -262,25 +256,6 @@ def _seed(row: dict) -> int:
         return 0
 
 
-@contextmanager
-def _sigterm_interrupts() -> Iterator[None]:
-    """SIGTERM raises ``Terminated`` in this process (never in a forked worker, which resets it)."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    main = os.getpid()
-
-    def interrupt(signum, frame) -> None:
-        if os.getpid() == main:
-            raise Terminated
-
-    previous = signal.signal(signal.SIGTERM, interrupt)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
-
-
 def bench_summary(rows: list[dict]) -> str:
     """Per map: success rate and medians of the main figures."""
     def median(values) -> float:
@@ -292,7 +267,7 @@ def bench_summary(rows: list[dict]) -> str:
     lines = [header, "-" * len(header)]
     for name in sorted({r.get("map", "") for r in rows}):
         group = [r for r in rows if r.get("map") == name]
-        ok = sum(r.get("status") == "success" for r in group)
+        ok = sum(r.get("status") == Status.SUCCESS for r in group)
         lines.append(
             f"{Path(name).stem:<16} {ok:>4}/{len(group):<3} "
             f"{median(r.get('planning_time_s') for r in group):>7.2f} "

@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from ..base.errors import QnavError
-from ..base.status import Status
+from ..base.status import MISSION_STATUSES, Status
 
 
 class ReportError(QnavError):
@@ -89,11 +89,10 @@ class MissionReport:
         if not isinstance(data, dict):
             raise ReportError(f"{source}: not a JSON object")
         known = {k: v for k, v in data.items() if k in _FIELDS}
-        try:
-            known["status"] = Status(known.get("status"))
-        except ValueError:
+        if known.get("status") not in MISSION_STATUSES:
             raise ReportError(f"{source}: status {data.get('status')!r} is not one of"
-                              f" {', '.join(s.value for s in Status)}") from None
+                              f" {', '.join(s.value for s in MISSION_STATUSES)}")
+        known["status"] = Status(known["status"])
         for name in ("parameters",):
             if not isinstance(known.get(name, {}), dict):
                 raise ReportError(f"{source}: {name} is not an object")
