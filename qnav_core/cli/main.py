@@ -1,7 +1,8 @@
 """The ``qnav`` command line: argparse front end, and the only place that prints or exits.
 
-Exit codes: 0 success, 2 bad input (a one-line message on stderr, never a traceback),
-3 no path found (or no feasible trajectory), 4 collision or timeout in flight, 130 interrupted.
+``main`` is the edge: a ``QnavError`` from any command becomes one line on stderr (never a
+traceback) and exit code 2; Ctrl-C and SIGTERM end with a line and 130 or 143. The other exit
+codes are the statuses' own (``base.status``).
 """
 
 from __future__ import annotations
@@ -22,12 +23,12 @@ from pathlib import Path  # noqa: E402
 from .. import __version__  # noqa: E402
 from ..base.console import ProgressBar  # noqa: E402
 from ..base.errors import QnavError  # noqa: E402
+from ..base.interrupts import interrupting_signal, sigterm_interrupts  # noqa: E402
 from ..base.outputs import OutputFolder, check_output_file, write_text_atomic  # noqa: E402
 from ..base.resources import default_map_path  # noqa: E402
-from ..batch.bench import BenchError, bench_jobs, bench_summary, run_bench  # noqa: E402
-from ..batch.cluster import ClusterError  # noqa: E402
+from ..base.status import Status, signal_exit_code  # noqa: E402
+from ..batch.bench import bench_jobs, bench_summary, run_bench  # noqa: E402
 from ..export import (  # noqa: E402
-    ExportError,
     MissionFiles,
     add_export_arguments,
     export_all,
@@ -37,7 +38,6 @@ from ..export import (  # noqa: E402
 )
 from ..export.tello import lift_ground_points  # noqa: E402
 from ..mission.report import OUTPUTS, write_outputs  # noqa: E402
-from ..mission.results import Status  # noqa: E402
 from ..mission.run import MissionOptions, read_mission_map, run_mission  # noqa: E402
 from ..planning import PlannerOptions, plan_with_margins  # noqa: E402
 from ..vehicles import load_vehicle  # noqa: E402
@@ -56,48 +56,36 @@ from .arguments import (  # noqa: E402
     settings_from_args,
 )
 
-EXIT_BAD_INPUT = 2
-EXIT_NO_PATH = 3
 
-
-class CommandError(Exception):
-    """An error the user can fix; printed as one line, exit code ``code``."""
-
-    def __init__(self, message: str, code: int = EXIT_BAD_INPUT):
-        super().__init__(message)
-        self.code = code
+class CommandError(QnavError):
+    """A bad command the core cannot know about (e.g. a source that is neither a folder nor a
+    map); printed as one line at the edge like every ``QnavError``."""
 
 
 def refuse_overwrite(path: Path, force: bool, inputs: Sequence = ()) -> None:
     """An output file checked before any work (``outputs.check_output_file``)."""
-    try:
-        check_output_file(path, force, [p for p in inputs if p])
-    except QnavError as err:
-        raise CommandError(str(err)) from None
+    check_output_file(path, force, [p for p in inputs if p])
 
 
 def cmd_check(args: argparse.Namespace) -> int:
     """Validate a map and its mission; print a summary line, then one line per point saying
     exactly what ``qnav fly`` will do there (the same classification)."""
-    try:
-        map_ = read_map(map_path(args), strict=args.strict)
-        map_ = map_.with_mission(start=args.start, goal=args.goal)
-        vehicle = load_vehicle(args.drone or load_vehicle().key)
-        margins = resolve_margins(args.margin, map_, vehicle)
-        planning = Obstacles(map_).free_space(margins.planning)
-        lines = [
-            f"{map_.source}: boundary {format_point(map_.boundary[:3])}-"
-            f"{format_point(map_.boundary[3:])} m, {map_.n_blocks}"
-            f" block{'s' if map_.n_blocks != 1 else ''}, margin {margins.judged:g} m (planned at"
-            f" {margins.planning:g} m for the {vehicle.key}, half-size {vehicle.half_size:g} m)"]
-        for name, point in (("start", map_.start), ("goal", map_.goal)):
-            lines.append(f"no {name}" if point is None else
-                         classify_endpoint(planning, point, name, margins.body,
-                                           margins.allowance).note)
-        if map_.start is not None and map_.goal is not None and same_point(map_.start, map_.goal):
-            lines.append("start and goal are the same point: the drone hovers there")
-    except QnavError as err:
-        raise CommandError(str(err)) from None
+    map_ = read_map(map_path(args), strict=args.strict)
+    map_ = map_.with_mission(start=args.start, goal=args.goal)
+    vehicle = load_vehicle(args.drone or load_vehicle().key)
+    margins = resolve_margins(args.margin, map_, vehicle)
+    planning = Obstacles(map_).free_space(margins.planning)
+    lines = [
+        f"{map_.source}: boundary {format_point(map_.boundary[:3])}-"
+        f"{format_point(map_.boundary[3:])} m, {map_.n_blocks}"
+        f" block{'s' if map_.n_blocks != 1 else ''}, margin {margins.judged:g} m (planned at"
+        f" {margins.planning:g} m for the {vehicle.key}, half-size {vehicle.half_size:g} m)"]
+    for name, point in (("start", map_.start), ("goal", map_.goal)):
+        lines.append(f"no {name}" if point is None else
+                     classify_endpoint(planning, point, name, margins.body,
+                                       margins.allowance).note)
+    if map_.start is not None and map_.goal is not None and same_point(map_.start, map_.goal):
+        lines.append("start and goal are the same point: the drone hovers there")
     print("\n".join(lines))
     for note in (*map_.notes, margins.note()):
         if note:
@@ -109,23 +97,16 @@ def cmd_plan(args: argparse.Namespace) -> int:
     """Plan a path and write it, with the tree and statistics, as JSON."""
     out = Path(args.out)
     refuse_overwrite(out, args.force, [args.map])
-    try:
-        options = settings_from_args(PlannerOptions, args)
-        map_ = read_mission_map(map_path(args), args.start, args.goal,
-                                strict=args.strict)
-        margins = resolve_margins(args.margin, map_, load_vehicle())
-        obstacles = Obstacles(map_)
-        with ProgressBar("plan") as bar:
-            result, margins = plan_with_margins(obstacles.free_space(margins.planning), map_.start,
-                                                map_.goal, margins, options, bar)
-    except QnavError as err:
-        raise CommandError(str(err)) from None
+    options = settings_from_args(PlannerOptions, args)
+    map_ = read_mission_map(map_path(args), args.start, args.goal, strict=args.strict)
+    margins = resolve_margins(args.margin, map_, load_vehicle())
+    obstacles = Obstacles(map_)
+    with ProgressBar("plan") as bar:
+        result, margins = plan_with_margins(obstacles.free_space(margins.planning), map_.start,
+                                            map_.goal, margins, options, bar)
     record = {"qnav_version": __version__, "map": map_.source, "judged_margin": margins.judged,
               **result.to_dict()}
-    try:
-        write_text_atomic(out, json.dumps(record, indent=1) + "\n")
-    except QnavError as err:
-        raise CommandError(str(err)) from None
+    write_text_atomic(out, json.dumps(record, indent=1) + "\n")
     for note in (*map_.notes, margins.note(), *result.notes):
         if note:
             print(f"note: {note}")
@@ -140,17 +121,10 @@ def cmd_plan(args: argparse.Namespace) -> int:
     return 0
 
 
-def mission_options(args: argparse.Namespace) -> MissionOptions:
-    try:
-        return mission_options_from_args(args)
-    except QnavError as err:
-        raise CommandError(str(err)) from None
-
-
 def cmd_fly(args: argparse.Namespace) -> int:
     """The whole mission; writes report.json, mission.npz and plots into --out."""
     out = Path(args.out)
-    options = mission_options(args)
+    options = mission_options_from_args(args)
     folder = OutputFolder(out, OUTPUTS, force=args.force, inputs=[args.map])
     try:
         folder.open()  # checked, locked and cleared before any work
@@ -159,8 +133,6 @@ def cmd_fly(args: argparse.Namespace) -> int:
                                   goal=args.goal, progress=bar, strict=args.strict)
         notes = write_outputs(mission, folder, plots=not args.no_plots)
         folder.finish()
-    except QnavError as err:
-        raise CommandError(str(err)) from None
     finally:
         folder.close()
     r = mission.report
@@ -184,14 +156,11 @@ def export_source(args: argparse.Namespace) -> MissionFiles:
         raise CommandError(f"{source}: no such mission folder or map")
     fly_args = argparse.Namespace(**{**vars(args), "yaw": "follow" if args.yaw == "follow"
                                      else "constant"})
-    try:
-        map_ = read_map(source, strict=args.strict).with_mission(start=args.start, goal=args.goal)
-    except QnavError as err:
-        raise CommandError(str(err)) from None
+    map_ = read_map(source, strict=args.strict).with_mission(start=args.start, goal=args.goal)
     start, goal = lift_ground_points(map_.start, map_.goal, map_.boundary,
                                      tello_options_from_args(args))
     with ProgressBar("fly") as bar:
-        mission = run_mission(map_, mission_options(fly_args), start=start, goal=goal,
+        mission = run_mission(map_, mission_options_from_args(fly_args), start=start, goal=goal,
                               progress=bar)
     if mission.status == Status.INVALID_INPUT:
         raise CommandError(mission.report.message)
@@ -200,17 +169,11 @@ def export_source(args: argparse.Namespace) -> MissionFiles:
 
 def cmd_export(args: argparse.Namespace) -> int:
     """Write every requested export (Crazyswarm CSV, Tello SDK script, ...) of a successful mission."""
-    try:
-        paths = export_paths(args)
-    except ExportError as err:
-        raise CommandError(str(err)) from None
+    paths = export_paths(args)
     for path in paths:
         refuse_overwrite(path, args.force, [args.source, args.map if "map" in args else None])
-    try:
-        files = export_source(args)
-        lines = export_all(files, args)
-    except ExportError as err:
-        raise CommandError(str(err)) from None
+    files = export_source(args)
+    lines = export_all(files, args)
     for line in lines:
         print(line, file=sys.stderr)
     return 0
@@ -219,13 +182,10 @@ def cmd_export(args: argparse.Namespace) -> int:
 def cmd_bench(args: argparse.Namespace) -> int:
     """Many missions in parallel (``qnav_core.batch.bench``): a CSV row each as it ends, a summary."""
     out = Path(args.out)
-    jobs = bench_jobs(args.maps or [str(default_map_path())], args.seeds, mission_options(args))
+    jobs = bench_jobs(args.maps or [str(default_map_path())], args.seeds, mission_options_from_args(args))
     with ProgressBar("bench") as bar:
-        try:
-            outcome = run_bench(jobs, out, workers=args.jobs, resume=args.resume,
-                                force=args.force, progress=bar, scheduler=args.scheduler)
-        except (BenchError, ClusterError) as err:
-            raise CommandError(str(err)) from None
+        outcome = run_bench(jobs, out, workers=args.jobs, resume=args.resume,
+                            force=args.force, progress=bar, scheduler=args.scheduler)
     if outcome.interrupted_by is not None:
         print(f"qnav bench: interrupted after {outcome.finished} of {outcome.total} missions;"
               " rerun with --resume to finish", file=sys.stderr)
@@ -243,13 +203,19 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """``qnav`` and its commands, in the order ``--help`` lists them."""
     parser = make_parser(
         prog="qnav",
         description="Autonomous quadrotor navigation in a known 3D world: plan, smooth, fly, show.",
     )
     parser.add_argument("--version", action="version", version=f"qnav {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for add_command in (_add_check, _add_plan, _add_fly, _add_export, _add_bench):
+        add_command(sub)
+    return parser
 
+
+def _add_check(sub: argparse._SubParsersAction) -> None:
     check = sub.add_parser(
         "check", help="validate a map and say what fly will do at its start and goal",
         description="Read a map, build the inflated world and classify the start and goal as"
@@ -261,6 +227,8 @@ def build_parser() -> argparse.ArgumentParser:
     add_settings(check, MissionOptions, only={"drone"})
     check.set_defaults(run=cmd_check)
 
+
+def _add_plan(sub: argparse._SubParsersAction) -> None:
     plan_cmd = sub.add_parser(
         "plan", help="plan a collision-free path and write it as JSON",
         description="Plan with RRT* (connect strategy, anytime, informed) or RRT-Connect, shorten"
@@ -273,6 +241,8 @@ def build_parser() -> argparse.ArgumentParser:
     plan_cmd.add_argument("--force", action="store_true", help="replace FILE if it exists")
     plan_cmd.set_defaults(run=cmd_plan)
 
+
+def _add_fly(sub: argparse._SubParsersAction) -> None:
     fly = sub.add_parser(
         "fly", help="plan, smooth and fly a mission; write report.json, mission.npz and plots",
         description="The whole mission: plan, shorten, build the trajectory, fly it in the"
@@ -286,6 +256,8 @@ def build_parser() -> argparse.ArgumentParser:
     fly.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     fly.set_defaults(run=cmd_fly)
 
+
+def _add_export(sub: argparse._SubParsersAction) -> None:
     export = sub.add_parser(
         "export", help="write a mission for a real drone: Crazyflie CSV, Tello SDK script",
         description="Export a successful mission (a folder of qnav fly, or a map flown now with"
@@ -301,6 +273,8 @@ def build_parser() -> argparse.ArgumentParser:
     export.add_argument("--force", action="store_true", help="replace existing files")
     export.set_defaults(run=cmd_export)
 
+
+def _add_bench(sub: argparse._SubParsersAction) -> None:
     bench = sub.add_parser(
         "bench", help="fly many maps and seeds in parallel; CSV rows and a summary",
         description="Fly every MAP with seeds 0..N-1 in parallel worker processes (or on a Dask"
@@ -325,33 +299,21 @@ def build_parser() -> argparse.ArgumentParser:
     existing.add_argument("--resume", action="store_true",
                           help="keep FILE's rows and run only the missions it lacks (or that crashed)")
     bench.set_defaults(run=cmd_bench)
-    return parser
-
-
-class Terminated(KeyboardInterrupt):
-    """SIGTERM, raised in the main thread so that every ``finally`` runs (outputs cleaned up)."""
-
-
-def _on_sigterm(signum, frame) -> None:
-    raise Terminated
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run one command; the one place where its errors and interrupts become a line and an
+    exit code."""
     parser = build_parser()
     args = parser.parse_args(argv)
-    previous = signal.signal(signal.SIGTERM, _on_sigterm)
-    try:
-        return args.run(args)
-    except CommandError as err:
-        print(f"qnav {args.command}: error: {err}", file=sys.stderr)
-        return err.code
-    except Terminated:
-        print(f"qnav {args.command}: terminated (SIGTERM); unfinished outputs removed",
-              file=sys.stderr)
-        return 143
-    except KeyboardInterrupt:
-        print(f"qnav {args.command}: interrupted; unfinished outputs removed", file=sys.stderr)
-        return 130
-    finally:
-        signal.signal(signal.SIGTERM, previous)
-
+    with sigterm_interrupts():
+        try:
+            return args.run(args)
+        except QnavError as err:
+            print(f"qnav {args.command}: error: {err}", file=sys.stderr)
+            return Status.INVALID_INPUT.exit_code
+        except KeyboardInterrupt as err:
+            signum = interrupting_signal(err)
+            what = "terminated (SIGTERM)" if signum == signal.SIGTERM else "interrupted"
+            print(f"qnav {args.command}: {what}; unfinished outputs removed", file=sys.stderr)
+            return signal_exit_code(signum)
