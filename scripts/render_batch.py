@@ -134,7 +134,7 @@ def main(argv: list[str] | None = None) -> int:
     for job, r in sorted(results, key=lambda jr: jr[0]["out"]):
         print(f"{Path(job['out']).name:<40} {r['code']:>4} {r['seconds']:>8.1f}  {r['message']}")
     if args.scheduler is not None:
-        print(f"{getattr(executor, 'retried', 0)} of {len(results)} missions ran again on another"
+        print(f"{executor.retried} of {len(results)} missions ran again on another"
               " Dask worker (theirs was lost mid-task)")
     print(f"\n{len(results) - len(failed)} of {len(results)} rendered, {len(failed)} failed"
           + (f" (logs: {', '.join(str(log_file(j)) for j, _ in failed)})"

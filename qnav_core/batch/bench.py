@@ -154,7 +154,7 @@ def run_bench(jobs: Sequence[Job], out: Path, *, workers: int = 1, resume: bool 
         earlier = open_bench_csv(out, resume=resume, force=force,
                                  inputs=[path for path, _ in jobs])
     except BenchError:
-        getattr(executor, "close", lambda: None)()
+        executor.close()
         raise
     done = {row_identity(r) for r in earlier if r.get("status") != Status.CRASHED}
     todo = [job for job in jobs if job_identity(job) not in done]
@@ -176,7 +176,7 @@ def run_bench(jobs: Sequence[Job], out: Path, *, workers: int = 1, resume: bool 
                     progress(outcome.finished / len(jobs), f"{outcome.finished} of {len(jobs)} missions")
         except KeyboardInterrupt as err:
             outcome.interrupted_by = interrupting_signal(err)
-        outcome.retried = getattr(executor, "retried", 0) if todo else 0
+        outcome.retried = executor.retried if todo else 0
     latest = {row_identity(r): r for r in [*earlier, *fresh]}
     mine = [latest[key] for key in map(job_identity, jobs) if key in latest]
     outcome.rows = sorted(mine, key=lambda r: (str(r.get("map", "")), _seed(r)))

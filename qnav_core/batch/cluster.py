@@ -24,7 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from ..base.errors import QnavError
-from .executor import Crashed
+from .crashed import Crashed
 
 CONNECT_TIMEOUT_S = 10.0
 """How long a client tries to reach the scheduler, and then waits for a first worker."""
@@ -95,7 +95,13 @@ class DaskExecutor:
         self.retried = 0
         """Tasks that ran again on another worker because theirs was lost mid-task."""
 
+    @property
+    def slots(self) -> int:
+        """The cluster's worker threads, now."""
+        return sum(self.client.nthreads().values())
+
     def close(self) -> None:
+        """Let go of the cluster without running anything (a bench that found its CSV unusable)."""
         self.client.close()
 
     def submit_all(self, fn: Callable[[Any], Any], jobs: Iterable[Any]) -> Iterator[tuple[Any, Any]]:

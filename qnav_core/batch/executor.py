@@ -3,7 +3,8 @@
 Worker processes on this machine (``ProcessExecutor``), none at all (``SerialExecutor``, for
 debugging and tests), or an existing Dask cluster (``DaskExecutor``, in ``qnav_core.batch.cluster``,
 when a scheduler address is given). Callers only ever see ``submit_all`` and, for a job whose
-worker died, ``Crashed``; ``make_executor`` chooses.
+worker died, ``Crashed`` (``batch.crashed``, shared with the cluster's executor); the
+protocol's ``close``, ``retried`` and ``slots`` say the rest. ``make_executor`` chooses.
 """
 
 from __future__ import annotations
@@ -13,48 +14,36 @@ import os
 import signal
 from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass
 from multiprocessing.connection import Connection, wait
 from typing import Any, Protocol
+
+from .crashed import Crashed
 
 _STOP_SIGNALS = {signal.SIGINT, signal.SIGTERM}
 _NO_JOB = object()
 
 
-@dataclass(frozen=True)
-class Crashed:
-    """The result of a job whose worker process died before handing back a result: killed by
-    ``signal`` (a number), or exited with ``exitcode`` (negative: minus the signal), or as the
-    engine says in ``message`` (a cluster's task lost with its workers too often)."""
-
-    signal: int | None = None
-    exitcode: int | None = None
-    message: str | None = None
-
-    @classmethod
-    def from_exitcode(cls, exitcode: int | None) -> Crashed:
-        return cls(signal=-exitcode if exitcode is not None and exitcode < 0 else None,
-                   exitcode=exitcode)
-
-    def describe(self) -> str:
-        """``worker died: SIGKILL``, or ``worker died: exit code 1``, or the engine's message."""
-        if self.message is not None:
-            return self.message
-        if self.signal is not None:
-            try:
-                name = signal.Signals(self.signal).name
-            except ValueError:
-                name = f"signal {self.signal}"
-            return f"worker died: {name}"
-        return f"worker died: exit code {self.exitcode}"
-
-
 class Executor(Protocol):
+    """All a caller may use, whatever runs the jobs: no caller reaches behind it (a cluster's
+    client, a pool)."""
+
+    retried: int
+    """Jobs that had to run again because their worker was lost mid-task (a cluster's count;
+    always 0 here, where a lost worker is a ``Crashed`` result)."""
+
+    @property
+    def slots(self) -> int:
+        """How many jobs run at once (to cut work into that many pieces)."""
+
     def submit_all(self, fn: Callable[[Any], Any], jobs: Iterable[Any]) -> Iterator[tuple[Any, Any]]:
         """Yield (job, result) pairs in completion order; ``fn`` must not raise (report instead).
         A job whose worker died yields ``(job, Crashed(...))`` and the others go on. Closing the
         iterator (or an exception while waiting, such as KeyboardInterrupt) stops the jobs still
         running and starts no more."""
+
+    def close(self) -> None:
+        """Let go of what the executor holds when ``submit_all`` will not run (it lets go
+        itself when it ends); calling it again does nothing."""
 
 
 class SerialExecutor:
@@ -62,9 +51,15 @@ class SerialExecutor:
     isolated: a job that kills its process (a signal, a segfault, ``os._exit``) ends the caller
     too, and never becomes a ``Crashed`` result."""
 
+    retried = 0
+    slots = 1
+
     def submit_all(self, fn, jobs) -> Iterator[tuple[Any, Any]]:
         for job in jobs:
             yield job, fn(job)
+
+    def close(self) -> None:
+        """Nothing to let go of."""
 
 
 class ProcessExecutor:
@@ -77,8 +72,17 @@ class ProcessExecutor:
     tens of ms with forkserver (``fn``'s module preloaded), but ~0.5 s with spawn (macOS,
     Windows: each job imports ``fn``'s module again)."""
 
+    retried = 0
+
     def __init__(self, workers: int | None = None):
         self.workers = workers or os.cpu_count() or 1
+
+    @property
+    def slots(self) -> int:
+        return self.workers
+
+    def close(self) -> None:
+        """Nothing to let go of: workers live only inside ``submit_all``."""
 
     def submit_all(self, fn, jobs) -> Iterator[tuple[Any, Any]]:
         os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
