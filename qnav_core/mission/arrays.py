@@ -18,9 +18,9 @@ import math
 import zipfile
 import zlib
 from collections.abc import Mapping
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -36,50 +36,18 @@ if TYPE_CHECKING:
 DESIRED_RATE_HZ = 100.0
 """Sampling rate of the desired trajectory (``t_des`` ... ``yaw_des``)."""
 
-PARTS: dict[str, tuple[str, ...]] = {
-    "map": ("boundary", "blocks", "colors", "margin", "start", "goal"),
-    "plan": ("tree_nodes", "tree_parents", "waypoints_raw", "waypoints"),
-    "trajectory": ("t_des", "pos_des", "vel_des", "acc_des", "yaw_des", "knots", "coeffs",
-                   "yaw_knots"),
-    "flight": ("t", "pos", "vel", "quat", "omega", "rotor_speeds"),
-}
-"""The keys of each part, in the file's order."""
-
-OPTIONAL_IN_PART = {"map": ("start", "goal"), "trajectory": ("yaw_knots",)}
-"""Keys a part may lack: ``start`` and ``goal`` (together; a map without a mission), and
-``yaw_knots`` (files written before qnav had an export; the yaw is then rebuilt)."""
-
 _INT = "int"
 _FLOAT = "float"
-# key: (dtype, shape pattern, must be finite). A pattern's letters are lengths shared between
-# keys: B blocks, K tree nodes, R raw waypoints, W waypoints, S desired samples, M trajectory
-# pieces ("M+1": one more), N flight steps.
-_SCHEMA: dict[str, tuple[str, tuple, bool]] = {
-    "boundary": (_FLOAT, (6,), True),
-    "blocks": (_FLOAT, ("B", 6), True),
-    "colors": (_FLOAT, ("B", 3), True),
-    "margin": (_FLOAT, (), False),
-    "start": (_FLOAT, (3,), True),
-    "goal": (_FLOAT, (3,), True),
-    "tree_nodes": (_FLOAT, ("K", 3), True),
-    "tree_parents": (_INT, ("K",), False),
-    "waypoints_raw": (_FLOAT, ("R", 3), True),
-    "waypoints": (_FLOAT, ("W", 3), True),
-    "t_des": (_FLOAT, ("S",), True),
-    "pos_des": (_FLOAT, ("S", 3), True),
-    "vel_des": (_FLOAT, ("S", 3), True),
-    "acc_des": (_FLOAT, ("S", 3), True),
-    "yaw_des": (_FLOAT, ("S",), True),
-    "knots": (_FLOAT, ("M+1",), True),
-    "coeffs": (_FLOAT, ("M", 3, 8), True),
-    "yaw_knots": (_FLOAT, ("M+1",), True),
-    "t": (_FLOAT, ("N",), True),
-    "pos": (_FLOAT, ("N", 3), True),
-    "vel": (_FLOAT, ("N", 3), True),
-    "quat": (_FLOAT, ("N", 4), True),
-    "omega": (_FLOAT, ("N", 3), True),
-    "rotor_speeds": (_FLOAT, ("N", 4), True),
-}
+
+
+def _key(part: str, kind: str, shape: tuple, *, finite: bool = True, optional: bool = False,
+         required: bool = False) -> Any:
+    """One key of the file, stated once: its part, dtype, shape pattern and whether it must be
+    finite, kept in the field's metadata (``PARTS`` and the checks are read from there). A
+    pattern's letters are lengths shared between keys: B blocks, K tree nodes, R raw waypoints,
+    W waypoints, S desired samples, M trajectory pieces ("M+1": one more), N flight steps."""
+    metadata = {"part": part, "kind": kind, "shape": shape, "finite": finite, "optional": optional}
+    return field(metadata=metadata) if required else field(default=None, metadata=metadata)
 
 
 class MissionArraysError(QnavError):
@@ -91,59 +59,59 @@ class MissionArrays:
     """Every array of ``mission.npz``; ``None`` marks a part (or optional key) that is absent."""
 
     # --- map: always present
-    boundary: np.ndarray
+    boundary: np.ndarray = _key("map", _FLOAT, (6,), required=True)
     """(6,) float: the world's box, xmin, ymin, zmin, xmax, ymax, zmax (m)."""
-    blocks: np.ndarray
+    blocks: np.ndarray = _key("map", _FLOAT, ("B", 6), required=True)
     """(B, 6) float: the obstacles, one box per row as ``boundary`` (m); B may be 0."""
-    colors: np.ndarray
+    colors: np.ndarray = _key("map", _FLOAT, ("B", 3), required=True)
     """(B, 3) float: each block's RGB colour, 0-255."""
-    margin: np.ndarray
+    margin: np.ndarray = _key("map", _FLOAT, (), finite=False, required=True)
     """() float: the judged obstacle inflation (m); NaN when the mission stopped before it."""
-    start: np.ndarray | None = None
+    start: np.ndarray | None = _key("map", _FLOAT, (3,), optional=True)
     """(3,) float: the start (m), with ``goal``; absent for a map without a mission."""
-    goal: np.ndarray | None = None
+    goal: np.ndarray | None = _key("map", _FLOAT, (3,), optional=True)
     """(3,) float: the goal (m), with ``start``."""
     # --- plan
-    tree_nodes: np.ndarray | None = None
+    tree_nodes: np.ndarray | None = _key("plan", _FLOAT, ("K", 3))
     """(K, 3) float: the search tree's nodes (m)."""
-    tree_parents: np.ndarray | None = None
+    tree_parents: np.ndarray | None = _key("plan", _INT, ("K",), finite=False)
     """(K,) int: each node's parent index into ``tree_nodes``, -1 for a root."""
-    waypoints_raw: np.ndarray | None = None
+    waypoints_raw: np.ndarray | None = _key("plan", _FLOAT, ("R", 3))
     """(R, 3) float: the tree's path (m), start to goal; R = 0 without a path."""
-    waypoints: np.ndarray | None = None
+    waypoints: np.ndarray | None = _key("plan", _FLOAT, ("W", 3))
     """(W, 3) float: the shortcut path (m); with a trajectory, the trajectory's own waypoints
     (split legs and repairs included), one per knot (W = M + 1)."""
     # --- trajectory: sampled at DESIRED_RATE_HZ from 0 to its duration, and its polynomials
-    t_des: np.ndarray | None = None
+    t_des: np.ndarray | None = _key("trajectory", _FLOAT, ("S",))
     """(S,) float: sample times (s), from 0 to the trajectory's duration."""
-    pos_des: np.ndarray | None = None
+    pos_des: np.ndarray | None = _key("trajectory", _FLOAT, ("S", 3))
     """(S, 3) float: desired position (m)."""
-    vel_des: np.ndarray | None = None
+    vel_des: np.ndarray | None = _key("trajectory", _FLOAT, ("S", 3))
     """(S, 3) float: desired velocity (m/s)."""
-    acc_des: np.ndarray | None = None
+    acc_des: np.ndarray | None = _key("trajectory", _FLOAT, ("S", 3))
     """(S, 3) float: desired acceleration (m/s^2)."""
-    yaw_des: np.ndarray | None = None
+    yaw_des: np.ndarray | None = _key("trajectory", _FLOAT, ("S",))
     """(S,) float: desired yaw about z (rad)."""
-    knots: np.ndarray | None = None
+    knots: np.ndarray | None = _key("trajectory", _FLOAT, ("M+1",))
     """(M + 1,) float: piece start times (s), 0 to the duration, non-decreasing."""
-    coeffs: np.ndarray | None = None
+    coeffs: np.ndarray | None = _key("trajectory", _FLOAT, ("M", 3, 8))
     """(M, 3, 8) float: ``coeffs[i, axis, k]`` multiplies ``tau**k`` on piece i, tau the local
     time (s) from ``knots[i]``; axis x, y, z; gives metres (``trajectory/polynomial.py``)."""
-    yaw_knots: np.ndarray | None = None
+    yaw_knots: np.ndarray | None = _key("trajectory", _FLOAT, ("M+1",), optional=True)
     """(M + 1,) float: yaw at the knots (rad), blended by a smootherstep between them; absent in
     files older than the export."""
     # --- flight: every simulation step
-    t: np.ndarray | None = None
+    t: np.ndarray | None = _key("flight", _FLOAT, ("N",))
     """(N,) float: simulation time (s)."""
-    pos: np.ndarray | None = None
+    pos: np.ndarray | None = _key("flight", _FLOAT, ("N", 3))
     """(N, 3) float: flown position (m)."""
-    vel: np.ndarray | None = None
+    vel: np.ndarray | None = _key("flight", _FLOAT, ("N", 3))
     """(N, 3) float: flown velocity (m/s)."""
-    quat: np.ndarray | None = None
+    quat: np.ndarray | None = _key("flight", _FLOAT, ("N", 4))
     """(N, 4) float: attitude, unit quaternion (w, x, y, z), body (FLU) to world."""
-    omega: np.ndarray | None = None
+    omega: np.ndarray | None = _key("flight", _FLOAT, ("N", 3))
     """(N, 3) float: body angular rates (rad/s), in the body frame."""
-    rotor_speeds: np.ndarray | None = None
+    rotor_speeds: np.ndarray | None = _key("flight", _FLOAT, ("N", 4))
     """(N, 4) float: rotor speeds (rad/s)."""
 
     @property
@@ -243,6 +211,24 @@ class MissionArrays:
         except (OSError, ValueError, EOFError, zipfile.BadZipFile) as err:
             raise MissionArraysError(f"{path}: not a mission.npz (truncated or damaged: {err})") from None
         return cls.from_dict(arrays, str(path))
+
+
+_KEYS = fields(MissionArrays)
+
+PARTS: dict[str, tuple[str, ...]] = {
+    part: tuple(f.name for f in _KEYS if f.metadata["part"] == part)
+    for part in dict.fromkeys(f.metadata["part"] for f in _KEYS)}
+"""The keys of each part, in the file's order."""
+
+OPTIONAL_IN_PART = {part: tuple(f.name for f in _KEYS
+                                if f.metadata["part"] == part and f.metadata["optional"])
+                    for part in PARTS}
+"""Keys a part may lack: ``start`` and ``goal`` (together; a map without a mission), and
+``yaw_knots`` (files written before qnav had an export; the yaw is then rebuilt)."""
+
+_SCHEMA: dict[str, tuple[str, tuple, bool]] = {
+    f.name: (f.metadata["kind"], f.metadata["shape"], f.metadata["finite"]) for f in _KEYS}
+"""key: (dtype, shape pattern, must be finite), in the file's order."""
 
 
 def _validate(arrays: Mapping[str, object], source: str) -> dict[str, np.ndarray]:
