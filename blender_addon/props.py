@@ -32,7 +32,7 @@ def setting_property(spec: Setting, default: Any) -> Any:
     if allowed is not None:
         return bpy.props.EnumProperty(name=label, description=description, default=default,
                                       items=[(c, c, "") for c in allowed])
-    value = default if default is not None else spec.ui_default
+    value = default if default is not None else spec.ui_start()
     limits = {}
     if spec.minimum is not None:
         limits["min"] = spec.minimum

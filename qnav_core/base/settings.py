@@ -44,10 +44,13 @@ class Setting:
     integer: bool = False
     words: tuple[str, ...] = ()
     """Words accepted besides numbers (``--margin auto``)."""
-    default_text: str | None = None
-    """How help states a default of None (what None means), e.g. "the map's margin line"."""
+    default_text: str | Callable[[], str] | None = None
+    """How help states a default of None (what None means), e.g. "the map's margin line"; or a
+    function giving it, where it names a value read from a data file (read when needed, so that
+    a broken file is an error of the command that reads it, not of every import)."""
     ui_default: Any = None
-    """The add-on's starting value where the field's default is None (a property needs one)."""
+    """The add-on's starting value where the field's default is None (a property needs one);
+    or a function giving it, as for ``default_text``."""
     unset_by: str | None = None
     """Name of a setting that, given alone on the command line, makes this one None
     (``--iterations`` without ``--time-budget``: iterations only)."""
@@ -55,6 +58,14 @@ class Setting:
     @property
     def name(self) -> str:
         return self.flag.lstrip("-").replace("-", "_")
+
+    def none_means(self) -> str | None:
+        """What a default of None means, in words (``default_text``)."""
+        return self.default_text() if callable(self.default_text) else self.default_text
+
+    def ui_start(self) -> Any:
+        """The add-on's starting value for a default of None (``ui_default``)."""
+        return self.ui_default() if callable(self.ui_default) else self.ui_default
 
     def allowed(self) -> tuple[str, ...] | None:
         return self.choices() if callable(self.choices) else self.choices
@@ -87,7 +98,7 @@ class Setting:
     def default_help(self, default: Any) -> str:
         """The default as help states it."""
         if default is None:
-            return self.default_text or "none"
+            return self.none_means() or "none"
         if isinstance(default, tuple):
             return " ".join(f"{v:g}" for v in default)
         if isinstance(default, float):

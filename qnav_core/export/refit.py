@@ -31,7 +31,7 @@ def refit(files: MissionFiles, max_pieces: int) -> Trajectory:
     curve = spaces.curve  # the mission's curve world: what the re-fit's curve keeps to as well
     relaxed = ~curve.segments_free(corners[:-1], corners[1:])
     limits = Limits(v_max=float(params.get("v_max") or Limits().v_max),
-                    a_max=float(params.get("a_max") or Limits().a_max))
+                    a_max=float(params.get("a_max") or Limits().a_max)).for_vehicle(files.vehicle)
     longest = float(np.linalg.norm(np.diff(corners, axis=0), axis=1).max())
     ladder = [LEG_GROWTH**k for k in range(1, 1 + math.ceil(math.log(max(longest, 1.0), LEG_GROWTH)))]
     for max_leg in [*ladder, None]:

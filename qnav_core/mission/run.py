@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -35,7 +35,7 @@ from ..trajectory import Trajectory, TrajectoryOptions, YawProfile, build_trajec
 from ..vehicles import DEFAULT_VEHICLE, Vehicle, load_vehicle
 from ..world.free_spaces import FreeSpaces, free_spaces
 from ..world.maps import Map, MapFile, read_map
-from ..world.margins import DEFAULT_MARGIN_M, SAFETY_DISTANCE_M, Margins, resolve_margins
+from ..world.margins import SAFETY_DISTANCE_M, Margins, default_margin, resolve_margins
 from .results import MissionReport, Status
 
 HOVER_S = 1.0
@@ -57,10 +57,10 @@ class MissionOptions:
     flight: FlightOptions = nested(FlightOptions)
     margin: float | str | None = setting(
         None, "--margin", "obstacle inflation", unit="m", minimum=0.0, words=("auto",),
-        metavar="M", default_text=f"the map's margin line, else the drone's half-size plus"
-        f" {SAFETY_DISTANCE_M:g} m, {DEFAULT_MARGIN_M:g} m for the {DEFAULT_VEHICLE.title()};"
+        metavar="M", default_text=lambda: f"the map's margin line, else the drone's half-size plus"
+        f" {SAFETY_DISTANCE_M:g} m, {default_margin():g} m for the {DEFAULT_VEHICLE.title()};"
         " 'auto': the largest margin, down to the drone's half-size, that admits a path",
-        ui_default=DEFAULT_MARGIN_M)
+        ui_default=default_margin)
     """Metres, ``"auto"``, or None for the map's own / the default (``margins.resolve_margins``)."""
 
     def __post_init__(self) -> None:
@@ -274,8 +274,10 @@ def _fly(mission: Mission, waypoints: np.ndarray, vehicle: Vehicle, options: Mis
     feasible."""
     report, spaces = mission.report, mission.spaces
     t0 = time.perf_counter()
+    drone_limits = options.trajectory.limits.for_vehicle(vehicle)
     try:
-        trajectory = build_flight_trajectory(waypoints, spaces, options.trajectory)
+        trajectory = build_flight_trajectory(waypoints, spaces,
+                                             replace(options.trajectory, limits=drone_limits))
     except QnavError as err:
         report.update(status=Status.INFEASIBLE, message=f"no feasible trajectory: {err}",
                       trajectory_time_s=time.perf_counter() - t0)

@@ -20,13 +20,14 @@ makes the tightest of speed, acceleration, thrust and tilt limits hold with equa
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.optimize import minimize
 
 from ..base.errors import OptionsError, TrajectoryError
 from ..base.settings import check_all, setting
+from ..vehicles import Vehicle, load_vehicle
 from .minsnap import coefficients, snap_cost, snap_cost_gradient, solve_end_states
 from .polynomial import derivative_coeffs, horner
 
@@ -53,8 +54,9 @@ thrust (``Limits.thrust_accel_max``, 13 m/s^2) allows far less."""
 
 @dataclass(frozen=True)
 class Limits:
-    """What the trajectory may ask of the drone. Defaults suit the simulated quadrotors (a
-    Tello-class drone or a Crazyflie 2.0, thrust-to-weight about 2) with room left for control."""
+    """What the trajectory may ask of the drone: the user's speed and acceleration limits, and
+    the drone's tilt and thrust (``vehicles.toml``'s ``limits``: the default drone's unless
+    ``for_vehicle`` says which)."""
 
     v_max: float = setting(2.0, "--v-max", "speed limit", unit="m/s", minimum=0.0,
                            exclusive_minimum=True, maximum=MAX_SPEED_MPS, metavar="V")
@@ -62,10 +64,12 @@ class Limits:
     a_max: float = setting(4.0, "--a-max", "acceleration limit", unit="m/s^2", minimum=0.0,
                            exclusive_minimum=True, maximum=MAX_ACCEL_MPS2, metavar="A")
     """Acceleration magnitude, m/s^2."""
-    tilt_max_deg: float = 35.0
+    tilt_max_deg: float = field(
+        default_factory=lambda: load_vehicle().limits.trajectory_tilt_max_deg)
     """Angle between the thrust direction (a + g) and world z, degrees."""
-    thrust_accel_max: float = 13.0
-    """|a + g| in m/s^2, i.e. thrust per unit mass: about 70 % of a thrust-to-weight of 1.9."""
+    thrust_accel_max: float = field(
+        default_factory=lambda: load_vehicle().limits.trajectory_thrust_accel_max)
+    """|a + g| in m/s^2, i.e. thrust per unit mass."""
 
     def __post_init__(self) -> None:
         check_all(self)
@@ -74,6 +78,11 @@ class Limits:
                 raise OptionsError(f"{name} must be > 0, got {getattr(self, name)}")
         if self.thrust_accel_max <= GRAVITY:
             raise OptionsError(f"thrust_accel_max {self.thrust_accel_max} m/s^2 cannot hold a hover")
+
+    def for_vehicle(self, vehicle: Vehicle) -> Limits:
+        """These speed and acceleration limits, with ``vehicle``'s tilt and thrust."""
+        return replace(self, tilt_max_deg=vehicle.limits.trajectory_tilt_max_deg,
+                       thrust_accel_max=vehicle.limits.trajectory_thrust_accel_max)
 
 
 def minimum_times(waypoints: np.ndarray, v_max: float, floor: float = 1e-3) -> np.ndarray:

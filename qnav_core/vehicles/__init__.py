@@ -1,10 +1,14 @@
 """Vehicle parameters: one data file (``vehicles.toml``) holding every drone, with sources.
 
 The default is the DJI Tello: the course's drone, for which qnav's maps, default margin
-(``world.default_margin``: its ``half_size`` plus a safety distance) and the Tello export are
+(``world.margins.default_margin``: its ``half_size`` plus a safety distance) and the Tello export are
 made. Its constants are derived from its specifications (the file shows the arithmetic); the
 Crazyflie 2.0's are measured (Forster 2015, via RotorPy), which is why the simulator is
 cross-checked against RotorPy on the Crazyflie.
+
+A drone is one table of the file, its ``limits`` (what its trajectory may ask and its controller
+may command) included, so that any quadrotor is one entry; every value is checked when it is
+loaded (``VehicleError``: ``vehicles.toml: [name] key: problem``, one line).
 """
 
 from __future__ import annotations
@@ -16,11 +20,32 @@ from pathlib import Path
 
 import numpy as np
 
-from ..base.errors import OptionsError
+from ..base.errors import OptionsError, QnavError
 
 DATA_FILE = Path(__file__).with_name("vehicles.toml")
 DEFAULT_VEHICLE = "tello"
 GRAVITY = 9.81
+
+
+class VehicleError(QnavError):
+    """A drone's table in vehicles.toml that cannot be flown: ``FILE: [name] key: problem``."""
+
+
+@dataclass(frozen=True)
+class VehicleLimits:
+    """What may be asked of one drone: by its trajectory (what is planned for) and by its
+    cascaded controller (what it commands), each in the units its name says."""
+
+    trajectory_tilt_max_deg: float
+    """Angle between the thrust direction (a + g) and world z a trajectory may ask, degrees."""
+    trajectory_thrust_accel_max: float
+    """|a + g| a trajectory may ask, m/s^2 (thrust per unit mass; above g, or no hover)."""
+    command_accel_max: float
+    """The controller's acceleration command cap, m/s^2."""
+    command_tilt_max_deg: float
+    """The controller's tilt command cap, degrees."""
+    command_rate_max: float
+    """The controller's body-rate command cap, rad/s."""
 
 
 @dataclass(frozen=True)
@@ -45,6 +70,7 @@ class Vehicle:
     """Radius of the circle around the footprint (the body's reach at any yaw), metres: the one
     source of the drone's size for inflation, escapes and the verdict."""
     drag: np.ndarray
+    limits: VehicleLimits
 
     @property
     def max_thrust(self) -> float:
@@ -75,20 +101,124 @@ class Vehicle:
 
 
 @cache
-def _table() -> dict:
-    with open(DATA_FILE, "rb") as handle:
-        return tomllib.load(handle)
+def _table(path: Path = DATA_FILE) -> dict:
+    try:
+        with open(path, "rb") as handle:
+            return tomllib.load(handle)
+    except tomllib.TOMLDecodeError as err:
+        raise VehicleError(f"{path.name}: {err}") from None
 
 
-def vehicle_names() -> list[str]:
-    return sorted(_table())
+def vehicle_names(path: Path = DATA_FILE) -> list[str]:
+    return sorted(_table(path))
 
 
-def load_vehicle(key: str = DEFAULT_VEHICLE) -> Vehicle:
-    table = _table()
+def load_vehicle(key: str = DEFAULT_VEHICLE, path: Path = DATA_FILE) -> Vehicle:
+    """The drone ``key`` of ``path``, every value checked (``VehicleError`` names the first
+    that is wrong); OptionsError for a drone the file does not have."""
+    table = _table(path)
     if key not in table:
-        raise OptionsError(f"unknown drone {key!r} (known: {', '.join(vehicle_names())})")
-    entry = table[key]
-    arrays = {"inertia", "rotor_positions", "rotor_directions", "body_size", "drag"}
-    fields = {k: (np.array(v, dtype=float) if k in arrays else v) for k, v in entry.items()}
-    return Vehicle(key=key, **fields)
+        raise OptionsError(f"unknown drone {key!r} (known: {', '.join(vehicle_names(path))})")
+    check = _Check(f"{path.name}: [{key}]", table[key])
+    limits = _Check(f"{path.name}: [{key}.limits]", check.table("limits"))
+    speed_min = check.at_least("rotor_speed_min", 0.0)
+    vehicle = Vehicle(
+        key=key, name=check.text("name"), source=check.text("source"),
+        mass=check.positive("mass"), inertia=check.positive("inertia", (3,)),
+        arm_length=check.positive("arm_length"), k_f=check.positive("k_f"),
+        k_m=check.positive("k_m"), motor_time_constant=check.positive("motor_time_constant"),
+        rotor_speed_min=speed_min, rotor_speed_max=check.above("rotor_speed_max", speed_min),
+        rotor_positions=check.number("rotor_positions", (4, 2)),
+        rotor_directions=check.signs("rotor_directions"),
+        body_size=check.positive("body_size", (3,)), half_size=check.positive("half_size"),
+        drag=check.at_least("drag", 0.0, (3,)),
+        limits=VehicleLimits(
+            trajectory_tilt_max_deg=limits.angle("trajectory_tilt_max_deg"),
+            trajectory_thrust_accel_max=limits.above("trajectory_thrust_accel_max", GRAVITY,
+                                                     "g, or it cannot hover"),
+            command_accel_max=limits.positive("command_accel_max"),
+            command_tilt_max_deg=limits.angle("command_tilt_max_deg"),
+            command_rate_max=limits.positive("command_rate_max"),
+        ),
+    )
+    for part in (check, limits):
+        part.refuse_unknown()
+    return vehicle
+
+
+class _Check:
+    """Reads one table's values, each checked, and finally refuses keys it never read."""
+
+    def __init__(self, where: str, table: object):
+        if not isinstance(table, dict):
+            raise VehicleError(f"{where}: not a table")
+        self.where, self.values, self.read = where, table, set()
+
+    def _get(self, key: str) -> object:
+        if key not in self.values:
+            raise VehicleError(f"{self.where}: missing {key}")
+        self.read.add(key)
+        return self.values[key]
+
+    def fail(self, key: str, problem: str) -> VehicleError:
+        return VehicleError(f"{self.where} {key}: {problem}")
+
+    def table(self, key: str) -> dict:
+        return self._get(key)
+
+    def text(self, key: str) -> str:
+        value = self._get(key)
+        if not isinstance(value, str) or not value.strip():
+            raise self.fail(key, f"{value!r} is not a text")
+        return value
+
+    def number(self, key: str, shape: tuple[int, ...] = ()) -> float | np.ndarray:
+        value = self._get(key)
+        flat = np.ravel(np.array(value, dtype=object))
+        if any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in flat):
+            raise self.fail(key, f"{value!r} is not {'a number' if not shape else 'numbers'}")
+        array = np.array(value, dtype=float)
+        if array.shape != shape:
+            raise self.fail(key, f"expected {'a number' if not shape else f'shape {shape}'},"
+                                 f" got {'a number' if not array.shape else f'shape {array.shape}'}")
+        if not np.isfinite(array).all():
+            raise self.fail(key, f"{value!r} is not finite")
+        return float(array) if not shape else array
+
+    def above(self, key: str, bound: float, what: str = "", shape: tuple[int, ...] = ()
+              ) -> float | np.ndarray:
+        value = self.number(key, shape)
+        if not np.all(np.asarray(value) > bound):
+            raise self.fail(key, f"{_shown(value)} must be > {what or f'{bound:g}'}")
+        return value
+
+    def positive(self, key: str, shape: tuple[int, ...] = ()) -> float | np.ndarray:
+        return self.above(key, 0.0, "", shape)
+
+    def at_least(self, key: str, bound: float, shape: tuple[int, ...] = ()) -> float | np.ndarray:
+        value = self.number(key, shape)
+        if not np.all(np.asarray(value) >= bound):
+            raise self.fail(key, f"{_shown(value)} must be >= {bound:g}")
+        return value
+
+    def angle(self, key: str) -> float:
+        value = self.positive(key)
+        if not value < 90.0:
+            raise self.fail(key, f"{value:g} must be below 90 degrees")
+        return value
+
+    def signs(self, key: str) -> np.ndarray:
+        value = self.number(key, (4,))
+        if not np.all(np.abs(value) == 1.0):
+            raise self.fail(key, f"{_shown(value)}: each rotor turns +1 or -1")
+        return value
+
+    def refuse_unknown(self) -> None:
+        """A key never read is a typo, not something to ignore."""
+        unknown = sorted(set(self.values) - self.read)
+        if unknown:
+            raise VehicleError(f"{self.where}: unknown key {unknown[0]}")
+
+
+def _shown(value: float | np.ndarray) -> str:
+    return f"{value:g}" if np.ndim(value) == 0 else str(np.asarray(value).tolist())

@@ -80,9 +80,6 @@ def default_margin(map_: Map | None = None, vehicle: Vehicle | None = None) -> f
     return (vehicle or load_vehicle()).half_size + SAFETY_DISTANCE_M
 
 
-DEFAULT_MARGIN_M = default_margin()
-"""The default drone's default margin, 0.25 m."""
-
 
 def resolve_margins(requested: float | str | None, map_: Map, vehicle: Vehicle,
                     allowance: float = TRACKING_ALLOWANCE_M) -> Margins:

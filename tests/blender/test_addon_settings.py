@@ -33,7 +33,7 @@ def test_property_matches_its_setting(settings, path, field, spec):
     default = default_of(field)
     assert rna.description == help_text(spec, default)
     value = getattr(settings, spec.name)
-    expected = spec.ui_default if default is None else default
+    expected = spec.ui_start() if default is None else default
     if spec.allowed() is not None:
         assert rna.type == "ENUM" and value == default
         assert [item.identifier for item in rna.enum_items] == list(spec.allowed())

@@ -179,14 +179,15 @@ def test_helix_tracking_in_wind():
 
 def test_every_saturation_is_exercised():
     vehicle = load_vehicle("crazyflie")
-    # A 6 m step: acceleration, tilt and body-rate limits act.
-    far = simulate(Setpoint(position=(6, 0, 1), yaw=3.0, duration=6.0, start=(0, 0, 1)), vehicle,
-                   gains=Gains.load().with_(pos_i=0.5, pos_i_limit=0.05, rate_max=3.0),
+    # A 6 m step: acceleration, tilt and body-rate limits act (the rate cap lowered to 3 rad/s).
+    slow = replace(vehicle, limits=replace(vehicle.limits, command_rate_max=3.0))
+    far = simulate(Setpoint(position=(6, 0, 1), yaw=3.0, duration=6.0, start=(0, 0, 1)), slow,
+                   gains=Gains.load().with_(pos_i=0.5, pos_i_limit=0.05),
                    hold_s=100, timeout_s=6.0)
     for key in ("accel", "tilt", "rate", "pos_integrator"):
         assert far.saturation[key] > 0, key
     # The command never asks for more than the limit; the attitude loop overshoots it briefly.
-    assert far.tilt_deg.max() <= Gains.load().tilt_max_deg + 10.0
+    assert far.tilt_deg.max() <= vehicle.limits.command_tilt_max_deg + 10.0
     # Wind against a clamped velocity integrator.
     windy = simulate(Setpoint(position=(0, 0, 1), duration=4.0), vehicle,
                      gains=Gains.load().with_(vel_i_limit=0.05, rate_i=5.0, rate_i_limit=0.01),

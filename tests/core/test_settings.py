@@ -50,7 +50,7 @@ def test_cli_default_and_help_come_from_the_dataclass(command, path, field, spec
         node = getattr(node, name)
     assert node == default
     # The help states that default, written out here independently of the code.
-    shown = {None: spec.default_text or "none"}.get(default)
+    shown = {None: spec.none_means() or "none"}.get(default)
     if shown is None:
         if isinstance(default, tuple):
             shown = " ".join(f"{v:g}" for v in default)

@@ -7,7 +7,7 @@ import pytest
 from brute import brute_distance, brute_inside, dense_samples
 
 from qnav_core.world.maps import Map, parse_text
-from qnav_core.world.margins import DEFAULT_MARGIN_M
+from qnav_core.world.margins import default_margin
 from qnav_core.world.space import World, WorldError
 
 SAMPLE_STEP = 1e-3  # dense_samples' default spacing
@@ -123,7 +123,7 @@ def test_broad_phase_touches_few_boxes_on_a_5000_block_map():
 
 def test_margin_defaults_and_errors():
     m = parse_text("boundary 0 0 0 1 1 1\n")
-    assert World(m).margin == DEFAULT_MARGIN_M == pytest.approx(0.25)
+    assert World(m).margin == default_margin() == pytest.approx(0.25)
     assert World(parse_text("boundary 0 0 0 1 1 1\nmargin 0.1\n")).margin == 0.1
     assert World(parse_text("boundary 0 0 0 1 1 1\nmargin 0.1\n"), 0.2).margin == 0.2
     with pytest.raises(WorldError, match="leaves no free space"):

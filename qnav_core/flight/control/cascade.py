@@ -36,7 +36,8 @@ GAINS_FILE = Path(__file__).with_name("gains.toml")
 
 @dataclass(frozen=True)
 class Gains:
-    """Normalised gains and loop settings; ``gains.toml`` holds the tuned values."""
+    """Normalised gains and loop settings; ``gains.toml`` holds the tuned values. The commands'
+    caps (acceleration, tilt, body rate) are the drone's, in ``vehicles.toml``'s ``limits``."""
 
     pos_p_xy: float = 1.5
     pos_p_z: float = 1.5
@@ -55,11 +56,6 @@ class Gains:
     rate_i_limit: float = 2.0
     rate_d: float = 0.0
     d_cutoff_hz: float = 30.0
-    a_max: float = 8.0
-    """Acceleration command limit, m/s^2."""
-    tilt_max_deg: float = 40.0
-    rate_max: float = 10.0
-    """Body-rate command limit, rad/s."""
     outer_rate_hz: float = 100.0
     inner_rate_hz: float = 500.0
 
@@ -170,12 +166,12 @@ class CascadedPID:
         self._attitude_target(s, acc, ref)
 
     def _limit_acceleration(self, acc: list[float]) -> list[float]:
-        g = self.gains
+        caps = self.vehicle.limits
         self._accel_saturated = False
         # Never ask for less than free fall, nor more than the tilt limit allows sideways.
         acc[2] = max(acc[2], -0.8 * GRAVITY)
         horizontal = math.hypot(acc[0], acc[1])
-        limit = math.tan(math.radians(g.tilt_max_deg)) * (acc[2] + GRAVITY)
+        limit = math.tan(math.radians(caps.command_tilt_max_deg)) * (acc[2] + GRAVITY)
         if horizontal > limit:
             scale = limit / horizontal
             acc[0] *= scale
@@ -183,8 +179,8 @@ class CascadedPID:
             self.saturation["tilt"] += 1
             self._accel_saturated = True
         norm = math.sqrt(acc[0] ** 2 + acc[1] ** 2 + acc[2] ** 2)
-        if norm > g.a_max:
-            acc = [a * g.a_max / norm for a in acc]
+        if norm > caps.command_accel_max:
+            acc = [a * caps.command_accel_max / norm for a in acc]
             self.saturation["accel"] += 1
             self._accel_saturated = True
         return acc
@@ -220,15 +216,15 @@ class CascadedPID:
         if self._tick % self.outer_every == 0:
             self._outer(s, ref)
         self._tick += 1
-        g, dt = self.gains, self.inner_dt
+        g, dt, caps = self.gains, self.inner_dt, self.vehicle.limits
         q = tuple(s[6:10])
         ew, ex, ey, ez = _prioritised_error(q, self.q_des, g.att_p_z / g.att_p_xy)
         rates_des = [2.0 * g.att_p_xy * ex + self.rate_ff[0],
                      2.0 * g.att_p_xy * ey + self.rate_ff[1],
                      2.0 * g.att_p_xy * ez + self.rate_ff[2]]
         for i in range(3):
-            if abs(rates_des[i]) > g.rate_max:
-                rates_des[i] = _clamp(rates_des[i], g.rate_max)
+            if abs(rates_des[i]) > caps.command_rate_max:
+                rates_des[i] = _clamp(rates_des[i], caps.command_rate_max)
                 self.saturation["rate"] += 1
         kp = (g.rate_p_xy, g.rate_p_xy, g.rate_p_z)
         alpha = [0.0, 0.0, 0.0]
