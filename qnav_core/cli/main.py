@@ -305,7 +305,11 @@ def _add_bench(sub: argparse._SubParsersAction) -> None:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run one command; the one place where its errors and interrupts become a line and an
     exit code."""
-    parser = build_parser()
+    try:
+        parser = build_parser()  # its help reads the drones' file (the default margin)
+    except QnavError as err:
+        print(f"qnav: error: {err}", file=sys.stderr)
+        return Status.INVALID_INPUT.exit_code
     args = parser.parse_args(argv)
     with sigterm_interrupts():
         try:
