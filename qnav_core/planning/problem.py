@@ -22,13 +22,16 @@ from ..world.space import World
 @dataclass(frozen=True, eq=False)
 class PlanningProblem:
     """A start and a goal in ``spaces``: planned in ``spaces.planning``, with ``spaces.margins``'
-    body half-size and allowance (an end leg leaves the margin by the allowance more where
-    there is room). ``endpoints`` classifies both ends on first use (``PlanningError`` if the
+    body half-size. ``endpoints`` classifies both ends on first use (``PlanningError`` if the
     drone cannot be at one)."""
 
     spaces: FreeSpaces
     start: np.ndarray
     goal: np.ndarray
+    end_depth: float | None = None
+    """How much further than the margin an end leg leaves it where there is room: the tracking
+    allowance asked for (None: ``spaces.margins.allowance``), kept when ``solve`` lowers the
+    allowance for a narrow gap elsewhere, so that the legs keep their room."""
 
     @classmethod
     def of(cls, spaces: FreeSpaces, start, goal) -> PlanningProblem:
@@ -51,13 +54,13 @@ class PlanningProblem:
         return self.spaces.margins.body
 
     @property
-    def allowance(self) -> float:
-        return self.spaces.margins.allowance
+    def depth(self) -> float:
+        return self.spaces.margins.allowance if self.end_depth is None else self.end_depth
 
     @cached_property
     def endpoints(self) -> tuple[Endpoint, Endpoint]:
         return classify_endpoints(self.world, self.start, self.goal, self.body_half_size,
-                                  self.allowance)
+                                  self.depth)
 
     @property
     def resting(self) -> FreeSpaces:

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..world.geometry import distinct, subdivide
 from ..world.space import World
 from .common import path_length
 
@@ -64,12 +65,7 @@ def shortcut_random(
         )
         if np.linalg.norm(pb - pa) < along - 1e-9 and world.segment_free(pa, pb):
             path = np.vstack([path[: a + 1], pa, pb, path[b + 1 :]])
-    return _drop_duplicates(path)
-
-
-def _drop_duplicates(path: np.ndarray) -> np.ndarray:
-    keep = np.r_[True, np.linalg.norm(np.diff(path, axis=0), axis=1) > 1e-12]
-    return path[keep]
+    return path[distinct(path, 1e-12)]
 
 
 def resample(path: np.ndarray, spacing: float) -> np.ndarray:
@@ -80,12 +76,7 @@ def resample(path: np.ndarray, spacing: float) -> np.ndarray:
     spacing = max(spacing, path_length(path) / MAX_RESAMPLE_POINTS)
     if not spacing > 0.0:  # a path of one point, or of repeats: nothing to add
         return path.copy()
-    pieces = [path[:1]]
-    for a, b in zip(path[:-1], path[1:]):
-        k = max(1, int(np.ceil(np.linalg.norm(b - a) / spacing)))
-        t = np.arange(1, k + 1)[:, None] / k
-        pieces.append(a * (1.0 - t) + b * t)  # exactly b at t = 1
-    return np.vstack(pieces)
+    return subdivide(path, spacing)[0]
 
 
 def shorten(

@@ -38,7 +38,8 @@ def solve(problem: PlanningProblem, options: PlannerOptions | None = None,
 
     1. **Allowance ladder.** Plan at the problem's margins; while there is no path (or an end
        cannot be used at that margin), lower the tracking allowance down
-       ``margins.ALLOWANCE_LADDER`` (3 cm, 1.5 cm, 0) and plan again, with a note.
+       ``margins.ALLOWANCE_LADDER`` (3 cm, 1.5 cm, 0) and plan again, with a note. The end
+       legs keep leaving the margin by the allowance asked for, where there is room.
     2. **--margin auto** (``margins.auto``), at each rung: bisect the planning margin between
        the drone's half-size and the margin asked for: the upper bound is probed first, then
        ``AUTO_PROBES`` halvings; each probe is up to ``AUTO_RESTARTS`` runs of the
@@ -56,6 +57,7 @@ def solve(problem: PlanningProblem, options: PlannerOptions | None = None,
     options = options or PlannerOptions()
     margins = problem.spaces.margins
     ladder = [a for a in ALLOWANCE_LADDER if a <= margins.allowance] or [margins.allowance]
+    problem = replace(problem, end_depth=problem.depth)  # the legs keep the allowance asked for
     for allowance in ladder:
         rung = problem.with_margins(margins.with_allowance(allowance))
         try:
@@ -89,7 +91,7 @@ def _largest_margin(problem: PlanningProblem, options: PlannerOptions,
     found: dict[float, PlanResult] = {}
 
     def feasible(margin: float) -> bool:
-        probe = problem.with_margins(replace(margins, planning=margin, allowance=0.0))
+        probe = replace(problem.with_margins(replace(margins, planning=margin)), end_depth=0.0)
         for k in range(AUTO_RESTARTS):
             try:
                 result = _plan_once(probe, replace(probe_options, seed=options.seed + k))

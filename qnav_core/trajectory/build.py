@@ -22,6 +22,7 @@ import numpy as np
 
 from ..base.errors import TrajectoryError
 from ..base.settings import check_all, nested, setting
+from ..world.geometry import distinct, subdivide
 from ..world.space import World
 from .minsnap import minimum_snap
 from .polynomial import Trajectory
@@ -67,11 +68,6 @@ class TrajectoryOptions:
         check_all(self)
 
 
-def _distinct(waypoints: np.ndarray, tolerance: float = 1e-9) -> np.ndarray:
-    """True for each waypoint farther than ``tolerance`` from the one before (the first too)."""
-    return np.r_[True, np.linalg.norm(np.diff(waypoints, axis=0), axis=1) > tolerance]
-
-
 def merge_close_corners(waypoints: np.ndarray, flags: np.ndarray, world: World,
                         tolerance: float = CLOSE_CORNER_M) -> tuple[np.ndarray, np.ndarray]:
     """Drop an interior waypoint closer than ``tolerance`` to the one before it, where the leg
@@ -98,13 +94,8 @@ def split_long_legs(waypoints: np.ndarray, flags: np.ndarray,
                     max_leg: float) -> tuple[np.ndarray, np.ndarray]:
     """Split every leg longer than ``max_leg`` into equal pieces; each piece keeps its leg's
     flag. The path itself is unchanged (the new points lie on it)."""
-    points, out_flags = [waypoints[:1]], []
-    for a, b, flag in zip(waypoints[:-1], waypoints[1:], flags):
-        k = max(1, int(np.ceil(np.linalg.norm(b - a) / max_leg)))
-        t = np.arange(1, k + 1)[:, None] / k
-        points.append(a * (1.0 - t) + b * t)
-        out_flags.extend([flag] * k)
-    return np.vstack(points), np.asarray(out_flags, dtype=bool)
+    points, pieces = subdivide(waypoints, max_leg)
+    return points, np.repeat(np.asarray(flags, dtype=bool), pieces)
 
 
 def fit(waypoints: np.ndarray, options: TrajectoryOptions) -> Trajectory:
@@ -196,7 +187,7 @@ def _checked_input(waypoints, relaxed_legs, relaxed_world: World | None
     bad = np.flatnonzero(~np.isfinite(points).all(axis=1))
     if bad.size:
         raise TrajectoryError(f"waypoint {bad[0]} {points[bad[0]].tolist()} is not finite")
-    keep = _distinct(points)
+    keep = distinct(points, 1e-9)
     points = points[keep]
     if len(points) < 2:
         raise TrajectoryError("a trajectory needs at least two distinct waypoints")

@@ -92,3 +92,22 @@ def polyline_corners(points: np.ndarray, tol: float = 1e-6) -> np.ndarray:
             keep.append(i)
     keep.append(len(points) - 1)
     return np.array(keep)
+
+
+def distinct(points: np.ndarray, tolerance: float) -> np.ndarray:
+    """True for each point of a polyline farther than ``tolerance`` from the one before (the
+    first too): what is left when repeated points are dropped."""
+    return np.r_[True, np.linalg.norm(np.diff(points, axis=0), axis=1) > tolerance]
+
+
+def subdivide(points: np.ndarray, max_leg: float) -> tuple[np.ndarray, np.ndarray]:
+    """The same polyline with every leg split into the fewest equal pieces no longer than
+    ``max_leg``, and how many pieces each leg became (the path itself is unchanged: the new
+    points lie on it, and each leg ends exactly at its own end point)."""
+    pieces, counts = [points[:1]], []
+    for a, b in zip(points[:-1], points[1:]):
+        k = max(1, int(np.ceil(np.linalg.norm(b - a) / max_leg)))
+        t = np.arange(1, k + 1)[:, None] / k
+        pieces.append(a * (1.0 - t) + b * t)  # exactly b at t = 1
+        counts.append(k)
+    return np.vstack(pieces), np.asarray(counts, dtype=int)

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from brute import brute_distance, brute_inside, dense_samples
 
+from qnav_core.world.geometry import distinct, subdivide
 from qnav_core.world.maps import Map, parse_text
 from qnav_core.world.margins import default_margin
 from qnav_core.world.space import World, WorldError
@@ -154,3 +155,16 @@ def test_scalar_fast_paths_equal_vectorised():
     starts = faces + rng.normal(size=(50, 3))
     batch = world.segments_free(starts, faces)
     assert [world.segment_free(p, q) for p, q in zip(starts, faces)] == batch.tolist()
+
+
+def test_subdivide_splits_each_leg_into_the_fewest_equal_pieces():
+    rng = np.random.default_rng(4)
+    path = rng.uniform(-3, 3, size=(7, 3))
+    path[3] = path[2]  # a repeated point: a leg of length 0 stays one piece
+    points, pieces = subdivide(path, 0.7)
+    lengths = np.linalg.norm(np.diff(path, axis=0), axis=1)
+    assert pieces.tolist() == [max(1, int(np.ceil(n / 0.7))) for n in lengths]
+    assert np.linalg.norm(np.diff(points, axis=0), axis=1).max() <= 0.7 + 1e-12
+    ends = np.r_[0, np.cumsum(pieces)]
+    assert np.array_equal(points[ends], path)  # every original vertex, exactly
+    assert distinct(path, 1e-9).tolist() == [True, True, True, False, True, True, True]
