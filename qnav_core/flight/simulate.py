@@ -156,33 +156,13 @@ def simulate(
     ref = trajectory.evaluate(times)
     _check_reference(ref, times)
     ref_pos, ref_vel, ref_acc, ref_jerk, ref_yaw, ref_rate = _reference_lists(ref)
-    goal = ref_pos[-1]
     wind_series, drag = _wind_and_drag(wind, vehicle, n_max, dt)
     winds = wind_series.tolist()
     quad = Quadrotor(vehicle, drag)
-    state = hover_state(vehicle, ref_pos[0], ref_yaw[0])
-    states = [state]
-    settled_since = None
-    hold_start = None
-    step = 0
     start = time.perf_counter()
-    next_report = start
-    while step < n_max - 1:
-        reference = Reference(ref_pos[step], ref_vel[step], ref_acc[step], ref_jerk[step],
-                              ref_yaw[step], ref_rate[step])
-        command = controller.update(times[step], state, reference)
-        state = quad.step(state, command, dt, winds[step])
-        states.append(state)
-        step += 1
-        t = step * dt
-        if t >= duration:
-            settled_since = _settled_since(state, goal, settle_tolerance, t, settled_since)
-            if settled_since is not None and t - settled_since >= hold_s:
-                hold_start = settled_since
-                break
-        if progress is not None and (now := time.perf_counter()) >= next_report:
-            next_report = now + 0.1
-            progress(min(1.0, t / (duration + hold_s)), f"{t:.1f} of {duration:.1f} s")
+    states, hold_start = _fly(controller, quad, hover_state(vehicle, ref_pos[0], ref_yaw[0]),
+                              (ref_pos, ref_vel, ref_acc, ref_jerk, ref_yaw, ref_rate), winds,
+                              times, dt, duration, _Hold(hold_s, settle_tolerance), progress)
     wall = time.perf_counter() - start
     log = np.asarray(states)
     n = len(log)
@@ -193,6 +173,46 @@ def simulate(
         hold_start_s=hold_start, wall_time_s=wall,
         saturation=dict(getattr(controller, "saturation", {})),
     )
+
+
+@dataclass(frozen=True)
+class _Hold:
+    """When a flight is over: settled within ``tolerance`` of the goal for ``seconds``."""
+
+    seconds: float
+    tolerance: float
+
+
+def _fly(controller, quad: Quadrotor, state: list[float], refs: tuple, winds: list,
+         times: np.ndarray, dt: float, duration: float, hold: _Hold, progress
+         ) -> tuple[list, float | None]:
+    """The loop: controller, then one dynamics step, until the drone has held at the goal or
+    the steps run out. The states flown, and when the final hold began (None: never)."""
+    ref_pos, ref_vel, ref_acc, ref_jerk, ref_yaw, ref_rate = refs
+    goal = ref_pos[-1]
+    n_max = len(times)
+    states = [state]
+    settled_since = None
+    hold_start = None
+    step = 0
+    next_report = time.perf_counter()
+    while step < n_max - 1:
+        reference = Reference(ref_pos[step], ref_vel[step], ref_acc[step], ref_jerk[step],
+                              ref_yaw[step], ref_rate[step])
+        command = controller.update(times[step], state, reference)
+        state = quad.step(state, command, dt, winds[step])
+        states.append(state)
+        step += 1
+        t = step * dt
+        if t >= duration:
+            settled_since = _settled_since(state, goal, hold.tolerance, t, settled_since)
+            if settled_since is not None and t - settled_since >= hold.seconds:
+                hold_start = settled_since
+                break
+        if progress is not None and (now := time.perf_counter()) >= next_report:
+            next_report = now + 0.1
+            progress(min(1.0, t / (duration + hold.seconds)), f"{t:.1f} of {duration:.1f} s")
+    return states, hold_start
 
 
 def _check_positive(value, name: str, *, zero: bool = False) -> None:

@@ -167,3 +167,17 @@ def test_cycle_finder_finds_a_known_cycle():
 @pytest.mark.parametrize("package", ["qnav_core", "blender_addon"])
 def test_no_import_cycles(package):
     assert cycles(graph(package)) == []
+
+
+def test_no_function_is_over_sixty_lines():
+    """A function past 60 lines is split by what its parts do (the issue's bound, beside ruff's
+    complexity limits in pyproject.toml)."""
+    long = []
+    for package in ("qnav_core", "blender_addon"):
+        for path in sorted((ROOT / package).rglob("*.py")):
+            for node in ast.walk(ast.parse(path.read_text())):
+                if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                    lines = node.end_lineno - node.lineno + 1
+                    if lines > 60:
+                        long.append(f"{path.relative_to(ROOT)}:{node.lineno} {node.name} {lines}")
+    assert long == []
