@@ -20,12 +20,15 @@ import argparse
 import sys
 from pathlib import Path
 
-from qnav_core.base.errors import QnavError
-from qnav_core.base.outputs import OutputFolder, write_text_atomic
-from qnav_core.batch.executor import Crashed, make_executor
-from qnav_core.batch.render_tasks import render_mission_task
-from qnav_core.cli.arguments import make_parser
-from qnav_core.world.maps import MapFile
+ROOT = Path(__file__).resolve().parent.parent
+if str(ROOT) not in sys.path:  # the add-on's tasks: an install of qnav carries only the core
+    sys.path.insert(0, str(ROOT))
+
+from qnav_core.base.errors import QnavError  # noqa: E402
+from qnav_core.base.outputs import OutputFolder, write_text_atomic  # noqa: E402
+from qnav_core.batch.executor import Crashed, make_executor  # noqa: E402
+from qnav_core.cli.arguments import make_parser  # noqa: E402
+from qnav_core.world.maps import MapFile  # noqa: E402
 
 PROG = "render_batch.py"
 
@@ -100,6 +103,8 @@ def _jobs(args: argparse.Namespace, extra: list[str], out: Path) -> list[dict]:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from blender_addon.render.tasks import render_mission_task, ship_by_value
+
     args, extra = build_parser().parse_known_args(argv)
     if args.seeds < 1 or args.jobs < 1:
         print(f"{PROG}: error: --seeds and --jobs must be >= 1", file=sys.stderr)
@@ -116,6 +121,7 @@ def main(argv: list[str] | None = None) -> int:
     except (OSError, QnavError) as err:
         print(f"{PROG}: error: {err}", file=sys.stderr)
         return 2
+    ship_by_value()  # Dask's workers get the task as code: the add-on is not in the wheel
     results = []
     for k, (job, result) in enumerate(executor.submit_all(render_mission_task, jobs)):
         if isinstance(result, Crashed):  # the worker itself died (not the render it ran)

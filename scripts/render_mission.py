@@ -11,6 +11,10 @@ It flies the mission (the options of ``qnav fly``) or loads one that ``qnav fly`
 ``flight_<camera>.mp4`` (H.264), and, when it flew the mission, ``report.json`` and
 ``mission.npz``. Exit codes: 0 done, 2 bad input (one line on stderr), 3/4 the mission's own
 (no path, infeasible, collision, timeout: what exists is still rendered), 1 an internal error.
+
+The script is the command line and the output folder; the rendering is ``blender_addon.render``
+(whose ``options`` fields make the render flags, and whose ``video`` chooses how the video is
+made from them).
 """
 
 from __future__ import annotations
@@ -21,6 +25,7 @@ import signal
 import sys
 import traceback
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 ROOT = Path(__file__).resolve().parent.parent
@@ -29,34 +34,20 @@ if str(ROOT) not in sys.path:  # a Blender binary knows nothing of the checkout
 
 PROG = "render_mission.py"
 
+if TYPE_CHECKING:
+    from blender_addon.render.options import RenderOptions
+    from qnav_core.base.outputs import OutputFolder
+
 
 class RenderError(Exception):
     """Bad input or an unusable output: one line, exit code 2."""
 
 
-def _resolution(text: str) -> tuple[int, int]:
-    try:
-        width, height = (int(v) for v in text.lower().split("x"))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not WIDTHxHEIGHT, e.g. 1280x720") from None
-    if width < 16 or height < 16 or width % 2 or height % 2:
-        raise argparse.ArgumentTypeError(f"{text}: width and height must be even (H.264) and >= 16")
-    return width, height
-
-
-def _frames(text: str) -> tuple[int, int]:
-    try:
-        first, last = (int(v) for v in text.split("-"))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a frame range A-B, e.g. 1-48") from None
-    if not 1 <= first <= last:
-        raise argparse.ArgumentTypeError(f"{text}: need 1 <= A <= B")
-    return first, last
-
-
 def build_parser() -> argparse.ArgumentParser:
-    from blender_addon.render import CAMERAS, ENGINES
-    from qnav_core.cli.arguments import add_map_arguments, add_mission_arguments, count, make_parser, positive
+    """The mission's flags (those of ``qnav fly``), the script's own, and the render's, whose
+    flags and help come from the fields of ``blender_addon.render.options``."""
+    from blender_addon.render.options import add_render_arguments
+    from qnav_core.cli.arguments import add_map_arguments, add_mission_arguments, make_parser
 
     parser = make_parser(
         prog=PROG, description="Fly (or load) a qnav mission and render its figures and a video.")
@@ -66,35 +57,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--force", action="store_true", help="write into a non-empty DIR")
     parser.add_argument("--from-npz", metavar="FILE",
                         help="render the mission.npz that qnav fly wrote instead of flying MAP")
-    parser.add_argument("--engine", choices=ENGINES, default="workbench",
-                        help="render engine (default: workbench; cycles for quality)")
-    parser.add_argument("--samples", type=count, default=16, metavar="N",
-                        help="Cycles samples per pixel (default 16)")
-    parser.add_argument("--resolution", type=_resolution, default=(1280, 720), metavar="WxH",
-                        help="image size in pixels (default 1280x720)")
-    parser.add_argument("--fps", type=count, default=30, metavar="N",
-                        help="video frame rate (default 30)")
-    parser.add_argument("--speed", type=positive, default=1.0, metavar="F",
-                        help="playback speed, x real time (default 1)")
-    parser.add_argument("--frames", type=_frames, metavar="A-B",
-                        help="render only video frames A to B (default: the whole flight)")
-    parser.add_argument("--camera", choices=CAMERAS, default="oblique",
-                        help="video camera (default: oblique)")
-    parser.add_argument("--no-stills", action="store_true", help="skip the figure stills")
-    parser.add_argument("--no-video", action="store_true", help="skip the video")
-    parser.add_argument("--jobs", type=count, default=1, metavar="J",
-                        help="render the video in J chunks in J local processes at once and join"
-                             " them (needs ffmpeg; default 1: one process, Blender's encoder)")
-    parser.add_argument("--scheduler", metavar="ADDRESS",
-                        help="render the video's chunks on this Dask cluster (tcp://HOST:8786)")
-    parser.add_argument("--chunks", type=count, metavar="N",
-                        help="video chunks (default: J, or the cluster's worker threads)")
-    parser.add_argument("--legacy", action="store_true",
-                        help="render the way before (for comparisons): every block its own"
-                             " object, every video frame whole, Blender's own encoder")
-    parser.add_argument("--frame-images", action="store_true",
-                        help="write the video's frames as PNGs (frame_000001.png, ...) instead of"
-                             " an MP4: one chunk of a split render")
+    add_render_arguments(parser)
     return parser
 
 
@@ -148,37 +111,46 @@ def fly(args: argparse.Namespace, out) -> tuple[dict, int, str]:
 
 def render(args: argparse.Namespace) -> int:
     """Render into ``--out`` (checked, locked and cleared first); 0, or the mission's code."""
-    from blender_addon import render as renders
+    from blender_addon.render import options as render_options
     from qnav_core.base.errors import QnavError
     from qnav_core.base.outputs import OutputFolder
-    from qnav_core.mission.report import OUTPUTS
 
-    names = {*OUTPUTS, *(f"{figure}_{camera}.png" for figure in renders.FIGURES
-                         for camera in renders.STILL_CAMERAS),
-             *(f"flight_{camera}.mp4" for camera in renders.CAMERAS)}
-    if args.frame_images:
-        if args.frames is None:
-            raise RenderError("--frame-images needs --frames A-B")
-        names |= {renders.FRAME_NAME.format(k) for k in range(args.frames[0], args.frames[1] + 1)}
-    folder = OutputFolder(args.out, names, force=args.force, inputs=[args.map, args.from_npz])
+    try:
+        options = render_options.options_from_args(args)
+    except QnavError as err:  # OptionsError: --frame-images without --frames
+        raise RenderError(str(err)) from None
+    folder = OutputFolder(args.out, output_names(options), force=args.force,
+                          inputs=[args.map, args.from_npz])
     try:
         folder.open()  # checked, locked and cleared before any work
     except QnavError as err:
         raise RenderError(str(err)) from None
     try:
-        code = render_into(args, folder)
+        code = render_into(args, options, folder)
         folder.finish()
     finally:
         folder.close()  # unfinished (an error, Ctrl-C): what this run wrote is removed
     return code
 
 
-def render_into(args: argparse.Namespace, folder) -> int:
-    """Fly (or load) the mission and render its stills and video into the open ``folder``."""
-    import bpy
+def output_names(options: RenderOptions) -> set[str]:
+    """Every file a render may write into its folder (``OutputFolder`` replaces only those)."""
+    from blender_addon.render.options import CAMERAS
+    from blender_addon.render.stills import still_names
+    from blender_addon.render.video import FRAME_NAME, video_name
+    from qnav_core.mission.report import OUTPUTS
 
-    from blender_addon import draw as builders
-    from blender_addon import render as renders
+    names = {*OUTPUTS, *still_names(), *(video_name(camera) for camera in CAMERAS)}
+    if options.frame_images:
+        names |= {FRAME_NAME.format(k) for k in range(options.frames[0], options.frames[1] + 1)}
+    return names
+
+
+def render_into(args: argparse.Namespace, options: RenderOptions, folder: OutputFolder) -> int:
+    """Fly (or load) the mission and render its stills and video into the open ``folder``."""
+    from blender_addon.render import scene as render_scene
+    from blender_addon.render import stills
+    from qnav_core.base.errors import QnavError
 
     out = folder.path
     if args.from_npz:
@@ -186,35 +158,24 @@ def render_into(args: argparse.Namespace, folder) -> int:
     else:
         data, code, outcome = fly(args, folder)
     log(outcome)
-    bpy.ops.wm.read_factory_settings(use_empty=True)  # no startup cube, light or camera
-    scene = bpy.context.scene
-    builders.build_scene(scene, data, fps=args.fps, speed=args.speed)
-    if not args.legacy:
-        renders.merge_boxes(scene)  # the same geometry in a few objects: less to sync a render
-    has_flight = "pos" in data
-    frames = args.frames
-    if has_flight and frames is not None and frames[1] > scene.frame_end:
-        raise RenderError(f"--frames {frames[0]}-{frames[1]}: the flight has frames"
-                          f" 1-{scene.frame_end} at {args.fps} fps and speed {args.speed:g}")
-    if args.camera == "chase" and has_flight:
-        builders.build_chase_camera(scene, data, fps=args.fps, speed=args.speed)
-    settings = renders.RenderSettings(engine=args.engine, samples=args.samples,
-                                      resolution=args.resolution, fps=args.fps)
-    renders.configure(scene, settings, data["boundary"])
+    try:
+        scene = render_scene.prepare(data, options)
+    except QnavError as err:  # --frames past the flight's end
+        raise RenderError(str(err)) from None
     written: list[Path] = []
-    if not args.no_stills:
-        clock = renders.FrameClock()
-        figures = renders.available_figures()
-        skipped = sorted(set(renders.FIGURES) - set(figures))
+    if not options.no_stills:
+        clock = render_scene.FrameClock()
+        figures = render_scene.available_figures()
+        skipped = sorted(set(render_scene.FIGURES) - set(figures))
         if skipped:
             log(f"no data for figure(s) {', '.join(skipped)}: skipped")
-        written += renders.render_stills(
+        written += stills.render_stills(
             scene, out, figures,
             progress=lambda i, n, what: log(f"still {clock.line(i, n)}: {what}"))
-    if not args.no_video and not has_flight:
+    if not options.no_video and "pos" not in data:
         log("no flight to film: video skipped")
-    elif not args.no_video:
-        written += render_the_video(args, scene, out, data, frames)
+    elif not options.no_video:
+        written += render_the_video(args, options, scene, out, data)
     for path in written:
         folder.wrote(Path(path).name)
         print(path, flush=True)
@@ -223,69 +184,23 @@ def render_into(args: argparse.Namespace, folder) -> int:
     return code
 
 
-def render_the_video(args: argparse.Namespace, scene, out: Path, data: dict,
-                     frames: tuple[int, int] | None) -> list[Path]:
-    """The video's file (or, with --frame-images, its frames), the fastest way that gives its
-    picture: split across workers, rendered where it changes, or every frame whole."""
-    from blender_addon import render as renders
+def render_the_video(args: argparse.Namespace, options: RenderOptions, scene, out: Path,
+                     data: dict) -> list[Path]:
+    """The video's file (or, with --frame-images, its frames), made the way the options choose
+    (``blender_addon.render.video``); a chunk worker is sent the mission's npz."""
+    from blender_addon.render.scene import FrameClock
+    from blender_addon.render.video import render_flight_video
+    from qnav_core.base.errors import QnavError
 
-    clock = renders.FrameClock()
+    clock = FrameClock()
 
     def progress(i: int, n: int, what: str) -> None:
         log(f"video frame {clock.line(i, n)} ({what})")
 
-    path = out / f"flight_{args.camera}.mp4"
-    if args.frame_images:
-        return renders.render_frames(scene, out, args.camera, frames, progress=progress)
-    if args.jobs > 1 or args.scheduler:
-        return [render_split_video(args, out, frames or (1, scene.frame_end))]
-    if incremental(args):
-        from qnav_core.scene.drawing import drone_size
-
-        return [renders.render_video_incremental(
-            scene, path, args.camera, frames,
-            reach=renders.DRONE_REACH * drone_size(data["boundary"]),
-            shadow_floor=float(data["boundary"][2]) if args.engine == "cycles" else None,
-            progress=progress)]
-    return [renders.render_video(scene, path, args.camera, frames, progress=progress)]
-
-
-def incremental(args: argparse.Namespace) -> bool:
-    """Whether the video is rendered frame by frame only where it changes: a fixed camera in
-    Workbench or Cycles, with ffmpeg to encode the frames (else, or with --legacy,
-    Blender renders and encodes every frame whole; EEVEE's screen-space effects reach too far
-    for windows)."""
-    from qnav_core.base.errors import QnavError
-    from qnav_core.scene.video import find_ffmpeg
-
-    if args.legacy or args.engine == "eevee" or args.camera == "chase":
-        return False
-    try:
-        find_ffmpeg()
-    except QnavError:
-        log("no ffmpeg: every video frame rendered whole (slower)")
-        return False
-    return True
-
-
-def render_split_video(args: argparse.Namespace, out: Path, frames: tuple[int, int]) -> Path:
-    """The video rendered in chunks (``--jobs`` local processes or the ``--scheduler``'s
-    workers) and joined into ``flight_<camera>.mp4``; the same frames as one process."""
-    import bpy
-
-    from qnav_core.base.errors import QnavError
-    from qnav_core.scene.video import render_video_in_chunks
-
     npz = Path(args.from_npz) if args.from_npz else out / "mission.npz"
-    options = ["--engine", args.engine, "--samples", str(args.samples), "--resolution",
-               f"{args.resolution[0]}x{args.resolution[1]}", "--fps", str(args.fps),
-               "--speed", repr(args.speed), "--camera", args.camera]
     try:
-        return render_video_in_chunks(
-            npz.read_bytes(), options, frames, out / f"flight_{args.camera}.mp4", fps=args.fps,
-            jobs=args.jobs, scheduler=args.scheduler, chunks=args.chunks,
-            blender=bpy.app.binary_path or None, log=log)
-    except QnavError as err:
+        return render_flight_video(scene, out, data, options, npz, progress=progress, log=log)
+    except QnavError as err:  # a split video's chunk failed, no ffmpeg to join or encode
         raise RenderError(str(err)) from None
 
 

@@ -1,12 +1,11 @@
-"""A long flight video rendered in chunks (local processes or a Dask cluster) and joined.
+"""Video encoding without bpy: frames (PNG files, or pixels piped in) encoded once with ffmpeg,
+in the encoder settings Blender's own video uses (H.264, CRF 20 = Blender's "high quality", preset
+medium = its "good", a keyframe every second), and a frame range cut into chunks.
 
-Each chunk renders its frames as lossless PNGs; the client encodes them all once with ffmpeg, in
-the encoder settings Blender's own video uses (H.264, CRF 20 = Blender's "high quality", preset
-medium = its "good", a keyframe every second). Encoding once is what makes the joined video the
-same whatever the chunking: H.264 segments encoded apart and concatenated would each start a new
-keyframe interval and rate control, so their decoded frames would differ from one process's.
-Pure Python: the frames come from ``scripts/render_mission.py --frame-images``, run by
-``render_tasks.render_chunk`` where the work runs.
+Encoding once is what makes a video split across workers (``blender_addon/render/chunks.py``)
+the same whatever the chunking: H.264 segments encoded apart and concatenated would each start a
+new keyframe interval and rate control, so their decoded frames would differ from one process's.
+The frames come from the Blender side (``blender_addon/render``), which renders them.
 """
 
 from __future__ import annotations
@@ -132,43 +131,3 @@ def _x264(fps: int) -> list[str]:
     """The encoder settings of every video qnav encodes itself (Blender's, see ``CRF``)."""
     return ["-c:v", "libx264", "-crf", str(CRF), "-preset", PRESET, "-g", str(fps),
             "-pix_fmt", "yuv420p", "-movflags", "+faststart"]
-
-
-def render_video_in_chunks(npz: bytes, options: list[str], frames: tuple[int, int], out: Path,
-                           *, fps: int, jobs: int = 1, scheduler: str | None = None,
-                           chunks: int | None = None, blender: str | None = None,
-                           log=lambda text: None) -> Path:
-    """Render ``frames`` of the mission ``npz`` (with ``render_mission.py``'s ``options``) in
-    chunks through the executor seam, gather the PNG frames beside ``out`` and encode them once
-    into ``out``. VideoError (or ClusterError) if a chunk fails or the frames cannot be joined."""
-    from contextlib import closing
-
-    from ..batch.executor import Crashed, make_executor
-    from ..batch.render_tasks import render_chunk
-
-    find_ffmpeg()  # before any work: no ffmpeg, no join
-    executor = make_executor(jobs, scheduler)
-    if chunks is None:
-        client = getattr(executor, "client", None)
-        chunks = sum(client.nthreads().values()) if client is not None else jobs
-    first, last = frames
-    ranges = chunk_ranges(first, last, chunks)
-    tasks = [{"npz": npz, "args": options, "frames": r, "blender": blender} for r in ranges]
-    log(f"video: frames {first}-{last} in {len(ranges)} chunks"
-        + (f" on {scheduler}" if scheduler else f", {jobs} at once"))
-    with tempfile.TemporaryDirectory(prefix=".qnav-frames-", dir=out.parent) as temp:
-        done = 0
-        with closing(executor.submit_all(render_chunk, tasks)) as results:
-            for task, result in results:
-                a, b = task["frames"]
-                if isinstance(result, Crashed):
-                    raise VideoError(f"video chunk {a}-{b}: {result.describe()}")
-                if result["code"] != 0 or len(result["frames"]) != b - a + 1:
-                    raise VideoError(f"video chunk {a}-{b} failed (exit {result['code']}):"
-                                     f" {result['message']}")
-                for name, data in result["frames"].items():
-                    (Path(temp) / name).write_bytes(data)
-                done += b - a + 1
-                log(f"video chunk {a}-{b} done: {done} of {last - first + 1} frames")
-        log(f"video: joining {last - first + 1} frames with ffmpeg")
-        return encode_frames(Path(temp), first, last - first + 1, fps, out)

@@ -14,7 +14,11 @@ import pytest
 bpy = pytest.importorskip("bpy")
 
 import blender_addon  # noqa: E402
-from blender_addon import render, work  # noqa: E402
+from blender_addon import work  # noqa: E402
+from blender_addon.render import scene as render_scene  # noqa: E402
+from blender_addon.render.options import PictureOptions  # noqa: E402
+from blender_addon.render.stills import render_stills  # noqa: E402
+from blender_addon.render.video import render_video  # noqa: E402
 from qnav_core.base.resources import maps_dir  # noqa: E402
 
 pytestmark = pytest.mark.skipif(
@@ -55,20 +59,20 @@ def test_scene_still_video_and_clear_raise_no_deprecation(tmp_path):
             scene = bpy.context.scene
             scene.qnav.map_path = str(maps_dir() / "window.txt")
             built = work.plan_and_fly(scene, scene.qnav)
-            settings = render.RenderSettings(engine="cycles", samples=1, resolution=(64, 48))
-            render.configure(scene, settings, built["mission"].arrays()["boundary"])
+            settings = PictureOptions(engine="cycles", samples=1, resolution=(64, 48))
+            render_scene.configure(scene, settings, built["mission"].arrays()["boundary"])
             background = [n for n in scene.world.node_tree.nodes if n.type == "BACKGROUND"]
             world = tuple(background[0].inputs["Color"].default_value)[:3]
-            render.configure(scene, render.RenderSettings(resolution=(64, 48)),
+            render_scene.configure(scene, PictureOptions(resolution=(64, 48)),
                              built["mission"].arrays()["boundary"])
-            stills = render.render_stills(scene, tmp_path, ["3_path"], ["top"])
-            video = render.render_video(scene, tmp_path / "flight.mp4", "top", (1, 2))
+            stills = render_stills(scene, tmp_path, ["3_path"], ["top"])
+            video = render_video(scene, tmp_path / "flight.mp4", "top", (1, 2))
             assert bpy.ops.qnav.clear() == {"FINISHED"}
     finally:
         blender_addon.unregister()
         bpy.ops.wm.read_factory_settings(use_empty=False)
     # Worlds always use nodes on Blender 5: the background node has the world's colour, so
     # Cycles and EEVEE show the same pale background as on Blender 4 (nodes off, world.color).
-    assert np.allclose(world, render.WORLD_RGB, atol=1e-6)
+    assert np.allclose(world, render_scene.WORLD_RGB, atol=1e-6)
     assert [p.name for p in stills] == ["3_path_top.png"] and stills[0].stat().st_size > 0
     assert video.stat().st_size > 0

@@ -16,7 +16,10 @@ bpy = pytest.importorskip("bpy")
 structural_similarity = pytest.importorskip("skimage.metrics").structural_similarity
 
 from blender_addon import draw as builders  # noqa: E402
-from blender_addon import render as renders  # noqa: E402
+from blender_addon.compat import set_output  # noqa: E402
+from blender_addon.render import scene as render_scene  # noqa: E402
+from blender_addon.render import windows  # noqa: E402
+from blender_addon.render.options import PictureOptions  # noqa: E402
 from qnav_core.base.resources import maps_dir  # noqa: E402
 from qnav_core.base.settings import replace_setting  # noqa: E402
 from qnav_core.mission.run import MissionOptions, run_mission  # noqa: E402
@@ -44,10 +47,10 @@ def scene():
     bpy.ops.wm.read_factory_settings(use_empty=True)
     scene = bpy.context.scene
     builders.build_scene(scene, data, fps=30, speed=4.0)
-    renders.configure(scene, renders.RenderSettings(resolution=SIZE), data["boundary"])
-    renders.show_only(scene, renders.VIDEO_PARTS)
-    scene.display.render_aa = renders.VIDEO_AA
-    renders.set_output(scene.render.image_settings, "PNG")
+    render_scene.configure(scene, PictureOptions(resolution=SIZE), data["boundary"])
+    render_scene.show_only(scene, render_scene.VIDEO_PARTS)
+    scene.display.render_aa = render_scene.VIDEO_AA
+    set_output(scene.render.image_settings, "PNG")
     scene.render.image_settings.color_mode = "RGB"
     yield scene
     bpy.ops.wm.read_factory_settings(use_empty=True)
@@ -60,21 +63,21 @@ def test_a_window_rendered_alone_has_the_whole_frames_pixels(scene, tmp_path, ca
     cam = bpy.data.objects[f"qnav camera {camera}"]
     scene.camera = cam
     scene.frame_set(scene.frame_end // 2)
-    whole = renders._render_pixels(scene, tmp_path / "whole.png")
-    sub = renders.SubWindowCamera(scene, cam)
-    win = renders.Window(*window)
+    whole = windows.render_pixels(scene, tmp_path / "whole.png")
+    sub = windows.SubWindowCamera(scene, cam)
+    win = windows.Window(*window)
     sub.narrow(win)
     try:
-        alone = renders._render_pixels(scene, tmp_path / "alone.png")
+        alone = windows.render_pixels(scene, tmp_path / "alone.png")
     finally:
         sub.restore()
     assert alone.shape == (win.y1 - win.y0, win.x1 - win.x0, 3)
     assert (scene.render.resolution_x, scene.render.resolution_y) == SIZE  # restored
-    assert np.array_equal(renders._render_pixels(scene, tmp_path / "again.png"), whole)
+    assert np.array_equal(windows.render_pixels(scene, tmp_path / "again.png"), whole)
     # Away from the window's cut edges (where the filters lack their neighbours: the video keeps
     # only that part), the same pixels up to Workbench's screen-space noise: a view shifted or
     # scaled by even one pixel would differ along every edge of the scene.
-    cut = renders.WINDOW_PAD_PX - renders.WINDOW_KEEP_PX
+    cut = windows.WINDOW_PAD_PX - windows.WINDOW_KEEP_PX
     top, left = (cut if win.y0 > 0 else 0), (cut if win.x0 > 0 else 0)
     bottom = (win.y1 - win.y0) - (cut if win.y1 < SIZE[1] else 0)
     right = (win.x1 - win.x0) - (cut if win.x1 < SIZE[0] else 0)

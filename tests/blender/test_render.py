@@ -179,3 +179,59 @@ def test_batch_continues_past_a_failing_mission(tmp_path):
         assert "unknown keyword 'blok'" in (out / f"bad_seed{seed}.log").read_text()
     reports = [json.loads((out / f"window_seed{s}" / "report.json").read_text()) for s in (0, 1)]
     assert [r["seed"] for r in reports] == [0, 1]
+
+
+def test_render_options_come_back_from_to_argv():
+    from blender_addon.render.options import RenderOptions, options_from_argv, render_options
+
+    options = render_options(engine="cycles", samples=3, resolution=(96, 64), fps=24, speed=2.5,
+                             camera="top", jobs=2, legacy=True)
+    argv = options.to_argv()
+    assert argv == ["--engine", "cycles", "--samples", "3", "--resolution", "96x64", "--fps",
+                    "24", "--speed", "2.5", "--camera", "top"]  # the pictures' options only
+    assert options_from_argv(argv).picture == options.picture
+    assert options_from_argv([]) == RenderOptions()
+    # The script's parser takes what a chunk worker is given, with the same meaning.
+    sys.path.insert(0, str(SCRIPT.parent))
+    try:
+        import render_mission
+    finally:
+        sys.path.remove(str(SCRIPT.parent))
+    from blender_addon.render.options import options_from_args
+
+    args = render_mission.build_parser().parse_args(["--out", "x", *argv])
+    assert options_from_args(args).picture == options.picture
+
+
+def test_the_video_strategy_follows_the_options():
+    from blender_addon.render.options import render_options
+
+    assert render_options().video_strategy() == "windows"
+    assert render_options(frame_images=True, frames=(1, 2), jobs=2).video_strategy() == "frames"
+    assert render_options(jobs=2, legacy=True).video_strategy() == "chunks"
+    assert render_options(scheduler="tcp://127.0.0.1:1").video_strategy() == "chunks"
+    for whole in ({"legacy": True}, {"engine": "eevee"}, {"camera": "chase"}):
+        assert render_options(**whole).video_strategy() == "whole", whole
+
+
+def test_a_split_renders_client_and_tasks_need_no_bpy_nor_the_add_on_on_workers(tmp_path):
+    """The client of a split render (render_batch.py, the chunks) loads without bpy (a Blender
+    binary may do the rendering), and Dask sends the tasks as code: a worker without the add-on
+    on its path runs them."""
+    no_bpy = ("import runpy, sys; sys.modules['bpy'] = None; sys.argv = ['render_batch.py', '--help'];"
+              f" runpy.run_path({str(BATCH)!r}, run_name='__main__')")
+    done = subprocess.run([sys.executable, "-c", no_bpy], capture_output=True, text=True,
+                          timeout=120, env=subprocess_env(), cwd=ROOT)
+    assert done.returncode == 0 and "--scheduler" in done.stdout, done.stderr[-2000:]
+    assert "bpy" not in done.stderr
+    cloudpickle = pytest.importorskip("cloudpickle")
+    from blender_addon.render import tasks
+
+    tasks.ship_by_value()
+    shipped = cloudpickle.dumps(tasks.render_command)
+    worker = ("import pickle, sys; sys.modules['blender_addon'] = None;"
+              " print(pickle.loads(sys.stdin.buffer.read())('/bin/blender')[:4])")
+    done = subprocess.run([sys.executable, "-c", worker], input=shipped, capture_output=True,
+                          timeout=120, env=subprocess_env(), cwd=tmp_path)
+    assert done.returncode == 0, done.stderr[-2000:].decode()
+    assert done.stdout.decode().strip() == "['/bin/blender', '-b', '--python-exit-code', '1']"

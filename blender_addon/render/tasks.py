@@ -1,7 +1,14 @@
-"""Renders as tasks for the executor seam: ``scripts/render_mission.py`` run where the work runs
-(a local process or a Dask worker, with bpy or a Blender binary), its inputs sent as bytes and its
-files handed back as bytes, so that a worker needs no file of the client's. Tasks never raise: a
-failure is a result."""
+"""Renders as tasks for the executor seam (``qnav_core.batch.executor``): the render script run
+where the work runs (a local process or a Dask worker, with the bpy module or a Blender binary),
+its inputs sent as bytes and its files handed back as bytes, so that a worker needs no file of
+the client's. Tasks never raise: a failure is a result. This is the one place that starts
+Blender for a render.
+
+The module imports only the standard library and ``qnav_core`` (no bpy, no relative imports):
+a Dask worker has qnav installed, but the add-on is no part of the wheel and is not on the path
+of a worker started outside the checkout, so ``ship_by_value`` has Dask send these functions as
+code. A worker runs its own checkout's ``scripts/render_mission.py`` (``render_script``).
+"""
 
 from __future__ import annotations
 
@@ -11,12 +18,27 @@ import tempfile
 import time
 from pathlib import Path
 
-from ..base.errors import QnavError
+from qnav_core.base.errors import QnavError
+
+SCRIPT_NAME = "render_mission.py"
 
 
-def python_or_blender(blender: str | None) -> list[str]:
-    """How a worker starts ``render_mission.py``: a Blender binary, or this Python (bpy)."""
-    from ..base.resources import render_script
+def ship_by_value() -> None:
+    """Have Dask (cloudpickle) send this module's tasks to workers as code, not as a name to
+    import (see the module's docstring); nothing to do without Dask."""
+    try:
+        import cloudpickle
+    except ImportError:
+        return
+    module = sys.modules[__name__]
+    if module.__name__ not in cloudpickle.list_registry_pickle_by_value():
+        cloudpickle.register_pickle_by_value(module)
+
+
+def render_command(blender: str | None) -> list[str]:
+    """How a worker starts the render script: a Blender binary (headless, failing with the
+    script), or this Python (the bpy module); the script's own arguments follow."""
+    from qnav_core.base.resources import render_script
 
     if blender:
         return [blender, "-b", "--python-exit-code", "1", "--python", str(render_script()), "--"]
@@ -25,26 +47,28 @@ def python_or_blender(blender: str | None) -> list[str]:
 
 def render_chunk(job: dict) -> dict:
     """One chunk of a video, where the work runs (a local process or a Dask worker): the
-    mission's ``mission.npz`` bytes and the render's options in, the frames' PNG bytes out, so
-    that the worker needs no file of the client's. Never raises: a failure is a result."""
+    mission's ``mission.npz`` bytes, the frames and the pictures' options (``to_argv``) in, the
+    frames' PNG bytes out, so that the worker needs no file of the client's. Never raises: a
+    failure is a result."""
     with tempfile.TemporaryDirectory(prefix="qnav-chunk-") as temp:
         npz, out = Path(temp) / "mission.npz", Path(temp) / "frames"
         npz.write_bytes(job["npz"])
         first, last = job["frames"]
         try:
-            cmd = [*python_or_blender(job.get("blender")), "--from-npz", str(npz), "--no-stills",
+            cmd = [*render_command(job.get("blender")), "--from-npz", str(npz), "--no-stills",
                    "--frame-images", "--frames", f"{first}-{last}", *job["args"], "--out", str(out)]
         except QnavError as err:
             return {"code": 2, "message": str(err), "frames": {}}
         done = subprocess.run(cmd, capture_output=True, text=True)
         frames = {p.name: p.read_bytes() for p in sorted(out.glob("frame_*.png"))}
         return {"code": done.returncode, "frames": frames,
-                "message": _last_line(done.stderr) or done.stderr.strip()[-500:]}
+                "message": last_line(done.stderr) or done.stderr.strip()[-500:]}
 
 
-def _last_line(log: str) -> str:
-    lines = [line for line in log.splitlines() if line.startswith("render_mission.py:")]
-    return lines[-1].removeprefix("render_mission.py: ") if lines else ""
+def last_line(log: str) -> str:
+    """The render script's last line of its own (its outcome), without its name."""
+    lines = [line for line in log.splitlines() if line.startswith(f"{SCRIPT_NAME}:")]
+    return lines[-1].removeprefix(f"{SCRIPT_NAME}: ") if lines else ""
 
 
 def render_mission_task(job: dict) -> dict:
@@ -58,13 +82,18 @@ def render_mission_task(job: dict) -> dict:
     if job["shared_out"]:
         args = [job["map"], "--seed", str(job["seed"]), "--out", job["out"], *job["extra"]]
         try:
-            cmd = [*python_or_blender(job["blender"]), *args]
+            cmd = [*render_command(job["blender"]), *args]
             with open(job["out"] + ".log", "w") as log:
                 code = subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT).returncode
             text = Path(job["out"] + ".log").read_text(errors="replace")
         except (OSError, QnavError) as err:
             return {"code": 2, "seconds": time.perf_counter() - t0, "message": str(err)}
-        return {"code": code, "seconds": time.perf_counter() - t0, "message": _last_line(text)}
+        return {"code": code, "seconds": time.perf_counter() - t0, "message": last_line(text)}
+    return _render_elsewhere(job, t0)
+
+
+def _render_elsewhere(job: dict, t0: float) -> dict:
+    """``render_mission_task`` in a temporary folder: its files and log handed back as bytes."""
     with tempfile.TemporaryDirectory(prefix="qnav-render-") as temp:
         # The map under the name the client gave (relative to the render's working folder), so
         # that the report and the messages name it as the client does.
@@ -75,7 +104,7 @@ def render_mission_task(job: dict) -> dict:
         map_path.write_bytes(job["map_data"])
         args = [str(name), "--seed", str(job["seed"]), "--out", str(out), *job["extra"]]
         try:
-            cmd = [*python_or_blender(job["blender"]), *args]
+            cmd = [*render_command(job["blender"]), *args]
         except QnavError as err:
             return {"code": 2, "seconds": time.perf_counter() - t0, "message": str(err)}
         done = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
@@ -83,4 +112,4 @@ def render_mission_task(job: dict) -> dict:
         files = {p.name: p.read_bytes() for p in sorted(out.glob("*"))
                  if p.is_file() and not p.name.startswith(".")} if out.is_dir() else {}
         return {"code": done.returncode, "seconds": time.perf_counter() - t0,
-                "message": _last_line(done.stdout), "log": done.stdout, "files": files}
+                "message": last_line(done.stdout), "log": done.stdout, "files": files}

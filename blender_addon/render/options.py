@@ -1,0 +1,198 @@
+"""A render's options, stated once: ``setting()`` fields whose flags and help make the render
+script's command line, and whose ``to_argv`` is what a chunk worker is started with.
+
+No bpy here: the options are read (and a video's strategy chosen) before Blender is needed, and
+the client of a split render may have no bpy at all.
+
+``add_settings`` of ``qnav_core.cli.arguments`` gives the flags of numbers and words; the kinds
+it has no parser for (a size ``WxH``, a frame range ``A-B``, on/off flags, an address) are added
+here from the same fields (``TEXT_KINDS``, booleans), so that every flag's help still states the
+field's default.
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+from qnav_core.base.errors import OptionsError
+from qnav_core.base.settings import build, default_of, get_path, nested, setting, walk
+from qnav_core.cli.arguments import add_settings, make_parser, settings_from_args
+from qnav_core.scene.drawing import FPS
+
+ENGINES = ("workbench", "cycles", "eevee")
+"""Workbench (the default) is fast and needs no GPU; Cycles on the CPU for quality; EEVEE runs
+on a software GL here and is slow (tens of seconds a frame)."""
+CAMERAS = ("oblique", "top", "chase")
+
+
+def parse_resolution(text: str) -> tuple[int, int]:
+    """``WxH``: even (H.264 needs it) and at least 16 pixels each way."""
+    try:
+        width, height = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not WIDTHxHEIGHT, e.g. 1280x720") from None
+    if width < 16 or height < 16 or width % 2 or height % 2:
+        raise argparse.ArgumentTypeError(f"{text}: width and height must be even (H.264) and >= 16")
+    return width, height
+
+
+def parse_frames(text: str) -> tuple[int, int]:
+    """``A-B``: the video frames A to B, inclusive, 1 <= A <= B."""
+    try:
+        first, last = (int(v) for v in text.split("-"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a frame range A-B, e.g. 1-48") from None
+    if not 1 <= first <= last:
+        raise argparse.ArgumentTypeError(f"{text}: need 1 <= A <= B")
+    return first, last
+
+
+TEXT_KINDS: dict[str, tuple[Callable[[str], Any], Callable[[Any], str]]] = {
+    "resolution": (parse_resolution, lambda size: f"{size[0]}x{size[1]}"),
+    "frames": (parse_frames, lambda frames: f"{frames[0]}-{frames[1]}"),
+    "scheduler": (str, str),
+}
+"""Settings written as one word that is not a number: name -> (parse, format)."""
+
+
+@dataclass(frozen=True)
+class PictureOptions:
+    """What the pictures look like: the same in every process that renders a part of them (a
+    chunk worker is given them as ``to_argv``)."""
+
+    engine: str = setting("workbench", "--engine", "render engine (cycles for quality)",
+                          choices=ENGINES)
+    samples: int = setting(16, "--samples", "Cycles samples per pixel", minimum=1, integer=True,
+                           metavar="N")
+    resolution: tuple[int, int] = setting((1280, 720), "--resolution",
+                                          "image size in pixels, even numbers", size=2,
+                                          minimum=16, integer=True, metavar="WxH")
+    fps: int = setting(FPS, "--fps", "video frame rate", minimum=1, integer=True, metavar="N")
+    speed: float = setting(1.0, "--speed", "playback speed, x real time", minimum=0.0,
+                           exclusive_minimum=True, metavar="F")
+    camera: str = setting("oblique", "--camera", "video camera", choices=CAMERAS)
+
+    def __post_init__(self) -> None:
+        check(self)
+        if any(v % 2 for v in self.resolution):
+            raise OptionsError(f"--resolution {self.resolution[0]}x{self.resolution[1]}: width"
+                               " and height must be even (H.264)")
+
+    def to_argv(self) -> list[str]:
+        """These options as the render script's flags (every one, defaults too)."""
+        return to_argv(self)
+
+
+@dataclass(frozen=True)
+class RenderOptions:
+    """A render's options: its pictures' and which of them to make, where and how."""
+
+    picture: PictureOptions = nested(PictureOptions)
+    frames: tuple[int, int] | None = setting(
+        None, "--frames", "render only video frames A to B", size=2, minimum=1, integer=True,
+        metavar="A-B", default_text="the whole flight")
+    no_stills: bool = setting(False, "--no-stills", "skip the figure stills")
+    no_video: bool = setting(False, "--no-video", "skip the video")
+    jobs: int = setting(1, "--jobs", "render the video in J chunks in J local processes at once"
+                        " and join them (needs ffmpeg; 1: one process, Blender's encoder)",
+                        minimum=1, integer=True, metavar="J")
+    scheduler: str | None = setting(None, "--scheduler", "render the video's chunks on this Dask"
+                                    " cluster (tcp://HOST:8786)", metavar="ADDRESS",
+                                    default_text="none: on this machine")
+    chunks: int | None = setting(None, "--chunks", "video chunks", minimum=1, integer=True,
+                                 metavar="N", default_text="J, or the cluster's worker threads")
+    legacy: bool = setting(False, "--legacy", "render the way before (for comparisons): every"
+                           " block its own object, every video frame whole, Blender's own encoder")
+    frame_images: bool = setting(False, "--frame-images", "write the video's frames as PNGs"
+                                 " (frame_000001.png, ...) instead of an MP4: one chunk of a split"
+                                 " render")
+
+    def __post_init__(self) -> None:
+        check(self)
+        if self.frame_images and self.frames is None:
+            raise OptionsError("--frame-images needs --frames A-B")
+
+    def to_argv(self) -> list[str]:
+        """What a chunk worker is started with: the pictures' options (its frames, and that it
+        writes frame images, are the chunk's own)."""
+        return self.picture.to_argv()
+
+    def video_strategy(self) -> str:
+        """How the video is made, the fastest way that gives its picture: ``frames`` (PNGs, one
+        chunk of a split render), ``chunks`` (split across workers and joined), ``windows``
+        (each frame rendered only where it changes; needs ffmpeg, else ``whole``) or ``whole``
+        (Blender renders and encodes every frame whole: ``--legacy``, the moving chase camera,
+        and EEVEE, whose screen-space effects reach too far for windows)."""
+        if self.frame_images:
+            return "frames"
+        if self.jobs > 1 or self.scheduler:
+            return "chunks"
+        if self.legacy or self.picture.engine == "eevee" or self.picture.camera == "chase":
+            return "whole"
+        return "windows"
+
+
+def check(options: Any) -> None:
+    """Check the settings of ``options``'s own group against their ranges (a nested group checks
+    itself; free text, such as an address, is its reader's to judge)."""
+    for path, _, spec in walk(type(options)):
+        value = get_path(options, path)
+        free_text = isinstance(value, str) and spec.allowed() is None and not spec.words
+        if len(path) == 1 and not free_text:
+            spec.check(value)
+
+
+def to_argv(options: Any) -> list[str]:
+    """Every setting of ``options`` as flags: numbers and words as given, text kinds formatted,
+    booleans as a bare flag when on; settings that are None are left out."""
+    argv: list[str] = []
+    for path, _, spec in walk(type(options)):
+        value = get_path(options, path)
+        if value is None or value is False:
+            continue
+        if value is True:
+            argv.append(spec.flag)
+        elif spec.name in TEXT_KINDS:
+            argv += [spec.flag, TEXT_KINDS[spec.name][1](value)]
+        else:
+            argv += [spec.flag, repr(value) if isinstance(value, float) else str(value)]
+    return argv
+
+
+def add_render_arguments(parser: argparse.ArgumentParser) -> None:
+    """Every render option's flag, in the fields' order, its help with the field's default."""
+    for _, f, spec in walk(RenderOptions):
+        default = default_of(f)
+        if spec.name not in TEXT_KINDS and not isinstance(default, bool):
+            add_settings(parser, RenderOptions, only={spec.name})
+            continue
+        kwargs: dict[str, Any] = {"default": None, "dest": spec.name}
+        if isinstance(default, bool):
+            kwargs.update(action="store_true", help=spec.help)  # off unless given
+        else:
+            parse, show = TEXT_KINDS[spec.name]
+            shown = spec.default_text if default is None else show(default)
+            kwargs.update(type=parse, metavar=spec.metavar, help=f"{spec.help} (default: {shown})")
+        parser.add_argument(spec.flag, **kwargs)
+
+
+def options_from_args(args: argparse.Namespace) -> RenderOptions:
+    """The ``RenderOptions`` of parsed arguments (every flag given, the rest at its default);
+    OptionsError if they clash."""
+    return settings_from_args(RenderOptions, args)
+
+
+def options_from_argv(argv: list[str]) -> RenderOptions:
+    """The ``RenderOptions`` that these render flags (only those) give: ``to_argv`` read back."""
+    parser = make_parser(add_help=False)
+    add_render_arguments(parser)
+    return options_from_args(parser.parse_args(argv))
+
+
+def render_options(**named: Any) -> RenderOptions:
+    """Options by setting name (``render_options(engine="cycles", frames=(1, 4))``), the rest
+    default."""
+    return build(RenderOptions, named)

@@ -1,0 +1,121 @@
+"""The flight's video, made the way the options choose (``RenderOptions.video_strategy``): as
+frame images (one chunk of a split render), split across workers and joined (``chunks``),
+rendered only where it changes (``windows``), or every frame whole with Blender's own encoder.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+import bpy
+
+from qnav_core.base.errors import QnavError
+from qnav_core.scene.drawing import drone_size
+from qnav_core.scene.video import find_ffmpeg
+
+from ..compat import set_output
+from .options import RenderOptions
+from .scene import VIDEO_AA, VIDEO_PARTS, Progress, camera, frames_as_png, show_only
+from .windows import DRONE_REACH, render_video_incremental
+
+FRAME_NAME = "frame_{:06d}.png"
+"""A video frame rendered as an image (a chunk of a video split across workers)."""
+
+
+def video_name(camera_name: str) -> str:
+    """The video's file name for a camera."""
+    return f"flight_{camera_name}.mp4"
+
+
+def render_flight_video(scene: bpy.types.Scene, out: Path, data: dict, options: RenderOptions,
+                        npz: Path, progress: Progress | None = None,
+                        log: Callable[[str], None] = lambda text: None) -> list[Path]:
+    """The video's file (or its frames) in ``out``, the fastest way that gives its picture
+    (``options.video_strategy``); ``npz`` is the mission's file, which chunk workers are sent.
+    Without ffmpeg, a video rendered where it changes is rendered whole instead."""
+    name, frames = options.picture.camera, options.frames
+    strategy = options.video_strategy()
+    if strategy == "frames":
+        return render_frames(scene, out, name, frames, progress=progress)
+    if strategy == "chunks":
+        from .chunks import render_video_in_chunks
+
+        return [render_video_in_chunks(npz.read_bytes(), options, frames or (1, scene.frame_end),
+                                       out / video_name(name),
+                                       blender=bpy.app.binary_path or None, log=log)]
+    path = out / video_name(name)
+    if strategy == "windows" and _have_ffmpeg(log):
+        boundary = data["boundary"]
+        return [render_video_incremental(
+            scene, path, name, frames, reach=DRONE_REACH * drone_size(boundary),
+            shadow_floor=float(boundary[2]) if options.picture.engine == "cycles" else None,
+            progress=progress)]
+    return [render_video(scene, path, name, frames, progress=progress)]
+
+
+def _have_ffmpeg(log: Callable[[str], None]) -> bool:
+    """Whether ffmpeg is here to encode frames (else say that frames are rendered whole)."""
+    try:
+        find_ffmpeg()
+    except QnavError:
+        log("no ffmpeg: every video frame rendered whole (slower)")
+        return False
+    return True
+
+
+def render_frames(scene: bpy.types.Scene, folder: Path, camera_name: str,
+                  frames: tuple[int, int], progress: Progress | None = None) -> list[Path]:
+    """The video's frames ``frames`` (inclusive) as 8-bit RGB PNGs (lossless, so that chunks
+    rendered apart and encoded once give the video one process would), with the video's parts,
+    camera and anti-aliasing: ``folder/frame_000001.png`` and on."""
+    first, last = frames
+    frames_as_png(scene, camera_name, compression=15)  # Blender's default: fast, lossless
+    written = []
+    for frame in range(first, last + 1):
+        scene.frame_set(frame)
+        path = folder / FRAME_NAME.format(frame)
+        scene.render.filepath = str(path)
+        bpy.ops.render.render(write_still=True)
+        written.append(path)
+        if progress is not None:
+            progress(frame - first + 1, last - first + 1, f"frame {frame}")
+    return written
+
+
+def render_video(scene: bpy.types.Scene, path: Path, camera_name: str = "oblique",
+                 frames: tuple[int, int] | None = None,
+                 progress: Progress | None = None) -> Path:
+    """An H.264 MP4 of frames ``frames`` (inclusive; default all) from ``camera_name``, at the
+    scene's fps, written to ``path``, every frame rendered whole and encoded by Blender."""
+    first, last = frames or (scene.frame_start, scene.frame_end)
+    scene.frame_start, scene.frame_end = first, last
+    show_only(scene, VIDEO_PARTS)
+    scene.camera = camera(camera_name)
+    scene.display.render_aa = VIDEO_AA
+    set_output(scene.render.image_settings, "FFMPEG")
+    ffmpeg = scene.render.ffmpeg
+    ffmpeg.format = "MPEG4"
+    ffmpeg.codec = "H264"
+    ffmpeg.constant_rate_factor = "HIGH"
+    ffmpeg.ffmpeg_preset = "GOOD"
+    ffmpeg.gopsize = scene.render.fps
+    scene.render.use_file_extension = True
+    scene.render.filepath = str(path.with_suffix("")) + "_"
+    total = last - first + 1
+    done = [0]
+
+    def on_frame(*_args) -> None:
+        done[0] += 1
+        if progress is not None:
+            progress(done[0], total, f"frame {scene.frame_current}")
+
+    bpy.app.handlers.render_write.append(on_frame)
+    try:
+        bpy.ops.render.render(animation=True)
+    finally:
+        bpy.app.handlers.render_write.remove(on_frame)
+    # Blender names a movie after its frame range; give it the name asked for.
+    written = Path(scene.render.frame_path(frame=first))
+    written.replace(path)
+    return path

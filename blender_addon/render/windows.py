@@ -1,0 +1,210 @@
+"""Change windows: a fixed camera's video, each frame rendered only in the window of pixels
+that can differ from the frame before (the drone at both frames and its trail's new piece, in
+Cycles their shadows too) and pasted into the frame before, then encoded once with ffmpeg.
+
+A window is the whole frame's pixels: Workbench's through a camera narrowed to it
+(``SubWindowCamera``: sensor and shift, the same anti-aliasing jitter), Cycles' through a render
+border (the same sampling noise).
+"""
+
+from __future__ import annotations
+
+import math
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import bpy
+import numpy as np
+from mathutils import Vector
+
+from qnav_core.scene.video import encode_stream
+
+from .scene import SUN_DIRECTION, Progress, frames_as_png
+
+WINDOW_PAD_PX = 16
+"""Pixels rendered around what changes between two frames: the anti-aliasing filter and
+Workbench's cavity read neighbours, so only the inner part of a window is kept."""
+WINDOW_KEEP_PX = 6
+"""Pixels kept around what changes (inside ``WINDOW_PAD_PX``)."""
+FULL_FRAME_FRACTION = 0.5
+"""A window larger than this fraction of the frame is rendered as a whole frame."""
+DRONE_REACH = 0.6
+"""The drone's reach from its centre, in drone sizes (rotor tips are at 0.57)."""
+
+
+@dataclass(frozen=True)
+class Window:
+    """A pixel rectangle of the frame, ``x0 <= x < x1``, ``y0 <= y < y1``, y from the top."""
+
+    x0: int
+    y0: int
+    x1: int
+    y1: int
+
+    @property
+    def area(self) -> int:
+        return (self.x1 - self.x0) * (self.y1 - self.y0)
+
+    def grown(self, pad: int, width: int, height: int) -> Window:
+        return Window(max(self.x0 - pad, 0), max(self.y0 - pad, 0), min(self.x1 + pad, width),
+                      min(self.y1 + pad, height))
+
+
+def changed_window(scene: bpy.types.Scene, camera: bpy.types.Object, centres, reach: float,
+                   width: int, height: int, shadow_floor: float | None = None) -> Window | None:
+    """The pixels a fixed camera sees change between two frames: the box of cubes of half-size
+    ``reach`` about the drone's centres at both (the trail's new piece lies between them) and,
+    with ``shadow_floor`` (the floor's height, m), the cubes' shadows: their sweep along the
+    sun's direction down to the floor, on which every shadow of them falls. None if any corner
+    is behind the camera."""
+    from bpy_extras.object_utils import world_to_camera_view
+
+    sun = Vector(SUN_DIRECTION).normalized()
+    corners = []
+    for centre in centres:
+        for dx in (-reach, reach):
+            for dy in (-reach, reach):
+                for dz in (-reach, reach):
+                    corner = Vector(centre) + Vector((dx, dy, dz))
+                    corners.append(corner)
+                    if shadow_floor is not None and corner.z > shadow_floor:
+                        corners.append(corner + sun * ((shadow_floor - corner.z) / sun.z))
+    xs, ys = [], []
+    for corner in corners:
+        ndc = world_to_camera_view(scene, camera, corner)
+        if ndc.z <= 0:
+            return None
+        xs.append(ndc.x * width)
+        ys.append((1.0 - ndc.y) * height)
+    x0, x1 = max(int(math.floor(min(xs))), 0), min(int(math.ceil(max(xs))), width)
+    y0, y1 = max(int(math.floor(min(ys))), 0), min(int(math.ceil(max(ys))), height)
+    if x1 <= x0 or y1 <= y0:
+        return Window(0, 0, 0, 0)  # off screen: nothing changes
+    return Window(x0, y0, x1, y1)
+
+
+class SubWindowCamera:
+    """The scene's camera narrowed to a pixel window of its frame: the render resolution is the
+    window's, and the sensor (or orthographic scale) and shift are set so that every pixel of
+    the window is exactly that pixel of the whole frame (same size, same place, same
+    anti-aliasing jitter); in Cycles, a render border. ``restore`` puts everything back."""
+
+    def __init__(self, scene: bpy.types.Scene, camera: bpy.types.Object):
+        self.scene, self.data = scene, camera.data
+        render = scene.render
+        self.size = (render.resolution_x, render.resolution_y)
+        data = self.data
+        self.saved = (data.sensor_fit, data.sensor_width, data.ortho_scale, data.shift_x,
+                      data.shift_y)
+        width, height = self.size
+        fit = data.sensor_fit if data.sensor_fit != "AUTO" else (
+            "HORIZONTAL" if width >= height else "VERTICAL")
+        along = width if fit == "HORIZONTAL" else height
+        sensor = data.sensor_width if fit == "HORIZONTAL" or data.sensor_fit == "AUTO" else data.sensor_height
+        self.pixel_sensor = sensor / along  # mm of sensor per pixel
+        self.pixel_ortho = data.ortho_scale / along  # m of view per pixel
+        # The frame's shift in pixels: Blender measures it in the fitted dimension (the longer
+        # one with AUTO).
+        self.centre_px = (data.shift_x * along, data.shift_y * along)
+
+    def narrow(self, window: Window) -> None:
+        width, height = self.size
+        if self.scene.render.engine == "CYCLES":
+            # Cycles renders a border alone, in the whole frame's pixel coordinates: the same
+            # pixels, sampling noise included (Workbench draws the whole frame for a border).
+            render = self.scene.render
+            render.use_border, render.use_crop_to_border = True, True
+            render.border_min_x, render.border_max_x = window.x0 / width, window.x1 / width
+            render.border_min_y = 1.0 - window.y1 / height  # the border's y is up
+            render.border_max_y = 1.0 - window.y0 / height
+            return
+        w, h = window.x1 - window.x0, window.y1 - window.y0
+        data, render = self.data, self.scene.render
+        render.resolution_x, render.resolution_y = w, h
+        data.sensor_fit = "HORIZONTAL"
+        data.sensor_width = self.pixel_sensor * w
+        data.ortho_scale = self.pixel_ortho * w
+        cx = (window.x0 + window.x1) / 2 - width / 2
+        cy = height / 2 - (window.y0 + window.y1) / 2  # shift's y is up
+        # Blender's shift is in units of the fitted dimension (here the width)
+        data.shift_x = (self.centre_px[0] + cx) / w
+        data.shift_y = (self.centre_px[1] + cy) / w
+
+    def restore(self) -> None:
+        data, render = self.data, self.scene.render
+        render.use_border = False
+        render.resolution_x, render.resolution_y = self.size
+        (data.sensor_fit, data.sensor_width, data.ortho_scale, data.shift_x,
+         data.shift_y) = self.saved
+
+
+def render_pixels(scene: bpy.types.Scene, scratch: Path) -> np.ndarray:
+    """Render the scene's current frame and return its pixels, (h, w, 3) uint8, top row first."""
+    scene.render.filepath = str(scratch)
+    bpy.ops.render.render(write_still=True)
+    image = bpy.data.images.load(str(scratch), check_existing=False)
+    try:
+        w, h = image.size
+        pixels = np.empty(w * h * image.channels, dtype=np.float32)
+        image.pixels.foreach_get(pixels)
+    finally:
+        bpy.data.images.remove(image)
+    rgb = pixels.reshape(h, w, -1)[::-1, :, :3]
+    return np.rint(rgb * 255.0).astype(np.uint8)
+
+
+def render_video_incremental(scene: bpy.types.Scene, path: Path, camera: str, frames,
+                             reach: float, shadow_floor: float | None = None,
+                             progress: Progress | None = None) -> Path:
+    """The video of a fixed camera, each frame rendered only where it differs from the frame
+    before (a window about the drone at both frames; see ``changed_window``) and pasted into
+    it, the first frame whole; then encoded once with ffmpeg in Blender's video settings
+    (``qnav_core.scene.video.encode_stream``). The same picture as ``render_video`` at a fraction of
+    the pixels: Workbench's time per frame goes with the pixels it renders. ``reach`` (m): how
+    far from the drone's centre anything of the drone or its trail's new piece is drawn;
+    ``shadow_floor``: the floor's height, for engines that cast the sun's shadows (Cycles)."""
+    first, last = frames or (scene.frame_start, scene.frame_end)
+    cam = frames_as_png(scene, camera, compression=0)  # read back at once: no squeezing
+    scene.render.use_border = False
+    width, height = scene.render.resolution_x, scene.render.resolution_y
+    sub = SubWindowCamera(scene, cam)
+    total = last - first + 1
+    with tempfile.TemporaryDirectory(prefix="qnav-frame-") as temp, \
+            encode_stream(path, width, height, scene.render.fps) as stream:
+        scratch = Path(temp) / "window.png"
+        drone = bpy.data.objects["qnav drone"]
+        frame, before = None, None
+        try:
+            for k in range(first, last + 1):
+                scene.frame_set(k)
+                now = tuple(drone.matrix_world.translation)
+                window = None if frame is None else changed_window(
+                    scene, cam, (before, now), reach, width, height, shadow_floor)
+                before = now
+                if window is None or window.area > FULL_FRAME_FRACTION * width * height:
+                    frame = render_pixels(scene, scratch)
+                elif window.area > 0:
+                    _paste_window(scene, sub, frame, window, scratch)
+                stream.write(frame)
+                if progress is not None:
+                    progress(k - first + 1, total, f"frame {k}")
+        finally:
+            sub.restore()
+    return path
+
+
+def _paste_window(scene: bpy.types.Scene, sub: SubWindowCamera, frame: np.ndarray,
+                  window: Window, scratch: Path) -> None:
+    """Render ``window`` (grown by ``WINDOW_PAD_PX``) alone and paste its inner part (grown by
+    ``WINDOW_KEEP_PX``) into ``frame``."""
+    height, width = frame.shape[:2]
+    outer = window.grown(WINDOW_PAD_PX, width, height)
+    keep = window.grown(WINDOW_KEEP_PX, width, height)
+    sub.narrow(outer)
+    try:
+        pixels = render_pixels(scene, scratch)
+    finally:
+        sub.restore()  # the next window is found in the whole frame's view
+    frame[keep.y0:keep.y1, keep.x0:keep.x1] = pixels[
+        keep.y0 - outer.y0:keep.y1 - outer.y0, keep.x0 - outer.x0:keep.x1 - outer.x0]
