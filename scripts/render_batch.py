@@ -103,7 +103,7 @@ def _jobs(args: argparse.Namespace, extra: list[str], out: Path) -> list[dict]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from blender_addon.render.tasks import render_mission_task, ship_by_value
+    from blender_addon.render.tasks import render_mission_task, shipped
 
     args, extra = build_parser().parse_known_args(argv)
     if args.seeds < 1 or args.jobs < 1:
@@ -121,9 +121,8 @@ def main(argv: list[str] | None = None) -> int:
     except (OSError, QnavError) as err:
         print(f"{PROG}: error: {err}", file=sys.stderr)
         return 2
-    ship_by_value()  # Dask's workers get the task as code: the add-on is not in the wheel
     results = []
-    for k, (job, result) in enumerate(executor.submit_all(render_mission_task, jobs)):
+    for k, (job, result) in enumerate(executor.submit_all(shipped(render_mission_task), jobs)):
         if isinstance(result, Crashed):  # the worker itself died (not the render it ran)
             result = {"code": 1, "seconds": 0.0, "message": result.describe()}
         elif "files" in result:

@@ -30,7 +30,6 @@ def render_video_in_chunks(npz: bytes, options: RenderOptions, frames: tuple[int
     frames cannot be joined."""
     find_ffmpeg()  # before any work: no ffmpeg, no join
     executor = make_executor(options.jobs, options.scheduler)
-    tasks.ship_by_value()
     chunks = options.chunks
     if chunks is None:
         client = getattr(executor, "client", None)
@@ -43,7 +42,7 @@ def render_video_in_chunks(npz: bytes, options: RenderOptions, frames: tuple[int
         + (f" on {options.scheduler}" if options.scheduler else f", {options.jobs} at once"))
     with tempfile.TemporaryDirectory(prefix=".qnav-frames-", dir=out.parent) as temp:
         done = 0
-        with closing(executor.submit_all(tasks.render_chunk, jobs)) as results:
+        with closing(executor.submit_all(tasks.shipped(tasks.render_chunk), jobs)) as results:
             for job, result in results:
                 done += _keep_chunk(job, result, Path(temp))
                 log(f"video chunk {job['frames'][0]}-{job['frames'][1]} done:"

@@ -6,16 +6,18 @@ Blender for a render.
 
 The module imports only the standard library and ``qnav_core`` (no bpy, no relative imports):
 a Dask worker has qnav installed, but the add-on is no part of the wheel and is not on the path
-of a worker started outside the checkout, so ``ship_by_value`` has Dask send these functions as
+of a worker started outside the checkout, so the executor is given them ``shipped``: sent as
 code. A worker runs its own checkout's ``scripts/render_mission.py`` (``render_script``).
 """
 
 from __future__ import annotations
 
+import pickle
 import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 from qnav_core.base.errors import QnavError
@@ -23,16 +25,29 @@ from qnav_core.base.errors import QnavError
 SCRIPT_NAME = "render_mission.py"
 
 
-def ship_by_value() -> None:
-    """Have Dask (cloudpickle) send this module's tasks to workers as code, not as a name to
-    import (see the module's docstring); nothing to do without Dask."""
-    try:
-        import cloudpickle
-    except ImportError:
-        return
-    module = sys.modules[__name__]
-    if module.__name__ not in cloudpickle.list_registry_pickle_by_value():
-        cloudpickle.register_pickle_by_value(module)
+class Shipped:
+    """A task function that pickles as its code, not as a name to import (see the module's
+    docstring): its pickle is ``pickle.loads`` of a cloudpickle of the function by value, so that
+    Dask, which pickles a whole task graph at once, sends it so too. Called, it is the function."""
+
+    def __init__(self, fn: Callable[[dict], dict]):
+        self.fn = fn
+
+    def __call__(self, job: dict) -> dict:
+        return self.fn(job)
+
+    def __reduce__(self) -> tuple:
+        import cloudpickle  # comes with Dask; only a cluster's client pickles a task
+
+        module = sys.modules[__name__]
+        if module.__name__ not in cloudpickle.list_registry_pickle_by_value():
+            cloudpickle.register_pickle_by_value(module)
+        return pickle.loads, (cloudpickle.dumps(self.fn),)
+
+
+def shipped(fn: Callable[[dict], dict]) -> Shipped:
+    """``fn`` (a task of this module) as the executor is to be given it: sent as code."""
+    return Shipped(fn)
 
 
 def render_command(blender: str | None) -> list[str]:

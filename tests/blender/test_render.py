@@ -5,6 +5,7 @@ loader, never trusted from the script's word."""
 from __future__ import annotations
 
 import json
+import pickle
 import subprocess
 import sys
 from pathlib import Path
@@ -224,11 +225,10 @@ def test_a_split_renders_client_and_tasks_need_no_bpy_nor_the_add_on_on_workers(
                           timeout=120, env=subprocess_env(), cwd=ROOT)
     assert done.returncode == 0 and "--scheduler" in done.stdout, done.stderr[-2000:]
     assert "bpy" not in done.stderr
-    cloudpickle = pytest.importorskip("cloudpickle")
+    pytest.importorskip("cloudpickle")
     from blender_addon.render import tasks
 
-    tasks.ship_by_value()
-    shipped = cloudpickle.dumps(tasks.render_command)
+    shipped = pickle.dumps(tasks.shipped(tasks.render_command))  # as Dask pickles a graph
     worker = ("import pickle, sys; sys.modules['blender_addon'] = None;"
               " print(pickle.loads(sys.stdin.buffer.read())('/bin/blender')[:4])")
     done = subprocess.run([sys.executable, "-c", worker], input=shipped, capture_output=True,
