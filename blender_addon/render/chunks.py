@@ -32,8 +32,7 @@ def render_video_in_chunks(npz: bytes, options: RenderOptions, frames: tuple[int
     executor = make_executor(options.jobs, options.scheduler)
     chunks = options.chunks
     if chunks is None:
-        client = getattr(executor, "client", None)
-        chunks = sum(client.nthreads().values()) if client is not None else options.jobs
+        chunks = executor.slots  # a cluster's worker threads, or the local processes
     first, last = frames
     ranges = chunk_ranges(first, last, chunks)
     jobs = [{"npz": npz, "args": options.to_argv(), "frames": r, "blender": blender}
