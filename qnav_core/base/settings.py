@@ -54,6 +54,9 @@ class Setting:
     unset_by: str | None = None
     """Name of a setting that, given alone on the command line, makes this one None
     (``--iterations`` without ``--time-budget``: iterations only)."""
+    switch: bool = False
+    """A boolean setting, off by default: its bare flag turns it on (``--refit``). Set by
+    :func:`setting` for a default of False, so that a switch is one field like any setting."""
 
     @property
     def name(self) -> str:
@@ -73,6 +76,10 @@ class Setting:
     def check(self, value: Any) -> None:
         """Raise OptionsError, naming the setting and its range, if ``value`` is out of it."""
         if value is None:
+            return
+        if self.switch:
+            if not isinstance(value, bool):
+                raise OptionsError(f"{self.flag}: {value!r} is not on or off (True, False)")
             return
         allowed = self.allowed()
         if allowed is not None:
@@ -99,6 +106,8 @@ class Setting:
         """The default as help states it."""
         if default is None:
             return self.none_means() or "none"
+        if isinstance(default, bool):
+            return "on" if default else "off"
         if isinstance(default, tuple):
             return " ".join(f"{v:g}" for v in default)
         if isinstance(default, float):
@@ -113,6 +122,10 @@ class Setting:
 
 def setting(default: Any, flag: str, help: str, **meta: Any) -> Any:
     """A dataclass field with its front-end description (see :class:`Setting`)."""
+    if isinstance(default, bool):
+        if default:
+            raise TypeError(f"{flag}: a switch is off by default (its flag turns it on)")
+        meta["switch"] = True
     spec = Setting(flag=flag, help=help, **meta)
     if isinstance(default, (list, dict, set)):
         raise TypeError("use a tuple for a vector default")

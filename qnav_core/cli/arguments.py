@@ -115,7 +115,9 @@ def add_settings(parser: argparse.ArgumentParser, cls: type, *, only: set[str] |
         kwargs: dict[str, Any] = {"default": None, "help": help_text(spec, default_of(f)),
                                   "dest": spec.name}
         allowed = spec.allowed()
-        if allowed is not None:
+        if spec.switch:  # a bare flag: given is on; absent stays None, the field's False
+            kwargs["action"] = "store_true"
+        elif allowed is not None:
             kwargs["choices"] = allowed
         else:
             kwargs["type"] = _parser_for(spec)
@@ -126,10 +128,12 @@ def add_settings(parser: argparse.ArgumentParser, cls: type, *, only: set[str] |
         parser.add_argument(spec.flag, **kwargs)
 
 
-def settings_from_args(cls: type, args: argparse.Namespace) -> Any:
-    """The settings tree ``cls`` from parsed arguments: every flag given, the rest at default."""
+def settings_from_args(cls: type, args: argparse.Namespace, *,
+                       skip: set[str] = frozenset()) -> Any:
+    """The settings tree ``cls`` from parsed arguments: every flag given, the rest at default;
+    ``skip``: names whose flag means something else here (``qnav export``'s ``--yaw``)."""
     given = {spec.name: getattr(args, spec.name) for _, _, spec in walk(cls)
-             if getattr(args, spec.name, None) is not None}
+             if spec.name not in skip and getattr(args, spec.name, None) is not None}
     for _, _, spec in walk(cls):
         if spec.unset_by and spec.name not in given and spec.unset_by in given:
             given[spec.name] = None

@@ -101,3 +101,27 @@ def test_every_settings_group_is_a_frozen_dataclass():
                                  for f in dataclasses.fields(MissionOptions) if "group" in f.metadata}
     for group in groups:
         assert dataclasses.is_dataclass(group) and group.__dataclass_params__.frozen
+
+
+def test_a_boolean_setting_is_a_bare_flag_off_by_default():
+    from qnav_core.base.settings import setting
+    from qnav_core.cli.arguments import add_settings
+
+    @dataclasses.dataclass(frozen=True)
+    class Switched:
+        loud: bool = setting(False, "--loud", "say more")
+
+    parser = argparse.ArgumentParser(exit_on_error=False)
+    add_settings(parser, Switched)
+    action = option(parser, "--loud")
+    assert action.help == "say more (default: off)" and action.nargs == 0
+    assert settings_from_args(Switched, parser.parse_args([])) == Switched(loud=False)
+    assert settings_from_args(Switched, parser.parse_args(["--loud"])) == Switched(loud=True)
+    with pytest.raises(SystemExit):  # a switch takes no value: "yes" is left over
+        parser.parse_args(["--loud", "yes"])
+    assert parameters(Switched(loud=True)) == {"loud": True}
+    spec = dataclasses.fields(Switched)[0].metadata["setting"]
+    with pytest.raises(OptionsError, match="--loud: 'yes' is not on or off"):
+        spec.check("yes")
+    with pytest.raises(TypeError, match="off by default"):
+        setting(True, "--quiet", "say less")
