@@ -185,8 +185,9 @@ def add_mission_arguments(parser: argparse.ArgumentParser, *, yaw: bool = True) 
     add_settings(parser, MissionOptions, skip={"margin"} | (set() if yaw else {"yaw"}))
 
 
-def mission_options_from_args(args: argparse.Namespace) -> Any:
-    """The ``MissionOptions`` of parsed mission arguments; OptionsError if they clash."""
+def mission_options_from_args(args: argparse.Namespace, *, skip: set[str] = frozenset()) -> Any:
+    """The ``MissionOptions`` of parsed mission arguments (but the ``skip``ped names, whose flags
+    mean something else to the command); OptionsError if they clash."""
     from ..mission.run import MissionOptions
 
-    return settings_from_args(MissionOptions, args)
+    return settings_from_args(MissionOptions, args, skip=skip)

@@ -30,13 +30,11 @@ from ..base.status import Status, signal_exit_code  # noqa: E402
 from ..batch.bench import bench_jobs, bench_summary, run_bench  # noqa: E402
 from ..export import (  # noqa: E402
     MissionFiles,
-    add_export_arguments,
     export_all,
     export_paths,
     load_mission_files,
-    tello_options_from_args,
+    prepare_mission,
 )
-from ..export.tello import lift_ground_points  # noqa: E402
 from ..mission.report import OUTPUTS, write_outputs  # noqa: E402
 from ..mission.run import MissionOptions, read_mission_map, run_mission  # noqa: E402
 from ..planning import PlannerOptions, PlanningProblem, solve  # noqa: E402
@@ -56,6 +54,7 @@ from .arguments import (  # noqa: E402
     mission_options_from_args,
     settings_from_args,
 )
+from .export import add_export_arguments, export_options, export_requests  # noqa: E402
 
 
 class CommandError(QnavError):
@@ -149,20 +148,18 @@ def cmd_fly(args: argparse.Namespace) -> int:
 
 
 def export_source(args: argparse.Namespace) -> MissionFiles:
-    """The mission to export: a folder of qnav fly, or a map flown here and now."""
+    """The mission to export: a folder of qnav fly, or a map flown here and now, as every
+    format's ``prepare`` hook has it flown (``--yaw`` is the CSV's here, not the mission's)."""
     source = Path(args.source)
     if source.is_dir():
         return load_mission_files(source)
     if not source.exists():
         raise CommandError(f"{source}: no such mission folder or map")
-    fly_args = argparse.Namespace(**{**vars(args), "yaw": "follow" if args.yaw == "follow"
-                                     else "constant"})
     map_ = read_map(source, strict=args.strict).with_mission(start=args.start, goal=args.goal)
-    start, goal = lift_ground_points(map_.start, map_.goal, map_.boundary,
-                                     tello_options_from_args(args))
+    options = mission_options_from_args(args, skip={"yaw"})
+    map_, options = prepare_mission(map_, options, export_options(args))
     with ProgressBar("fly") as bar:
-        mission = run_mission(map_, mission_options_from_args(fly_args), start=start, goal=goal,
-                              progress=bar)
+        mission = run_mission(map_, options, progress=bar)
     if mission.status == Status.INVALID_INPUT:
         raise CommandError(mission.report.message)
     return MissionFiles.from_mission(mission, str(source))
@@ -170,11 +167,11 @@ def export_source(args: argparse.Namespace) -> MissionFiles:
 
 def cmd_export(args: argparse.Namespace) -> int:
     """Write every requested export (Crazyswarm CSV, Tello SDK script, ...) of a successful mission."""
-    paths = export_paths(args)
-    for path in paths:
+    requests = export_requests(args)
+    for path in export_paths(requests):
         refuse_overwrite(path, args.force, [args.source, args.map if "map" in args else None])
     files = export_source(args)
-    lines = export_all(files, args)
+    lines = export_all(files, requests)
     for line in lines:
         print(line, file=sys.stderr)
     return 0

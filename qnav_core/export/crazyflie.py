@@ -11,15 +11,17 @@ between the knots' headings (``trajectory.yaw``), which is itself a polynomial o
 
 from __future__ import annotations
 
-import argparse
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from ..base.outputs import write_text_atomic
-from ..world.number_types import count, number
+from ..base.settings import check_all, replace_setting, setting
+from ..mission.run import MissionOptions
+from ..world.maps import Map
 from ..world.space import format_point
-from .exporter import Export, destination, yaw_choice
+from .exporter import Export
 from .mission_files import ExportError, MissionFiles
 from .refit import refit, yaw_at_knots
 
@@ -72,6 +74,28 @@ def write_crazyflie_csv(path: Path, rows: np.ndarray) -> None:
     write_text_atomic(Path(path), crazyflie_csv(rows))
 
 
+@dataclass(frozen=True)
+class CrazyflieOptions:
+    """``qnav export --crazyflie``'s options, each default stated once here."""
+
+    frame_origin: tuple = setting(
+        (0.0, 0.0, 0.0), "--frame-origin", "the room's origin in qnav's world frame (CSV positions"
+        " are relative to it)", unit="m", size=3, metavar=("X", "Y", "Z"))
+    yaw: float | str = setting(
+        "mission", "--yaw", "CSV yaw: the mission's, facing along the path ('follow'), or a"
+        " constant angle in degrees (a map is flown with yaw following the path for 'follow',"
+        " else constant)", words=("mission", "follow"), metavar="mission|follow|DEG")
+    max_pieces: int = setting(
+        FIRMWARE_MAX_PIECES, "--max-pieces", "pieces the Crazyflie's 4 KB trajectory memory"
+        " holds", integer=True, minimum=1, metavar="N")
+    refit: bool = setting(
+        False, "--refit", "if over --max-pieces, re-fit with fewer, longer pieces (flown in"
+        " simulation before it is written)")
+
+    def __post_init__(self) -> None:
+        check_all(self)
+
+
 class CrazyflieExporter:
     """``--crazyflie FILE.csv``: the trajectory's pieces, re-fitted on request to fit the
     firmware's memory."""
@@ -80,43 +104,34 @@ class CrazyflieExporter:
     flag = "--crazyflie"
     metavar = "FILE.csv"
     help = "write the Crazyswarm CSV here"
+    options = CrazyflieOptions
 
-    def add_arguments(self, parser: argparse.ArgumentParser) -> None:
-        parser.add_argument("--frame-origin", nargs=3, type=number, default=(0.0, 0.0, 0.0),
-                            metavar=("X", "Y", "Z"),
-                            help="the room's origin in qnav's world frame, m (CSV positions are"
-                                 " relative to it; default 0 0 0)")
-        parser.add_argument("--yaw", type=yaw_choice, default="mission", metavar="mission|follow|DEG",
-                            help="CSV yaw: the mission's (default), facing along the path, or a"
-                                 " constant angle in degrees (a map is flown with yaw following the"
-                                 " path for 'follow', else constant)")
-        parser.add_argument("--max-pieces", type=count, default=FIRMWARE_MAX_PIECES,
-                            metavar="N",
-                            help=f"pieces the Crazyflie holds (default {FIRMWARE_MAX_PIECES}, the"
-                                 " firmware's 4 KB trajectory memory)")
-        parser.add_argument("--refit", action="store_true",
-                            help="if over --max-pieces, re-fit with fewer, longer pieces (flown in"
-                                 " simulation before it is written)")
+    def prepare(self, map_: Map, mission: MissionOptions,
+                options: CrazyflieOptions) -> tuple[Map, MissionOptions]:
+        """A map flown for export flies with the yaw the CSV asks for: following the path for
+        ``follow``, else constant (a constant angle is set in the CSV, not flown)."""
+        return map_, replace_setting(mission, yaw="follow" if options.yaw == "follow" else "constant")
 
-    def build(self, files: MissionFiles, args: argparse.Namespace) -> Export:
-        path = destination(self, args)
+    def build(self, files: MissionFiles, path: Path, options: CrazyflieOptions) -> Export:
+        """The CSV rows (re-fitted if asked and needed), and what to say about them."""
         trajectory, notes = files.trajectory, []
-        if args.refit and trajectory.n_segments > args.max_pieces:
-            trajectory = refit(files, args.max_pieces)
+        if options.refit and trajectory.n_segments > options.max_pieces:
+            trajectory = refit(files, options.max_pieces)
             notes.append(f"note: re-fitted to {trajectory.n_segments} pieces (from"
                          f" {files.trajectory.n_segments}), {trajectory.duration:.2f} s; flown in"
                          " simulation without collision")
         rows = crazyflie_rows(trajectory.knots, trajectory.coeffs,
-                              yaw_at_knots(trajectory, args.yaw), args.frame_origin)
+                              yaw_at_knots(trajectory, options.yaw), options.frame_origin)
         first = rows[0, [1, 9, 17]]
         messages = [f"qnav export: {path}: {len(rows)} pieces, {rows[:, 0].sum():.2f} s,"
-                    f" origin {format_point(args.frame_origin)}; it starts at"
+                    f" origin {format_point(options.frame_origin)}; it starts at"
                     f" {format_point(first)} m in the room (go there before startTrajectory)"]
-        if len(rows) > args.max_pieces:
+        if len(rows) > options.max_pieces:
             messages.append(f"qnav export: warning: {len(rows)} pieces, but the Crazyflie's trajectory"
                             f" memory holds {FIRMWARE_MAX_PIECES} (4096 bytes, 132 a piece): upload"
-                            f" will fail; rerun with --refit to fit it in {args.max_pieces}")
+                            f" will fail; rerun with --refit to fit it in {options.max_pieces}")
         return Export(path, rows, tuple(notes), tuple(messages))
 
     def write(self, path: Path, content: object) -> None:
+        """The rows as the CSV, atomically."""
         write_crazyflie_csv(path, content)

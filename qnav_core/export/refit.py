@@ -53,7 +53,7 @@ def refit(files: MissionFiles, max_pieces: int) -> Trajectory:
     return trajectory
 
 
-def yaw_at_knots(trajectory: Trajectory, choice: str) -> np.ndarray:
+def yaw_at_knots(trajectory: Trajectory, choice: float | str) -> np.ndarray:
     """Yaw (rad) at the knots: ``mission`` (the trajectory's own), ``follow`` (face along the
     path) or a constant angle in degrees."""
     if choice == "mission":

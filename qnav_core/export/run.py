@@ -1,57 +1,62 @@
-"""``qnav export``'s orchestration over the registered formats: their arguments, which were
-asked for, and building every output before writing any (so one failing format leaves no file
-of another behind)."""
+"""``qnav export``'s orchestration over typed requests (``ExportRequest``: a format, its file,
+its options): which files will be written, how a map is flown for export, and building every
+output before writing any (so one failing format leaves no file of another behind). The
+command line's side (flags to requests) is ``cli/export.py``."""
 
 from __future__ import annotations
 
-import argparse
+from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 from ..base.errors import QnavError
 from ..base.outputs import OutputError
-from .exporter import Export, Exporter, destination
+from ..mission.run import MissionOptions
+from ..world.maps import Map
+from .exporter import Export, Exporter, ExportRequest, Preparing
 from .mission_files import ExportError, MissionFiles
 from .registry import EXPORTERS
 
 
-def add_export_arguments(parser: argparse.ArgumentParser) -> None:
-    """Every format's output flag, then every format's own options (the help's order)."""
-    for exporter in EXPORTERS.values():
-        parser.add_argument(exporter.flag, metavar=exporter.metavar, help=exporter.help)
-    for exporter in EXPORTERS.values():
-        exporter.add_arguments(parser)
-
-
-def requested(args: argparse.Namespace) -> list[Exporter]:
-    """The formats whose flag was given, in the registry's order."""
-    return [exporter for exporter in EXPORTERS.values() if destination(exporter, args) is not None]
-
-
-def export_paths(args: argparse.Namespace) -> list[Path]:
+def export_paths(requests: Sequence[ExportRequest]) -> list[Path]:
     """The files to write (for the overwrite check before a map is flown); ExportError if none
     was asked for or one file was given to two formats."""
-    wanted = requested(args)
-    if not wanted:
+    if not requests:
         choices = " and/or ".join(f"{e.flag} {e.metavar}" for e in EXPORTERS.values())
         raise ExportError(f"nothing to export: give {choices}")
     owners: dict[Path, str] = {}
-    for exporter in wanted:
-        path = destination(exporter, args)
-        key = path.resolve()
+    for request in requests:
+        key = request.path.resolve()
         if key in owners:
-            raise ExportError(f"{path}: given to both {owners[key]} and {exporter.flag}")
-        owners[key] = exporter.flag
-    return [destination(exporter, args) for exporter in wanted]
+            raise ExportError(f"{request.path}: given to both {owners[key]} and"
+                              f" {request.exporter.flag}")
+        owners[key] = request.exporter.flag
+    return [request.path for request in requests]
 
 
-def build_all(files: MissionFiles, args: argparse.Namespace) -> list[tuple[Exporter, Export]]:
+def prepare_mission(map_: Map, mission: MissionOptions,
+                    options: Mapping[str, Any]) -> tuple[Map, MissionOptions]:
+    """The map and mission options a map is flown with for export: every registered format's
+    ``prepare`` hook in turn, with its options from ``options`` (by name; its defaults where
+    none are given), since one flight serves every format."""
+    for name, exporter in EXPORTERS.items():
+        if isinstance(exporter, Preparing):
+            given = options.get(name)
+            map_, mission = exporter.prepare(map_, mission,
+                                             exporter.options() if given is None else given)
+    return map_, mission
+
+
+def build_all(files: MissionFiles,
+              requests: Sequence[ExportRequest]) -> list[tuple[Exporter, Export]]:
     """Every requested output, built and checked; nothing written. Any qnav error becomes an
     ExportError (a re-fit's world or flight, for one)."""
-    export_paths(args)
+    export_paths(requests)
     built = []
-    for exporter in requested(args):
+    for request in requests:
         try:
-            built.append((exporter, exporter.build(files, args)))
+            built.append((request.exporter,
+                          request.exporter.build(files, request.path, request.options)))
         except ExportError:
             raise
         except QnavError as err:
@@ -59,10 +64,10 @@ def build_all(files: MissionFiles, args: argparse.Namespace) -> list[tuple[Expor
     return built
 
 
-def export_all(files: MissionFiles, args: argparse.Namespace) -> list[str]:
+def export_all(files: MissionFiles, requests: Sequence[ExportRequest]) -> list[str]:
     """Build every requested output, then write them; the lines to say, in order: the notes of
     every build, then each file's messages as it is written."""
-    built = build_all(files, args)
+    built = build_all(files, requests)
     lines = [note for _, export in built for note in export.notes]
     for exporter, export in built:
         try:

@@ -21,7 +21,6 @@ that height above the floor instead (``lift_ground_points``).
 
 from __future__ import annotations
 
-import argparse
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -29,11 +28,13 @@ from pathlib import Path
 import numpy as np
 
 from ..base.outputs import write_text_atomic
+from ..base.settings import check_all, setting
+from ..mission.run import MissionOptions
 from ..world.endpoints import SURFACE_TOLERANCE_M
 from ..world.geometry import polyline_corners
-from ..world.number_types import count, positive
+from ..world.maps import Map
 from ..world.space import World
-from .exporter import Export, destination
+from .exporter import Export
 from .mission_files import ExportError, MissionFiles
 
 TELLO_MAX_CM = 500
@@ -48,11 +49,24 @@ GROUND_TOLERANCE_M = 1e-6
 
 @dataclass(frozen=True)
 class TelloOptions:
-    takeoff_height: float = TAKEOFF_HEIGHT_M
-    cruise_height: float | None = None
+    """``qnav export --tello``'s options, each default stated once here."""
+
+    takeoff_height: float = setting(
+        TAKEOFF_HEIGHT_M, "--takeoff-height", "where Tello's takeoff leaves it", unit="m",
+        minimum=0.0, exclusive_minimum=True, metavar="M")
+    cruise_height: float | None = setting(
+        None, "--cruise-height", "fly a ground start or goal at this height above the floor",
+        unit="m", minimum=0.0, exclusive_minimum=True, metavar="M",
+        default_text="as qnav fly, a vertical take-off and landing")
     """Height above the floor (m) at which a ground start or goal is planned; None: as qnav fly
     classifies it (a vertical take-off from the floor, a landing on it)."""
-    max_speed_cm_s: int = TELLO_SPEED_CM_S[1]
+    max_speed_cm_s: int = setting(
+        TELLO_SPEED_CM_S[1], "--tello-max-speed", "cap on Tello move speeds", unit="cm/s",
+        integer=True, minimum=TELLO_SPEED_CM_S[0], maximum=TELLO_SPEED_CM_S[1], metavar="CM_S")
+    """The SDK's range: a cap outside it is refused by the settings' check."""
+
+    def __post_init__(self) -> None:
+        check_all(self)
 
 
 @dataclass(frozen=True)
@@ -240,15 +254,6 @@ def tello_script(moves: list[TelloMove], reached: np.ndarray, source: str,
     return "\n".join(lines) + "\n"
 
 
-def tello_options_from_args(args: argparse.Namespace) -> TelloOptions:
-    """The Tello options of ``qnav export`` (also needed to lift a ground start or goal before a
-    map is flown); ExportError if the speed cap is outside the SDK's range."""
-    if not TELLO_SPEED_CM_S[0] <= args.tello_max_speed <= TELLO_SPEED_CM_S[1]:
-        raise ExportError(f"--tello-max-speed {args.tello_max_speed}: must be 10..100 cm/s")
-    return TelloOptions(takeoff_height=args.takeoff_height, cruise_height=args.cruise_height,
-                        max_speed_cm_s=args.tello_max_speed)
-
-
 class TelloExporter:
     """``--tello FILE.txt``: the path's corners as SDK 2.0 ``go`` moves."""
 
@@ -256,20 +261,16 @@ class TelloExporter:
     flag = "--tello"
     metavar = "FILE.txt"
     help = "write the Tello command script here"
+    options = TelloOptions
 
-    def add_arguments(self, parser: argparse.ArgumentParser) -> None:
-        parser.add_argument("--takeoff-height", type=positive,
-                            default=TelloOptions().takeoff_height,
-                            metavar="M", help="where Tello's takeoff leaves it (default 0.8 m)")
-        parser.add_argument("--cruise-height", type=positive, metavar="M",
-                            help="fly a ground start or goal at this height above the floor"
-                                 " (default: as qnav fly, a vertical take-off and landing)")
-        parser.add_argument("--tello-max-speed", type=count, default=100, metavar="CM_S",
-                            help="cap on Tello move speeds, 10..100 cm/s (default 100)")
+    def prepare(self, map_: Map, mission: MissionOptions,
+                options: TelloOptions) -> tuple[Map, MissionOptions]:
+        """A map flown for export plans a ground start or goal at ``--cruise-height``."""
+        start, goal = lift_ground_points(map_.start, map_.goal, map_.boundary, options)
+        return map_.with_mission(start=start, goal=goal), mission
 
-    def build(self, files: MissionFiles, args: argparse.Namespace) -> Export:
-        path = destination(self, args)
-        options = tello_options_from_args(args)
+    def build(self, files: MissionFiles, path: Path, options: TelloOptions) -> Export:
+        """The script of ``go`` moves, each checked against the mission's free space."""
         moves, reached = tello_moves(files.trajectory.waypoints, files.trajectory.knots,
                                      files.spaces.judged, files.spaces.body, options)
         surfaces = (surface_below(files.map, reached[0]), surface_below(files.map, reached[-1]))
@@ -277,4 +278,5 @@ class TelloExporter:
         return Export(path, script, (), (f"qnav export: {path}: Tello script, {len(moves)} moves",))
 
     def write(self, path: Path, content: object) -> None:
+        """The script's text, atomically."""
         write_text_atomic(path, content)

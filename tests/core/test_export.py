@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import dataclasses
 import json
 import math
 import shutil
@@ -13,23 +14,25 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from qnav_core.base.errors import OptionsError
 from qnav_core.base.outputs import OutputFolder
 from qnav_core.base.resources import maps_dir
+from qnav_core.base.settings import default_of, setting, walk
+from qnav_core.cli.export import add_export_arguments, export_options, export_requests
 from qnav_core.cli.main import main
 from qnav_core.export import (
     EXPORTERS,
+    CrazyflieOptions,
     Export,
     Exporter,
     ExportError,
     MissionFiles,
     TelloOptions,
-    add_export_arguments,
     export_all,
     export_paths,
     load_mission_files,
-    requested,
+    prepare_mission,
     tello_moves,
-    tello_options_from_args,
 )
 from qnav_core.mission.arrays import MissionArrays
 from qnav_core.mission.report import OUTPUTS, write_outputs
@@ -235,7 +238,6 @@ def test_a_floor_start_takes_off_as_qnav_fly_does(tmp_path):
     (["NOWHERE", "--tello", "OUT"], "no such mission folder or map"),
     (["EMPTY", "--tello", "OUT"], "missing"),
     (["FLOWN"], "nothing to export"),
-    (["FLOWN", "--tello", "OUT", "--tello-max-speed", "150"], "10..100"),
 ])
 def test_export_errors_are_one_line(flown, tmp_path, capsys, args, message):
     empty = tmp_path / "empty"
@@ -246,6 +248,20 @@ def test_export_errors_are_one_line(flown, tmp_path, capsys, args, message):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and message in err[0] and err[0].startswith("qnav export: error:")
     assert not (tmp_path / "out.txt").exists()
+
+
+def test_a_speed_cap_outside_the_sdk_range_is_refused_in_one_line(flown, tmp_path, capsys):
+    """The settings' range check, said by argparse as every setting's is: its usage, then one
+    error line naming the flag and the range; exit 2, nothing written."""
+    out = tmp_path / "out.txt"
+    with pytest.raises(SystemExit) as exit_:
+        main(["export", str(flown[1]), "--tello", str(out), "--tello-max-speed", "150"])
+    assert exit_.value.code == 2
+    *usage, last = capsys.readouterr().err.rstrip("\n").split("\n")
+    assert usage[0].startswith("usage: qnav export") and all(line.startswith(" ") for line in usage[1:])
+    assert last == ("qnav export: error: argument --tello-max-speed: 150 is outside"
+                    " 10 <= tello_max_speed <= 100")
+    assert not out.exists()
 
 
 def test_tello_speeds_follow_the_trajectory_capped():
@@ -375,18 +391,71 @@ def test_the_registry_gives_exactly_the_export_flags_of_before():
             export_parser().parse_args(bad)
 
 
+def requests_of(argv: list[str]) -> list:
+    return export_requests(export_parser().parse_args(argv))
+
+
 def test_nothing_requested_or_one_file_twice_is_refused(tmp_path):
     with pytest.raises(ExportError, match="^nothing to export: give --crazyflie FILE.csv and/or"
                                           " --tello FILE.txt$"):
-        export_paths(export_parser().parse_args([]))
+        export_paths(requests_of([]))
     same = str(tmp_path / "out")
     with pytest.raises(ExportError, match="given to both --crazyflie and --tello"):
-        export_paths(export_parser().parse_args(["--crazyflie", same, "--tello", same]))
-    args = export_parser().parse_args(["--tello", "t.txt"])
-    assert [e.name for e in requested(args)] == ["tello"] and export_paths(args) == [Path("t.txt")]
-    with pytest.raises(ExportError, match=r"^--tello-max-speed 150: must be 10\.\.100 cm/s$"):
-        tello_options_from_args(export_parser().parse_args(["--tello-max-speed", "150"]))
-    assert tello_options_from_args(args) == TelloOptions()
+        export_paths(requests_of(["--crazyflie", same, "--tello", same]))
+    requests = requests_of(["--tello", "t.txt"])
+    assert [r.exporter.name for r in requests] == ["tello"]
+    assert export_paths(requests) == [Path("t.txt")]
+    with pytest.raises(argparse.ArgumentError, match=r"^argument --tello-max-speed: 150 is outside"
+                                                     r" 10 <= tello_max_speed <= 100$"):
+        export_parser().parse_args(["--tello-max-speed", "150"])
+    with pytest.raises(OptionsError, match=r"^--tello-max-speed: 150 is outside"):
+        TelloOptions(max_speed_cm_s=150)
+    assert requests[0].options == TelloOptions()
+    assert export_options(export_parser().parse_args(["--tello", "t.txt"])) == {
+        "crazyflie": CrazyflieOptions(), "tello": TelloOptions()}
+
+
+EXPORT_SETTINGS = [(e, f, spec) for e in EXPORTERS.values() for _, f, spec in walk(e.options)]
+
+
+@pytest.mark.parametrize(("exporter", "field", "spec"), EXPORT_SETTINGS,
+                         ids=[spec.name for _, _, spec in EXPORT_SETTINGS])
+def test_export_help_states_the_true_defaults(exporter, field, spec):
+    action = next(a for a in cli_export_parser()._actions if spec.flag in a.option_strings)
+    default = default_of(field)
+    assert action.default is None and action.help.startswith(spec.help)
+    shown = {None: spec.none_means(), False: "off"}.get(default)
+    if shown is None:
+        if isinstance(default, tuple):
+            shown = " ".join(f"{v:g}" for v in default)
+        elif isinstance(default, float):
+            shown = f"{default:g} {spec.unit}"
+        else:
+            shown = str(default)
+    assert action.help.endswith(f"(default: {shown})")
+    parsed = export_options(cli_export_parser().parse_args(["MISSION"]))[exporter.name]
+    assert getattr(parsed, field.name) == default
+
+
+def test_every_hook_prepares_a_map_flown_for_export():
+    map_ = Map(np.array([0, 0, 0, 10, 10, 3.0]), np.zeros((0, 6)), np.zeros((0, 3)),
+               start=np.array([1.0, 2, 0]), goal=np.array([9.0, 2, 1]))
+    mission = MissionOptions()
+    same_map, same_mission = prepare_mission(map_, mission, {})  # every default: no change
+    assert same_mission == mission
+    assert np.array_equal(same_map.start, map_.start) and np.array_equal(same_map.goal, map_.goal)
+    lifted, flown = prepare_mission(map_, mission, {"tello": TelloOptions(cruise_height=1.2),
+                                                    "crazyflie": CrazyflieOptions(yaw="follow")})
+    assert np.allclose(lifted.start, [1, 2, 1.2]) and np.allclose(lifted.goal, [9, 2, 1])
+    assert flown.trajectory.yaw == "follow" and flown.planner == mission.planner
+    _, constant = prepare_mission(map_, MissionOptions.of(yaw="follow"),
+                                  {"crazyflie": CrazyflieOptions(yaw=90.0)})
+    assert constant.trajectory.yaw == "constant"  # a constant CSV angle is flown constant
+
+
+@dataclasses.dataclass(frozen=True)
+class DummyOptions:
+    level: int = setting(1, "--dummy-level", "how dummy", integer=True, minimum=1)
 
 
 class DummyExporter:
@@ -396,21 +465,18 @@ class DummyExporter:
     flag = "--dummy"
     metavar = "FILE.dummy"
     help = "write a dummy file here"
+    options = DummyOptions
 
     def __init__(self, fail: bool = False):
         self.fail = fail
         self.built: list = []
 
-    def add_arguments(self, parser: argparse.ArgumentParser) -> None:
-        parser.add_argument("--dummy-level", type=int, default=1)
-
-    def build(self, files, args) -> Export:
+    def build(self, files, path, options) -> Export:
         self.built.append(files)
         if self.fail:
             raise ExportError("the dummy refuses")
-        text = f"{files.trajectory.n_segments} pieces at level {args.dummy_level}\n"
-        return Export(Path(args.dummy), text, ("note: dummy built",),
-                      (f"qnav export: {args.dummy}: dummy",))
+        text = f"{files.trajectory.n_segments} pieces at level {options.level}\n"
+        return Export(path, text, ("note: dummy built",), (f"qnav export: {path}: dummy",))
 
     def write(self, path: Path, content: object) -> None:
         path.write_text(content)
@@ -423,9 +489,11 @@ def test_a_registered_exporter_gets_its_flag_and_is_called(flown, tmp_path, monk
     assert flags_of(parser) == [*EXPORT_FLAGS[:2], "--dummy", *EXPORT_FLAGS[2:], "--dummy-level"]
     out, csv_out = tmp_path / "x.dummy", tmp_path / "x.csv"
     args = parser.parse_args(["--dummy", str(out), "--dummy-level", "3", "--crazyflie", str(csv_out)])
-    assert [e.name for e in requested(args)] == ["crazyflie", "dummy"]
+    requests = export_requests(args)
+    assert [r.exporter.name for r in requests] == ["crazyflie", "dummy"]
+    assert requests[1].options == DummyOptions(level=3) and requests[1].path == out
     files = load_mission_files(flown[1])
-    lines = export_all(files, args)
+    lines = export_all(files, requests)
     assert dummy.built == [files]
     assert out.read_text() == f"{files.trajectory.n_segments} pieces at level 3\n"
     assert csv_out.exists()
@@ -436,15 +504,16 @@ def test_a_registered_exporter_gets_its_flag_and_is_called(flown, tmp_path, monk
 def test_a_failing_build_writes_no_file_at_all(flown, tmp_path, monkeypatch):
     files = load_mission_files(flown[1])
     csv_out, txt_out = tmp_path / "a.csv", tmp_path / "a.txt"
+    # The Tello's build fails after the CSV's: a take-off point 100 m up, above the room.
     args = export_parser().parse_args(["--crazyflie", str(csv_out), "--tello", str(txt_out),
-                                       "--tello-max-speed", "150"])
-    with pytest.raises(ExportError, match="10..100"):
-        export_all(files, args)
+                                       "--takeoff-height", "100"])
+    with pytest.raises(ExportError, match="would touch an obstacle's margin"):
+        export_all(files, export_requests(args))
     monkeypatch.setitem(EXPORTERS, "dummy", DummyExporter(fail=True))
     args = export_parser().parse_args(["--crazyflie", str(csv_out), "--tello", str(txt_out),
                                        "--dummy", str(tmp_path / "a.dummy")])
     with pytest.raises(ExportError, match="the dummy refuses"):
-        export_all(files, args)
+        export_all(files, export_requests(args))
     assert list(tmp_path.iterdir()) == []  # the CSV and the script were built, never written
 
 
@@ -460,14 +529,14 @@ def test_export_all_says_what_qnav_export_says(flown, tmp_path, capsys):
     csv_out, txt_out = tmp_path / "run.csv", tmp_path / "run.txt"
     args = export_parser().parse_args(["--crazyflie", str(csv_out), "--tello", str(txt_out),
                                        *options])
-    lines = export_all(load_mission_files(folder), args)
+    lines = export_all(load_mission_files(folder), export_requests(args))
     assert [line.replace("run.", "cli.") for line in lines] == said
     assert "warning" in lines[1] and "Tello script" in lines[2]
     assert csv_out.read_text() == cli_csv.read_text() and txt_out.read_text() == cli_txt.read_text()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["cli.csv", "cli.txt", "run.csv", "run.txt"]
     refit_args = export_parser().parse_args(["--crazyflie", str(tmp_path / "fit.csv"), "--refit",
                                              *options])
-    lines = export_all(load_mission_files(folder), refit_args)
+    lines = export_all(load_mission_files(folder), export_requests(refit_args))
     assert lines[0].startswith("note: re-fitted to") and len(lines) == 2  # fits: no warning
 
 
@@ -483,7 +552,7 @@ def test_a_failed_write_keeps_the_old_file(flown, tmp_path, monkeypatch):
 
     monkeypatch.setattr(os, "replace", no_rename)
     with pytest.raises(ExportError, match=f"^{out}: cannot write"):
-        export_all(load_mission_files(flown[1]), args)
+        export_all(load_mission_files(flown[1]), export_requests(args))
     monkeypatch.undo()
     assert out.read_text() == "mine\n" and [p.name for p in tmp_path.iterdir()] == ["traj.csv"]
 
