@@ -35,7 +35,7 @@ from ..export import (  # noqa: E402
     load_mission_files,
     prepare_mission,
 )
-from ..mission.report import OUTPUTS, write_outputs  # noqa: E402
+from ..mission.folder import OUTPUTS, write_outputs  # noqa: E402
 from ..mission.run import MissionOptions, read_mission_map, run_mission  # noqa: E402
 from ..planning import PlannerOptions, PlanningProblem, solve  # noqa: E402
 from ..vehicles import load_vehicle  # noqa: E402

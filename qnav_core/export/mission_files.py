@@ -1,5 +1,7 @@
 """A flown mission as the exports need it: the trajectory, the waypoints and the world, from the
-files ``qnav fly`` wrote (``report.json``, ``mission.npz``) or from a ``Mission`` just flown."""
+folder ``qnav fly`` wrote (read by ``mission.folder``, the module that writes it) or from a
+``Mission`` just flown; and what an export demands of it beyond that: success, and a report
+whose margins, limits and drone can be relied on."""
 
 from __future__ import annotations
 
@@ -9,12 +11,11 @@ from functools import cached_property
 from pathlib import Path
 
 from ..base.errors import ExportError, QnavError
-from ..mission.arrays import MissionArrays, MissionArraysError
-from ..mission.report import ARRAYS, REPORT
+from ..mission.folder import MissionFolder
 from ..mission.results import MissionReport
 from ..mission.run import Mission
 from ..trajectory import Trajectory
-from ..trajectory.yaw import YAW_MODES, YawProfile
+from ..trajectory.yaw import YAW_MODES
 from ..vehicles import DEFAULT_VEHICLE, Vehicle, load_vehicle, vehicle_names
 from ..world.endpoints import resting_on
 from ..world.free_spaces import FreeSpaces, free_spaces
@@ -100,37 +101,19 @@ def check_report(report: MissionReport, path: Path) -> MissionReport:
 
 
 def load_mission_files(folder: str | Path) -> MissionFiles:
-    """Read a mission folder of ``qnav fly``; ExportError names what is wrong."""
-    folder = Path(folder)
-    if not folder.is_dir():
-        raise ExportError(f"{folder}: not a folder (expected the --out folder of qnav fly)")
-    report_path, arrays_path = folder / REPORT, folder / ARRAYS
-    for path in (report_path, arrays_path):
-        if not path.is_file():
-            raise ExportError(f"{path}: missing (is {folder} a folder that qnav fly wrote?)")
+    """Read a mission folder of ``qnav fly`` for export; ExportError names what is wrong (the
+    folder reader's own line, or why this mission cannot be exported)."""
     try:
-        report = MissionReport.read(report_path)
-    except QnavError as err:  # ReportError: not JSON, not an object, a field of the wrong kind
+        found = MissionFolder.open(folder)
+        report = found.read_report()
+    except QnavError as err:  # not a folder, a file missing, report.json unreadable
         raise ExportError(str(err)) from None
     if not report.ok:
-        raise ExportError(f"{folder}: the mission ended in {report.status}"
+        raise ExportError(f"{found.path}: the mission ended in {report.status}"
                           f" ({report.message}); only a successful mission is exported")
-    check_report(report, report_path)
+    check_report(report, found.report_path)
     try:
-        arrays = MissionArrays.load(arrays_path)
-    except MissionArraysError as err:
+        trajectory, map_ = found.read_flight(report)
+    except QnavError as err:  # mission.npz broken, or without a trajectory
         raise ExportError(str(err)) from None
-    if not arrays.has_trajectory:
-        raise ExportError(f"{arrays_path}: no trajectory (knots, coeffs), though {report_path.name}"
-                          " says success")
-    knots, waypoints = arrays.knots, arrays.waypoints
-    if arrays.yaw_knots is not None:
-        yaw = YawProfile(knots, arrays.yaw_knots)
-    elif report.parameters.get("yaw") == "follow":
-        yaw = YawProfile.follow(knots, waypoints)
-    else:
-        yaw = YawProfile.constant(knots)
-    trajectory = Trajectory(knots, arrays.coeffs, waypoints, yaw)
-    map_ = Map(arrays.boundary, arrays.blocks, arrays.colors, start=arrays.start, goal=arrays.goal,
-               source=str(folder))
-    return MissionFiles(report, trajectory, map_, float(report.margin_m), str(folder))
+    return MissionFiles(report, trajectory, map_, float(report.margin_m), str(found.path))

@@ -35,7 +35,7 @@ from qnav_core.export import (
     tello_moves,
 )
 from qnav_core.mission.arrays import MissionArrays
-from qnav_core.mission.report import OUTPUTS, write_outputs
+from qnav_core.mission.folder import OUTPUTS, write_outputs
 from qnav_core.mission.run import MissionOptions, run_mission
 from qnav_core.world.maps import Map
 from qnav_core.world.space import World
@@ -606,3 +606,22 @@ def test_broken_arrays_are_named_in_one_line(flown, tmp_path):
     (folder / "mission.npz").write_bytes(b"")
     with pytest.raises(ExportError, match="mission.npz: empty file"):
         load_mission_files(folder)
+
+
+def test_the_mission_folder_reads_back_what_it_wrote(flown, tmp_path):
+    """One module writes and reads the folder: the report, trajectory and map come back."""
+    from qnav_core.mission.folder import MissionFolder, MissionFolderError
+
+    mission, folder = flown
+    found = MissionFolder.open(folder)
+    report = found.read_report()
+    assert report.to_dict() == json.loads((folder / "report.json").read_text())
+    trajectory, map_ = found.read_flight(report)
+    assert np.array_equal(trajectory.coeffs, mission.trajectory.coeffs)
+    assert np.array_equal(trajectory.knots, mission.trajectory.knots)
+    assert np.allclose(trajectory.yaw_profile.values, mission.trajectory.yaw_profile.values)
+    assert np.array_equal(map_.blocks, mission.map.blocks) and map_.source == str(folder)
+    with pytest.raises(MissionFolderError, match="not a folder"):
+        MissionFolder.open(tmp_path / "nowhere")
+    with pytest.raises(MissionFolderError, match=r"report\.json: missing"):
+        MissionFolder.open(tmp_path)

@@ -10,7 +10,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 ALLOWED = {"numpy", "scipy", "qnav_core"}
-OPTIONAL = {"report.py": {"matplotlib", "mpl_toolkits"}, "cluster.py": {"distributed"},
+OPTIONAL = {"plots.py": {"matplotlib", "mpl_toolkits"}, "cluster.py": {"distributed"},
             "video.py": {"imageio_ffmpeg"}}
 """Optional dependencies, imported lazily by one module each: the plots' (the ``plot`` extra)
 and the cluster's (the ``cluster`` extra: Dask, and ffmpeg from imageio-ffmpeg if not on the

@@ -1,0 +1,123 @@
+"""A mission's plots (the ``plot`` extra's matplotlib): tracking over time, and the map, tree,
+path and flight from the top and obliquely; written into the mission's folder by
+``folder.write_outputs``, each atomically."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..base.outputs import OutputFolder
+from .run import Mission
+
+PLOTS = ("position.png", "velocity.png", "tracking_error.png", "map_top.png", "map_oblique.png")
+"""The plots' file names, as ``plot_mission`` writes them."""
+
+
+def write_plots(mission: Mission, out: OutputFolder) -> str:
+    """Write the plots if matplotlib is there; the note saying which (so that a missing extra
+    skips the plots, never the mission's files)."""
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError:
+        return "plots skipped: matplotlib is not installed (pip install 'qnav[plot]')"
+    return f"wrote {len(plot_mission(mission, out))} plots"
+
+
+def plot_mission(mission: Mission, out: OutputFolder) -> list[Path]:
+    """Tracking plots over time and top/oblique views of the map, tree, path and flight."""
+    import matplotlib
+
+    matplotlib.use("Agg")  # before the helpers import pyplot: files only, no display
+    return _plot_time_series(mission, out) + _plot_map_views(mission, out)
+
+
+def _plot_time_series(mission: Mission, out: OutputFolder) -> list[Path]:
+    """The plots over time: position and velocity, desired and flown, and the tracking error."""
+    import matplotlib.pyplot as plt
+
+    written = []
+    f, traj = mission.flight, mission.trajectory
+    des = traj.evaluate(f.t)
+    for name, actual, wanted, unit in (("position", f.pos, des.pos, "m"),
+                                       ("velocity", f.vel, des.vel, "m/s")):
+        fig, axes = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
+        for i, ax in enumerate(axes):
+            ax.plot(f.t, wanted[:, i], "k--", lw=1, label="desired")
+            ax.plot(f.t, actual[:, i], "C0", lw=1.2, label="flown")
+            ax.set_ylabel(f"{'xyz'[i]} ({unit})")
+            ax.grid(alpha=0.3)
+        axes[0].legend(loc="upper right")
+        axes[-1].set_xlabel("time (s)")
+        fig.suptitle(f"{name}: desired and flown")
+        written.append(_save(fig, out, f"{name}.png"))
+    fig, ax = plt.subplots(figsize=(9, 3.5))
+    ax.plot(f.t, f.tracking_error * 100, "C3")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("tracking error (cm)")
+    ax.grid(alpha=0.3)
+    written.append(_save(fig, out, "tracking_error.png"))
+    return written
+
+
+def _plot_map_views(mission: Mission, out: OutputFolder) -> list[Path]:
+    """The 3-D views, from the top and oblique: blocks, tree, path, trajectory and flight."""
+    import matplotlib.pyplot as plt
+    from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
+
+    written = []
+    m, p, f = mission.map, mission.plan, mission.flight
+    segments = p.tree_parents >= 0
+    tree_a = p.tree_nodes[p.tree_parents[segments]]
+    tree_b = p.tree_nodes[segments]
+    samples = mission.trajectory.sample(50).pos
+    faces = _block_faces(m.blocks)
+    for view in ("top", "oblique"):
+        fig = plt.figure(figsize=(8, 8))
+        ax = fig.add_subplot(111, projection="3d")
+        ax.add_collection3d(Poly3DCollection(faces, facecolor=(0.6, 0.6, 0.6, 0.25),
+                                             edgecolor=(0.3, 0.3, 0.3, 0.3), lw=0.3))
+        ax.add_collection3d(Line3DCollection(np.stack([tree_a, tree_b], axis=1),
+                                             colors=[(0.2, 0.4, 1.0, 0.15)], linewidths=0.4))
+        ax.plot(*p.waypoints.T, "r-", lw=1.5, label="path")
+        ax.scatter(*p.waypoints.T, color="g", s=12, label="waypoints")
+        ax.plot(*samples.T, color="C0", lw=1.2, label="trajectory")
+        ax.plot(*f.pos.T, color="k", lw=0.8, ls="--", label="flown")
+        ax.set_xlim(m.boundary[0], m.boundary[3])
+        ax.set_ylim(m.boundary[1], m.boundary[4])
+        ax.set_zlim(m.boundary[2], m.boundary[5])
+        ax.set_box_aspect(m.boundary[3:] - m.boundary[:3])
+        if view == "top":
+            ax.view_init(elev=90, azim=-90)
+        else:
+            ax.view_init(elev=30, azim=-60)
+        ax.legend(loc="upper left")
+        ax.set_title(f"{Path(m.source).name}: {view} view")
+        written.append(_save(fig, out, f"map_{view}.png"))
+    return written
+
+
+def _block_faces(blocks: np.ndarray) -> list[np.ndarray]:
+    """The six faces of every block, each (4, 3) corners, for a Poly3DCollection."""
+    faces = []
+    for box in blocks:
+        lo, hi = box[:3], box[3:]
+        c = np.array([[lo[0], lo[1], lo[2]], [hi[0], lo[1], lo[2]], [hi[0], hi[1], lo[2]],
+                      [lo[0], hi[1], lo[2]], [lo[0], lo[1], hi[2]], [hi[0], lo[1], hi[2]],
+                      [hi[0], hi[1], hi[2]], [lo[0], hi[1], hi[2]]])
+        for q in ((0, 1, 2, 3), (4, 5, 6, 7), (0, 1, 5, 4), (2, 3, 7, 6), (1, 2, 6, 5),
+                  (0, 3, 7, 4)):
+            faces.append(c[list(q)])
+    return faces
+
+
+def _save(fig, out: OutputFolder, name: str) -> Path:
+    """Write ``fig`` as ``name`` (atomically) and close it (a mission makes several; open figures
+    add up)."""
+    import matplotlib.pyplot as plt
+
+    try:
+        return out.write(name, lambda handle: fig.savefig(handle, dpi=110, format="png"))
+    finally:
+        plt.close(fig)
