@@ -1,7 +1,7 @@
 """Command-line arguments derived from the settings (``qnav_core.base.settings``), for the ``qnav``
 commands and the scripts alike: the flags, their help (with the true default), their parsing and
 their checks all come from the settings' fields, so that none is restated here. The number
-types (``number``, ``count``, ...) are ``world.number_types``', shared with the exporters."""
+types (``number``, ``count``, ...) are ``world.number_types``', shared with the map reader."""
 
 from __future__ import annotations
 
