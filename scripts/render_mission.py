@@ -88,7 +88,7 @@ def fly(args: argparse.Namespace, out) -> tuple[dict, int, str]:
     from qnav_core.base.errors import QnavError
     from qnav_core.base.resources import default_map_path
     from qnav_core.cli.arguments import mission_options_from_args
-    from qnav_core.mission.report import write_outputs
+    from qnav_core.mission.folder import write_outputs
     from qnav_core.mission.results import Status
     from qnav_core.mission.run import run_mission
 
@@ -138,7 +138,7 @@ def output_names(options: RenderOptions) -> set[str]:
     from blender_addon.render.options import CAMERAS
     from blender_addon.render.stills import still_names
     from blender_addon.render.video import FRAME_NAME, video_name
-    from qnav_core.mission.report import OUTPUTS
+    from qnav_core.mission.folder import OUTPUTS
 
     names = {*OUTPUTS, *still_names(), *(video_name(camera) for camera in CAMERAS)}
     if options.frame_images:
@@ -204,28 +204,22 @@ def render_the_video(args: argparse.Namespace, options: RenderOptions, scene, ou
         raise RenderError(str(err)) from None
 
 
-class Terminated(KeyboardInterrupt):
-    """SIGTERM, raised in the main thread so that the output folder is cleaned up."""
-
-
-def _on_sigterm(signum, frame) -> None:
-    raise Terminated
-
-
 def main(argv: list[str]) -> int:
-    signal.signal(signal.SIGTERM, _on_sigterm)
+    from qnav_core.base.interrupts import interrupting_signal, sigterm_interrupts
+    from qnav_core.base.status import signal_exit_code
+
     try:
-        args = build_parser().parse_args(script_arguments(argv))
-        return render(args)
+        with sigterm_interrupts():
+            args = build_parser().parse_args(script_arguments(argv))
+            return render(args)
     except RenderError as err:
         log(f"error: {err}")
         return 2
-    except Terminated:
-        log("terminated (SIGTERM); unfinished outputs removed")
-        return 143
-    except KeyboardInterrupt:
-        log("interrupted; unfinished outputs removed")
-        return 130
+    except KeyboardInterrupt as err:
+        signum = interrupting_signal(err)
+        log(f"{'terminated (SIGTERM)' if signum == signal.SIGTERM else 'interrupted'};"
+            " unfinished outputs removed")
+        return signal_exit_code(signum)
     except SystemExit as exit_:  # argparse: its message is already printed
         return int(exit_.code or 0)
     except Exception:  # a bug: say so and fail, even if Blender was not told --python-exit-code

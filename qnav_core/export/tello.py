@@ -30,7 +30,7 @@ import numpy as np
 from ..base.outputs import write_text_atomic
 from ..base.settings import check_all, setting
 from ..mission.run import MissionOptions
-from ..world.endpoints import SURFACE_TOLERANCE_M
+from ..world.endpoints import SURFACE_TOLERANCE_M, surface_below
 from ..world.geometry import polyline_corners
 from ..world.maps import Map
 from ..world.space import World
@@ -83,15 +83,6 @@ class TelloMove:
 
 def _tiny(d: np.ndarray) -> bool:
     return bool(np.all(np.abs(d) <= TELLO_MIN_CM))
-
-
-def surface_below(map_, point) -> float:
-    """Height of what a Tello would stand on below ``point``: the top of the highest block
-    under it (a storey's floor, a table), else the boundary's floor."""
-    blocks = np.asarray(map_.blocks, dtype=float).reshape(-1, 6)
-    under = ((blocks[:, 0] <= point[0]) & (point[0] <= blocks[:, 3])
-             & (blocks[:, 1] <= point[1]) & (point[1] <= blocks[:, 4]) & (blocks[:, 5] <= point[2]))
-    return float(max(blocks[under, 5].max(initial=-np.inf), map_.boundary[2]))
 
 
 def tello_route(waypoints: np.ndarray, knots: np.ndarray, world: World,

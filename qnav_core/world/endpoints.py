@@ -137,13 +137,26 @@ def resting_on(map_: Map, p: np.ndarray) -> Support | None:
     """What ``p`` rests on: a block (the highest top within tolerance under it), the floor, or
     nothing (None)."""
     b = map_.blocks
-    on_top = ((np.abs(b[:, 5] - p[2]) <= SURFACE_TOLERANCE_M)
-              & (b[:, 0] <= p[0]) & (p[0] <= b[:, 3]) & (b[:, 1] <= p[1]) & (p[1] <= b[:, 4]))
+    on_top = (np.abs(b[:, 5] - p[2]) <= SURFACE_TOLERANCE_M) & _over(b, p)
     if on_top.any():
         return Support(int(np.flatnonzero(on_top)[np.argmax(b[on_top, 5])]))
     if abs(p[2] - map_.boundary[2]) <= SURFACE_TOLERANCE_M:
         return FLOOR
     return None
+
+
+def surface_below(map_: Map, point) -> float:
+    """Height of what a drone would stand on below ``point``: the top of the highest block
+    under it (a storey's floor, a table), else the boundary's floor."""
+    b = np.asarray(map_.blocks, dtype=float).reshape(-1, 6)
+    under = _over(b, point) & (b[:, 5] <= point[2])
+    return float(max(b[under, 5].max(initial=-np.inf), map_.boundary[2]))
+
+
+def _over(blocks: np.ndarray, p) -> np.ndarray:
+    """Which blocks' footprints (x, y, edges included) hold ``p``."""
+    return ((blocks[:, 0] <= p[0]) & (p[0] <= blocks[:, 3])
+            & (blocks[:, 1] <= p[1]) & (p[1] <= blocks[:, 4]))
 
 
 def _refuse_unusable(world: World, p: np.ndarray, name: str, body: float,
