@@ -43,6 +43,23 @@ class RenderError(Exception):
     """Bad input or an unusable output: one line, exit code 2."""
 
 
+BPY_MISSING = (
+    "this Python ({version}) has no bpy, Blender's Python module: pip install \"qnav[blender]\""
+    " (bpy==4.5 for Python 3.11, bpy==5.3 for 3.13), or run the script with a Blender binary:"
+    " blender -b --python scripts/render_mission.py -- ARGS")
+
+
+def require_bpy() -> None:
+    """Fail at startup, in one line saying how to get it, where bpy cannot be imported: every
+    render needs it, and without it the first import deep in the add-on would be a traceback
+    and an "internal error" whatever the arguments."""
+    try:
+        import bpy  # noqa: F401
+    except ImportError:
+        version = ".".join(str(part) for part in sys.version_info[:2])
+        raise RenderError(BPY_MISSING.format(version=version)) from None
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The mission's flags (those of ``qnav fly``), the script's own, and the render's, whose
     flags and help come from the fields of ``blender_addon.render.options``."""
@@ -210,7 +227,10 @@ def main(argv: list[str]) -> int:
 
     try:
         with sigterm_interrupts():
-            args = build_parser().parse_args(script_arguments(argv))
+            arguments = script_arguments(argv)
+            if not {"-h", "--help"} & set(arguments):  # the help needs no bpy
+                require_bpy()
+            args = build_parser().parse_args(arguments)
             return render(args)
     except RenderError as err:
         log(f"error: {err}")
