@@ -26,6 +26,7 @@ if str(ROOT) not in sys.path:  # the add-on's tasks: an install of qnav carries 
 
 from qnav_core.base.errors import QnavError  # noqa: E402
 from qnav_core.base.outputs import OutputFolder, write_text_atomic  # noqa: E402
+from qnav_core.batch.cluster import SCHEDULER_HELP  # noqa: E402
 from qnav_core.batch.executor import Crashed, make_executor  # noqa: E402
 from qnav_core.cli.arguments import make_parser  # noqa: E402
 from qnav_core.world.maps import MapFile  # noqa: E402
@@ -60,7 +61,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--blender", metavar="PATH",
                         help="render with this Blender binary instead of the bpy module")
     parser.add_argument("--scheduler", metavar="ADDRESS",
-                        help="render on this Dask cluster (tcp://HOST:8786) instead of locally")
+                        help="render on this Dask cluster instead of locally: " + SCHEDULER_HELP)
     parser.add_argument("--shared-out", action="store_true",
                         help="with --scheduler: DIR is on a file system all workers share (they"
                              " write into it; otherwise their files come back to this process)")

@@ -11,7 +11,10 @@ that had to run again, read from the scheduler's own record of them (``TaskState
 
 from __future__ import annotations
 
+import asyncio
+import ipaddress
 import os
+import re
 import signal
 import socket
 import subprocess
@@ -43,21 +46,94 @@ def _dask():
     return distributed
 
 
-def connect(scheduler: str, timeout: float = CONNECT_TIMEOUT_S) -> Any:
-    """A ``distributed.Client`` of the scheduler at ``scheduler`` with at least one worker, each
-    with qnav installed; ClusterError (one line) otherwise."""
-    distributed = _dask()
+SCHEMES = {
+    "tls": "needs TLS certificates (a Dask Security object), which qnav does not take",
+    "ucx": "needs UCX (ucxx), which qnav does not use",
+    "inproc": "names a scheduler inside one process, which no other process can reach",
+}
+"""Dask's other address schemes, and why qnav refuses each: it reaches schedulers by tcp:// only."""
+SCHEDULER_HELP = (f"the Dask scheduler's address, tcp://HOST:PORT (e.g. tcp://127.0.0.1:8786);"
+                  f" given up on, in one line, if it does not answer as one within"
+                  f" {CONNECT_TIMEOUT_S:g} s")
+"""--scheduler's help, for every command that takes one (it says how long a scheduler is tried)."""
+_HOST_LABEL = re.compile(r"(?!-)[A-Za-z0-9-]{1,63}(?<!-)")
+
+
+def check_address(scheduler: str) -> str:
+    """The address as Dask takes it (tcp://HOST:PORT), checked before any connection: Dask
+    itself would accept some bad ones (another scheme, a host no resolver takes) and fail late,
+    with a traceback from its client's finalizer. ClusterError (one line) if it is not one."""
     from distributed.comm.addressing import parse_address, parse_host_port
 
-    try:  # a malformed address fails here, in one line (the Client would fail late and loudly)
-        scheme, location = parse_address(scheduler)
-        if scheme == "tcp":
-            parse_host_port(location)
-    except (ValueError, TypeError) as err:
-        raise ClusterError(f"{scheduler!r} is not a Dask scheduler address (tcp://HOST:PORT):"
-                           f" {err}") from None
+    def refuse(why: str) -> ClusterError:
+        shown = scheduler if len(scheduler) <= 80 else scheduler[:77] + "..."
+        return ClusterError(f"{shown!r} is not a Dask scheduler address (tcp://HOST:PORT): {why}")
+
     try:
-        client = distributed.Client(scheduler, timeout=timeout, set_as_default=False)
+        scheme, location = parse_address(scheduler)
+        if scheme != "tcp":
+            raise refuse(f"{scheme}:// {SCHEMES.get(scheme, 'is not a scheme qnav uses')}")
+        host, port = parse_host_port(location)
+    except (ValueError, TypeError) as err:
+        raise refuse(str(err).splitlines()[0] if str(err) else type(err).__name__) from None
+    if not 0 < port < 65536:
+        raise refuse(f"port {port} is not in 1-65535")
+    try:
+        ipaddress.ip_address(host)
+    except ValueError:
+        if len(host) > 253 or not all(_HOST_LABEL.fullmatch(label)
+                                      for label in host.removesuffix(".").split(".")):
+            raise refuse(f"host of {len(host)} characters is not a host name (labels of 1-63"
+                         " letters, digits or '-', 253 characters at most)") from None
+    return f"tcp://{location}"
+
+
+async def _identity(address: str, timeout: float) -> object:
+    """What the server at ``address`` says it is, through Dask's own handshake."""
+    from distributed.comm import connect as open_comm
+
+    comm = await open_comm(address, timeout=timeout)
+    try:
+        await comm.write({"op": "identity", "reply": True})
+        return await comm.read()
+    finally:
+        comm.abort()
+
+
+def probe_scheduler(address: str, timeout: float = CONNECT_TIMEOUT_S) -> None:
+    """Ask the server at ``address`` what it is, all within ``timeout``, before a Client is made:
+    a Client that fails halfway blocks 20 s in its finalizer and prints a traceback, and a
+    stranger's bytes (garbage, a malformed frame, silence) break Dask's reader in many ways.
+    ClusterError (one line) unless it answers as a Dask scheduler."""
+    where = f"cannot reach the Dask scheduler at {address}"
+    try:
+        reply = asyncio.run(asyncio.wait_for(_identity(address, timeout), timeout))
+    except TimeoutError:
+        raise ClusterError(f"{where}: no answer within {timeout:g} s") from None
+    except OSError as err:  # refused, reset, no such host
+        raise ClusterError(f"{where}: {_first_line(err)}") from None
+    except Exception as err:  # noqa: BLE001 - whatever a stranger's bytes break in Dask's reader
+        raise ClusterError(f"{where}: its answer is not Dask's protocol"
+                           f" ({type(err).__name__}: {_first_line(err)})") from None
+    if not isinstance(reply, dict) or reply.get("type") != "Scheduler":
+        kind = reply.get("type") if isinstance(reply, dict) else type(reply).__name__
+        raise ClusterError(f"{where}: it answers, but as {kind!r}, not as a Dask scheduler")
+
+
+def _first_line(err: BaseException) -> str:
+    text = str(err).strip()
+    return text.splitlines()[0][:200] if text else type(err).__name__
+
+
+def connect(scheduler: str, timeout: float = CONNECT_TIMEOUT_S) -> Any:
+    """A ``distributed.Client`` of the scheduler at ``scheduler`` with at least one worker, each
+    with qnav installed; ClusterError (one line) otherwise, within ``timeout`` for the scheduler
+    (and as long again for a first worker)."""
+    distributed = _dask()
+    address = check_address(scheduler)
+    probe_scheduler(address, timeout)
+    try:
+        client = distributed.Client(address, timeout=timeout, set_as_default=False)
     except (OSError, TimeoutError, ValueError, TypeError) as err:
         reason = str(err).splitlines()[0] if str(err) else type(err).__name__
         raise ClusterError(f"cannot reach the Dask scheduler at {scheduler}: {reason}") from None
