@@ -194,6 +194,7 @@ class MissionArrays:
             raise MissionArraysError(f"{path}: not a mission.npz (not a zip archive)")
         arrays = {}
         try:
+            check_sizes(path)
             with np.load(path, allow_pickle=False) as npz:
                 for key in npz.files:
                     try:
@@ -211,6 +212,56 @@ class MissionArrays:
         except (OSError, ValueError, EOFError, zipfile.BadZipFile) as err:
             raise MissionArraysError(f"{path}: not a mission.npz (truncated or damaged: {err})") from None
         return cls.from_dict(arrays, str(path))
+
+
+MAX_MEMBERS = 64
+"""Arrays a mission.npz may hold (qnav writes at most 26)."""
+MAX_MEMBER_BYTES = 2**30
+"""Bytes one array may take, uncompressed: an hour's flight at a 1 kHz step is 100 MB."""
+MAX_TOTAL_BYTES = 4 * 2**30
+"""Bytes all arrays may take together, uncompressed."""
+
+
+def check_sizes(path: Path) -> None:
+    """Bound what reading ``path`` may cost before any array is read: the members' count and
+    sizes from the zip's central directory, and each array's size from its npy header, which
+    must fit in its member (numpy would allocate what a header claims, 7 TiB included).
+    MissionArraysError names the member's key."""
+    with zipfile.ZipFile(path) as archive:
+        members = archive.infolist()
+        if len(members) > MAX_MEMBERS:
+            raise MissionArraysError(f"{path}: {len(members)} members, more than the"
+                                     f" {MAX_MEMBERS} a mission.npz may hold")
+        total = 0
+        for info in members:
+            key = info.filename.removesuffix(".npy")
+            total += info.file_size
+            if info.file_size > MAX_MEMBER_BYTES or total > MAX_TOTAL_BYTES:
+                raise MissionArraysError(
+                    f"{path}: {key}: {info.file_size} bytes uncompressed, more than a"
+                    f" mission.npz may hold ({MAX_MEMBER_BYTES} per array,"
+                    f" {MAX_TOTAL_BYTES} in all)")
+            if info.filename.endswith(".npy"):
+                _check_header(archive, info, key, path)
+
+
+def _check_header(archive: zipfile.ZipFile, info: zipfile.ZipInfo, key: str, path: Path) -> None:
+    """The array's size as its npy header claims it, against the member that holds it."""
+    with archive.open(info) as member:
+        try:
+            version = np.lib.format.read_magic(member)
+            read = (np.lib.format.read_array_header_1_0 if version == (1, 0)
+                    else np.lib.format.read_array_header_2_0)
+            shape, _, dtype = read(member)
+        except (zipfile.BadZipFile, zlib.error, EOFError) as err:
+            raise MissionArraysError(f"{path}: {key}: truncated or damaged"
+                                     f" ({err or type(err).__name__})") from None
+        except (ValueError, OSError, SyntaxError, TypeError) as err:
+            raise MissionArraysError(f"{path}: {key}: unreadable ({err})") from None
+    claimed = math.prod(shape) * dtype.itemsize
+    if claimed > info.file_size:
+        raise MissionArraysError(f"{path}: {key}: its header claims shape {shape} of {dtype}"
+                                 f" ({claimed} bytes), more than its {info.file_size} bytes")
 
 
 _KEYS = fields(MissionArrays)

@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -111,11 +112,48 @@ class MissionReport:
 
     @classmethod
     def read(cls, path: Path) -> MissionReport:
+        """report.json, its cost bounded before it is parsed (``MAX_REPORT_BYTES``,
+        ``MAX_REPORT_DEPTH``): a tampered one is a ReportError, never a RecursionError or a
+        read without end."""
         try:
-            data = json.loads(Path(path).read_text())
-        except (OSError, UnicodeDecodeError, ValueError) as err:
+            with open(path, "rb") as handle:
+                raw = handle.read(MAX_REPORT_BYTES + 1)
+        except OSError as err:
+            raise ReportError(f"{path}: not readable JSON ({err})") from None
+        if len(raw) > MAX_REPORT_BYTES:
+            raise ReportError(f"{path}: larger than {MAX_REPORT_BYTES // 2**20} MiB, not a report"
+                              " of qnav fly")
+        try:
+            text = raw.decode("utf-8")
+            depth = json_depth(text)
+            if depth > MAX_REPORT_DEPTH:
+                raise ReportError(f"{path}: nested {depth} deep, more than the"
+                                  f" {MAX_REPORT_DEPTH} a report of qnav fly may be")
+            data = json.loads(text)
+        except (UnicodeDecodeError, ValueError) as err:
             raise ReportError(f"{path}: not readable JSON ({err})") from None
         return cls.from_dict(data, str(path))
+
+
+MAX_REPORT_BYTES = 2**20
+"""A report of qnav fly is a few kilobytes; anything over a mebibyte is not one."""
+MAX_REPORT_DEPTH = 16
+"""A report nests two or three deep (``parameters``, a point's list); the JSON parser recurses
+once per level, so a deeper file is refused before it is parsed."""
+_JSON_STRING = re.compile(r'"(?:[^"\\]|\\.)*"')
+
+
+def json_depth(text: str) -> int:
+    """How deep ``text``'s arrays and objects nest, its strings left out: what parsing it costs
+    in recursion."""
+    depth = deepest = 0
+    for char in _JSON_STRING.sub("", text):
+        if char in "[{":
+            depth += 1
+            deepest = max(deepest, depth)
+        elif char in "]}":
+            depth -= 1
+    return deepest
 
 
 _FIELDS = {f.name for f in dataclasses.fields(MissionReport)}
