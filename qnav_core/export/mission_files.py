@@ -21,6 +21,7 @@ from ..world.endpoints import resting_on
 from ..world.free_spaces import FreeSpaces, free_spaces
 from ..world.maps import Map
 from ..world.margins import Margins
+from .check import check_against_mission
 
 
 @dataclass(frozen=True)
@@ -113,7 +114,15 @@ def load_mission_files(folder: str | Path) -> MissionFiles:
                           f" ({report.message}); only a successful mission is exported")
     check_report(report, found.report_path)
     try:
-        trajectory, map_ = found.read_flight(report)
+        arrays = found.read_arrays()
+        trajectory, map_ = found.flight_of(arrays, report)
     except QnavError as err:  # mission.npz broken, or without a trajectory
         raise ExportError(str(err)) from None
-    return MissionFiles(report, trajectory, map_, float(report.margin_m), str(found.path))
+    files = MissionFiles(report, trajectory, map_, float(report.margin_m), str(found.path))
+    try:  # before anything goes to a drone: the trajectory is the one this mission flew
+        check_against_mission(trajectory, arrays, files.spaces, report, str(found.arrays_path))
+    except ExportError:
+        raise
+    except QnavError as err:  # the free spaces of a map that the margins leave none of
+        raise ExportError(f"{found.arrays_path}: {err}") from None
+    return files

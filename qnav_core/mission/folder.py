@@ -84,10 +84,18 @@ class MissionFolder:
         """report.json; ReportError (not JSON, not an object, a field of the wrong kind)."""
         return MissionReport.read(self.report_path)
 
+    def read_arrays(self) -> MissionArrays:
+        """mission.npz, checked (``MissionArrays.load``: bounded, never unpickled)."""
+        return MissionArrays.load(self.arrays_path)
+
     def read_flight(self, report: MissionReport) -> tuple[Trajectory, Map]:
         """The trajectory (its yaw as recorded, else as the report's yaw setting makes it) and
         the map it was flown in; MissionArraysError or MissionFolderError naming the file."""
-        arrays = MissionArrays.load(self.arrays_path)
+        return self.flight_of(self.read_arrays(), report)
+
+    def flight_of(self, arrays: MissionArrays, report: MissionReport) -> tuple[Trajectory, Map]:
+        """``read_flight`` from arrays already read (an export checks the trajectory against
+        the rest of them)."""
         if not arrays.has_trajectory:
             raise MissionFolderError(f"{self.arrays_path}: no trajectory (knots, coeffs), though"
                                      f" {REPORT} says success")

@@ -141,6 +141,61 @@ def poison(value: float) -> Callable[[np.ndarray], np.ndarray]:
     return make
 
 
+def claims(shape: tuple[int, ...]) -> bytes:
+    """An npy member whose header claims ``shape`` of float64 over a few bytes of data."""
+    buffer = io.BytesIO()
+    np.lib.format.write_array_header_1_0(
+        buffer, {"descr": "<f8", "fortran_order": False, "shape": shape})
+    return buffer.getvalue() + bytes(64)
+
+
+def zip_claims_size(member: str, size: int) -> Callable[[Path], None]:
+    """Patch the zip's central directory: ``member`` says it unpacks to ``size`` bytes."""
+
+    def tamper(folder: Path) -> None:
+        data = bytearray((folder / NPZ).read_bytes())
+        at = data.find(b"PK\x01\x02")
+        while at >= 0:
+            length = int.from_bytes(data[at + 28:at + 30], "little")
+            if data[at + 46:at + 46 + length] == member.encode():
+                data[at + 24:at + 28] = size.to_bytes(4, "little")
+            at = data.find(b"PK\x01\x02", at + 4)
+        (folder / NPZ).write_bytes(bytes(data))
+
+    return tamper
+
+
+def moved(by: tuple[float, float, float], keys: tuple[str, ...]) -> Callable[[Path], None]:
+    """Shift ``keys`` (positions; ``coeffs``: the polynomials' constant terms) by ``by`` m."""
+
+    def change(arrays: dict) -> None:
+        for key in keys:
+            value = arrays[key].copy()
+            if key == "coeffs":
+                value[:, :, 0] += by
+            else:
+                value += by
+            arrays[key] = value
+
+    return change_arrays(change)
+
+
+def shift_middle(waypoints: np.ndarray) -> np.ndarray:
+    waypoints = waypoints.copy()
+    waypoints[len(waypoints) // 2, 1] += 0.3
+    return waypoints
+
+
+POSITIONS = ("coeffs", "start", "goal", "waypoints", "pos_des", "pos")
+
+
+def block_on_the_path(arrays: dict) -> None:
+    middle = arrays["pos_des"][len(arrays["pos_des"]) // 2]
+    blocks = arrays["blocks"].copy()
+    blocks[0] = [*(middle - 0.05), *(middle + 0.05)]
+    arrays["blocks"] = blocks
+
+
 NPZ_CASES = [
     ("npz truncated to 4 bytes", cut(NPZ, 4), [NPZ]),
     ("npz truncated to 100 bytes", cut(NPZ, 100), [NPZ]),
@@ -166,6 +221,18 @@ NPZ_CASES = [
     ("npz coeffs an object array", rezip({"coeffs.npy": pickled_array()}), [NPZ, "coeffs"]),
     ("npz NaN in coeffs", setting("coeffs", poison(np.nan)), [NPZ, "coeffs"]),
     ("npz inf in coeffs", setting("coeffs", poison(np.inf)), [NPZ, "coeffs"]),
+    ("npz member claiming 7 TiB", rezip({"coeffs.npy": claims((7 * 2**40 // 8,))}),
+     [NPZ, "coeffs"]),
+    ("npz zip header claiming 4 GiB", zip_claims_size("coeffs.npy", 2**32 - 16), [NPZ, "coeffs"]),
+    ("npz coeffs times 1000", setting("coeffs", lambda c: c * 1000), [NPZ, "coeffs", "start"]),
+    ("npz start moved", moved((0.5, 0, 0), ("start",)), [NPZ, "start"]),
+    ("npz a waypoint moved", setting("waypoints", shift_middle), [NPZ, "coeffs"]),
+    ("npz pos_des not the trajectory's", setting("pos_des", lambda p: p * 1.01), [NPZ, "pos_des"]),
+    ("npz vel_des not the trajectory's", setting("vel_des", lambda v: v * 2), [NPZ, "vel_des"]),
+    ("npz flown pos off the trajectory", setting("pos", lambda p: p + [0, 0, 0.5]), [NPZ, "pos"]),
+    ("npz the whole mission moved out of the boundary", moved((100.0, 0, 0), POSITIONS),
+     [NPZ, "coeffs", "boundary"]),
+    ("npz a block on the path", change_arrays(block_on_the_path), [NPZ, "coeffs", "free space"]),
 ]
 
 # ----------------------------------------------------------------------------- report.json
@@ -214,6 +281,8 @@ def link_to_dev_zero(folder: Path) -> None:
 REPORT_CASES = [
     ("report truncated", cut(REPORT, 0.5), [REPORT]),
     ("report empty", write(REPORT, b""), [REPORT]),
+    ("report nested 100,000 deep", write(REPORT, b"[" * 100_000 + b"]" * 100_000), [REPORT]),
+    ("report of 2 MiB", change_report(lambda r: {**r, "notes": ["x" * 2**21]}), [REPORT]),
     ("report not JSON", write(REPORT, b"status: success\n"), [REPORT]),
     ("report a list", write(REPORT, b'[{"status": "success"}]'), [REPORT]),
     ("report a string", write(REPORT, b'"success"'), [REPORT]),
