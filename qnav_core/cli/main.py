@@ -28,6 +28,7 @@ from ..base.outputs import OutputFolder, check_output_file, write_text_atomic  #
 from ..base.resources import default_map_path  # noqa: E402
 from ..base.status import Status, signal_exit_code  # noqa: E402
 from ..batch.bench import bench_jobs, bench_summary, run_bench  # noqa: E402
+from ..batch.cluster import SCHEDULER_HELP  # noqa: E402
 from ..export import (  # noqa: E402
     MissionFiles,
     export_all,
@@ -287,8 +288,8 @@ def _add_bench(sub: argparse._SubParsersAction) -> None:
     bench.add_argument("--jobs", type=count, default=os.cpu_count() or 1, metavar="J",
                        help="worker processes (default: one per core)")
     bench.add_argument("--scheduler", metavar="ADDRESS",
-                       help="run the missions on this Dask cluster (tcp://HOST:8786) instead of"
-                            " local processes; needs the 'cluster' extra")
+                       help="run the missions on this Dask cluster instead of local processes"
+                            f" (needs the 'cluster' extra): {SCHEDULER_HELP}")
     add_settings(bench, MissionOptions, only={"margin"})
     add_mission_arguments(bench)
     bench.add_argument("--out", required=True, metavar="FILE", help="CSV file to append the rows to")
