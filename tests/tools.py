@@ -61,3 +61,19 @@ def run_window_session(cmd: list[str], timeout: float, env: dict[str, str]):
             out, err = process.communicate()
             pytest.fail(f"the Blender session took over {timeout:.0f} s: {err[-1500:]}")
     return subprocess.CompletedProcess(cmd, process.returncode, out, err)
+
+
+def run_memory_limited(code: str, megabytes: int, timeout: float = 120.0):
+    """Run ``code`` in a fresh Python whose address space is capped at ``megabytes`` MB
+    (``resource.setrlimit(RLIMIT_AS)``), so that a memory regression fails (MemoryError, a
+    non-zero exit) instead of exhausting the machine. Returns the CompletedProcess."""
+    import resource
+    import subprocess
+    import sys
+
+    def limit() -> None:
+        cap = megabytes * 1024 * 1024
+        resource.setrlimit(resource.RLIMIT_AS, (cap, cap))
+
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=timeout, preexec_fn=limit, env=subprocess_env())

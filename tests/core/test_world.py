@@ -168,3 +168,58 @@ def test_subdivide_splits_each_leg_into_the_fewest_equal_pieces():
     ends = np.r_[0, np.cumsum(pieces)]
     assert np.array_equal(points[ends], path)  # every original vertex, exactly
     assert distinct(path, 1e-9).tolist() == [True, True, True, False, True, True, True]
+
+
+SLAB_MAP = '''
+import numpy as np
+from qnav_core.world import broadphase
+from qnav_core.world.maps import parse_text
+from qnav_core.world.space import World
+rng = np.random.default_rng(0)
+lines = ["boundary 0 0 0 100 100 100"]
+lines += [f"block 0 0 {0.4 * i:g} 100 100 {0.4 * i + 50:g}" for i in range(100)]
+lines += ["block " + " ".join(f"{v:.2f}" for v in (*p, *(p + 0.02)))
+          for p in rng.uniform(1, 99, size=(450, 3))]
+text = "\\n".join(lines) + "\\n"
+assert len(text) < 23_000
+world = World(parse_text(text), 0.1)
+exact = World(parse_text(text), 0.1, broad_phase=False)
+grid = world.grid
+assert grid.n_entries <= max(broadphase.MAX_ENTRIES, world.n_blocks), grid.n_entries
+assert len(grid.everywhere) == 100  # the slabs, kept once each
+p = rng.uniform(0, 100, (2000, 3))
+q = p + rng.normal(0, 20, (2000, 3))
+assert np.array_equal(world.points_free(p), exact.points_free(p))
+assert np.array_equal(world.segments_free(p, q), exact.segments_free(p, q))
+assert [world.segment_free(a, b) for a, b in zip(p[:200], q[:200])] == [
+    exact.segment_free(a, b) for a, b in zip(p[:200], q[:200])]
+print("ok")
+'''
+
+
+def test_overlapping_slabs_do_not_fill_every_cell():
+    """100 slabs across a 100 m map and 450 two-centimetre blocks (21 KB): every slab used to
+    be registered in each of the ~130,000 cells it covers (1.5 GB). In 600 MB now, with the
+    same answers as the exact test alone."""
+    from tools import run_memory_limited
+
+    done = run_memory_limited(SLAB_MAP, megabytes=600)
+    assert done.returncode == 0 and done.stdout.strip() == "ok", done.stderr[-2000:]
+
+
+def test_the_broad_phase_grows_its_cells_to_bound_its_entries(monkeypatch):
+    from qnav_core.world import broadphase
+
+    monkeypatch.setattr(broadphase, "MAX_ENTRIES", 2000)
+    rng = np.random.default_rng(3)
+    lo = rng.uniform(0, 90, (300, 3))
+    blocks = np.hstack([lo, lo + rng.uniform(0.05, 8.0, (300, 3))])
+    text = "boundary 0 0 0 100 100 100\n" + "".join(
+        "block " + " ".join(f"{v:.3f}" for v in b) + "\n" for b in blocks)
+    world = World(parse_text(text), 0.2)
+    exact = World(parse_text(text), 0.2, broad_phase=False)
+    assert world.grid.n_entries <= 2000
+    p = rng.uniform(0, 100, (3000, 3))
+    q = p + rng.normal(0, 10, (3000, 3))
+    assert np.array_equal(world.points_free(p), exact.points_free(p))
+    assert np.array_equal(world.segments_free(p, q), exact.segments_free(p, q))
