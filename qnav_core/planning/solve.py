@@ -6,6 +6,7 @@ asked for."""
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import replace
 
 import numpy as np
@@ -29,7 +30,41 @@ AUTO_RESTARTS = 4
 heavy-tailed, so several short runs beat one long one."""
 
 AUTO_MIN_PROBE_S = 0.25
-"""Least wall time a probe gets (with a small budget, a probe of a quarter would prove nothing)."""
+"""Least wall time a probe gets when the budget allows it (with a small budget, a probe of a
+quarter would prove nothing); never more than the probes' share of the one deadline."""
+
+AUTO_PROBE_SHARE = 0.5
+"""Fraction of a time budget that ``--margin auto``'s probes may use together: the final run
+at the margin found keeps at least the rest, within the one deadline."""
+
+MIN_SEARCH_S = 1e-3
+"""A search is not started with less than this left before the deadline (it could not find
+anything): the policy stops with the result it has."""
+
+
+class Deadline:
+    """The one wall-clock deadline that every search of one ``solve`` call shares (None: the
+    options have no time budget, and every search keeps its iteration budget), so that
+    ``--time-budget`` bounds the whole policy, ladder and probes included."""
+
+    def __init__(self, options: PlannerOptions):
+        self.end = (time.perf_counter() + options.time_budget
+                    if options.time_budget is not None else None)
+
+    def left(self) -> float:
+        """Seconds before the deadline (infinite without a time budget)."""
+        return float("inf") if self.end is None else self.end - time.perf_counter()
+
+    def expired(self) -> bool:
+        return self.left() < MIN_SEARCH_S
+
+    def bounded(self, options: PlannerOptions, share: float | None = None) -> PlannerOptions:
+        """``options`` with a time budget of at most ``share`` seconds and never past the
+        deadline (unchanged without a time budget)."""
+        if self.end is None:
+            return options
+        budget = self.left() if share is None else min(share, self.left())
+        return replace(options, time_budget=max(budget, MIN_SEARCH_S))
 
 
 def solve(problem: PlanningProblem, options: PlannerOptions | None = None,
@@ -43,58 +78,88 @@ def solve(problem: PlanningProblem, options: PlannerOptions | None = None,
     2. **--margin auto** (``margins.auto``), at each rung: bisect the planning margin between
        the drone's half-size and the margin asked for: the upper bound is probed first, then
        ``AUTO_PROBES`` halvings; each probe is up to ``AUTO_RESTARTS`` runs of the
-       first-solution planner sharing ``max(AUTO_MIN_PROBE_S, B / 4)`` seconds, so that a
-       margin can be judged blocked when it is merely hard (the answer is a lower bound). Then
-       the chosen planner runs with the full budget at the largest margin found.
+       first-solution planner, so that a margin can be judged blocked when it is merely hard
+       (the answer is a lower bound). Then the chosen planner runs at the largest margin found.
 
-    Worst-case wall time, for a time budget of B seconds (shortcutting aside): 3 B without
-    ``auto`` (every rung fails), 3 (B + 7 max(0.25, B / 4)) with it: 3 s and 8.25 s for the
-    default 1 s. With an iteration budget N instead, the same counts of searches, each probe
-    at most max(500, N / 4) iterations.
+    **Time.** A time budget of B seconds is one deadline for all of it: every search gets what
+    is left before it, the probes together at most ``AUTO_PROBE_SHARE`` B (each at most
+    ``max(AUTO_MIN_PROBE_S, B / 4)``, shared by its restarts); the policy stops at the
+    deadline with what it has (a rung whose search used the whole budget leaves none for the
+    next). Worst-case wall time: B plus one shortcutting pass and the worlds' set-up, with or
+    without ``auto``. Where the first rung succeeds without ``auto`` the search gets the whole
+    B, as before. With an iteration budget N and no time budget, nothing changes: every rung's
+    search gets N iterations, each probe at most max(500, N / 4) shared by its restarts.
 
     The result's ``spaces`` holds the margins it ended with (the verdict uses their judged
     margin) and what its ends rest on."""
     options = options or PlannerOptions()
+    deadline = Deadline(options)
     margins = problem.spaces.margins
     ladder = [a for a in ALLOWANCE_LADDER if a <= margins.allowance] or [margins.allowance]
     problem = replace(problem, end_depth=problem.depth)  # the legs keep the allowance asked for
     for allowance in ladder:
         rung = problem.with_margins(margins.with_allowance(allowance))
         try:
-            result = (_largest_margin(rung, options, progress) if margins.auto
-                      else _plan_once(rung, options, progress))
+            result = (_largest_margin(rung, options, progress, deadline) if margins.auto
+                      else _plan_once(rung, deadline.bounded(options), progress))
         except (WorldError, PlanningError):
-            if allowance == ladder[-1]:
+            if allowance == ladder[-1] or deadline.expired():
                 raise
             continue
-        if result.ok:
+        if result.ok or deadline.expired():
             break
     final = rung.spaces.margins.chosen(result.margin) if margins.auto else rung.spaces.margins
     notes = result.notes
     if result.ok and allowance < margins.allowance:
         notes += (f"no path with the {margins.allowance:g} m tracking allowance: planned with"
                   f" {allowance:g} m",)
+    elif not result.ok:
+        # The budget the user gave, not the share of it that the last search had left.
+        result = replace(result, message=_no_path_message(options, result.iterations))
+        if allowance > ladder[-1]:
+            notes += (f"the {options.time_budget:g} s time budget ran out at the {allowance:g} m"
+                      " tracking allowance: lower allowances were not tried",)
     return replace(result, notes=notes, spaces=result.spaces.with_margins(final))
 
 
-def _largest_margin(problem: PlanningProblem, options: PlannerOptions,
-                    progress: Progress | None) -> PlanResult:
-    """``--margin auto`` at one rung of the ladder (see ``solve``)."""
-    probe_options = replace(
+def _probe_options(options: PlannerOptions) -> PlannerOptions:
+    """The first-solution planner with one restart's share of a probe's iterations (the time
+    share is the deadline's: ``_largest_margin``)."""
+    return replace(
         options, planner=first_solution_planner(),
-        time_budget=max(AUTO_MIN_PROBE_S, (options.time_budget or PlannerOptions().time_budget) / 4)
-        / AUTO_RESTARTS,
         max_iterations=(max(500, options.max_iterations // 4) // AUTO_RESTARTS
                         if options.max_iterations else None),
     )
+
+
+def _largest_margin(problem: PlanningProblem, options: PlannerOptions,
+                    progress: Progress | None, deadline: Deadline) -> PlanResult:
+    """``--margin auto`` at one rung of the ladder (see ``solve``)."""
+    probe_options = _probe_options(options)
     margins = problem.spaces.margins
     found: dict[float, PlanResult] = {}
+    budget = options.time_budget
+    probes_end = (None if budget is None
+                  else time.perf_counter() + min(AUTO_PROBE_SHARE * budget, deadline.left()))
+    probes_left = [AUTO_PROBES + 1]
 
     def feasible(margin: float) -> bool:
         probe = replace(problem.with_margins(replace(margins, planning=margin)), end_depth=0.0)
+        share = None
+        if probes_end is not None:
+            share = min(max(AUTO_MIN_PROBE_S, budget / 4),
+                        (probes_end - time.perf_counter()) / probes_left[0])
+        probes_left[0] -= 1
+        probe_end = None if share is None else time.perf_counter() + share
         for k in range(AUTO_RESTARTS):
+            if deadline.expired() or (probe_end is not None
+                                      and probe_end - time.perf_counter() < MIN_SEARCH_S):
+                return False
+            restart = (None if probe_end is None
+                       else (probe_end - time.perf_counter()) / (AUTO_RESTARTS - k))
             try:
-                result = _plan_once(probe, replace(probe_options, seed=options.seed + k))
+                result = _plan_once(probe, deadline.bounded(
+                    replace(probe_options, seed=options.seed + k), restart))
             except (WorldError, PlanningError):
                 return False
             if result.ok:
@@ -102,21 +167,45 @@ def _largest_margin(problem: PlanningProblem, options: PlannerOptions,
                 return True
         return False
 
-    # Invariant: ``high`` failed. ``low`` is the floor, taken as workable without a probe (a
-    # probe's failure there would prove nothing): the final run has the full budget.
-    high, low = margins.planning, margins.body
-    if feasible(high):
-        low = high
-    else:
-        for _ in range(AUTO_PROBES):
-            middle = 0.5 * (low + high)
-            low, high = (middle, high) if feasible(middle) else (low, middle)
-    result = _plan_once(problem.with_margins(replace(margins, planning=low)), options, progress)
+    low, probed = _bisect(margins, feasible)
+    result = _plan_once(problem.with_margins(replace(margins, planning=low)),
+                        deadline.bounded(options), progress)
     if not result.ok and low in found:
         result = found[low]  # the probe's path at this margin beats none at all
-    note = (f"--margin auto: {low:.3f} m, the largest in [{margins.body:g}, {margins.planning:g}] m"
-            " found to admit a path")
-    return replace(result, notes=result.notes + (note,))
+    return replace(result, notes=result.notes + (_auto_note(low, margins, result.ok, probed),))
+
+
+def _bisect(margins, feasible: Callable[[float], bool]) -> tuple[float, bool]:
+    """The largest margin in [body, planning] that ``feasible`` admitted (the upper bound
+    first, then ``AUTO_PROBES`` halvings), and whether any probe admitted one. Invariant:
+    ``high`` failed; ``low`` is the floor, taken as workable without a probe (a probe's
+    failure there would prove nothing): the final run has the rest of the budget."""
+    high, low = margins.planning, margins.body
+    if feasible(high):
+        return high, True
+    admitted = False
+    for _ in range(AUTO_PROBES):
+        middle = 0.5 * (low + high)
+        if feasible(middle):
+            low, admitted = middle, True
+        else:
+            high = middle
+    return low, admitted
+
+
+def _auto_note(low: float, margins, ok: bool, admitted: bool) -> str:
+    """What ``--margin auto`` found, as it is: a margin that admitted a path, the floor that
+    the final run used because no probe admitted one, or no path at any margin tried."""
+    span = f"[{margins.body:g}, {margins.planning:g}] m"
+    if ok and admitted:
+        return f"--margin auto: {low:.3f} m, the largest in {span} found to admit a path"
+    if ok:
+        return (f"--margin auto: {low:.3f} m, the floor of {span}: no larger margin was found"
+                " to admit a path")
+    return (f"--margin auto: no path found at any margin in {span} (the last tried,"
+            f" {low:.3f} m, is the drone's half-size)" if low == margins.body else
+            f"--margin auto: no path found at {low:.3f} m, the largest margin in {span}"
+            " that a probe admitted")
 
 
 def _plan_once(problem: PlanningProblem, options: PlannerOptions,
@@ -154,12 +243,16 @@ def _plan_once(problem: PlanningProblem, options: PlannerOptions,
     )
 
 
-def _no_path(options: PlannerOptions, record: SearchRecord, common: dict) -> PlanResult:
+def _no_path_message(options: PlannerOptions, iterations: int) -> str:
     budget = [f"{options.time_budget:g} s"] if options.time_budget is not None else []
-    budget.append(f"{record.iterations:,} samples")
+    budget.append(f"{iterations:,} samples")
+    return f"no path found within {', '.join(budget)}"
+
+
+def _no_path(options: PlannerOptions, record: SearchRecord, common: dict) -> PlanResult:
     empty = np.zeros((0, 3))
     return PlanResult(
-        status=Status.NO_PATH, message=f"no path found within {', '.join(budget)}",
+        status=Status.NO_PATH, message=_no_path_message(options, record.iterations),
         waypoints_raw=empty, waypoints=empty, planning_time_s=record.time_s,
         time_to_first_s=None, cost_m=None, shortcut_cost_m=None,
         cost_history=np.zeros((0, 3)), **common,

@@ -257,3 +257,46 @@ def test_bad_planner_options():
         PlannerOptions(time_budget=None, max_iterations=None)
     m = Map(np.array([0, 0, 0, 1, 1, 1.0]), np.zeros((0, 6)), np.zeros((0, 3)))
     assert World(m, 0.1).segment_free([0.2] * 3, [0.8] * 3)
+
+
+WALL = "boundary 0 0 0 10 10 10\nblock 5 0 0 5.5 10 10\nstart 1 1 1\ngoal 9 9 9\n"
+"""A wall across the whole map: no path at any margin or tracking allowance."""
+
+
+def _wall_problem(auto: bool) -> PlanningProblem:
+    from qnav_core.vehicles import load_vehicle
+    from qnav_core.world.free_spaces import free_spaces
+    from qnav_core.world.margins import resolve_margins
+
+    map_ = parse_text(WALL)
+    margins = resolve_margins("auto" if auto else None, map_, load_vehicle())
+    assert margins.allowance > 0  # so that the ladder has rungs to go down
+    return PlanningProblem.of(free_spaces(map_, margins), map_.start, map_.goal)
+
+
+@pytest.mark.parametrize("auto", [False, True], ids=["fixed", "auto"])
+def test_the_time_budget_bounds_the_ladder_and_the_auto_probes(auto):
+    """--time-budget 0.5 on an unsolvable map planned 1.5 s (three rungs of 0.5 s), 7.5 s with
+    --margin auto (probes at every rung): one deadline now, within 10 % + 0.2 s (the issue's
+    target), asserted with generous slack for a loaded machine but below the old figures."""
+    import time
+
+    problem = _wall_problem(auto)
+    t0 = time.perf_counter()
+    result = solve(problem, PlannerOptions(time_budget=0.5, seed=0))
+    wall = time.perf_counter() - t0
+    assert result.status == "no_path"
+    assert result.message.startswith("no path found within 0.5 s, ")
+    assert result.planning_time_s <= 0.5 * 1.1 + 0.2
+    assert wall < 1.2, wall
+    assert any("time budget ran out" in note for note in result.notes)
+
+
+def test_auto_margin_without_a_path_says_so():
+    """--margin auto used to note that the drone's half-size was 'found to admit a path' and
+    then exit 3 with no path."""
+    result = solve(_wall_problem(True), iterations(600))
+    assert not result.ok
+    auto = [note for note in result.notes if "--margin auto" in note]
+    assert auto and not any("admit a path" in note for note in auto), auto
+    assert "no path found at any margin" in auto[0]
