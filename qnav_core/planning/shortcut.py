@@ -6,6 +6,9 @@ result never collides and is never longer (triangle inequality).
 
 from __future__ import annotations
 
+import math
+import time
+
 import numpy as np
 
 from ..world.geometry import distinct, subdivide
@@ -44,15 +47,21 @@ def shortcut_greedy(world: World, path: np.ndarray, horizon: int | None = None) 
     return path[kept]
 
 
+def _late(deadline: float) -> bool:
+    return deadline < math.inf and time.perf_counter() >= deadline
+
+
 def shortcut_random(
-    world: World, path: np.ndarray, rng: np.random.Generator, attempts: int
+    world: World, path: np.ndarray, rng: np.random.Generator, attempts: int,
+    deadline: float = math.inf,
 ) -> np.ndarray:
     """Try ``attempts`` shortcuts between random points on two random segments of the path
-    (OMPL's ``PathSimplifier::shortcutPath`` idea), keeping those that are free and shorter."""
+    (OMPL's ``PathSimplifier::shortcutPath`` idea), keeping those that are free and shorter;
+    fewer once ``deadline`` (a ``time.perf_counter`` value) has passed."""
     path = np.asarray(path, dtype=float).copy()
     for _ in range(attempts):
         n_seg = len(path) - 1
-        if n_seg < 2:
+        if n_seg < 2 or _late(deadline):
             break
         a, b = sorted(rng.choice(n_seg, size=2, replace=False))
         ta, tb = rng.random(2)
@@ -86,22 +95,29 @@ def shorten(
     attempts: int,
     spacing: float = 0.05,
     rounds: int = 3,
+    deadline: float = math.inf,
 ) -> np.ndarray:
     """The original greedy pass, random-pair shortcuts, ``rounds`` of greedy passes over the path
     resampled every ``spacing`` metres (coarser on very long paths), which let line of sight cut
     corners at centimetre resolution, and a last relaxation that slides the remaining bends
-    along the obstacles to their taut positions."""
+    along the obstacles to their taut positions. Past ``deadline`` (a ``time.perf_counter``
+    value: the time budget's) it stops between steps with the path so far, which is never
+    longer and always free; without one (iteration budgets) it always does every step."""
     path = shortcut_greedy(world, path)
-    if attempts > 0:
-        path = shortcut_greedy(world, shortcut_random(world, path, rng, attempts))
+    if attempts > 0 and not _late(deadline):
+        path = shortcut_greedy(world, shortcut_random(world, path, rng, attempts, deadline))
     # Cap the resampled size: greedy passes cost O(kept x points) segment tests.
     spacing = max(spacing, path_length(path) / MAX_RESAMPLED)
     for _ in range(rounds):
+        if _late(deadline):
+            return path
         shorter = shortcut_greedy(world, resample(path, spacing), horizon=RESAMPLED_HORIZON)
         if path_length(shorter) >= path_length(path) - 1e-9:
             break
         path = shorter
-    return shortcut_greedy(world, relax(world, path))
+    if _late(deadline):
+        return path
+    return shortcut_greedy(world, relax(world, path, deadline=deadline))
 
 
 _MOVES = [
@@ -112,7 +128,8 @@ _MOVES = [
 """(step fraction, axes) pairs tried in order by ``relax``."""
 
 
-def relax(world: World, path: np.ndarray, sweeps: int = 40) -> np.ndarray:
+def relax(world: World, path: np.ndarray, sweeps: int = 40,
+          deadline: float = math.inf) -> np.ndarray:
     """Slide interior vertices toward the midpoint of their neighbours while both legs stay free
     and the path gets shorter: an elastic band that lets a vertex glide along the obstacle edge
     it bends over (line-of-sight passes can only delete vertices, never move them).
@@ -120,11 +137,14 @@ def relax(world: World, path: np.ndarray, sweeps: int = 40) -> np.ndarray:
     Vertices of one parity move together (their neighbours stay fixed meanwhile). Where the full
     move collides, the step is halved down to 1/8, and the move is also tried along one or two
     axes only: obstacles are axis-aligned boxes, so that is a slide along a face or an edge.
+    Sweeps stop at ``deadline``.
     """
     path = np.asarray(path, dtype=float).copy()
     if len(path) < 3:
         return path
     for _ in range(sweeps):
+        if _late(deadline):
+            break
         gained = 0.0
         for parity in (1, 2):
             idx = np.arange(parity, len(path) - 1, 2)

@@ -5,6 +5,7 @@ asked for."""
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from dataclasses import replace
@@ -36,6 +37,10 @@ quarter would prove nothing); never more than the probes' share of the one deadl
 AUTO_PROBE_SHARE = 0.5
 """Fraction of a time budget that ``--margin auto``'s probes may use together: the final run
 at the margin found keeps at least the rest, within the one deadline."""
+
+SHORTCUT_SHARE = 0.2
+"""Fraction of a search's time budget kept for shortening its path (which stops at the
+deadline): the path's greedy passes take up to about 0.15 s on the bundled maps."""
 
 MIN_SEARCH_S = 1e-3
 """A search is not started with less than this left before the deadline (it could not find
@@ -85,10 +90,12 @@ def solve(problem: PlanningProblem, options: PlannerOptions | None = None,
     is left before it, the probes together at most ``AUTO_PROBE_SHARE`` B (each at most
     ``max(AUTO_MIN_PROBE_S, B / 4)``, shared by its restarts); the policy stops at the
     deadline with what it has (a rung whose search used the whole budget leaves none for the
-    next). Worst-case wall time: B plus one shortcutting pass and the worlds' set-up, with or
-    without ``auto``. Where the first rung succeeds without ``auto`` the search gets the whole
-    B, as before. With an iteration budget N and no time budget, nothing changes: every rung's
-    search gets N iterations, each probe at most max(500, N / 4) shared by its restarts.
+    next); each search stops ``SHORTCUT_SHARE`` of its share early, and the shortening of its
+    path stops at its deadline. Worst-case wall time: B plus one greedy line-of-sight pass, a
+    relaxation sweep and the worlds' set-up, with or without ``auto`` (measured within
+    10 % + 0.2 s on the bundled maps). With an iteration budget N and no time budget, nothing
+    changes: every rung's search gets N iterations, each probe at most max(500, N / 4) shared
+    by its restarts, and shortening always runs to the end.
 
     The result's ``spaces`` holds the margins it ended with (the verdict uses their judged
     margin) and what its ends rest on."""
@@ -221,15 +228,20 @@ def _plan_once(problem: PlanningProblem, options: PlannerOptions,
     if same_point(problem.start, problem.goal):
         return _hover_plan(problem.start, common)
     rng = np.random.default_rng(options.seed)
+    # With a time budget, shortcutting is inside it: the search stops SHORTCUT_SHARE early.
+    deadline = (time.perf_counter() + options.time_budget if options.time_budget is not None
+                else math.inf)
+    search_options = (options if options.time_budget is None else replace(
+        options, time_budget=max((1.0 - SHORTCUT_SHARE) * options.time_budget, MIN_SEARCH_S)))
     record = search_function(options.planner)(world, ends[0].plan_point, ends[1].plan_point,
-                                              options, rng, progress)
+                                              search_options, rng, progress)
     common.update(tree_nodes=record.tree_nodes, tree_parents=record.tree_parents,
                   iterations=record.iterations)
     if record.path is None:
         return _no_path(options, record, common)
     t0 = time.perf_counter()
     short = shorten(world, record.path, np.random.default_rng([options.seed, 1]),
-                    options.shortcut_iterations)
+                    options.shortcut_iterations, deadline=deadline)
     raw = _with_legs(ends, record.path)
     waypoints = straighten_end_legs(world, spaces.legs, ends, _with_legs(ends, short))
     return PlanResult(

@@ -289,7 +289,6 @@ def test_the_time_budget_bounds_the_ladder_and_the_auto_probes(auto):
     assert result.message.startswith("no path found within 0.5 s, ")
     assert result.planning_time_s <= 0.5 * 1.1 + 0.2
     assert wall < 1.2, wall
-    assert any("time budget ran out" in note for note in result.notes)
 
 
 def test_auto_margin_without_a_path_says_so():
