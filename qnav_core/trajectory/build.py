@@ -1,6 +1,7 @@
 """From waypoints to a feasible, collision-free trajectory: the pipeline the mission calls.
 
-1. long legs split evenly (one polynomial cannot accelerate, cruise and brake);
+1. long legs split (one polynomial cannot accelerate, cruise and brake): evenly, or, beyond
+   ``UNIFORM_MAX_PIECES`` pieces, finely only where the drone speeds up and slows down;
 2. minimum-snap through the waypoints with optimised segment times (``timing``), balanced so
    that every segment uses the limits about equally;
 3. one uniform time scale so that speed, acceleration, thrust and tilt limits hold everywhere;
@@ -22,7 +23,7 @@ import numpy as np
 
 from ..base.errors import TrajectoryError
 from ..base.settings import check_all, nested, setting
-from ..world.geometry import distinct, subdivide
+from ..world.geometry import distinct
 from ..world.space import World
 from .minsnap import minimum_snap
 from .polynomial import Trajectory
@@ -90,12 +91,61 @@ def merge_close_corners(waypoints: np.ndarray, flags: np.ndarray, world: World,
     return np.asarray(points), np.asarray(out_flags, dtype=bool)
 
 
-def split_long_legs(waypoints: np.ndarray, flags: np.ndarray,
-                    max_leg: float) -> tuple[np.ndarray, np.ndarray]:
-    """Split every leg longer than ``max_leg`` into equal pieces; each piece keeps its leg's
-    flag. The path itself is unchanged (the new points lie on it)."""
-    points, pieces = subdivide(waypoints, max_leg)
-    return points, np.repeat(np.asarray(flags, dtype=bool), pieces)
+UNIFORM_MAX_PIECES = 256
+"""A leg is split into equal pieces of at most ``max_leg`` while that takes at most this many
+(every leg of the bundled maps, at the default 1 m); a longer leg is split by what the limits
+need instead (``leg_fractions``)."""
+
+MIN_END_PIECES = 64
+"""Least number of ``max_leg`` pieces at each end of a long leg."""
+
+MAX_PIECE_M = 64.0
+"""Longest piece of a long leg: a polynomial of a longer segment (minutes of flight) is
+evaluated with such cancellation that its sampled demands are wrong (a 20 km leg was scaled
+44 times too slow with pieces of kilometres)."""
+
+MAX_END_PIECES = 1024
+"""Most ``max_leg`` pieces at each end of a long leg, whatever the limits."""
+
+
+def leg_fractions(length: float, max_leg: float, ramp: float) -> np.ndarray:
+    """Where a leg of ``length`` m is split, as fractions of it (ending at 1). Up to
+    ``UNIFORM_MAX_PIECES`` equal pieces, exactly as always. A longer leg needs short pieces
+    only where the drone speeds up and slows down (``ramp``: the distance to reach v_max from
+    rest, v_max^2 / (2 a_max)): ``n_end`` = clamp(ceil(2 ramp / max_leg), MIN_END_PIECES,
+    MAX_END_PIECES) pieces of ``max_leg`` at each end, then pieces doubling in length towards
+    the middle (so that neighbouring segment times stay within a factor of about 2, which keeps
+    the minimum-snap system well conditioned). At most
+    2 (n_end + ceil(log2(length / max_leg)) + 1) pieces: about 130 for a 2,000 km leg at the
+    default limits, where equal 1 m pieces were 2 million."""
+    k = max(1, int(np.ceil(length / max_leg)))
+    if k <= UNIFORM_MAX_PIECES:
+        return np.arange(1, k + 1) / k
+    n_end = int(np.clip(np.ceil(2.0 * ramp / max_leg), MIN_END_PIECES, MAX_END_PIECES))
+    offsets, done, piece = [], 0.0, max_leg
+    while 2.0 * (done + piece) < length - piece:  # leave a middle at least one piece long
+        done += piece
+        offsets.append(done)
+        if len(offsets) >= n_end:
+            piece = min(2.0 * piece, MAX_PIECE_M)
+    middle = max(1, int(np.ceil((length - 2.0 * done) / piece)))
+    side = np.asarray(offsets) / length
+    centre = (done + (length - 2.0 * done) * np.arange(1, middle) / middle) / length
+    return np.concatenate([side, centre, (1.0 - side[::-1]), [1.0]])
+
+
+def split_long_legs(waypoints: np.ndarray, flags: np.ndarray, max_leg: float,
+                    ramp: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """Split every leg longer than ``max_leg`` (``leg_fractions``: equal pieces, or, for a leg
+    of more than ``UNIFORM_MAX_PIECES``, short pieces where the drone speeds up or slows down
+    over ``ramp`` m and long ones between); each piece keeps its leg's flag. The path itself
+    is unchanged (the new points lie on it, each leg ends exactly at its end point)."""
+    pieces, counts = [waypoints[:1]], []
+    for a, b in zip(waypoints[:-1], waypoints[1:]):
+        t = leg_fractions(float(np.linalg.norm(b - a)), max_leg, ramp)[:, None]
+        pieces.append(a * (1.0 - t) + b * t)  # exactly b at t = 1
+        counts.append(len(t))
+    return np.vstack(pieces), np.repeat(np.asarray(flags, dtype=bool), counts)
 
 
 def fit(waypoints: np.ndarray, options: TrajectoryOptions) -> Trajectory:
@@ -246,7 +296,9 @@ def build_trajectory(
         waypoints, relaxed = merge_close_corners(waypoints, relaxed, world)
         _refuse_blocked_legs(waypoints, relaxed, world, relaxed_world)
     if options.max_leg is not None:
-        waypoints, relaxed = split_long_legs(waypoints, relaxed, options.max_leg)
+        limits = options.limits
+        waypoints, relaxed = split_long_legs(waypoints, relaxed, options.max_leg,
+                                             limits.v_max**2 / (2.0 * limits.a_max))
     inserted = 0
     for round_ in range(options.max_repairs + 1):
         try:

@@ -245,3 +245,31 @@ def test_planned_paths_become_clean_trajectories(name):
     samples = trajectory.evaluate(np.linspace(0, trajectory.duration, 40_000)).pos
     assert not leaves_free_space(world, samples)
     assert np.allclose(samples[0], world.map.start) and np.allclose(samples[-1], world.map.goal)
+
+
+LONG_LEG = '''
+import numpy as np
+from qnav_core.trajectory.build import build_trajectory
+traj = build_trajectory(np.array([[0.0, 0, 5], [20_000.0, 0, 5]]))
+print(traj.n_segments, traj.duration)
+'''
+
+
+def test_a_long_leg_is_split_by_what_the_limits_need():
+    """A 20 km corridor leg was 20,000 one-metre segments (still allocating times after 120 s;
+    a 2,000 km one took 5.5 GB): short pieces only where the drone speeds up and slows down
+    now, within the stated segment bound, in 500 MB, and still flown at about v_max."""
+    from tools import run_memory_limited
+
+    from qnav_core.trajectory.build import MAX_END_PIECES, MAX_PIECE_M, leg_fractions
+
+    done = run_memory_limited(LONG_LEG, megabytes=500, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    segments, duration = done.stdout.split()
+    bound = 2 * MAX_END_PIECES + 20_000 / MAX_PIECE_M + 2 * np.log2(MAX_PIECE_M) + 2
+    assert int(segments) <= bound and int(segments) < 1000
+    assert 10_000 <= float(duration) < 10_000 * 1.01  # 20 km at 2 m/s
+    # Legs of the bundled maps' size are split exactly as before: equal 1 m pieces.
+    assert np.array_equal(leg_fractions(255.5, 1.0, 0.5), np.arange(1, 257) / 256)
+    t = leg_fractions(2e6, 1.0, 0.5)
+    assert t[-1] == 1.0 and np.all(np.diff(t) > 0) and len(t) < 2e6 / MAX_PIECE_M + 200
