@@ -23,6 +23,7 @@ problem, so that the command line can print it as one line.
 
 from __future__ import annotations
 
+import codecs
 import json
 import math
 import os
@@ -256,16 +257,58 @@ def _read_bytes(path: Path, source: str) -> bytes:
     return data
 
 
+_BOMS = ((codecs.BOM_UTF32_LE, "utf-32"), (codecs.BOM_UTF32_BE, "utf-32"),
+         (codecs.BOM_UTF16_LE, "utf-16"), (codecs.BOM_UTF16_BE, "utf-16"))
+"""Byte-order marks of the encodings read besides UTF-8 (UTF-32's first: its LE mark begins
+with UTF-16's)."""
+
+
 def _decode(data: bytes, source: str) -> str:
+    """The file's text with ``\n`` line ends: UTF-8 (with or without a BOM), UTF-16 or UTF-32
+    with a BOM; CRLF and classic Mac CR-only line ends alike. Anything else is a MapError that
+    names the encoding where it can tell (UTF-16 without a BOM) and the line."""
+    encoding = next((name for bom, name in _BOMS if data.startswith(bom)), None)
+    if encoding is not None:
+        try:
+            text = data.decode(encoding)
+        except UnicodeDecodeError as err:
+            raise MapError(source, None, f"not a text file (invalid {encoding.upper()} at byte"
+                                         f" {err.start})") from None
+        if "\x00" in text:
+            line = _line_ends(text[: text.index("\x00")]).count("\n") + 1
+            raise MapError(source, line, "not a text file (contains NUL characters)")
+        return _line_ends(text)
     if b"\x00" in data:
-        line = data[: data.index(b"\x00")].count(b"\n") + 1
+        guess = _bomless_utf16(data)
+        line = _line_ends(data[: data.index(b"\x00")].decode("latin-1")).count("\n") + 1
+        if guess:
+            raise MapError(source, None, f"{guess} without a byte-order mark: save it as UTF-8"
+                                         " (or UTF-16 with a BOM)")
         raise MapError(source, line, "not a text file (contains NUL bytes)")
     try:
         text = data.decode("utf-8-sig")
     except UnicodeDecodeError as err:
-        line = data[: err.start].count(b"\n") + 1
+        line = _line_ends(data[: err.start].decode("latin-1")).count("\n") + 1
         raise MapError(source, line, "not a text file (invalid UTF-8)") from None
-    return text
+    return _line_ends(text)
+
+
+def _line_ends(text: str) -> str:
+    """CRLF and lone CR (classic Mac) line ends as ``\n``."""
+    return text.replace("\r\n", "\n").replace("\r", "\n")
+
+
+def _bomless_utf16(data: bytes) -> str | None:
+    """"UTF-16LE" or "UTF-16BE" if the NUL bytes are every other byte (ASCII text in UTF-16
+    without a BOM), else None."""
+    head = data[:4096]
+    if len(head) < 4 or len(head) % 2:
+        return None
+    if head[1::2].count(0) == len(head) // 2 and 0 not in head[0::2]:
+        return "UTF-16LE"
+    if head[0::2].count(0) == len(head) // 2 and 0 not in head[1::2]:
+        return "UTF-16BE"
+    return None
 
 
 def _number(token: str, source: str, line: int, what: str) -> float:

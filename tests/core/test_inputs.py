@@ -382,3 +382,33 @@ def test_simulate_refuses_bad_timing_arguments():
         simulate(trajectory, timeout_s=float("nan"))
     with pytest.raises(SimulationError, match="hold_s must be a finite number >= 0"):
         simulate(trajectory, hold_s=-1.0)
+
+
+ENCODED_MAP = "# a window\nboundary 0 0 0 10 10 5\nblock 4 0 0 5 10 5\nstart 1 1 1\ngoal 9 9 1\n"
+
+
+@pytest.mark.parametrize("data", [
+    ENCODED_MAP.replace("\n", "\r").encode(),             # classic Mac: read as "empty map"
+    ENCODED_MAP.replace("\n", "\r\n").encode("utf-8-sig"),
+    ENCODED_MAP.encode("utf-16"),                          # with its BOM: "contains NUL bytes"
+    b"\xfe\xff" + ENCODED_MAP.replace("\n", "\r").encode("utf-16-be"),
+], ids=["cr-only", "utf8-bom-crlf", "utf16", "utf16be-cr"])
+def test_map_files_in_other_line_ends_and_encodings_read_alike(tmp_path, data):
+    from qnav_core.world.maps import read_map
+
+    plain, other = tmp_path / "plain.txt", tmp_path / "other.txt"
+    plain.write_bytes(ENCODED_MAP.encode())
+    other.write_bytes(data)
+    a, b = read_map(plain), read_map(other)
+    assert np.array_equal(a.boundary, b.boundary) and np.array_equal(a.blocks, b.blocks)
+    assert np.array_equal(a.start, b.start) and np.array_equal(a.goal, b.goal)
+
+
+def test_utf16_without_a_bom_is_named(tmp_path):
+    from qnav_core.base.errors import MapError
+    from qnav_core.world.maps import read_map
+
+    path = tmp_path / "m.txt"
+    path.write_bytes(ENCODED_MAP.encode("utf-16-le"))
+    with pytest.raises(MapError, match="UTF-16LE without a byte-order mark"):
+        read_map(path)
