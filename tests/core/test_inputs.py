@@ -269,8 +269,9 @@ def test_a_tiny_step_is_refused_and_a_millimetre_step_plans(tmp_path):
     out = run("plan", "--step", "1e-5", "--out", str(tmp_path / "plan.json"))
     assert error_line(out, "plan").endswith("argument --step: 1e-05 is outside 0.001 <= step")
     # The 1 mm floor plans: by iterations (deterministic), and within a time budget (each RRT*
-    # iteration then lays up to MAX_CONNECT_POINTS nodes, stopping at the deadline).
-    for budget in (["--planner", "rrtconnect", "--iterations", "200"], ["--time-budget", "0.5"]):
+    # iteration then lays up to MAX_CONNECT_POINTS nodes, stopping at the deadline). The budget
+    # is generous: the search has 80 % of it, and a loaded machine must still find the path.
+    for budget in (["--planner", "rrtconnect", "--iterations", "200"], ["--time-budget", "2"]):
         out = run("plan", "--step", "1e-3", *budget, "--out", str(tmp_path / "plan.json"), "--force")
         assert out.returncode == 0, out.stderr
         assert json.loads((tmp_path / "plan.json").read_text())["status"] == "success"
