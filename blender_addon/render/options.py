@@ -13,6 +13,7 @@ field's default.
 from __future__ import annotations
 
 import argparse
+import re
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -20,7 +21,7 @@ from typing import Any
 from qnav_core.base.errors import OptionsError
 from qnav_core.base.settings import build, default_of, get_path, nested, setting, walk
 from qnav_core.cli.arguments import add_settings, make_parser, settings_from_args
-from qnav_core.scene.drawing import FPS
+from qnav_core.scene.drawing import FPS, MAX_VIDEO_FRAMES
 
 ENGINES = ("workbench", "cycles", "eevee")
 """Workbench (the default) is fast and needs no GPU; Cycles on the CPU for quality; EEVEE runs
@@ -28,25 +29,32 @@ on a software GL here and is slow (tens of seconds a frame)."""
 CAMERAS = ("oblique", "top", "chase")
 
 
+MAX_SIDE_PX = 7680
+"""Widest and tallest picture, pixels: 8K UHD (7680 x 4320), past the print resolution stills
+need; the frame buffer of one 8K picture is about 130 MB."""
+
+
 def parse_resolution(text: str) -> tuple[int, int]:
-    """``WxH``: even (H.264 needs it) and at least 16 pixels each way."""
-    try:
-        width, height = (int(v) for v in text.lower().split("x"))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not WIDTHxHEIGHT, e.g. 1280x720") from None
-    if width < 16 or height < 16 or width % 2 or height % 2:
-        raise argparse.ArgumentTypeError(f"{text}: width and height must be even (H.264) and >= 16")
+    """``WxH`` in ASCII digits: even (H.264 needs it), 16 to ``MAX_SIDE_PX`` pixels each way."""
+    match = re.fullmatch(r"(\d{1,6})[xX](\d{1,6})", text, re.ASCII)
+    if match is None:
+        raise argparse.ArgumentTypeError(f"{text[:40]!r} is not WIDTHxHEIGHT, e.g. 1280x720")
+    width, height = int(match[1]), int(match[2])
+    if not (16 <= width <= MAX_SIDE_PX and 16 <= height <= MAX_SIDE_PX) or width % 2 or height % 2:
+        raise argparse.ArgumentTypeError(f"{text}: width and height must be even (H.264) and"
+                                         f" 16 to {MAX_SIDE_PX}")
     return width, height
 
 
 def parse_frames(text: str) -> tuple[int, int]:
-    """``A-B``: the video frames A to B, inclusive, 1 <= A <= B."""
-    try:
-        first, last = (int(v) for v in text.split("-"))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a frame range A-B, e.g. 1-48") from None
-    if not 1 <= first <= last:
-        raise argparse.ArgumentTypeError(f"{text}: need 1 <= A <= B")
+    """``A-B`` in ASCII digits: the video frames A to B, inclusive, 1 <= A <= B, within the
+    longest video (``drawing.MAX_VIDEO_FRAMES``)."""
+    match = re.fullmatch(r"(\d{1,9})-(\d{1,9})", text, re.ASCII)
+    if match is None:
+        raise argparse.ArgumentTypeError(f"{text[:40]!r} is not a frame range A-B, e.g. 1-48")
+    first, last = int(match[1]), int(match[2])
+    if not 1 <= first <= last <= MAX_VIDEO_FRAMES:
+        raise argparse.ArgumentTypeError(f"{text}: need 1 <= A <= B <= {MAX_VIDEO_FRAMES:,}")
     return first, last
 
 
@@ -65,14 +73,16 @@ class PictureOptions:
 
     engine: str = setting("workbench", "--engine", "render engine (cycles for quality)",
                           choices=ENGINES)
-    samples: int = setting(16, "--samples", "Cycles samples per pixel", minimum=1, integer=True,
-                           metavar="N")
+    samples: int = setting(16, "--samples", "Cycles samples per pixel", minimum=1, maximum=4096,
+                           integer=True, metavar="N")
     resolution: tuple[int, int] = setting((1280, 720), "--resolution",
                                           "image size in pixels, even numbers", size=2,
-                                          minimum=16, integer=True, metavar="WxH")
-    fps: int = setting(FPS, "--fps", "video frame rate", minimum=1, integer=True, metavar="N")
-    speed: float = setting(1.0, "--speed", "playback speed, x real time", minimum=0.0,
-                           exclusive_minimum=True, metavar="F")
+                                          minimum=16, maximum=MAX_SIDE_PX, integer=True,
+                                          metavar="WxH")
+    fps: int = setting(FPS, "--fps", "video frame rate", minimum=1, maximum=240, integer=True,
+                       metavar="N")
+    speed: float = setting(1.0, "--speed", "playback speed, x real time", minimum=0.01,
+                           maximum=1000.0, metavar="F")
     camera: str = setting("oblique", "--camera", "video camera", choices=CAMERAS)
 
     def __post_init__(self) -> None:
@@ -98,11 +108,12 @@ class RenderOptions:
     no_video: bool = setting(False, "--no-video", "skip the video")
     jobs: int = setting(1, "--jobs", "render the video in J chunks in J local processes at once"
                         " and join them (needs ffmpeg; 1: one process, Blender's encoder)",
-                        minimum=1, integer=True, metavar="J")
+                        minimum=1, maximum=256, integer=True, metavar="J")
     scheduler: str | None = setting(None, "--scheduler", "render the video's chunks on this Dask"
                                     " cluster (tcp://HOST:8786)", metavar="ADDRESS",
                                     default_text="none: on this machine")
-    chunks: int | None = setting(None, "--chunks", "video chunks", minimum=1, integer=True,
+    chunks: int | None = setting(None, "--chunks", "video chunks", minimum=1, maximum=10_000,
+                                 integer=True,
                                  metavar="N", default_text="J, or the cluster's worker threads")
     legacy: bool = setting(False, "--legacy", "render the way before (for comparisons): every"
                            " block its own object, every video frame whole, Blender's own encoder")

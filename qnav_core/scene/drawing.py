@@ -15,6 +15,7 @@ from collections.abc import Mapping
 import numpy as np
 from numpy.typing import ArrayLike
 
+from qnav_core.base.errors import OptionsError
 from qnav_core.world.geometry import polyline_corners
 
 Arrays = Mapping[str, np.ndarray]
@@ -137,12 +138,23 @@ def speed_runs(pos: np.ndarray, vel: np.ndarray,
     return [runs[k] for k in keep], [runs_bins[k] for k in keep]
 
 
+MAX_VIDEO_FRAMES = 200_000
+"""Most frames an animation may have: nearly two hours at 30 fps (every frame is an entry of
+the drone's keyframes and, in a render, a picture), far beyond any mission's flight shown at a
+watchable pace; past it a typo (``--fps 1e12``, ``--speed 1e-300``) is refused, not rendered."""
+
+
 def flight_frames(t: np.ndarray, fps: int, speed: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
     """Frame numbers (from 1), and for each the index of the flown state it shows (the first at
     or after its time), at ``speed`` x real pace; ``t`` are the states' times (s). The last
     frame shows the last state, so an animation always ends where the flight did."""
     duration = float(t[-1])
-    frames = np.arange(1, int(math.ceil(duration * fps / speed)) + 2)
+    count = math.ceil(duration * fps / speed) + 1
+    if not count <= MAX_VIDEO_FRAMES:
+        raise OptionsError(f"a video of {count:,} frames ({duration:.0f} s of flight at {fps} fps,"
+                           f" {speed:g}x): more than {MAX_VIDEO_FRAMES:,}; raise --speed or"
+                           " lower --fps")
+    frames = np.arange(1, count + 1)
     times = np.minimum((frames - 1) * speed / fps, duration)
     return frames, np.minimum(np.searchsorted(t, times), len(t) - 1)
 
