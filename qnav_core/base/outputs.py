@@ -10,14 +10,25 @@
   files qnav wrote there: ``--force`` replaces those and only those, refuses a folder holding a
   same-named file that qnav did not write (or that was changed since), and removes the earlier
   run's outputs before the new run writes, so a failed rerun leaves no stale files; the report is
-  written last. A run that does not finish removes what it wrote, and the folder if it made it.
+  written last. A run that does not finish removes what it wrote (and only the temporaries this
+  process made, by name), and the folder if it made it.
+- ``--force`` removes a file only if it is one of the run's own output names *and* its bytes
+  match the digest the manifest recorded; a manifest that is not a small regular JSON file is
+  refused in one line.
+- The lock is an OS advisory lock (``fcntl.flock``; ``msvcrt.locking`` on Windows) held for the
+  run's life: the kernel drops it when its holder dies, so a lock file left behind is simply
+  taken over; a lock is unlinked only by its holder.
+- An output must be a regular file or a new name (never a device, a FIFO, a socket, a link):
+  ``refuse_special`` is the one check, used by every writer here and by ``check_output_file``.
 """
 
 from __future__ import annotations
 
+import errno
 import hashlib
 import json
 import os
+import stat
 import tempfile
 import time
 from collections.abc import Callable, Iterable
@@ -26,8 +37,22 @@ from typing import BinaryIO
 
 from .errors import QnavError
 
+try:
+    import fcntl
+except ImportError:  # Windows
+    fcntl = None  # type: ignore[assignment]
+    import msvcrt
+
 MANIFEST = ".qnav-manifest.json"
 LOCK = ".qnav.lock"
+MAX_MANIFEST_BYTES = 1 << 20
+"""A manifest names a dozen files in a few hundred bytes: anything bigger is not qnav's."""
+_NOFOLLOW = getattr(os, "O_NOFOLLOW", 0)
+_NONBLOCK = getattr(os, "O_NONBLOCK", 0)
+_WINDOWS_LOCK_OFFSET = 1 << 30
+"""Where msvcrt locks its byte (beyond the pid text, which Windows' mandatory lock would hide)."""
+_TEMPORARIES: set[Path] = set()
+"""The temporary files this process has made and not yet renamed or removed (by exact name)."""
 
 
 class OutputError(QnavError):
@@ -38,25 +63,75 @@ def write_atomic(path: str | Path, write: Callable[[BinaryIO], None]) -> None:
     """Call ``write(handle)`` on a temporary file beside ``path``, then rename it into place.
     A symbolic link at ``path`` is refused, not followed."""
     path = Path(path)
-    if path.is_symlink():
-        raise OutputError(f"{path} is a symbolic link: refusing to write through it")
+    refuse_special(path)
+    temporary = _write_temporary(path, write)
     try:
-        fd, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+        os.replace(temporary, path)
     except OSError as err:
         raise OutputError(f"{path}: cannot write ({err.strerror or err})") from None
+    finally:
+        _forget_temporary(temporary)
+
+
+def _write_temporary(path: Path, write: Callable[[BinaryIO], None]) -> Path:
+    """A temporary file beside ``path`` holding what ``write`` wrote, flushed to the disk; it is
+    on the books (``_TEMPORARIES``) until renamed or removed."""
+    try:
+        fd, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    except OSError as err:
+        raise OutputError(f"{path}: cannot write ({err.strerror or err})") from None
+    temporary = Path(name)
+    _TEMPORARIES.add(temporary)
     try:
         os.fchmod(fd, 0o666 & ~_umask())  # as open() would have made it, not mkstemp's 0600
         with os.fdopen(fd, "wb") as handle:
             write(handle)
             handle.flush()
             os.fsync(handle.fileno())
-        os.replace(temporary, path)
     except OSError as err:
-        Path(temporary).unlink(missing_ok=True)
+        _forget_temporary(temporary)
         raise OutputError(f"{path}: cannot write ({err.strerror or err})") from None
     except BaseException:
-        Path(temporary).unlink(missing_ok=True)
+        _forget_temporary(temporary)
         raise
+    return temporary
+
+
+def _forget_temporary(temporary: Path) -> None:
+    """Remove one of this process's temporaries (if still there) and take it off the books."""
+    temporary.unlink(missing_ok=True)
+    _TEMPORARIES.discard(temporary)
+
+
+def write_new_file(path: str | Path, data: bytes) -> None:
+    """Write ``data`` as ``path`` atomically, only if no file of that name exists (FileExistsError
+    otherwise, whatever the race): a hard link of a temporary, never a replace."""
+    path = Path(path)
+    temporary = _write_temporary(path, lambda handle: handle.write(data))
+    try:
+        os.link(temporary, path)
+    except FileExistsError:
+        raise
+    except OSError as err:
+        raise OutputError(f"{path}: cannot write ({err.strerror or err})") from None
+    finally:
+        _forget_temporary(temporary)
+
+
+def keep_backup(path: str | Path) -> Path:
+    """Copy the regular file ``path`` to the first free name of ``NAME.bak``, ``NAME.1.bak``,
+    ``NAME.2.bak``, ...: an existing backup is never overwritten."""
+    path = Path(path)
+    refuse_special(path)
+    data = path.read_bytes()
+    for n in range(10_000):
+        backup = path.with_name(f"{path.name}.bak" if n == 0 else f"{path.name}.{n}.bak")
+        try:
+            write_new_file(backup, data)
+        except FileExistsError:
+            continue
+        return backup
+    raise OutputError(f"{path}: 10,000 backups are already there; remove some")
 
 
 def write_text_atomic(path: str | Path, text: str) -> None:
@@ -65,6 +140,38 @@ def write_text_atomic(path: str | Path, text: str) -> None:
 
 def write_bytes_atomic(path: str | Path, data: bytes) -> None:
     write_atomic(path, lambda handle: handle.write(data))
+
+
+def _kind(mode: int) -> str:
+    """What a file that is not a regular one is, in a user's words."""
+    for test, name in ((stat.S_ISLNK, "a symbolic link"), (stat.S_ISDIR, "a directory"),
+                       (stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
+                       (stat.S_ISFIFO, "a FIFO"), (stat.S_ISSOCK, "a socket")):
+        if test(mode):
+            return name
+    return "not a regular file"
+
+
+def refuse_special(path: str | Path) -> None:
+    """The one rule for an output's path: a regular file or a new name. A link is never followed,
+    and a device, a FIFO or a socket is neither replaced by a file nor read or written (which
+    could hang or never end)."""
+    if str(path) == "":  # before Path(), which makes it "."
+        raise OutputError("'': empty output path")
+    path = Path(path)
+    try:
+        mode = os.lstat(path).st_mode
+    except (FileNotFoundError, NotADirectoryError):  # a new name (its folder is checked apart)
+        return
+    except OSError as err:
+        raise OutputError(f"{path}: cannot use ({err.strerror or err})") from None
+    if stat.S_ISLNK(mode):
+        raise OutputError(f"{path} is a symbolic link: refusing to write through it")
+    if stat.S_ISDIR(mode):
+        raise OutputError(f"{path} is a directory: give a file name")
+    if not stat.S_ISREG(mode):
+        raise OutputError(f"{path} is {_kind(mode)}, not a regular file: refusing to use it"
+                          " as an output")
 
 
 def _umask() -> int:
@@ -82,12 +189,10 @@ def _same_file(a: Path, b: Path) -> bool:
 
 def check_output_file(path: str | Path, force: bool, inputs: Iterable[str | Path] = ()) -> Path:
     """A single output file (``qnav plan --out``, the exports): not a link, not a folder, not an
-    input, its folder there and writable, and replaced only with ``force``."""
+    input, its folder there and writable, a regular file (``refuse_special``), and replaced only
+    with ``force``."""
+    refuse_special(path)
     path = Path(path)
-    if path.is_symlink():
-        raise OutputError(f"{path} is a symbolic link: refusing to write through it")
-    if path.is_dir():
-        raise OutputError(f"{path} is a directory: give a file name")
     for given in inputs:
         if given and _same_file(path, Path(given)):
             raise OutputError(f"{path} is this run's input: refusing to overwrite it")
@@ -110,16 +215,6 @@ def _digest(path: Path) -> str:
     return h.hexdigest()
 
 
-def _pid_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
-
-
 class OutputFolder:
     """The folder one run writes its named files into (see the module docstring). Use as a
     context manager around the whole run: ``open`` checks, locks and clears; ``write`` each
@@ -128,6 +223,8 @@ class OutputFolder:
 
     def __init__(self, path: str | Path, names: Iterable[str], *, force: bool = False,
                  inputs: Iterable[str | Path] = ()):
+        if str(path) == "":
+            raise OutputError("'': empty output path")
         self.path = Path(path)
         self.names = set(names)
         """Every file name this kind of run may write (its own, and an earlier run's)."""
@@ -135,8 +232,12 @@ class OutputFolder:
         self.inputs = [Path(p) for p in inputs if p]
         self.created = False
         self.written: dict[str, str] = {}
-        self._locked = False
+        self._lock_fd: int | None = None
         self._finished = False
+
+    @property
+    def _locked(self) -> bool:
+        return self._lock_fd is not None
 
     # ---------------------------------------------------------------------------- opening
 
@@ -181,29 +282,40 @@ class OutputFolder:
             raise
 
     def _lock(self) -> None:
+        """Hold the folder's lock for the run's life, or say who holds it. A lock file whose
+        holder died is no one's lock (the kernel let go of it with the process): taken over."""
         lock = self.path / LOCK
-        for _ in range(2):
-            try:
-                fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
-            except FileExistsError:
-                holder = _read_lock(lock)
-                if holder is not None and _pid_alive(holder[0]):
-                    raise OutputError(f"{self.path} is in use by another qnav run (pid"
-                                      f" {holder[0]}, since {holder[1]})") from None
-                lock.unlink(missing_ok=True)  # a run that died left it
-                continue
-            except OSError as err:
-                raise OutputError(f"{self.path}: cannot lock ({err.strerror or err})") from None
-            with os.fdopen(fd, "w") as handle:
-                handle.write(f"{os.getpid()} {time.strftime('%Y-%m-%d %H:%M:%S')}\n")
-            self._locked = True
-            return
-        raise OutputError(f"{self.path}: cannot lock (another run keeps taking it)")
+        try:
+            for _ in range(10):
+                fd = _open_lock(lock)
+                if _hold_lock(fd, lock, self.path):
+                    break
+            else:
+                raise OutputError(f"{self.path}: cannot lock (another run keeps taking it)")
+        except BaseException:
+            self._unlock()  # the folder this run made goes with it
+            raise
+        self._lock_fd = fd
+        try:
+            _write_holder(fd)
+        except OSError as err:
+            self._unlock()
+            raise OutputError(f"{lock}: cannot write the lock ({err.strerror or err})") from None
 
     def _unlock(self) -> None:
-        if self._locked:
-            (self.path / LOCK).unlink(missing_ok=True)
-            self._locked = False
+        fd, self._lock_fd = self._lock_fd, None
+        if fd is not None:
+            lock = self.path / LOCK
+            if fcntl is not None:  # unlinked while held: no one else can hold this file now
+                if _is_file_at(fd, lock):
+                    lock.unlink(missing_ok=True)
+                os.close(fd)
+            else:  # Windows: an open file cannot be unlinked (another run's is not either)
+                os.close(fd)
+                try:
+                    lock.unlink(missing_ok=True)
+                except OSError:
+                    pass
         if self.created and self.path.is_dir() and not any(self.path.iterdir()):
             self.path.rmdir()  # a run that wrote nothing leaves no empty folder it made
 
@@ -220,26 +332,23 @@ class OutputFolder:
         if strangers:
             raise OutputError(f"{self.path / strangers[0]} was not written by qnav (or was changed"
                               " since): refusing to replace it, even with --force")
-        links = sorted(p.name for p in present if p.name in self.names and p.is_symlink())
-        if links:
-            raise OutputError(f"{self.path / links[0]} is a symbolic link: refusing to replace it")
         for name in sorted(owned, key=lambda n: n != "report.json"):
             (self.path / name).unlink(missing_ok=True)
         (self.path / MANIFEST).unlink(missing_ok=True)
 
     def owned(self) -> set[str]:
-        """The files here that qnav wrote and nobody changed since (by the manifest)."""
-        try:
-            manifest = json.loads((self.path / MANIFEST).read_text())
-            files = manifest["files"]
-        except (OSError, ValueError, KeyError, TypeError):
-            return set()
+        """The files here that this run may replace: its own output names, regular files (not
+        links, not inputs) whose bytes match the digest the manifest recorded. OutputError if
+        the manifest is not a small regular JSON file."""
+        files = _read_manifest(self.path / MANIFEST)
         out = set()
-        for name, digest in files.items() if isinstance(files, dict) else ():
+        for name, digest in files.items():
             target = self.path / name
-            if not isinstance(name, str) or "/" in name or not target.is_file() or target.is_symlink():
+            if name not in self.names or not isinstance(digest, str) or not _is_regular(target):
                 continue
-            if digest is None or _digest(target) == digest:
+            if any(_same_file(target, given) for given in self.inputs):
+                continue
+            if _digest(target) == digest:
                 out.add(name)
         return out
 
@@ -247,32 +356,26 @@ class OutputFolder:
 
     def file(self, name: str) -> Path:
         """Where ``name`` goes (for writers that need a path, e.g. a plot's ``savefig``); record
-        it with ``written`` once it is there."""
+        it with ``wrote`` once it is there."""
         if name not in self.names:
             raise ValueError(f"{name} is not one of this run's outputs")  # a programming error
-        self._note_pending(name)
         return self.path / name
 
     def write(self, name: str, write: Callable[[BinaryIO], None]) -> Path:
-        """Write one of the run's files atomically."""
+        """Write one of the run's files atomically, and record it."""
         target = self.file(name)
         write_atomic(target, write)
-        self.written[name] = _digest(target)
+        self.wrote(name)
         return target
 
     def write_text(self, name: str, text: str) -> Path:
         return self.write(name, lambda handle: handle.write(text.encode("utf-8")))
 
     def wrote(self, name: str) -> None:
-        """Record a file a writer put at ``file(name)`` itself."""
+        """Record a file now at ``file(name)``: the manifest gets its digest at once, so that a
+        run that dies after it still owns it (the next ``--force`` may replace it)."""
         self.written[name] = _digest(self.path / name)
-
-    def _note_pending(self, name: str) -> None:
-        """The manifest names a file before it is written (hash unknown): a run that dies after
-        writing it still owns it, so the next ``--force`` may replace it."""
-        if name in self.written:
-            return
-        self._write_manifest({**self.written, name: None})
+        self._write_manifest(dict(self.written))
 
     def _write_manifest(self, files: dict[str, str | None]) -> None:
         from .. import __version__
@@ -286,18 +389,136 @@ class OutputFolder:
         self._finished = True
 
     def _discard(self) -> None:
-        """The run did not finish: remove what it wrote (a report first), leaving the folder as
+        """The run did not finish: remove what it wrote (a report first) and the temporaries
+        this process made here (by name: a user's own ``.*.tmp`` stays), leaving the folder as
         a run that wrote nothing would."""
         for name in sorted(self.written, key=lambda n: n != "report.json"):
             (self.path / name).unlink(missing_ok=True)
-        for stray in self.path.glob(".*.tmp") if self.path.is_dir() else ():
-            stray.unlink(missing_ok=True)
+        for temporary in [t for t in _TEMPORARIES if t.parent == self.path]:
+            _forget_temporary(temporary)
         (self.path / MANIFEST).unlink(missing_ok=True)
 
 
-def _read_lock(lock: Path) -> tuple[int, str] | None:
+def _is_regular(path: Path) -> bool:
     try:
-        pid, _, since = lock.read_text().strip().partition(" ")
-        return int(pid), since
-    except (OSError, ValueError):
-        return None
+        return stat.S_ISREG(os.lstat(path).st_mode)
+    except OSError:
+        return False
+
+
+def _read_manifest(path: Path) -> dict:
+    """The manifest's ``files`` (empty when there is none or it names none), read without
+    following a link or blocking; OutputError if it is not a small regular JSON file."""
+    def refuse(problem: str) -> OutputError:
+        return OutputError(f"{path} {problem}, not qnav's manifest: remove it (or choose"
+                           " another folder)")
+
+    try:
+        mode = os.lstat(path).st_mode
+    except FileNotFoundError:
+        return {}
+    except OSError as err:
+        raise OutputError(f"{path}: cannot read ({err.strerror or err})") from None
+    if not stat.S_ISREG(mode):
+        raise refuse(f"is {_kind(mode)}")
+    try:
+        fd = os.open(path, os.O_RDONLY | _NOFOLLOW | _NONBLOCK)
+    except OSError as err:
+        raise OutputError(f"{path}: cannot read ({err.strerror or err})") from None
+    with os.fdopen(fd, "rb") as handle:
+        if not stat.S_ISREG(os.fstat(fd).st_mode):
+            raise refuse("is not a regular file")
+        data = handle.read(MAX_MANIFEST_BYTES + 1)
+    if len(data) > MAX_MANIFEST_BYTES:
+        raise refuse(f"is more than {MAX_MANIFEST_BYTES:,} bytes")
+    try:
+        manifest = json.loads(data)
+    except RecursionError:
+        raise refuse("is nested too deep") from None
+    except ValueError:
+        raise refuse("is not JSON") from None
+    files = manifest.get("files") if isinstance(manifest, dict) else None
+    return {k: v for k, v in files.items() if isinstance(k, str)} if isinstance(files, dict) else {}
+
+
+def _open_lock(lock: Path) -> int:
+    """The lock file, opened (made if missing) without following a link, blocking or opening
+    anything but a regular file (a device's open may act)."""
+    try:
+        mode = os.lstat(lock).st_mode
+    except FileNotFoundError:
+        mode = None
+    except OSError as err:
+        raise OutputError(f"{lock}: cannot lock ({err.strerror or err})") from None
+    if mode is not None and not stat.S_ISREG(mode):
+        raise OutputError(f"{lock} is {_kind(mode)}, not qnav's lock: remove it")
+    try:
+        fd = os.open(lock, os.O_RDWR | os.O_CREAT | _NOFOLLOW | _NONBLOCK, 0o644)
+    except OSError as err:
+        raise OutputError(f"{lock}: cannot lock ({err.strerror or err})") from None
+    if not stat.S_ISREG(os.fstat(fd).st_mode):
+        os.close(fd)
+        raise OutputError(f"{lock} is not a regular file, not qnav's lock: remove it")
+    return fd
+
+
+def _hold_lock(fd: int, lock: Path, folder: Path) -> bool:
+    """Take the OS lock on ``fd`` without waiting: True if held and still the file at ``lock``
+    (False: its holder removed it meanwhile, try again); OutputError naming the holder (or, if
+    the file system cannot lock, the lock file to remove) otherwise. ``fd`` is closed unless
+    True."""
+    try:
+        if fcntl is not None:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        else:
+            os.lseek(fd, _WINDOWS_LOCK_OFFSET, os.SEEK_SET)
+            msvcrt.locking(fd, msvcrt.LK_NBLCK, 1)
+    except OSError as err:
+        busy = err.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES, errno.EDEADLK)
+        holder = _read_holder(fd) if busy else ""
+        os.close(fd)
+        if busy:
+            raise OutputError(f"{folder} is in use by another qnav run ({holder}; its lock is"
+                              f" {lock})") from None
+        raise OutputError(f"{lock}: cannot lock ({err.strerror or err}); if no qnav run is"
+                          f" using {folder}, remove {lock}") from None
+    if _is_file_at(fd, lock):
+        return True
+    os.close(fd)
+    return False
+
+
+def _is_file_at(fd: int, path: Path) -> bool:
+    """Whether the open file ``fd`` is the file now at ``path`` (not unlinked or replaced)."""
+    try:
+        here, there = os.fstat(fd), os.lstat(path)
+    except OSError:
+        return False
+    return (here.st_dev, here.st_ino) == (there.st_dev, there.st_ino)
+
+
+def _write_holder(fd: int) -> None:
+    """This run's pid and start time into its held lock (for the message of a refused run)."""
+    text = f"{os.getpid()} {time.strftime('%Y-%m-%d %H:%M:%S')}\n".encode()
+    os.ftruncate(fd, 0)
+    os.lseek(fd, 0, os.SEEK_SET)
+    if os.write(fd, text) != len(text):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+    os.fsync(fd)
+
+
+def _read_holder(fd: int) -> str:
+    """``pid N, since T`` from a held lock, or ``pid unknown``. A holder writes its pid right
+    after taking the lock: an empty lock is waited for a little (at most a second), never taken
+    for a stale one."""
+    for _ in range(20):
+        try:
+            os.lseek(fd, 0, os.SEEK_SET)
+            text = os.read(fd, 100).decode("ascii")
+            pid, _, since = text.strip().partition(" ")
+            if text.endswith("\n"):
+                return f"pid {int(pid)}, since {since}"
+        except (OSError, ValueError, UnicodeDecodeError):
+            break
+        time.sleep(0.05)
+    return "pid unknown"

@@ -194,3 +194,294 @@ def test_check_output_file_in_process(tmp_path):
     with pytest.raises(OutputError, match="input"):
         check_output_file(tmp_path / "a", force=True, inputs=[tmp_path / "a"])
     assert snapshot(tmp_path) == snapshot_before
+
+
+# ------------------------------------------------------------------ issue 24, "Nothing lost, round two"
+
+import hashlib  # noqa: E402
+import resource  # noqa: E402
+import stat  # noqa: E402
+import textwrap  # noqa: E402
+
+from hypothesis import given  # noqa: E402
+from hypothesis import settings as hypothesis_settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+MEMORY_CAP = 2 << 30
+"""Address space for a qnav that a regression could make read or build without end."""
+
+
+def limited() -> None:
+    """In the child: a bounded address space, so that a regression fails instead of eating the
+    machine."""
+    resource.setrlimit(resource.RLIMIT_AS, (MEMORY_CAP, MEMORY_CAP))
+
+
+def qnav_bounded(*args: str, timeout: float = 90, cwd=None) -> subprocess.CompletedProcess:
+    """``qnav`` with bounded memory and time (a hang or an endless read is a failure, not a
+    stuck test)."""
+    try:
+        return subprocess.run([sys.executable, "-m", "qnav_core.cli", *args], capture_output=True,
+                              text=True, timeout=timeout, preexec_fn=limited, cwd=cwd)
+    except subprocess.TimeoutExpired:
+        pytest.fail(f"qnav {' '.join(args)} hung for {timeout} s")
+
+
+def sha(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def test_force_never_removes_what_a_manifest_names_but_this_run_does_not_own(tmp_path):
+    shared = tmp_path / "shared"
+    shared.mkdir()
+    (shared / "thesis.txt").write_text("my thesis\n")
+    shutil.copy(WINDOW, shared / "map.txt")
+    files = {"thesis.txt": None, "map.txt": sha(shared / "map.txt"), "../outside.txt": None}
+    (tmp_path / "outside.txt").write_text("outside\n")
+    (shared / MANIFEST).write_text(json.dumps({"files": files}))
+    done = qnav("fly", str(shared / "map.txt"), "--iterations", "300", "--out", str(shared),
+                "--force", "--no-plots")
+    assert done.returncode == 0, done.stderr
+    assert (shared / "thesis.txt").read_text() == "my thesis\n"
+    assert (shared / "map.txt").read_bytes() == Path(WINDOW).read_bytes()
+    assert (tmp_path / "outside.txt").read_text() == "outside\n"
+    assert set(json.loads((shared / MANIFEST).read_text())["files"]) == {"report.json",
+                                                                           "mission.npz"}
+
+
+NAMES = ["report.json", "mission.npz", "thesis.txt", "map.txt", ".draft.tmp", "../up.txt"]
+
+
+@hypothesis_settings(max_examples=60, deadline=None)
+@given(entries=st.dictionaries(st.sampled_from(NAMES), st.sampled_from(
+    ["right", "wrong", None, 5, [], "x" * 64])),
+    present=st.sets(st.sampled_from(NAMES[:5])))
+def test_force_removes_only_own_names_whose_bytes_match(entries, present):
+    with tempfile.TemporaryDirectory() as base:
+        folder = Path(base) / "out"
+        folder.mkdir()
+        for name in present:
+            (folder / name).write_text(f"bytes of {name}\n")
+        (Path(base) / "up.txt").write_text("up\n")
+        files = {}
+        for name, digest in entries.items():
+            target = folder / name
+            files[name] = (sha(target) if digest == "right" and target.is_file() else
+                           "0" * 64 if digest == "right" or digest == "wrong" else digest)
+        (folder / MANIFEST).write_text(json.dumps({"files": files}))
+        before = snapshot(Path(base))
+        run = OutputFolder(folder, {"report.json", "mission.npz"}, force=True,
+                           inputs=[folder / "map.txt"])
+        try:
+            run.open()
+        except OutputError:
+            pass
+        finally:
+            run.close()
+        after = snapshot(Path(base))
+        for name, data in before.items():
+            own = Path(name).parent == Path("out") and Path(name).name in run.names
+            matched = own and entries.get(Path(name).name) == "right"
+            assert name in after or matched or name == f"out/{MANIFEST}", name
+            if name in after:
+                assert after[name] == data
+
+
+def make_fifo(path: Path) -> None:
+    os.mkfifo(path)
+
+
+def make_device(path: Path, minor: int = 3) -> None:
+    """A character device node (1, minor): /dev/null's numbers by default, /dev/zero's with 5."""
+    try:
+        os.mknod(path, stat.S_IFCHR | 0o666, os.makedev(1, minor))
+    except (PermissionError, OSError) as err:
+        pytest.skip(f"cannot make a device node here: {err}")
+
+
+@pytest.mark.parametrize("make", [
+    lambda p: p.mkdir(),
+    make_fifo,
+    lambda p: p.symlink_to("/dev/zero"),
+    lambda p: p.write_text("[" * 100_000 + "]" * 100_000),
+    lambda p: p.write_text(json.dumps({"files": {}, "pad": "x" * (2 << 20)})),
+], ids=["directory", "fifo", "link-to-dev-zero", "nested-100000", "three-mib"])
+def test_a_manifest_that_is_not_a_small_regular_json_file_is_one_line(tmp_path, make):
+    out = tmp_path / "out"
+    out.mkdir()
+    make(out / MANIFEST)
+    one_error_line(qnav_bounded("fly", WINDOW, "--iterations", "100", "--out", str(out),
+                                "--force"), MANIFEST)
+
+
+def test_an_interrupted_run_removes_only_its_own_temporaries(tmp_path, monkeypatch):
+    out = tmp_path / "run"
+    out.mkdir()
+    users = [".draft.tmp", ".report.json.abc.tmp", ".mission.npz.x.tmp"]
+    for name in users:
+        (out / name).write_text("the user's\n")
+
+    def interrupted(handle, **arrays):
+        handle.write(b"PK\x03\x04 half an npz")
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(np, "savez_compressed", interrupted)
+    with pytest.raises(KeyboardInterrupt), \
+            OutputFolder(out, {"report.json", "mission.npz"}, force=True) as f:
+        f.write_text("report.json", "{}")
+        f.write("mission.npz", lambda handle: np.savez_compressed(handle, a=np.zeros(3)))
+    assert sorted(p.name for p in out.iterdir()) == sorted(users)
+    assert all((out / name).read_text() == "the user's\n" for name in users)
+
+
+RACER = textwrap.dedent("""
+    import os, sys
+    from qnav_core.base.outputs import OutputError, OutputFolder
+    folder = sys.argv[1]
+    for line in sys.stdin:
+        if line.strip() != "go":
+            break
+        run = OutputFolder(folder, {"report.json", "mission.npz"}, force=True)
+        try:
+            run.open()
+        except OutputError as err:
+            print("lost", err, flush=True)
+            continue
+        print("won", flush=True)
+        run.write_text("mission.npz", f"mission of {os.getpid()}\\n")
+        run.write_text("report.json", f"report of {os.getpid()}\\n")
+        run.finish()
+        sys.stdin.readline()  # "release": held until the other has tried and said so
+        run.close()
+        print("done", flush=True)
+""")
+
+
+def test_exactly_one_of_two_simultaneous_runs_holds_the_lock(tmp_path):
+    tries = 200
+    folder = tmp_path / "shared"
+    racers = [subprocess.Popen([sys.executable, "-c", RACER, str(folder)], stdin=subprocess.PIPE,
+                               stdout=subprocess.PIPE, text=True, bufsize=1) for _ in range(2)]
+    try:
+        for attempt in range(tries):
+            for racer in racers:
+                racer.stdin.write("go\n")
+            for racer in racers:
+                racer.stdin.flush()
+            said = [racer.stdout.readline().strip() for racer in racers]
+            winners = [r for r, s in zip(racers, said) if s == "won"]
+            assert len(winners) == 1, (attempt, said)
+            assert any(s.startswith("lost") and "in use by another qnav run (pid "
+                       f"{winners[0].pid}" in s for s in said), (attempt, said)
+            winners[0].stdin.write("release\n")
+            winners[0].stdin.flush()
+            assert winners[0].stdout.readline().strip() == "done"
+            pid = winners[0].pid
+            assert (folder / "mission.npz").read_text() == f"mission of {pid}\n"
+            assert (folder / "report.json").read_text() == f"report of {pid}\n"
+            files = json.loads((folder / MANIFEST).read_text())["files"]
+            assert files == {n: sha(folder / n) for n in ("mission.npz", "report.json")}
+            assert sorted(p.name for p in folder.iterdir()) == [MANIFEST, "mission.npz",
+                                                                "report.json"]
+    finally:
+        for racer in racers:
+            racer.stdin.close()
+            racer.wait(timeout=60)
+
+
+def test_a_stale_lock_is_taken_over_whatever_pid_it_names(tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / LOCK).write_text("1 2020-01-01 00:00:00\n")  # pid 1 is alive: a reboot, a container
+    done = qnav("fly", WINDOW, "--iterations", "300", "--out", str(out), "--force", "--no-plots")
+    assert done.returncode == 0, done.stderr
+    assert not (out / LOCK).exists()
+    (out / LOCK).unlink(missing_ok=True)
+    (out / LOCK).mkdir()  # not a lock at all: the message names what to remove
+    one_error_line(qnav("fly", WINDOW, "--iterations", "100", "--out", str(out), "--force"),
+                   f"{out / LOCK} is a directory, not qnav's lock: remove it")
+
+
+@pytest.mark.parametrize(("kind", "command", "flag"), [
+    ("null", "plan", "--force"), ("fifo", "plan", "--force"),
+    ("zero", "bench", "--resume"), ("fifo", "bench", "--resume"), ("fifo", "bench", "--force"),
+    ("fifo", "export", "--force"),
+])
+def test_an_output_that_is_not_a_regular_file_is_refused(tmp_path, kind, command, flag):
+    target = tmp_path / "target"
+    if kind == "fifo":
+        make_fifo(target)
+    else:
+        make_device(target, 3 if kind == "null" else 5)
+    mode = os.lstat(target).st_mode
+    args = {"plan": ["plan", WINDOW, "--out", str(target)],
+            "bench": ["bench", WINDOW, "--seeds", "1", "--iterations", "100", "--out", str(target)],
+            "export": ["export", WINDOW, "--crazyflie", str(target)]}[command]
+    one_error_line(qnav_bounded(*args, flag), "not a regular file")
+    assert os.lstat(target).st_mode == mode  # the node is still there, as it was
+
+
+def test_check_output_file_refuses_what_is_not_a_regular_file(tmp_path):
+    make_fifo(tmp_path / "fifo")
+    with pytest.raises(OutputError, match="fifo is a FIFO, not a regular file"):
+        check_output_file(tmp_path / "fifo", force=True)
+    with pytest.raises(OutputError, match="empty output path"):
+        check_output_file("", force=True)
+
+
+@pytest.mark.parametrize("args", [
+    ["plan", WINDOW, "--out", ""], ["fly", WINDOW, "--out", ""],
+    ["bench", WINDOW, "--out", ""], ["export", WINDOW, "--crazyflie", ""],
+])
+def test_an_empty_output_path_is_refused_as_the_empty_map_is(tmp_path, args):
+    done = qnav_bounded(*args, "--iterations", "100", cwd=tmp_path)
+    assert done.returncode == 2 and "Traceback" not in done.stderr, done.stderr
+    assert done.stderr.rstrip("\n").split("\n")[-1].endswith("'': empty output path"), done.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.fixture
+def full_disk(tmp_path):
+    """A 1 MiB tmpfs filled to the last page (root in a sandbox can mount one; skipped where it
+    cannot)."""
+    mount = tmp_path / "disk"
+    mount.mkdir()
+    done = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=1m", "tmpfs", str(mount)],
+                          capture_output=True, text=True)
+    if done.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs here: {done.stderr.strip()}")
+    try:
+        yield mount
+    finally:
+        subprocess.run(["umount", str(mount)], check=True)
+
+
+def fill(mount: Path) -> None:
+    with open(mount / "filler", "wb", buffering=0) as handle:
+        try:
+            while True:
+                handle.write(b"\0" * 4096)
+        except OSError:
+            pass
+
+
+def test_a_full_disk_at_the_lock_is_one_line_and_leaves_nothing(full_disk):
+    fill(full_disk)
+    before = sorted(p.name for p in full_disk.iterdir())
+    one_error_line(qnav_bounded("fly", WINDOW, "--iterations", "100", "--out",
+                                str(full_disk / "out")), "No space left on device")
+    assert sorted(p.name for p in full_disk.iterdir()) == before
+
+
+def test_export_never_writes_over_the_mission_it_reads(tmp_path):
+    ex = tmp_path / "ex"
+    assert qnav("fly", WINDOW, "--iterations", "300", "--out", str(ex), "--no-plots"
+                ).returncode == 0
+    before = snapshot(ex)
+    for flag, name in (("--crazyflie", "mission.npz"), ("--tello", "report.json"),
+                       ("--crazyflie", MANIFEST)):
+        one_error_line(qnav("export", str(ex), flag, str(ex / name), "--force"),
+                       "this run's input")
+    assert snapshot(ex) == before
+    done = qnav("fly", WINDOW, "--iterations", "300", "--out", str(ex), "--force", "--no-plots")
+    assert done.returncode == 0, done.stderr  # still qnav's folder
