@@ -54,6 +54,14 @@ def map_argument(text: str) -> str:
     return text
 
 
+def output_argument(text: str) -> str:
+    """An output path (every ``--out`` and export file): any path but the empty one, which would
+    otherwise write into the current folder, as the empty MAP is refused."""
+    if text == "":
+        raise argparse.ArgumentTypeError("'': empty output path")
+    return text
+
+
 def map_path(args: argparse.Namespace) -> str | Path:
     """The map a command reads: ``args.map``, or the default map when none was given (None);
     an empty path is an OptionsError, not the default map."""

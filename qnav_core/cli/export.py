@@ -10,13 +10,14 @@ from pathlib import Path
 from typing import Any
 
 from ..export import EXPORTERS, ExportRequest
-from .arguments import add_settings, settings_from_args
+from .arguments import add_settings, output_argument, settings_from_args
 
 
 def add_export_arguments(parser: argparse.ArgumentParser) -> None:
     """Every format's output flag, then every format's own options (the help's order)."""
     for exporter in EXPORTERS.values():
-        parser.add_argument(exporter.flag, metavar=exporter.metavar, help=exporter.help)
+        parser.add_argument(exporter.flag, metavar=exporter.metavar, help=exporter.help,
+                            type=output_argument)
     for exporter in EXPORTERS.values():
         add_settings(parser, exporter.options)
 

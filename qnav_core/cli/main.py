@@ -27,7 +27,8 @@ from ..base.interrupts import interrupting_signal, sigterm_interrupts  # noqa: E
 from ..base.outputs import OutputFolder, check_output_file, write_text_atomic  # noqa: E402
 from ..base.resources import default_map_path  # noqa: E402
 from ..base.status import Status, signal_exit_code  # noqa: E402
-from ..batch.bench import bench_jobs, bench_summary, run_bench  # noqa: E402
+from ..batch.bench import MAX_SEEDS, bench_jobs, bench_summary, run_bench  # noqa: E402
+from ..batch.executor import local_workers  # noqa: E402
 from ..export import (  # noqa: E402
     MissionFiles,
     export_all,
@@ -52,6 +53,7 @@ from .arguments import (  # noqa: E402
     make_parser,
     map_path,
     mission_options_from_args,
+    output_argument,
     settings_from_args,
 )
 from .export import add_export_arguments, export_options, export_requests  # noqa: E402
@@ -165,11 +167,21 @@ def export_source(args: argparse.Namespace) -> MissionFiles:
     return MissionFiles.from_mission(mission, str(source))
 
 
+def read_inputs(source: str | None) -> list[Path]:
+    """Everything a command reads from ``source``, none of which may be an output: the file, or
+    the folder and every file in it (a mission folder's report, arrays, manifest, ...)."""
+    if not source:
+        return []
+    path = Path(source)
+    return [path, *path.iterdir()] if path.is_dir() else [path]
+
+
 def cmd_export(args: argparse.Namespace) -> int:
     """Write every requested export (Crazyswarm CSV, Tello SDK script, ...) of a successful mission."""
     requests = export_requests(args)
+    inputs = [*read_inputs(args.source), *read_inputs(args.map if "map" in args else None)]
     for path in export_paths(requests):
-        refuse_overwrite(path, args.force, [args.source, args.map if "map" in args else None])
+        refuse_overwrite(path, args.force, inputs)
     files = export_source(args)
     lines = export_all(files, requests)
     for line in lines:
@@ -181,8 +193,12 @@ def cmd_bench(args: argparse.Namespace) -> int:
     """Many missions in parallel (``qnav_core.batch.bench``): a CSV row each as it ends, a summary."""
     out = Path(args.out)
     jobs = bench_jobs(args.maps or [str(default_map_path())], args.seeds, mission_options_from_args(args))
+    workers, note = (args.jobs, None) if args.scheduler else local_workers(args.jobs,
+                                                                          args.oversubscribe)
+    if note:
+        print(f"note: {note}", file=sys.stderr)
     with ProgressBar("bench") as bar:
-        outcome = run_bench(jobs, out, workers=args.jobs, resume=args.resume,
+        outcome = run_bench(jobs, out, workers=workers, resume=args.resume,
                             force=args.force, progress=bar, scheduler=args.scheduler)
     if outcome.interrupted_by is not None:
         print(f"qnav bench: interrupted after {outcome.finished} of {outcome.total} missions;"
@@ -198,6 +214,15 @@ def cmd_bench(args: argparse.Namespace) -> int:
         print(f"wrote {outcome.ran} rows to {out}"
               + (f" ({outcome.skipped} missions were already there)" if outcome.skipped else ""))
     return outcome.exit_code
+
+
+def seed_count(text: str) -> int:
+    """``--seeds``: a count of at most ``MAX_SEEDS`` (every job is built before any runs)."""
+    value = count(text)
+    if value > MAX_SEEDS:
+        shown = str(value) if len(str(value)) <= 12 else f"{value:.6g}"
+        raise argparse.ArgumentTypeError(f"{shown} is outside 1 <= seeds <= {MAX_SEEDS}")
+    return value
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -235,7 +260,8 @@ def _add_plan(sub: argparse._SubParsersAction) -> None:
     )
     add_map_arguments(plan_cmd, auto_margin=True)
     add_settings(plan_cmd, PlannerOptions)
-    plan_cmd.add_argument("--out", required=True, metavar="FILE", help="plan file to write (JSON)")
+    plan_cmd.add_argument("--out", required=True, metavar="FILE", type=output_argument,
+                          help="plan file to write (JSON)")
     plan_cmd.add_argument("--force", action="store_true", help="replace FILE if it exists")
     plan_cmd.set_defaults(run=cmd_plan)
 
@@ -249,7 +275,8 @@ def _add_fly(sub: argparse._SubParsersAction) -> None:
     )
     add_map_arguments(fly, auto_margin=True)
     add_mission_arguments(fly)
-    fly.add_argument("--out", required=True, metavar="DIR", help="folder for the mission's files")
+    fly.add_argument("--out", required=True, metavar="DIR", type=output_argument,
+                     help="folder for the mission's files")
     fly.add_argument("--force", action="store_true", help="write into a non-empty DIR")
     fly.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     fly.set_defaults(run=cmd_fly)
@@ -283,15 +310,20 @@ def _add_bench(sub: argparse._SubParsersAction) -> None:
                     " if any mission failed.",
     )
     bench.add_argument("maps", nargs="*", metavar="MAP", help="map files (default: the default map)")
-    bench.add_argument("--seeds", type=count, default=3, metavar="N", help="seeds per map (default 3)")
+    bench.add_argument("--seeds", type=seed_count, default=3, metavar="N",
+                       help=f"seeds per map, at most {MAX_SEEDS:,} (default 3)")
     bench.add_argument("--jobs", type=count, default=os.cpu_count() or 1, metavar="J",
-                       help="worker processes (default: one per core)")
+                       help="worker processes (default: one per core; at most one per core"
+                            " unless --oversubscribe)")
+    bench.add_argument("--oversubscribe", action="store_true",
+                       help="start all J workers even when J is more than the cores")
     bench.add_argument("--scheduler", metavar="ADDRESS",
                        help="run the missions on this Dask cluster (tcp://HOST:8786) instead of"
                             " local processes; needs the 'cluster' extra")
     add_settings(bench, MissionOptions, only={"margin"})
     add_mission_arguments(bench)
-    bench.add_argument("--out", required=True, metavar="FILE", help="CSV file to append the rows to")
+    bench.add_argument("--out", required=True, metavar="FILE", type=output_argument,
+                       help="CSV file to append the rows to")
     existing = bench.add_mutually_exclusive_group()
     existing.add_argument("--force", action="store_true", help="replace FILE if it exists")
     existing.add_argument("--resume", action="store_true",
