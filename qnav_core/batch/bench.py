@@ -24,9 +24,9 @@ from contextlib import closing
 from dataclasses import dataclass
 from dataclasses import fields as dataclass_fields
 from pathlib import Path
-from typing import Any, TextIO
+from typing import Any, BinaryIO
 
-from ..base.errors import QnavError
+from ..base.errors import OptionsError, QnavError
 from ..base.interrupts import interrupting_signal, sigterm_interrupts
 from ..base.outputs import check_output_file
 from ..base.settings import parameters, replace_setting
@@ -47,6 +47,11 @@ _NUMBERS = {f.name: int if str(f.type).startswith("int") else float
 
 Job = tuple[str, MissionOptions]
 """One mission: the map as given and its options (seed included)."""
+
+MAX_SEEDS = 100_000
+"""Seeds per map a bench may have: every job is built (and its row kept) before any runs, so an
+unbounded count (``--seeds 1e20``) would grow without end; 100,000 missions of a second each
+are already more than a day on a small machine."""
 
 
 class BenchError(QnavError):
@@ -83,7 +88,9 @@ class BenchOutcome:
 
 
 def bench_jobs(maps: Sequence[str], seeds: int, options: MissionOptions) -> list[Job]:
-    """Every map with seeds 0..seeds-1."""
+    """Every map with seeds 0..seeds-1; OptionsError for more than ``MAX_SEEDS`` seeds."""
+    if not 1 <= seeds <= MAX_SEEDS:
+        raise OptionsError(f"{seeds:.6g} seeds is outside 1 <= seeds <= {MAX_SEEDS}")
     return [(str(m), replace_setting(options, seed=seed)) for m in maps for seed in range(seeds)]
 
 
@@ -161,10 +168,11 @@ def run_bench(jobs: Sequence[Job], out: Path, *, workers: int = 1, resume: bool 
     outcome = BenchOutcome(rows=[], total=len(jobs), skipped=len(jobs) - len(todo), ran=0)
     fresh: list[dict] = []
     progress = progress or (lambda fraction, text: None)
-    with open(out, "a", newline="", encoding="utf-8") as handle, sigterm_interrupts():
+    with open(out, "ab", buffering=0) as handle, sigterm_interrupts():
         try:
             if handle.tell() == 0:
-                append_line(handle, BENCH_FIELDS)
+                with held_signals():
+                    append_line(handle, BENCH_FIELDS)
             progress(outcome.skipped / max(len(jobs), 1), f"{outcome.skipped} of {len(jobs)} missions")
             with closing(executor.submit_all(_bench_one, _tasks(todo))) as results:
                 for job, result in results:
@@ -183,17 +191,25 @@ def run_bench(jobs: Sequence[Job], out: Path, *, workers: int = 1, resume: bool 
     return outcome
 
 
-def append_line(handle: TextIO, cells: Sequence[Any]) -> None:
-    """One CSV line in one write(), flushed to the disk: a line on disk is always whole. Line
+def append_line(handle: BinaryIO, cells: Sequence[Any]) -> None:
+    """One CSV line appended to an unbuffered file and flushed to the disk, whole or not at all:
+    a write cut short (a full disk) is cut off the file again before the BenchError. Line
     breaks inside a cell become spaces (so one line is one row)."""
     buffer = io.StringIO()
     csv.writer(buffer).writerow(
         [c.replace("\r", " ").replace("\n", " ") if isinstance(c, str) else c for c in cells])
+    data = memoryview(buffer.getvalue().encode("utf-8"))
+    fd = handle.fileno()
+    start = os.lseek(fd, 0, os.SEEK_END)
     try:
-        handle.write(buffer.getvalue())
-        handle.flush()
-        os.fsync(handle.fileno())
+        while data:
+            data = data[os.write(fd, data):]
+        os.fsync(fd)
     except OSError as err:
+        try:
+            os.ftruncate(fd, start)
+        except OSError:
+            pass  # the BenchError says the file is not usable; resume drops a cut-off line
         raise BenchError(f"{handle.name}: cannot write: {err.strerror or err}") from None
 
 

@@ -9,9 +9,11 @@ protocol's ``close``, ``retried`` and ``slots`` say the rest. ``make_executor`` 
 
 from __future__ import annotations
 
+import ctypes
 import multiprocessing
 import os
 import signal
+import sys
 from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
 from multiprocessing.connection import Connection, wait
@@ -21,6 +23,8 @@ from .crashed import Crashed
 
 _STOP_SIGNALS = {signal.SIGINT, signal.SIGTERM}
 _NO_JOB = object()
+_PR_SET_PDEATHSIG = 1
+"""Linux's prctl option: a signal the kernel sends a process when its parent dies."""
 
 
 class Executor(Protocol):
@@ -109,21 +113,39 @@ def _start(context, fn, job, running: dict) -> None:
     """Start one worker; Ctrl-C and SIGTERM wait until it is on the books (and has set its own
     handlers)."""
     reader, writer = context.Pipe(duplex=False)
-    process = context.Process(target=_work, args=(fn, job, writer))
+    parent = None if context.get_start_method() == "forkserver" else os.getpid()
+    process = context.Process(target=_work, args=(fn, job, writer, parent))
     with held_signals():
         process.start()
         running[reader] = (job, process)
     writer.close()  # the worker holds the only writer: its death is the reader's end of file
 
 
-def _work(fn, job, writer: Connection) -> None:
-    """In the worker: ignore Ctrl-C, die on SIGTERM, run the job and send its result."""
+def _work(fn, job, writer: Connection, parent: int | None) -> None:
+    """In the worker: die with the caller, ignore Ctrl-C, die on SIGTERM, run the job and send
+    its result."""
+    _die_with_parent(parent)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     if hasattr(signal, "pthread_sigmask"):
         signal.pthread_sigmask(signal.SIG_UNBLOCK, _STOP_SIGNALS)
     writer.send(fn(job))
     writer.close()
+
+
+def _die_with_parent(parent: int | None) -> None:
+    """On Linux the kernel kills this worker when its parent dies, even by SIGKILL (whose
+    ``finally`` never runs), so that no orphan flies its whole mission for nobody. ``parent``:
+    the caller's pid, if it is this worker's parent (with forkserver the server is, and it exits
+    with the caller); a caller already gone by now ends the worker at once."""
+    if sys.platform.startswith("linux"):
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+        except (OSError, AttributeError):
+            pass  # no prctl: nothing more to do here
+    if parent is not None and os.getppid() != parent:
+        os._exit(1)
 
 
 def _collect(reader: Connection, process) -> Any:
@@ -165,6 +187,24 @@ def held_signals() -> Iterator[None]:
         yield
     finally:
         signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+
+def usable_cores() -> int:
+    """The cores this process may run on (its affinity, where the platform says)."""
+    if hasattr(os, "sched_getaffinity"):
+        return max(len(os.sched_getaffinity(0)), 1)
+    return os.cpu_count() or 1
+
+
+def local_workers(requested: int, oversubscribe: bool = False) -> tuple[int, str | None]:
+    """How many local worker processes to start, and a note if fewer than ``requested``: at most
+    one per core unless ``oversubscribe``, since more only share the cores and turn every
+    mission's wall-clock budget into less planning (no_path rows that are the machine's)."""
+    cores = usable_cores()
+    if requested <= cores or oversubscribe:
+        return requested, None
+    return cores, (f"--jobs {requested} is more than the {cores} cores here: running {cores}"
+                   " at once (pass --oversubscribe to run more)")
 
 
 def make_executor(jobs: int, scheduler: str | None = None) -> Executor:

@@ -200,3 +200,139 @@ def test_resume_without_a_file_just_starts(tmp_path):
     done = bench([WINDOW], out, "--resume", seeds=1)
     assert done.returncode == 0, done.stderr
     assert [r["status"] for r in read_rows(out)] == ["success"]
+
+
+# ------------------------------------------------------------------ issue 24, "Nothing lost, round two"
+
+import resource  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+from qnav_core.batch.executor import local_workers, usable_cores  # noqa: E402
+
+SEALED = "boundary 0 0 0 10 10 3\nblock 5 0 0 5.5 10 3\nstart 1 1 1\ngoal 9 9 1\n"
+MEMORY_CAP = 2 << 30
+
+
+def limited() -> None:
+    resource.setrlimit(resource.RLIMIT_AS, (MEMORY_CAP, MEMORY_CAP))
+
+
+def test_seeds_are_bounded_before_any_job_is_built(tmp_path):
+    out = tmp_path / "rows.csv"
+    done = subprocess.run([sys.executable, "-m", "qnav_core.cli", "bench", WINDOW, "--seeds",
+                           str(10**20), "--out", str(out)], capture_output=True, text=True,
+                          timeout=120, preexec_fn=limited)
+    assert done.returncode == 2 and "Traceback" not in done.stderr, done.stderr
+    assert done.stderr.rstrip().split("\n")[-1].endswith(
+        "argument --seeds: 1e+20 is outside 1 <= seeds <= 100000"), done.stderr
+    assert not out.exists()
+
+
+def test_jobs_are_capped_at_the_cores_unless_asked(tmp_path):
+    cores = usable_cores()
+    assert local_workers(1_000_000) == (cores, f"--jobs 1000000 is more than the {cores} cores"
+                                        f" here: running {cores} at once (pass --oversubscribe"
+                                        " to run more)")
+    assert local_workers(1_000_000, oversubscribe=True) == (1_000_000, None)
+    assert local_workers(cores) == (cores, None)
+    out = tmp_path / "rows.csv"
+    done = subprocess.run([*bench_command([WINDOW], out, seeds=2)[:-2], "--jobs", "1000000",
+                           "--out", str(out)], capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr
+    assert f"note: --jobs 1000000 is more than the {cores} cores here" in done.stderr
+    assert sorted(statuses(read_rows(out)).values()) == ["success", "success"]
+
+
+def workers_of(parent: int) -> list[int]:
+    """The live processes whose parent is ``parent`` (from /proc)."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[1]) == parent and fields[0] != "Z":
+                found.append(int(entry.name))
+    return found
+
+
+def alive(pid: int) -> bool:
+    try:
+        return (Path("/proc") / str(pid) / "stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="/proc and PR_SET_PDEATHSIG")
+def test_workers_die_with_a_killed_bench(tmp_path):
+    sealed = tmp_path / "sealed.txt"
+    sealed.write_text(SEALED)  # no path: each mission plans for its whole budget
+    bench_process = subprocess.Popen(
+        [sys.executable, "-m", "qnav_core.cli", "bench", str(sealed), "--seeds", "2", "--jobs",
+         "2", "--time-budget", "600", "--out", str(tmp_path / "rows.csv")],
+        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    workers: list[int] = []
+    try:
+        deadline = time.time() + 120
+        while len(workers) < 2 and time.time() < deadline:
+            time.sleep(0.2)
+            workers = workers_of(bench_process.pid)
+        assert len(workers) == 2
+        bench_process.kill()  # SIGKILL: no finally of the bench runs
+        bench_process.wait()
+        deadline = time.time() + 120  # a bound for a loaded machine, far below the 600 s missions
+        while any(map(alive, workers)) and time.time() < deadline:
+            time.sleep(0.2)
+        assert not any(map(alive, workers))
+    finally:
+        bench_process.kill()
+        for pid in workers:
+            if alive(pid):
+                os.kill(pid, signal.SIGKILL)
+
+
+@pytest.fixture
+def full_disk(tmp_path):
+    mount = tmp_path / "disk"
+    mount.mkdir()
+    done = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=1m", "tmpfs", str(mount)],
+                          capture_output=True, text=True)
+    if done.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs here: {done.stderr.strip()}")
+    try:
+        yield mount
+    finally:
+        subprocess.run(["umount", str(mount)], check=True)
+
+
+def test_a_row_that_does_not_fit_the_disk_is_absent_and_one_line(full_disk):
+    out = full_disk / "rows.csv"
+    header = io.StringIO()
+    csv.writer(header).writerow(BENCH_FIELDS)
+    row = {name: "" for name in BENCH_FIELDS}
+    text = header.getvalue()
+    seed = 0
+    while len(text) < 4096 - 60:  # another bench's rows, up to just below the page's end
+        cells = io.StringIO()
+        csv.writer(cells).writerow([{**row, "map": "other.txt", "seed": seed, "status": "crashed",
+                                     "message": "x" * 40}[n] for n in BENCH_FIELDS])
+        if len(text) + len(cells.getvalue()) > 4096 - 60:
+            break
+        text += cells.getvalue()
+        seed += 1
+    out.write_text(text, newline="")
+    with open(full_disk / "filler", "wb", buffering=0) as handle:
+        try:
+            while True:
+                handle.write(b"\0" * 4096)
+        except OSError:
+            pass
+    before = out.read_bytes()
+    done = subprocess.run(bench_command([WINDOW], out, "--resume", seeds=1), capture_output=True,
+                          text=True, timeout=600)
+    assert done.returncode == 2 and "Traceback" not in done.stderr, done.stderr
+    errors = [line for line in done.stderr.splitlines() if "error:" in line]
+    assert errors == [f"qnav bench: error: {out}: cannot write: No space left on device"], \
+        done.stderr
+    assert out.read_bytes() == before  # the row is whole or absent: absent
