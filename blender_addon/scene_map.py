@@ -27,7 +27,7 @@ from qnav_core.base.errors import QnavError
 from qnav_core.base.outputs import (
     OutputError,
     check_output_file,
-    write_bytes_atomic,
+    keep_backup,
     write_text_atomic,
 )
 from qnav_core.base.resources import maps_dir
@@ -203,7 +203,9 @@ def differences(edited: Map, path: str) -> str:
 def save_map(settings, path: str) -> tuple[Path, Path | None]:
     """Write the scene's map to ``path`` (JSON for a ``.json`` name, else the course text)
     atomically, and let the objects remember it. A file already there is kept beside it as
-    ``NAME.bak`` (never lost); returns (written, backup or None)."""
+    ``NAME.bak`` (or ``NAME.1.bak``, ...: an earlier backup is never overwritten); anything but a
+    regular file or a new name is refused (``check_output_file``). Returns (written, backup or
+    None)."""
     edited = scene_map(settings)
     try:
         target = check_output_file(path, force=True)
@@ -215,11 +217,10 @@ def save_map(settings, path: str) -> tuple[Path, Path | None]:
     text = to_json(edited) if target.suffix.lower() == ".json" else to_text(edited)
     backup = None
     if target.exists():
-        backup = target.with_name(target.name + ".bak")
         try:
-            write_bytes_atomic(backup, target.read_bytes())
+            backup = keep_backup(target)
         except (OSError, QnavError) as err:
-            raise SceneMapError(f"{backup}: cannot keep the old map there ({err})") from None
+            raise SceneMapError(f"{target}: cannot keep the old map beside it ({err})") from None
     try:
         write_text_atomic(target, text)
     except (OSError, QnavError) as err:

@@ -359,3 +359,32 @@ def test_a_map_without_start_and_goal_lines(editor, tmp_path):
     saved = read_map(scene_map.save_map(s, str(tmp_path / "room.txt"))[0])
     assert saved.start.tolist() == [1.0, 5.0, 1.5] and saved.goal.tolist() == [9.0, 7.0, 1.5]
     assert saved.margin == 0.3 and np.array_equal(saved.blocks, original.blocks)
+
+
+def test_save_never_overwrites_a_backup_and_refuses_what_is_not_a_regular_file(editor, tmp_path):
+    import stat
+
+    load(editor, maps_dir() / "window.txt")
+    mine = tmp_path / "mine.txt"
+    mine.write_text("# version 1\n")
+    (tmp_path / "mine.txt.bak").write_text("# the user's own backup\n")
+    written, backup = scene_map.save_map(editor.qnav, str(mine))
+    assert backup == tmp_path / "mine.txt.1.bak" and backup.read_text() == "# version 1\n"
+    assert (tmp_path / "mine.txt.bak").read_text() == "# the user's own backup\n"
+    second = mine.read_text()
+    _, backup = scene_map.save_map(editor.qnav, str(mine))
+    assert backup == tmp_path / "mine.txt.2.bak" and backup.read_text() == second
+    assert (tmp_path / "mine.txt.1.bak").read_text() == "# version 1\n"
+    device = tmp_path / "device.txt"
+    try:
+        os.mknod(device, stat.S_IFCHR | 0o666, os.makedev(1, 3))  # /dev/null's numbers
+    except OSError as err:
+        pytest.skip(f"cannot make a device node here: {err}")
+    with pytest.raises(scene_map.SceneMapError, match="character device, not a regular file"):
+        scene_map.save_map(editor.qnav, str(device))
+    assert stat.S_ISCHR(os.lstat(device).st_mode) and not (tmp_path / "device.txt.bak").exists()
+    fifo = tmp_path / "fifo.txt"
+    os.mkfifo(fifo)  # reading it for a backup would wait for a writer for ever
+    with pytest.raises(scene_map.SceneMapError, match="FIFO, not a regular file"):
+        scene_map.save_map(editor.qnav, str(fifo))
+    assert stat.S_ISFIFO(os.lstat(fifo).st_mode)
