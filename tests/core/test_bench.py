@@ -207,8 +207,6 @@ def test_resume_without_a_file_just_starts(tmp_path):
 import resource  # noqa: E402
 from pathlib import Path  # noqa: E402
 
-from qnav_core.batch.executor import local_workers, usable_cores  # noqa: E402
-
 SEALED = "boundary 0 0 0 10 10 3\nblock 5 0 0 5.5 10 3\nstart 1 1 1\ngoal 9 9 1\n"
 MEMORY_CAP = 2 << 30
 
@@ -229,6 +227,8 @@ def test_seeds_are_bounded_before_any_job_is_built(tmp_path):
 
 
 def test_jobs_are_capped_at_the_cores_unless_asked(tmp_path):
+    from qnav_core.batch.executor import local_workers, usable_cores
+
     cores = usable_cores()
     assert local_workers(1_000_000) == (cores, f"--jobs 1000000 is more than the {cores} cores"
                                         f" here: running {cores} at once (pass --oversubscribe"
