@@ -86,6 +86,7 @@ from qnav_core.trajectory import (
     fit,
     minimum_snap,
 )
+from qnav_core.trajectory.timing import MAX_ACCEL_MPS2
 from qnav_core.world.maps import read_map
 from qnav_core.world.space import World
 
@@ -102,7 +103,9 @@ V_MAX = 2.0  # m/s: tables 3 and 5
 V_MAX_INACTIVE = 100.0  # m/s: RotorPy's midpoint inequality, out of the way in tables 1 and 2
 CHECK_SPACING_M = 0.01
 MAPS = ("window", "maze")
-SPEED_ONLY = Limits(v_max=V_MAX, a_max=1e6, tilt_max_deg=89.99, thrust_accel_max=1e6)
+SPEED_ONLY = Limits(v_max=V_MAX, a_max=MAX_ACCEL_MPS2, tilt_max_deg=89.99, thrust_accel_max=1e6)
+"""Only the speed limit acting: the acceleration at the largest the setting allows (50 m/s^2,
+out of the way at 2 m/s; the benchmark's 1e6 was refused since the settings got ranges)."""
 
 # ----------------------------------------------------------------------------- polynomials
 # Everything below works on ascending-power coefficients (M, 3, 8) in each segment's local time,

@@ -174,5 +174,7 @@ def test_a_flight_run_ends_in_its_mission_its_cancel_or_its_error(registered):
     assert cancelled.stopped and cancelled.mission is None and cancelled.error is None
     broken = FlightRun(FlightJob(42, job.options)).start()  # not a map: a bug, not a report
     assert broken.wait(120)
-    assert broken.error == "TypeError: expected str, bytes or os.PathLike object, not int"
+    # One line naming the bug's type (Python 3.11 and 3.13 word the message differently).
+    assert broken.error.startswith("TypeError: ") and "int" in broken.error
+    assert "\n" not in broken.error
     assert broken.mission is None and not broken.stopped
