@@ -18,6 +18,8 @@ import blender_addon  # noqa: E402
 blender_addon.register()
 scene = bpy.context.scene
 scene.qnav.map_path = MAP
+if CANCEL:  # plan for long enough that Esc lands while the mission runs, however busy the machine
+    scene.qnav.time_budget = 30.0
 state = {"invoke": None, "statuses": [], "pressed_esc": False, "t0": time.time()}
 
 
