@@ -1,8 +1,11 @@
 """Shared test setup: helpers importable from every test, and repeatable property tests."""
 
+import os
+import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 from hypothesis import settings
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -10,3 +13,22 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 # Every random thing is seeded: hypothesis draws the same examples on every run.
 settings.register_profile("qnav", derandomize=True, database=None)
 settings.load_profile("qnav")
+
+
+@pytest.fixture
+def full_disk(tmp_path):
+    """A real full disk: a 1 MiB tmpfs (root in a sandbox can mount one, as CI's machine does;
+    skipped with the reason elsewhere, but never under CI, which must run it)."""
+    mount = tmp_path / "disk"
+    mount.mkdir()
+    done = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=1m", "tmpfs", str(mount)],
+                          capture_output=True, text=True)
+    if done.returncode != 0:
+        reason = f"cannot mount a tmpfs here: {done.stderr.strip()}"
+        if os.environ.get("CI"):
+            pytest.fail(f"{reason}; CI must run the full-disk tests")
+        pytest.skip(reason)
+    try:
+        yield mount
+    finally:
+        subprocess.run(["umount", str(mount)], check=True)

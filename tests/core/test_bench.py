@@ -292,20 +292,6 @@ def test_workers_die_with_a_killed_bench(tmp_path):
                 os.kill(pid, signal.SIGKILL)
 
 
-@pytest.fixture
-def full_disk(tmp_path):
-    mount = tmp_path / "disk"
-    mount.mkdir()
-    done = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=1m", "tmpfs", str(mount)],
-                          capture_output=True, text=True)
-    if done.returncode != 0:
-        pytest.skip(f"cannot mount a tmpfs here: {done.stderr.strip()}")
-    try:
-        yield mount
-    finally:
-        subprocess.run(["umount", str(mount)], check=True)
-
-
 def test_a_row_that_does_not_fit_the_disk_is_absent_and_one_line(full_disk):
     out = full_disk / "rows.csv"
     header = io.StringIO()

@@ -440,22 +440,6 @@ def test_an_empty_output_path_is_refused_as_the_empty_map_is(tmp_path, args):
     assert list(tmp_path.iterdir()) == []
 
 
-@pytest.fixture
-def full_disk(tmp_path):
-    """A 1 MiB tmpfs filled to the last page (root in a sandbox can mount one; skipped where it
-    cannot)."""
-    mount = tmp_path / "disk"
-    mount.mkdir()
-    done = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=1m", "tmpfs", str(mount)],
-                          capture_output=True, text=True)
-    if done.returncode != 0:
-        pytest.skip(f"cannot mount a tmpfs here: {done.stderr.strip()}")
-    try:
-        yield mount
-    finally:
-        subprocess.run(["umount", str(mount)], check=True)
-
-
 def fill(mount: Path) -> None:
     with open(mount / "filler", "wb", buffering=0) as handle:
         try:
