@@ -117,7 +117,9 @@ def test_a_boolean_setting_is_a_bare_flag_off_by_default():
     assert action.help == "say more (default: off)" and action.nargs == 0
     assert settings_from_args(Switched, parser.parse_args([])) == Switched(loud=False)
     assert settings_from_args(Switched, parser.parse_args(["--loud"])) == Switched(loud=True)
-    with pytest.raises(SystemExit):  # a switch takes no value: "yes" is left over
+    # A switch takes no value: "yes" is left over (refused by exiting on Python 3.11, by
+    # ArgumentError where exit_on_error=False also covers leftovers, as on 3.13).
+    with pytest.raises((SystemExit, argparse.ArgumentError)):
         parser.parse_args(["--loud", "yes"])
     assert parameters(Switched(loud=True)) == {"loud": True}
     spec = dataclasses.fields(Switched)[0].metadata["setting"]
