@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import os
 import shutil
+from pathlib import Path
 
 import pytest
 
@@ -77,3 +78,13 @@ def run_memory_limited(code: str, megabytes: int, timeout: float = 120.0):
 
     return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                           timeout=timeout, preexec_fn=limit, env=subprocess_env())
+
+
+def fill_disk(mount: Path) -> None:
+    """Write zeros into ``mount`` (the ``full_disk`` fixture's tmpfs) until it is full."""
+    with open(mount / "filler", "wb", buffering=0) as handle:
+        try:
+            while True:
+                handle.write(b"\0" * 4096)
+        except OSError:
+            pass

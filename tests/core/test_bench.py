@@ -17,6 +17,7 @@ import sys
 import time
 
 import pytest
+from tools import fill_disk
 
 from qnav_core.base.resources import maps_dir
 from qnav_core.batch.bench import BENCH_FIELDS
@@ -308,12 +309,7 @@ def test_a_row_that_does_not_fit_the_disk_is_absent_and_one_line(full_disk):
         text += cells.getvalue()
         seed += 1
     out.write_text(text, newline="")
-    with open(full_disk / "filler", "wb", buffering=0) as handle:
-        try:
-            while True:
-                handle.write(b"\0" * 4096)
-        except OSError:
-            pass
+    fill_disk(full_disk)
     before = out.read_bytes()
     done = subprocess.run(bench_command([WINDOW], out, "--resume", seeds=1), capture_output=True,
                           text=True, timeout=600)

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from tools import fill_disk
 
 from qnav_core.base.outputs import LOCK, MANIFEST, OutputError, OutputFolder, check_output_file
 from qnav_core.base.resources import maps_dir
@@ -440,17 +441,8 @@ def test_an_empty_output_path_is_refused_as_the_empty_map_is(tmp_path, args):
     assert list(tmp_path.iterdir()) == []
 
 
-def fill(mount: Path) -> None:
-    with open(mount / "filler", "wb", buffering=0) as handle:
-        try:
-            while True:
-                handle.write(b"\0" * 4096)
-        except OSError:
-            pass
-
-
 def test_a_full_disk_at_the_lock_is_one_line_and_leaves_nothing(full_disk):
-    fill(full_disk)
+    fill_disk(full_disk)
     before = sorted(p.name for p in full_disk.iterdir())
     one_error_line(qnav_bounded("fly", WINDOW, "--iterations", "100", "--out",
                                 str(full_disk / "out")), "No space left on device")
