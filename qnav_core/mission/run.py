@@ -181,6 +181,7 @@ def build_flight_trajectory(waypoints: np.ndarray, spaces: FreeSpaces,
     is a hover. TrajectoryError if none fits the limits, free space or the flight-time cap."""
     if len(waypoints) == 1:
         return hover(waypoints[0], HOVER_S)
+    _refuse_overlong(waypoints, options.limits.v_max)
     world = spaces.curve
     relaxed = ~world.segments_free(waypoints[:-1], waypoints[1:])
     trajectory = build_trajectory(waypoints, world, options, relaxed_legs=relaxed,
@@ -189,6 +190,17 @@ def build_flight_trajectory(waypoints: np.ndarray, spaces: FreeSpaces,
         raise TrajectoryError(f"the trajectory would take {trajectory.duration:.0f} s, over the"
                               f" {MAX_FLIGHT_S:.0f} s a flight may last")
     return trajectory
+
+
+def _refuse_overlong(waypoints: np.ndarray, v_max: float) -> None:
+    """TrajectoryError before any fitting when even v_max all the way cannot fly the path
+    within ``MAX_FLIGHT_S``: this bounds a flight's path to 3600 s x 30 m/s = 108 km, and so
+    the trajectory's segments (a 2,000 km leg would be 31,000 of them, minutes of fitting)."""
+    length = float(np.linalg.norm(np.diff(waypoints, axis=0), axis=1).sum())
+    if length / v_max > MAX_FLIGHT_S:
+        raise TrajectoryError(f"the path is {length / 1000:.4g} km long: at v_max {v_max:g} m/s"
+                              f" it takes at least {length / v_max:.0f} s, over the"
+                              f" {MAX_FLIGHT_S:.0f} s a flight may last")
 
 
 def hover(point: np.ndarray, duration: float) -> Trajectory:

@@ -273,3 +273,25 @@ def test_a_long_leg_is_split_by_what_the_limits_need():
     assert np.array_equal(leg_fractions(255.5, 1.0, 0.5), np.arange(1, 257) / 256)
     t = leg_fractions(2e6, 1.0, 0.5)
     assert t[-1] == 1.0 and np.all(np.diff(t) > 0) and len(t) < 2e6 / MAX_PIECE_M + 200
+
+
+OVERLONG_MISSION = '''
+from qnav_core.mission.run import MissionOptions, run_mission
+from qnav_core.world.maps import parse_text
+map_ = parse_text("boundary -1000000 0 0 1000000 10 10\\nstart -999995 5 5\\ngoal 999995 5 5\\n",
+                  "long.txt")
+print(run_mission(map_, options=MissionOptions()).report.message)
+'''
+
+
+def test_a_flight_too_long_to_fly_is_refused_before_any_fitting():
+    """A straight 2,000 km leg is within the coordinate limits, but no flight of it fits the
+    3600 s cap even at v_max: refused at once from its length (it was 31,000 segments and
+    minutes of fitting), in 500 MB."""
+    from tools import run_memory_limited
+
+    done = run_memory_limited(OVERLONG_MISSION, megabytes=500, timeout=120)
+    assert done.returncode == 0, done.stderr[-2000:]
+    message = done.stdout.strip()
+    # 1,999,990 m at 2 m/s is 999,995 s.
+    assert "2000 km" in message and "999995 s" in message and "3600 s" in message
