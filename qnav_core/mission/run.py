@@ -147,11 +147,11 @@ def judge(spaces: FreeSpaces, flight: FlightLog) -> Verdict:
     segment_ok[both] = judged.segments_free(pos[:-1][both], pos[1:][both])
     rest = ~both
     segment_ok[rest] = legs.segments_free(pos[:-1][rest], pos[1:][rest])
-    clearance = np.where(checked, judged.clearance(pos, boundary=True),
-                         legs.clearance(pos)) - half_size
+    clearance = min(judged.min_clearance(pos[checked], boundary=True),
+                    legs.min_clearance(pos[~checked])) - half_size
     return Verdict(
-        collision=bool(not segment_ok.all() or clearance.min() < 0.0),
-        min_clearance_m=float(clearance.min()),
+        collision=bool(not segment_ok.all() or clearance < 0.0),
+        min_clearance_m=float(clearance),
         first_collision_s=(float(flight.t[np.flatnonzero(~segment_ok)[0]])
                            if not segment_ok.all() else None),
     )

@@ -21,6 +21,7 @@ from scipy.spatial import cKDTree
 from ..base.errors import WorldError
 from .broadphase import UniformGrid
 from .geometry import (
+    lipschitz_min,
     points_in_boxes,
     segment_hits_box,
     segments_hit_boxes,
@@ -259,6 +260,11 @@ class World:
         if boundary:
             distance = np.minimum(distance, self.boundary_distance(points, inflated=inflated))
         return distance
+
+    def min_clearance(self, points: np.ndarray, *, boundary: bool = False) -> float:
+        """``clearance(points, boundary=boundary).min()``, exactly, from a fraction of the
+        distance queries (``geometry.lipschitz_min``); +inf for no points."""
+        return lipschitz_min(lambda p: self.clearance(p, boundary=boundary), points)
 
     def boundary_distance(self, points: np.ndarray, *, inflated: bool = False) -> np.ndarray:
         """Distance from each point to the nearest boundary wall, positive inside."""

@@ -223,3 +223,54 @@ def test_the_broad_phase_grows_its_cells_to_bound_its_entries(monkeypatch):
     q = p + rng.normal(0, 10, (3000, 3))
     assert np.array_equal(world.points_free(p), exact.points_free(p))
     assert np.array_equal(world.segments_free(p, q), exact.segments_free(p, q))
+
+
+def _brute_signed(points: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """Signed distance to the nearest box, one box at a time (negative inside: the depth)."""
+    best = np.full(len(points), np.inf)
+    for box_lo, box_hi in zip(lo, hi):
+        gap = np.maximum(box_lo - points, points - box_hi)
+        outside = np.sqrt((np.maximum(gap, 0.0) ** 2).sum(axis=1))
+        best = np.minimum(best, np.where(gap.max(axis=1) > 0, outside, gap.max(axis=1)))
+    return best
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_min_clearance_equals_the_brute_minimum_over_every_state(seed):
+    """The judge's minimum clearance from a fraction of the queries equals the minimum over
+    every state of a brute-force signed distance (blocks one at a time, then the walls), for
+    flights of millimetre steps that pass near, touch and enter blocks."""
+    rng = np.random.default_rng(seed)
+    lo = rng.uniform(0, 9, size=(25, 3))
+    blocks = np.hstack([lo, lo + rng.uniform(0.2, 2.0, size=(25, 3))])
+    world = World(Map(boundary=np.array([0.0, 0, 0, 10, 10, 10]), blocks=blocks,
+                      colors=np.zeros((25, 3))), 0.1)
+    steps = rng.normal(size=(30_000, 3))
+    steps *= rng.uniform(0.0, 5e-3, size=(30_000, 1)) / np.linalg.norm(steps, axis=1, keepdims=True)
+    walk = np.clip(rng.uniform(1, 9, 3) + np.cumsum(steps, axis=0), 0.05, 9.95)
+    raw = _brute_signed(walk, blocks[:, :3], blocks[:, 3:])  # clearance is to the raw blocks
+    walls = np.minimum(walk, 10.0 - walk).min(axis=1)
+    assert world.min_clearance(walk) == pytest.approx(raw.min(), abs=1e-12)
+    assert world.min_clearance(walk, boundary=True) == pytest.approx(
+        np.minimum(raw, walls).min(), abs=1e-12)
+
+
+def test_lipschitz_min_is_exact_for_any_distance_and_any_length():
+    """Against the dense minimum for a distance to scattered points, at lengths around every
+    stride boundary and for points in any order (not a walk)."""
+    from scipy.spatial import cKDTree
+
+    from qnav_core.world.geometry import lipschitz_min
+
+    rng = np.random.default_rng(7)
+    tree = cKDTree(rng.uniform(0, 10, size=(200, 3)))
+
+    def distance(p):
+        return tree.query(p)[0]
+
+    for n in (0, 1, 2, 255, 256, 257, 4097, 20_000):
+        points = rng.uniform(0, 10, size=(n, 3))
+        dense = distance(points).min() if n else np.inf
+        assert lipschitz_min(distance, points) == dense
+    walk = np.cumsum(rng.normal(scale=1e-3, size=(50_000, 3)), axis=0) + 5.0
+    assert lipschitz_min(distance, walk) == distance(walk).min()
