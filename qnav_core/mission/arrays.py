@@ -20,7 +20,7 @@ import zlib
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, BinaryIO
 
 import numpy as np
 
@@ -52,6 +52,12 @@ def _key(part: str, kind: str, shape: tuple, *, finite: bool = True, optional: b
 
 class MissionArraysError(QnavError):
     """A ``mission.npz`` (or its dict) that is not what qnav writes: ``PATH: problem``."""
+
+
+def write_npz(handle: BinaryIO, arrays: Mapping[str, np.ndarray]) -> None:
+    """The arrays as an uncompressed npz: a flight's states are noise to zlib (the city's
+    mission.npz was 21 % smaller compressed, for 40 times the writing time: 2.6 s, not 0.07 s)."""
+    np.savez(handle, **arrays)
 
 
 @dataclass(frozen=True, eq=False)
@@ -165,11 +171,11 @@ class MissionArrays:
         return cls(**checked)
 
     def save(self, path: str | Path) -> None:
-        """Write the npz (compressed) atomically (``outputs.write_atomic``): a crash or a full
+        """Write the npz (``write_npz``) atomically (``outputs.write_atomic``): a crash or a full
         disk never leaves half a file where the old one was."""
         arrays = self.to_dict()
         try:
-            write_atomic(Path(path), lambda handle: np.savez_compressed(handle, **arrays))
+            write_atomic(Path(path), lambda handle: write_npz(handle, arrays))
         except OSError as err:
             raise MissionArraysError(f"{path}: cannot write ({err.strerror or err})") from None
         except OutputError as err:

@@ -14,14 +14,12 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-
 from ..base.errors import QnavError
 from ..base.outputs import OutputFolder
 from ..trajectory import Trajectory
 from ..trajectory.yaw import YawProfile
 from ..world.maps import Map
-from .arrays import MissionArrays
+from .arrays import MissionArrays, write_npz
 from .plots import PLOTS, write_plots
 from .results import MissionReport
 from .run import Mission
@@ -45,7 +43,7 @@ def write_outputs(mission: Mission, folder: OutputFolder, plots: bool = True) ->
     if mission.map is not None:
         arrays = MissionArrays.from_parts(mission.map, mission.report.margin_m, mission.plan,
                                           mission.trajectory, mission.flight).to_dict()
-        folder.write(ARRAYS, lambda handle: np.savez_compressed(handle, **arrays))
+        folder.write(ARRAYS, lambda handle: write_npz(handle, arrays))
     if plots and mission.flight is not None:
         notes.append(write_plots(mission, folder))
     folder.write_text(REPORT, json.dumps(mission.report.to_dict(), indent=1) + "\n")

@@ -9,7 +9,6 @@ balances the two (measured here: 44 us to scan 2,500 points, 14 us for a tree qu
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 
 class NearestNeighbors:
@@ -21,7 +20,7 @@ class NearestNeighbors:
     def __init__(self, capacity: int = 1024):
         self._points = np.empty((capacity, 3))
         self.n = 0
-        self._tree: cKDTree | None = None
+        self._tree = None  # a scipy cKDTree, imported on first use (qnav --version stays fast)
         self._tree_n = 0
 
     @property
@@ -38,6 +37,8 @@ class NearestNeighbors:
         self._points[self.n] = point
         self.n += 1
         if self.n - self._tree_n > max(self.MIN_BUFFER, self.BUFFER_FACTOR * self._tree_n**0.5):
+            from scipy.spatial import cKDTree
+
             self._tree = cKDTree(self._points[: self.n])
             self._tree_n = self.n
         return self.n - 1

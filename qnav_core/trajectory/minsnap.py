@@ -20,11 +20,17 @@ from functools import lru_cache
 from math import factorial
 
 import numpy as np
-from scipy.linalg import get_lapack_funcs
 
 N = 8  # coefficients per segment
-_PBSV = get_lapack_funcs("pbsv", dtype=np.float64)
 ORDERS = np.array([0, 1, 2, 3, 0, 1, 2, 3])  # derivative order of each end-state entry
+
+
+@lru_cache(maxsize=1)
+def _pbsv():
+    """LAPACK's banded symmetric positive-definite solver, looked up on first use."""
+    from scipy.linalg import get_lapack_funcs
+
+    return get_lapack_funcs("pbsv", dtype=np.float64)
 
 
 @lru_cache(maxsize=1)
@@ -113,7 +119,7 @@ def solve_end_states(waypoints: np.ndarray, durations: np.ndarray) -> np.ndarray
         ab[row, offset:] *= scale[offset:] * scale[:-offset]
     ab[-1] = 1.0
     # LAPACK's banded Cholesky solve directly (scipy's solveh_banded wraps the same dpbsv).
-    _, solution, info = _PBSV(ab, scale[:, None] * rhs.reshape(n, 3), lower=0)
+    _, solution, info = _pbsv()(ab, scale[:, None] * rhs.reshape(n, 3), lower=0)
     if info != 0:
         raise np.linalg.LinAlgError(f"minimum snap: banded Cholesky failed (dpbsv info {info})")
     free = scale[:, None] * solution

@@ -23,7 +23,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-from scipy.optimize import minimize
 
 from ..base.errors import OptionsError, TrajectoryError
 from ..base.settings import check_all, setting
@@ -124,6 +123,8 @@ def allocate_times(
             grad = (snap_cost_gradient(states, times) + k_time) * times
             return value / scale, grad / scale
 
+        from scipy.optimize import minimize  # on first use: the CLI's parser needs none
+
         # Upper bounds keep the line search from exp-overflowing into degenerate times.
         result = minimize(
             in_logs, np.log(t0), jac=True, method="L-BFGS-B",
@@ -140,6 +141,8 @@ def allocate_times(
             # admissible times (the closed form needs T > 0) plus a penalty for the excursion.
             clipped = np.maximum(times, t_min)
             return objective(clipped) + 1e3 * float(np.sum(clipped - times))
+
+        from scipy.optimize import minimize
 
         result = minimize(guarded, t0, method="COBYLA", constraints=constraints,
                           options={"maxiter": max_iterations * 10, "rhobeg": 0.5 * float(t_min.min())})

@@ -16,8 +16,6 @@ import itertools
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import dijkstra
 
 from qnav_core.world.space import World
 
@@ -63,6 +61,9 @@ def grid_path(
             return None
         ends.append(int(visible[0]))
     r, c, w = np.concatenate(rows), np.concatenate(cols), np.concatenate(weights)
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import dijkstra
+
     graph = coo_matrix((w, (r, c)), shape=(n, n)).tocsr()
     dist, pred = dijkstra(graph, directed=False, indices=ends[0], return_predecessors=True)
     if not np.isfinite(dist[ends[1]]):

@@ -16,7 +16,6 @@ from __future__ import annotations
 from functools import cached_property
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from ..base.errors import WorldError
 from .broadphase import UniformGrid
@@ -333,6 +332,8 @@ class _BoxIndex:
         self.big = np.flatnonzero(big)
         self.small = np.flatnonzero(~big)
         self.reach = float(radius[self.small].max()) if self.small.size else 0.0
+        from scipy.spatial import cKDTree  # on first use: a map check needs no scipy
+
         self.tree = cKDTree(0.5 * (lo + hi)[self.small]) if self.small.size else None
 
     def nearest(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

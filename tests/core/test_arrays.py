@@ -246,7 +246,7 @@ def test_a_failed_save_keeps_the_old_file(mission, good, tmp_path, monkeypatch):
         handle.write(b"PK\x03\x04 half")
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(np, "savez_compressed", full_disk)
+    monkeypatch.setattr(np, "savez", full_disk)
     with pytest.raises(MissionArraysError, match="No space left"):
         arrays.save(path)
     monkeypatch.undo()
