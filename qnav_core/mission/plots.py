@@ -44,8 +44,9 @@ def _plot_time_series(mission: Mission, out: OutputFolder) -> list[Path]:
                                        ("velocity", f.vel, des.vel, "m/s")):
         fig, axes = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
         for i, ax in enumerate(axes):
-            ax.plot(f.t, wanted[:, i], "k--", lw=1, label="desired")
-            ax.plot(f.t, actual[:, i], "C0", lw=1.2, label="flown")
+            keep = envelope(np.column_stack([wanted[:, i], actual[:, i]]))
+            ax.plot(f.t[keep], wanted[keep, i], "k--", lw=1, label="desired")
+            ax.plot(f.t[keep], actual[keep, i], "C0", lw=1.2, label="flown")
             ax.set_ylabel(f"{'xyz'[i]} ({unit})")
             ax.grid(alpha=0.3)
         axes[0].legend(loc="upper right")
@@ -53,7 +54,8 @@ def _plot_time_series(mission: Mission, out: OutputFolder) -> list[Path]:
         fig.suptitle(f"{name}: desired and flown")
         written.append(_save(fig, out, f"{name}.png"))
     fig, ax = plt.subplots(figsize=(9, 3.5))
-    ax.plot(f.t, f.tracking_error * 100, "C3")
+    keep = envelope(f.tracking_error[:, None])
+    ax.plot(f.t[keep], f.tracking_error[keep] * 100, "C3")
     ax.set_xlabel("time (s)")
     ax.set_ylabel("tracking error (cm)")
     ax.grid(alpha=0.3)
@@ -83,7 +85,7 @@ def _plot_map_views(mission: Mission, out: OutputFolder) -> list[Path]:
         ax.plot(*p.waypoints.T, "r-", lw=1.5, label="path")
         ax.scatter(*p.waypoints.T, color="g", s=12, label="waypoints")
         ax.plot(*samples.T, color="C0", lw=1.2, label="trajectory")
-        ax.plot(*f.pos.T, color="k", lw=0.8, ls="--", label="flown")
+        ax.plot(*f.pos[envelope(f.pos)].T, color="k", lw=0.8, ls="--", label="flown")
         ax.set_xlim(m.boundary[0], m.boundary[3])
         ax.set_ylim(m.boundary[1], m.boundary[4])
         ax.set_zlim(m.boundary[2], m.boundary[5])
@@ -96,6 +98,28 @@ def _plot_map_views(mission: Mission, out: OutputFolder) -> list[Path]:
         ax.set_title(f"{Path(m.source).name}: {view} view")
         written.append(_save(fig, out, f"map_{view}.png"))
     return written
+
+
+PLOT_BINS = 1500
+"""Bins a plotted series is thinned to (about the plots' width in pixels, 990 at 110 dpi)."""
+
+
+def envelope(series: np.ndarray, bins: int = PLOT_BINS) -> np.ndarray:
+    """Indices that draw ``series`` (N, k) as its full-resolution line would look: the first
+    and last, and in each of ``bins`` equal runs the extreme states of every column, in order
+    (a line through them covers every pixel the dense line covers, spikes included; an hour's
+    flight is 1.8 million states at 2 ms, which Agg draws slowly for nothing)."""
+    n = len(series)
+    if n <= 4 * bins:
+        return np.arange(n)
+    width = -(-n // bins)
+    start = np.arange(bins) * width
+    keep = [np.array([0, n - 1])]
+    for column in np.asarray(series).reshape(n, -1).T:
+        runs = np.pad(column, (0, bins * width - n), mode="edge").reshape(bins, width)
+        for pick in (np.argmin, np.argmax):
+            keep.append(np.minimum(start + pick(runs, axis=1), n - 1))
+    return np.unique(np.concatenate(keep))
 
 
 def _block_faces(blocks: np.ndarray) -> list[np.ndarray]:

@@ -1,0 +1,31 @@
+"""The plots' thinning of long series: the thinned line covers what the dense one covers."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from qnav_core.mission.plots import envelope
+
+
+@pytest.mark.parametrize("n", [10, 6001, 90_001])
+def test_envelope_keeps_every_bins_extremes_and_the_ends(n):
+    """Against a loop over the bins: in every run of states the thinned series reaches the
+    same minimum and maximum as the dense one (a spike of one state survives), the ends are
+    kept, and an hour's worth of states is drawn from a few thousand."""
+    rng = np.random.default_rng(n)
+    series = np.cumsum(rng.normal(size=(n, 2)), axis=0)
+    series[n // 3, 1] += 1e3  # one state's spike
+    series[: n // 10] = 0.0  # a hover: constant runs
+    keep = envelope(series, bins=1000)
+    assert keep[0] == 0 and keep[-1] == n - 1 and np.all(np.diff(keep) > 0)
+    if n <= 4000:
+        assert np.array_equal(keep, np.arange(n))
+        return
+    assert len(keep) <= 2 + 4 * 1000
+    width = -(-n // 1000)
+    for start in range(0, n, width):
+        run = np.arange(start, min(start + width, n))
+        kept = keep[(keep >= run[0]) & (keep <= run[-1])]
+        assert np.array_equal(series[kept].min(axis=0), series[run].min(axis=0))
+        assert np.array_equal(series[kept].max(axis=0), series[run].max(axis=0))
