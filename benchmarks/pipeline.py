@@ -45,8 +45,12 @@ t0 = time.perf_counter()
 sys.meta_path[:] = [f for f in sys.meta_path if "editable" not in (
     f.__module__ if isinstance(f, type) else type(f).__module__).lower()]
 stages = json.loads(sys.argv[1]); argv = sys.argv[2:]
-main_module = importlib.import_module("qnav_core.cli.main" if os.path.isdir(
-    os.path.join(sys.path[0], "qnav_core", "cli")) else "qnav_core.cli")
+for name in ("qnav_core.cli.commands", "qnav_core.cli.main", "qnav_core.cli"):
+    try:
+        main_module = importlib.import_module(name)
+        break
+    except ImportError:
+        continue
 imports = time.perf_counter() - t0
 spent, depth = {}, {}
 

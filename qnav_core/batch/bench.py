@@ -7,7 +7,7 @@ row (rerun by the next resume) and the others go on. A row's identity is its map
 given), its seed and ``options``, a key of every other setting it was flown with
 (``options_key``).
 
-The command line (``qnav_core/cli/main.py``) parses the arguments and prints; this module runs.
+The command line (``qnav_core/cli/commands.py``) parses the arguments and prints; this module runs.
 """
 
 from __future__ import annotations
@@ -35,6 +35,7 @@ from ..mission.results import MissionReport
 from ..mission.run import MissionOptions, run_mission
 from ..world.maps import MapFile
 from .executor import Crashed, held_signals, make_executor
+from .limits import MAX_SEEDS
 
 BENCH_FIELDS = tuple(f.name for f in dataclass_fields(MissionReport)
                      if f.name not in ("qnav_version", "parameters", "notes", "start", "goal")
@@ -47,12 +48,6 @@ _NUMBERS = {f.name: int if str(f.type).startswith("int") else float
 
 Job = tuple[str, MissionOptions]
 """One mission: the map as given and its options (seed included)."""
-
-MAX_SEEDS = 100_000
-"""Seeds per map a bench may have: every job is built (and its row kept) before any runs, so an
-unbounded count (``--seeds 1e20``) would grow without end; 100,000 missions of a second each
-are already more than a day on a small machine."""
-
 
 class BenchError(QnavError):
     """The CSV cannot be used (exists without resume or force, foreign columns, ...): a

@@ -28,9 +28,7 @@ from typing import Any
 
 from ..base.errors import QnavError
 from .crashed import Crashed
-
-CONNECT_TIMEOUT_S = 10.0
-"""How long a client tries to reach the scheduler, and then waits for a first worker."""
+from .limits import CONNECT_TIMEOUT_S, SCHEDULER_HELP  # noqa: F401 - SCHEDULER_HELP: said here too
 
 
 class ClusterError(QnavError):
@@ -52,10 +50,6 @@ SCHEMES = {
     "inproc": "names a scheduler inside one process, which no other process can reach",
 }
 """Dask's other address schemes, and why qnav refuses each: it reaches schedulers by tcp:// only."""
-SCHEDULER_HELP = (f"the Dask scheduler's address, tcp://HOST:PORT (e.g. tcp://127.0.0.1:8786);"
-                  f" given up on, in one line, if it does not answer as one within"
-                  f" {CONNECT_TIMEOUT_S:g} s")
-"""--scheduler's help, for every command that takes one (it says how long a scheduler is tried)."""
 _HOST_LABEL = re.compile(r"(?!-)[A-Za-z0-9-]{1,63}(?<!-)")
 
 

@@ -95,6 +95,8 @@ def allocate_times(
     max_iterations: int = 200,
 ) -> tuple[np.ndarray, dict]:
     """Segment durations minimising snap + k_time * total time, with T_i >= L_i / v_max."""
+    from scipy.optimize import minimize  # on first use: the CLI's parser needs no scipy
+
     if method not in TIME_METHODS:
         raise OptionsError(f"unknown time method {method!r} (expected {', '.join(TIME_METHODS)})")
     t_min = minimum_times(waypoints, limits.v_max)
@@ -123,8 +125,6 @@ def allocate_times(
             grad = (snap_cost_gradient(states, times) + k_time) * times
             return value / scale, grad / scale
 
-        from scipy.optimize import minimize  # on first use: the CLI's parser needs none
-
         # Upper bounds keep the line search from exp-overflowing into degenerate times.
         result = minimize(
             in_logs, np.log(t0), jac=True, method="L-BFGS-B",
@@ -141,8 +141,6 @@ def allocate_times(
             # admissible times (the closed form needs T > 0) plus a penalty for the excursion.
             clipped = np.maximum(times, t_min)
             return objective(clipped) + 1e3 * float(np.sum(clipped - times))
-
-        from scipy.optimize import minimize
 
         result = minimize(guarded, t0, method="COBYLA", constraints=constraints,
                           options={"maxiter": max_iterations * 10, "rhobeg": 0.5 * float(t_min.min())})

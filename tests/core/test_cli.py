@@ -9,7 +9,7 @@ import pytest
 
 from qnav_core import __version__
 from qnav_core.base.resources import bundled_maps, default_map_path
-from qnav_core.cli.main import main
+from qnav_core.cli.commands import main
 
 
 def run(*args: str) -> subprocess.CompletedProcess:

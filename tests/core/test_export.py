@@ -18,8 +18,8 @@ from qnav_core.base.errors import OptionsError
 from qnav_core.base.outputs import OutputFolder
 from qnav_core.base.resources import maps_dir
 from qnav_core.base.settings import default_of, setting, walk
+from qnav_core.cli.commands import main
 from qnav_core.cli.export import add_export_arguments, export_options, export_requests
-from qnav_core.cli.main import main
 from qnav_core.export import (
     EXPORTERS,
     CrazyflieOptions,
@@ -364,7 +364,7 @@ def flags_of(parser: argparse.ArgumentParser) -> list[str]:
 
 
 def cli_export_parser() -> argparse.ArgumentParser:
-    from qnav_core.cli.main import build_parser
+    from qnav_core.cli.commands import build_parser
 
     sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
     return sub.choices["export"]

@@ -28,7 +28,7 @@ from qnav_core.base.errors import (
 )
 from qnav_core.base.resources import default_map_path
 from qnav_core.cli.arguments import QnavArgumentParser, make_parser, map_path, number, whole_number
-from qnav_core.cli.main import build_parser
+from qnav_core.cli.commands import build_parser
 from qnav_core.flight.simulate import simulate
 from qnav_core.planning import PlannerOptions, PlanningProblem, solve
 from qnav_core.planning.common import MAX_CONNECT_POINTS, connect, free_volume

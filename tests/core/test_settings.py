@@ -11,7 +11,7 @@ import pytest
 from qnav_core.base.errors import OptionsError
 from qnav_core.base.settings import build, default_of, parameters, replace_setting, walk
 from qnav_core.cli.arguments import settings_from_args
-from qnav_core.cli.main import build_parser
+from qnav_core.cli.commands import build_parser
 from qnav_core.mission.run import MissionOptions
 from qnav_core.planning import PlannerOptions
 

@@ -19,6 +19,7 @@ import signal  # noqa: E402
 import sys  # noqa: E402
 from collections.abc import Sequence  # noqa: E402
 from pathlib import Path  # noqa: E402
+from typing import TYPE_CHECKING  # noqa: E402
 
 from .. import __version__  # noqa: E402
 from ..base.console import ProgressBar  # noqa: E402
@@ -27,17 +28,7 @@ from ..base.interrupts import interrupting_signal, sigterm_interrupts  # noqa: E
 from ..base.outputs import OutputFolder, check_output_file, write_text_atomic  # noqa: E402
 from ..base.resources import default_map_path  # noqa: E402
 from ..base.status import Status, signal_exit_code  # noqa: E402
-from ..batch.bench import MAX_SEEDS, bench_jobs, bench_summary, run_bench  # noqa: E402
-from ..batch.cluster import SCHEDULER_HELP  # noqa: E402
-from ..batch.executor import local_workers  # noqa: E402
-from ..export import (  # noqa: E402
-    MissionFiles,
-    export_all,
-    export_paths,
-    load_mission_files,
-    prepare_mission,
-)
-from ..mission.folder import OUTPUTS, write_outputs  # noqa: E402
+from ..batch.limits import MAX_SEEDS, SCHEDULER_HELP  # noqa: E402
 from ..mission.run import MissionOptions, read_mission_map, run_mission  # noqa: E402
 from ..planning import PlannerOptions, PlanningProblem, solve  # noqa: E402
 from ..vehicles import load_vehicle  # noqa: E402
@@ -57,7 +48,9 @@ from .arguments import (  # noqa: E402
     output_argument,
     settings_from_args,
 )
-from .export import add_export_arguments, export_options, export_requests  # noqa: E402
+
+if TYPE_CHECKING:
+    from ..export import MissionFiles
 
 
 class CommandError(QnavError):
@@ -126,6 +119,8 @@ def cmd_plan(args: argparse.Namespace) -> int:
 
 def cmd_fly(args: argparse.Namespace) -> int:
     """The whole mission; writes report.json, mission.npz and plots into --out."""
+    from ..mission.folder import OUTPUTS, write_outputs  # here: the other commands need neither
+
     out = Path(args.out)
     options = mission_options_from_args(args)
     folder = OutputFolder(out, OUTPUTS, force=args.force, inputs=[args.map])
@@ -153,6 +148,9 @@ def cmd_fly(args: argparse.Namespace) -> int:
 def export_source(args: argparse.Namespace) -> MissionFiles:
     """The mission to export: a folder of qnav fly, or a map flown here and now, as every
     format's ``prepare`` hook has it flown (``--yaw`` is the CSV's here, not the mission's)."""
+    from ..export import MissionFiles, load_mission_files, prepare_mission
+    from .export import export_options
+
     source = Path(args.source)
     if source.is_dir():
         return load_mission_files(source)
@@ -179,6 +177,9 @@ def read_inputs(source: str | None) -> list[Path]:
 
 def cmd_export(args: argparse.Namespace) -> int:
     """Write every requested export (Crazyswarm CSV, Tello SDK script, ...) of a successful mission."""
+    from ..export import export_all, export_paths
+    from .export import export_requests
+
     requests = export_requests(args)
     inputs = [*read_inputs(args.source), *read_inputs(args.map if "map" in args else None)]
     for path in export_paths(requests):
@@ -192,6 +193,9 @@ def cmd_export(args: argparse.Namespace) -> int:
 
 def cmd_bench(args: argparse.Namespace) -> int:
     """Many missions in parallel (``qnav_core.batch.bench``): a CSV row each as it ends, a summary."""
+    from ..batch.bench import bench_jobs, bench_summary, run_bench
+    from ..batch.executor import local_workers
+
     out = Path(args.out)
     jobs = bench_jobs(args.maps or [str(default_map_path())], args.seeds, mission_options_from_args(args))
     workers, note = (args.jobs, None) if args.scheduler else local_workers(args.jobs,
@@ -295,6 +299,8 @@ def _add_export(sub: argparse._SubParsersAction) -> None:
                         help="folder written by qnav fly, or a map (then flown with the options below)")
     add_map_arguments(export, auto_margin=True, positional=False)
     add_mission_arguments(export, yaw=False)
+    from .export import add_export_arguments  # the exporters' options: only this command's
+
     add_export_arguments(export)
     export.add_argument("--force", action="store_true", help="replace existing files")
     export.set_defaults(run=cmd_export)
