@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Protocol
 
 import numpy as np
@@ -19,8 +19,10 @@ import numpy as np
 from ..base.errors import SimulationError
 from ..base.settings import check_all, setting
 from ..vehicles import DEFAULT_VEHICLE, Vehicle, load_vehicle, vehicle_names
+from . import compiled, jit
 from .control import CascadedPID, Gains, Reference
 from .dynamics import Quadrotor, hover_state
+from .jit import KernelUnavailable
 
 WIND_DRAG_PER_KG = 0.25
 """Linear drag against the air-relative velocity, N per m/s per kg of vehicle, used when wind is
@@ -82,7 +84,13 @@ class FlightLog:
     hold_start_s: float | None
     """When the final hold at the goal began (the flight time)."""
     wall_time_s: float
+    """Wall time of the flight loop alone (not the reference sampled before it, nor compiling), s."""
     saturation: dict = field(default_factory=dict)
+    notes: tuple[str, ...] = ()
+    """What a report should say about how this flight was simulated (the kernel compiled, or
+    the plain twin flown because the kernel could not load)."""
+    engine: str = "plain"
+    """Which loop flew: ``compiled`` (``kernel.py``) or ``plain`` (``_fly``, the twin)."""
 
     @property
     def tracking_error(self) -> np.ndarray:
@@ -144,6 +152,7 @@ def simulate(
     duration = _check_trajectory(trajectory)
     _check_positive(hold_s, "hold_s", zero=True)
     _check_positive(settle_tolerance, "settle_tolerance")
+    own_controller = controller is None  # the kernel flies the cascade; another controller, plain
     controller, rate = _controller_and_rate(vehicle, gains, controller, sim_rate_hz)
     _check_positive(rate, "sim_rate_hz")
     dt = 1.0 / rate
@@ -153,6 +162,25 @@ def simulate(
     if n_max > MAX_STEPS:
         raise SimulationError(f"a {timeout:.0f} s flight at {rate:g} Hz is over {MAX_STEPS:,} steps")
     times = np.arange(n_max) * dt
+    hold = _Hold(hold_s, settle_tolerance)
+    how = jit.mode() if own_controller else "off"
+    if how == "auto" and not jit.pays(min(n_max, (duration + hold_s) * rate)):
+        how = "off"  # a short flight: the plain loop ends before numba would have loaded
+    kernel, note = jit.load_kernel() if how != "off" else (None, None)
+    if kernel is not None:
+        try:
+            return _fly_compiled(kernel, trajectory, vehicle, controller, wind, times, dt,
+                                 duration, hold, progress, compile_here=how == "on")
+        except KernelUnavailable as err:
+            note = str(err)
+    log = _fly_plain(trajectory, vehicle, controller, wind, times, dt, duration, hold, progress)
+    return replace(log, notes=(note,)) if note else log
+
+
+def _fly_plain(trajectory, vehicle: Vehicle, controller: Controller, wind: Wind | None,
+               times: np.ndarray, dt: float, duration: float, hold: _Hold, progress) -> FlightLog:
+    """The flight on the plain twin: the reference sampled, then ``_fly``, step by step."""
+    n_max = len(times)
     ref = trajectory.evaluate(times)
     _check_reference(ref, times)
     ref_pos, ref_vel, ref_acc, ref_jerk, ref_yaw, ref_rate = _reference_lists(ref)
@@ -162,7 +190,7 @@ def simulate(
     start = time.perf_counter()
     states, hold_start = _fly(controller, quad, hover_state(vehicle, ref_pos[0], ref_yaw[0]),
                               (ref_pos, ref_vel, ref_acc, ref_jerk, ref_yaw, ref_rate), winds,
-                              times, dt, duration, _Hold(hold_s, settle_tolerance), progress)
+                              times, dt, duration, hold, progress)
     wall = time.perf_counter() - start
     log = np.asarray(states)
     n = len(log)
@@ -172,6 +200,27 @@ def simulate(
         yaw_des=ref.yaw[:n], wind=wind_series[:n], held=hold_start is not None,
         hold_start_s=hold_start, wall_time_s=wall,
         saturation=dict(getattr(controller, "saturation", {})),
+    )
+
+
+def _fly_compiled(kernel, trajectory, vehicle: Vehicle, controller: CascadedPID,
+                  wind: Wind | None, times: np.ndarray, dt: float, duration: float, hold: _Hold,
+                  progress, compile_here: bool) -> FlightLog:
+    """The flight on the compiled kernel (``compiled.py``), logged as the plain one is."""
+    quad = Quadrotor(vehicle, _drag(wind, vehicle))
+    flown = compiled.fly(kernel, trajectory, quad, controller, wind, times, dt, duration, hold,
+                         progress, _check_reference, compile_here=compile_here)
+    if flown is None:  # a reference not finite: the plain check says where
+        _check_reference(trajectory.evaluate(times), times)
+        raise SimulationError("the trajectory is not finite")
+    log, desired = flown.states, flown.desired
+    n = len(log)
+    return FlightLog(
+        t=times[:n], pos=log[:, 0:3], vel=log[:, 3:6], quat=log[:, 6:10], omega=log[:, 10:13],
+        rotor_speeds=log[:, 13:17], pos_des=desired[:, 0:3], vel_des=desired[:, 3:6],
+        yaw_des=desired[:, 12], wind=flown.wind, held=flown.hold_start_s is not None,
+        hold_start_s=flown.hold_start_s, wall_time_s=flown.wall_time_s,
+        saturation=flown.saturation, notes=flown.notes, engine="compiled",
     )
 
 
@@ -280,8 +329,14 @@ def _wind_and_drag(wind: Wind | None, vehicle: Vehicle, n_max: int,
     dynamics then skip)."""
     if wind is None:
         return np.zeros((n_max, 3)), None
-    drag = vehicle.drag if np.any(vehicle.drag) else np.full(3, WIND_DRAG_PER_KG * vehicle.mass)
-    return wind.series(n_max, dt), drag
+    return wind.series(n_max, dt), _drag(wind, vehicle)
+
+
+def _drag(wind: Wind | None, vehicle: Vehicle) -> np.ndarray | None:
+    """The linear drag to fly with, N per m/s (None: the vehicle's own, in still air)."""
+    if wind is None:
+        return None
+    return vehicle.drag if np.any(vehicle.drag) else np.full(3, WIND_DRAG_PER_KG * vehicle.mass)
 
 
 def _settled_since(state, goal, tolerance: float, t: float, since: float | None) -> float | None:

@@ -303,6 +303,7 @@ def _fly(mission: Mission, waypoints: np.ndarray, vehicle: Vehicle, options: Mis
                                                     limits.a_max))
     mission.flight, verdict = fly_and_judge(trajectory, spaces, vehicle,
                                             options.flight.wind_model(options.seed), progress)
+    mission.notes.extend(mission.flight.notes)  # how it was simulated (compiled, or why not)
     report.update(drone=vehicle.key, collision=verdict.collision,
                   min_clearance_m=verdict.min_clearance_m,
                   first_collision_s=verdict.first_collision_s,
