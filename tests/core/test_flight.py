@@ -1,5 +1,6 @@
 """The simulated drone against analytic physics and RotorPy; the controller on hover, steps,
-the helix (with and without wind) and every saturation."""
+the helix (with and without wind) and every saturation; each flight on the plain loop and on the
+compiled kernel (``tests/core/test_kernel.py`` holds the two equal)."""
 
 from __future__ import annotations
 
@@ -17,6 +18,22 @@ from qnav_core.trajectory.analytic import Helix, Setpoint
 from qnav_core.vehicles import GRAVITY, load_vehicle, vehicle_names
 
 DT = 1e-3
+
+
+@pytest.fixture(autouse=True, params=["plain", "compiled"])
+def engine(request, monkeypatch):
+    """Every test here on both loops: the plain twin (QNAV_JIT=0) and the compiled kernel
+    (QNAV_JIT=1; skipped where numba cannot load, but never under CI, which installs it)."""
+    monkeypatch.setenv("QNAV_JIT", "0" if request.param == "plain" else "1")
+    if request.param == "compiled":
+        from qnav_core.flight import jit
+
+        kernel, note = jit.load_kernel()
+        if kernel is None:
+            if os.environ.get("CI"):
+                pytest.fail(f"CI installs the fast extra: {note}")
+            pytest.skip(note)
+    return request.param
 
 
 def run(quad: Quadrotor, state, command, seconds: float, dt: float = DT):
