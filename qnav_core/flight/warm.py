@@ -21,8 +21,10 @@ from types import ModuleType
 
 from .jit import _reason, plain_note
 
-LOCK = "qnav-flight-kernel.compiling"
-FAILED = "qnav-flight-kernel.failed"
+TAG = f"py{sys.version_info[0]}{sys.version_info[1]}"
+"""numba's caches are per Python (``kernel.fly-LINE.py311.nbi``): so are the lock and the marker."""
+LOCK = f"qnav-flight-kernel.{TAG}.compiling"
+FAILED = f"qnav-flight-kernel.{TAG}.failed"
 LOCK_TTL_S = 600.0
 """A lock older than this is a compiler that died: another may start."""
 

@@ -215,10 +215,11 @@ def test_a_cold_cache_compiles_in_the_background_once(tmp_path):
     assert first.stdout.splitlines()[:2] == [
         "plain", "compiling the flight kernel, once, in the background (about 10 s): this flight"
         " ran on the plain simulator, the next ones run compiled"]
-    locks = list((tmp_path / "cache").rglob("qnav-flight-kernel.compiling"))
+    locks = list((tmp_path / "cache").rglob("qnav-flight-kernel.*.compiling"))
+    assert locks
     deadline = time.monotonic() + 300
     while any(lock.exists() for lock in locks) and time.monotonic() < deadline:
         time.sleep(1.0)
-    assert not list((tmp_path / "cache").rglob("qnav-flight-kernel.failed"))
+    assert not list((tmp_path / "cache").rglob("qnav-flight-kernel.*.failed"))
     second = _fly_in_child(tmp_path, dict(env), mode="auto")
     assert second.stdout.splitlines() == ["compiled"], second.stdout + second.stderr
