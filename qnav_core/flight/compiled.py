@@ -241,14 +241,17 @@ def _load(kernel: ModuleType, args: tuple, progress: Callable | None,
           compile_here: bool) -> tuple[str, ...]:
     """Make the kernel ready for ``args``, outside the flight's timing: in memory already, from
     numba's cache, or compiled here (the notes say so) or in the background (KernelUnavailable)."""
+    here = warm.folder(kernel)
     if warm.cached(kernel.fly, args):
+        warm.mark_ready(here)
         return ()
     if not compile_here:
-        raise KernelUnavailable(warm.compile_in_background(kernel))
+        raise KernelUnavailable(warm.compile_in_background(here))
     if progress is not None:
         progress(0.0, "compiling the flight kernel, once")
     started = time.perf_counter()
     _guarded(kernel.fly, *args, 0, 0)
+    warm.mark_ready(here)
     return (f"compiled the flight kernel in {time.perf_counter() - started:.1f} s, once: later"
             " flights load it from numba's cache",)
 
@@ -269,17 +272,18 @@ def example_args(kernel: ModuleType) -> tuple:
 
 
 def compile_kernel() -> None:
-    """Compile the kernel into numba's cache: what ``warm.compile_in_background`` runs."""
+    """Compile the kernel into numba's cache: what ``warm.compile_in_background`` runs (in a
+    process of its own); whatever stops it is recorded beside the cache, never raised."""
     kernel, note = load_kernel()
     if kernel is None:
+        warm.finish(warm.in_tree_folder(), note)
         return
-    error = None
+    failure = None
     try:
         _guarded(kernel.fly, *example_args(kernel), 0, 0)
     except KernelUnavailable as err:
-        error = _reason(err.__cause__ or err)
-    finally:
-        warm.finish(kernel, error)
+        failure = str(err)
+    warm.finish(warm.folder(kernel), failure)
 
 
 class _Hold(NamedTuple):

@@ -19,7 +19,7 @@ import numpy as np
 from ..base.errors import SimulationError
 from ..base.settings import check_all, setting
 from ..vehicles import DEFAULT_VEHICLE, Vehicle, load_vehicle, vehicle_names
-from . import compiled, jit
+from . import compiled, jit, warm
 from .control import CascadedPID, Gains, Reference
 from .dynamics import Quadrotor, hover_state
 from .jit import KernelUnavailable
@@ -166,7 +166,11 @@ def simulate(
     how = jit.mode() if own_controller else "off"
     if how == "auto" and not jit.pays(min(n_max, (duration + hold_s) * rate)):
         how = "off"  # a short flight: the plain loop ends before numba would have loaded
-    kernel, note = jit.load_kernel() if how != "off" else (None, None)
+    kernel, note = None, None
+    if how == "auto" and (cold := warm.cold_cache()) is not None:
+        note = warm.compile_in_background(cold)  # this flight plain, without importing numba
+    elif how != "off":
+        kernel, note = jit.load_kernel()
     if kernel is not None:
         try:
             return _fly_compiled(kernel, trajectory, vehicle, controller, wind, times, dt,

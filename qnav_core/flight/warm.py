@@ -1,17 +1,24 @@
 """Whether the compiled kernel is ready, and its compilation in the background when it is not.
 
-Compiling the kernel takes numba about 10 s of one core (measured: 10-12 s on the project's
-machine), longer than the plain twin flies most missions. So a flight that finds numba's cache
-cold flies on the twin, and starts a separate process that compiles the kernel into the cache
-(once: a lock file beside the cache keeps others from starting another, a failure marker keeps
-a kernel that cannot compile here from being tried again until qnav or numba changes); the next
-flights load it from the cache in milliseconds. ``QNAV_JIT=1`` compiles in the flight's own
-process instead (tests, benchmarks).
+Compiling the kernel takes numba 10-25 s of one core (measured on the project's machine under
+load), longer than the plain twin flies most missions. So a flight that finds numba's cache cold
+flies on the twin and starts a separate process that compiles the kernel into the cache; the next
+flights load it from there in milliseconds. ``QNAV_JIT=1`` compiles in the flight's own process
+instead (tests, benchmarks). Beside numba's cache, three small files of qnav's own:
+
+- ``qnav-flight-kernel.pyXY.ready``: written once the kernel loaded or compiled; where numba
+  caches beside the module (the usual case) and this marker is missing for the current kernel,
+  the cache is surely cold and the flight does not even import numba (0.5-0.8 s);
+- ``....compiling``: the lock that keeps a second compiler from starting (stale after 10 min);
+- ``....failed``: the note of a kernel that cannot compile or load here, so that it is not tried
+  again until qnav, numba or Python changes.
 """
 
 from __future__ import annotations
 
 import hashlib
+import importlib.metadata
+import importlib.util
 import os
 import subprocess
 import sys
@@ -21,10 +28,10 @@ from types import ModuleType
 
 from .jit import _reason, plain_note
 
+KERNEL_FILE = Path(__file__).with_name("kernel.py")
 TAG = f"py{sys.version_info[0]}{sys.version_info[1]}"
-"""numba's caches are per Python (``kernel.fly-LINE.py311.nbi``): so are the lock and the marker."""
-LOCK = f"qnav-flight-kernel.{TAG}.compiling"
-FAILED = f"qnav-flight-kernel.{TAG}.failed"
+"""numba's caches are per Python (``kernel.fly-LINE.py311.nbi``): so are qnav's files beside them."""
+READY, LOCK, FAILED = (f"qnav-flight-kernel.{TAG}.{end}" for end in ("ready", "compiling", "failed"))
 LOCK_TTL_S = 600.0
 """A lock older than this is a compiler that died: another may start."""
 
@@ -59,38 +66,67 @@ def folder(kernel: ModuleType) -> Path:
     return Path(kernel.fly.stats.cache_path)
 
 
-def stamp(kernel: ModuleType) -> str:
-    """What a compiled kernel depends on: its source, numba's and Python's versions."""
-    import numba
+def in_tree_folder() -> Path | None:
+    """``__pycache__`` beside ``kernel.py`` where numba surely caches there (no
+    ``NUMBA_CACHE_DIR``, no other locators, the folder writable), found without importing numba."""
+    if os.environ.get("NUMBA_CACHE_DIR") or os.environ.get("NUMBA_CACHE_LOCATOR_CLASSES"):
+        return None
+    here = KERNEL_FILE.parent / "__pycache__"
+    writable = os.access(here, os.W_OK) if here.is_dir() else os.access(here.parent, os.W_OK)
+    return here if writable else None
 
-    text = Path(kernel.__file__).read_bytes() + f"{numba.__version__} {sys.version}".encode()
-    return hashlib.sha256(text).hexdigest()[:16]
+
+def stamp() -> str:
+    """What a compiled kernel depends on: its source, numba's version and Python's."""
+    try:
+        numba = importlib.metadata.version("numba")
+    except importlib.metadata.PackageNotFoundError:
+        numba = "none"
+    return hashlib.sha256(KERNEL_FILE.read_bytes() + f"{numba} {sys.version}".encode()).hexdigest()
 
 
-def compile_in_background(kernel: ModuleType) -> str:
-    """Start compiling the kernel in another process (unless one is at it, or it failed here
-    before); the note of the flight that runs on the twin meanwhile."""
-    here = folder(kernel)
-    failure = _failure(here / FAILED, stamp(kernel))
-    if failure:
-        return plain_note(f"the flight kernel did not compile here ({failure})")
+def cold_cache() -> Path | None:
+    """numba's cache folder where it is surely cold: numba caches beside the module and no
+    kernel of this stamp was ready there. None: perhaps warm (numba's cache will tell)."""
+    here = in_tree_folder()
+    return here if here is not None and _recorded(here / READY) is None else None
+
+
+def mark_ready(here: Path) -> None:
+    """Record that the current kernel is in numba's cache in ``here``."""
+    if _recorded(here / READY) is None:
+        try:
+            (here / READY).write_text(stamp())
+        except OSError:
+            pass  # only a hint: the next flight imports numba and asks its cache
+
+
+def compile_in_background(here: Path) -> str:
+    """Start compiling the kernel (cached in ``here``) in another process, unless one is at it,
+    it failed here before or numba is missing; the note of the flight on the twin meanwhile."""
+    if importlib.util.find_spec("numba") is None:
+        return plain_note("numba is not installed (pip install 'qnav[fast]')")
+    failure = _recorded(here / FAILED)
+    if failure is not None:
+        return failure
     lock = here / LOCK
     if lock.exists() and time.time() - lock.stat().st_mtime < LOCK_TTL_S:
         return plain_note("the flight kernel is compiling in the background, once")
     try:
+        here.mkdir(exist_ok=True)
         lock.write_text(str(os.getpid()))
-        _spawn(kernel)
+        _spawn()
     except OSError as err:
         lock.unlink(missing_ok=True)
         return plain_note(f"the flight kernel could not start compiling ({_reason(err)})")
-    return ("compiling the flight kernel, once, in the background (about 10 s): this flight ran"
-            " on the plain simulator, the next ones run compiled")
+    return ("compiling the flight kernel, once, in the background (10-25 s): this flight ran on"
+            " the plain simulator, the next ones run compiled")
 
 
-def _spawn(kernel: ModuleType) -> None:
+def _spawn() -> None:
     """``compiled.compile_kernel()`` in a detached process, with this process's import path."""
-    package = kernel.__name__.rsplit(".", 1)[0]
-    root = Path(kernel.__file__).resolve().parents[package.count(".") + 1]
+    package = __name__.rsplit(".", 1)[0]
+    root = Path(__file__).resolve().parents[package.count(".") + 1]
     code = (f"import sys; sys.path.insert(0, {str(root)!r}); "
             f"from {package}.compiled import compile_kernel; compile_kernel()")
     subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.DEVNULL,
@@ -98,18 +134,23 @@ def _spawn(kernel: ModuleType) -> None:
                      start_new_session=True, close_fds=True)
 
 
-def finish(kernel: ModuleType, error: str | None) -> None:
-    """The background compiler's last act: the lock lifted, a failure recorded."""
-    here = folder(kernel)
-    if error is not None:
-        (here / FAILED).write_text(f"{stamp(kernel)}\n{error}")
+def finish(here: Path | None, failure: str | None) -> None:
+    """The background compiler's last act: the kernel marked ready (or its failure's note
+    recorded) and the lock lifted."""
+    if here is None:
+        return
+    if failure is None:
+        mark_ready(here)
+    else:
+        (here / FAILED).write_text(f"{stamp()}\n{failure}")
     (here / LOCK).unlink(missing_ok=True)
 
 
-def _failure(path: Path, current: str) -> str | None:
-    """The reason a kernel of this ``current`` stamp failed to compile here, if it did."""
+def _recorded(path: Path) -> str | None:
+    """What ``path`` records for the current stamp (the text after it; "" for a bare marker),
+    or None if it is missing or about another kernel."""
     try:
-        recorded, _, reason = path.read_text().partition("\n")
+        recorded, _, text = path.read_text().partition("\n")
     except OSError:
         return None
-    return reason.strip() or "unknown" if recorded == current else None
+    return text.strip() if recorded == stamp() else None

@@ -5,6 +5,7 @@ another numpy, no writable cache folder, a cold cache (compiled in the backgroun
 from __future__ import annotations
 
 import os
+import shutil
 import subprocess
 import sys
 import time
@@ -167,17 +168,23 @@ def test_a_short_flight_stays_plain_unless_numba_is_loaded_already():
     assert jit.pays(100) == ("numba" in sys.modules)
 
 
-def _fly_in_child(tmp_path: Path, env: dict[str, str], mode: str = "1") -> subprocess.CompletedProcess:
-    """A 30 s hover flown in a fresh Python, which prints the engine and the notes."""
-    code = ("from qnav_core.flight.simulate import simulate\n"
+def _fly_in_child(tmp_path: Path, env: dict[str, str], mode: str = "1",
+                  root: Path = ROOT) -> tuple[str, list[str]]:
+    """A 40 s hover flown in a fresh Python (qnav from ``root``): its engine, whether it
+    imported numba, and its notes. Nothing on stderr, exit status 0."""
+    code = ("import sys\n"
+            "from qnav_core.flight.simulate import simulate\n"
             "from qnav_core.trajectory.analytic import Setpoint\n"
             "log = simulate(Setpoint(position=(0, 0, 1), duration=40.0), hold_s=0.5)\n"
-            "print(log.engine, *log.notes, sep='\\n')\n")
+            "print(log.engine, 'numba' in sys.modules, *log.notes, sep='\\n')\n")
     base = {k: v for k, v in os.environ.items() if not k.startswith(("NUMBA_", "QNAV_JIT"))}
-    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                           timeout=300, cwd=tmp_path,
-                          env={**base, "PYTHONPATH": f"{env.pop('FIRST', '')}{ROOT}",
+                          env={**base, "PYTHONPATH": f"{env.pop('FIRST', '')}{root}",
                                "QNAV_JIT": mode, **env})
+    assert done.returncode == 0 and done.stderr == "", done.stderr
+    engine, imported, *notes = done.stdout.strip().splitlines()
+    return f"{engine} {'with' if imported == 'True' else 'without'} numba", notes
 
 
 @pytest.mark.parametrize("failure", [
@@ -188,38 +195,42 @@ def test_where_numba_cannot_load_the_twin_flies_with_one_note(tmp_path, failure)
     fake = tmp_path / "fake"
     (fake / "numba").mkdir(parents=True)
     (fake / "numba" / "__init__.py").write_text(failure + "\n")
-    done = _fly_in_child(tmp_path, {"FIRST": f"{fake}{os.pathsep}"})
-    assert done.returncode == 0 and done.stderr == "", done.stderr
-    engine, *notes = done.stdout.strip().splitlines()
-    assert engine == "plain" and len(notes) == 1
+    engine, notes = _fly_in_child(tmp_path, {"FIRST": f"{fake}{os.pathsep}"})
+    assert engine == "plain without numba" and len(notes) == 1
     assert "plain simulator" in notes[0] and "numba" in notes[0]
 
 
 def test_without_a_writable_cache_folder_the_twin_flies_with_one_note(tmp_path):
     _kernel()
-    done = _fly_in_child(tmp_path, {"NUMBA_CACHE_DIR": "/dev/null/numba",
-                                    "NUMBA_CACHE_LOCATOR_CLASSES": "UserProvidedCacheLocator"})
-    assert done.returncode == 0 and done.stderr == "", done.stderr
-    engine, *notes = done.stdout.strip().splitlines()
-    assert engine == "plain" and notes == [jit.plain_note(
+    engine, notes = _fly_in_child(tmp_path, {"NUMBA_CACHE_DIR": "/dev/null/numba",
+                                             "NUMBA_CACHE_LOCATOR_CLASSES": "UserProvidedCacheLocator"})
+    assert engine.startswith("plain") and notes == [jit.plain_note(
         "no writable folder for numba's cache (set NUMBA_CACHE_DIR)")]
 
 
-def test_a_cold_cache_compiles_in_the_background_once(tmp_path):
-    """The first long flight after install flies plain and starts the compiler; the next one
-    (once it is done) loads the kernel from the cache. Cold: a fresh NUMBA_CACHE_DIR."""
+@pytest.mark.parametrize("where", ["beside the module", "NUMBA_CACHE_DIR"])
+def test_a_cold_cache_compiles_in_the_background_once(tmp_path, where):
+    """The first long flight after install flies plain (beside the module, without importing
+    numba at all) and starts the compiler; the next one, once it is done, loads the kernel from
+    the cache. Cold: a fresh copy of qnav_core, or a fresh NUMBA_CACHE_DIR."""
     _kernel()
-    env = {"NUMBA_CACHE_DIR": str(tmp_path / "cache")}
-    first = _fly_in_child(tmp_path, dict(env), mode="auto")
-    assert first.returncode == 0 and first.stderr == "", first.stderr
-    assert first.stdout.splitlines()[:2] == [
-        "plain", "compiling the flight kernel, once, in the background (about 10 s): this flight"
-        " ran on the plain simulator, the next ones run compiled"]
-    locks = list((tmp_path / "cache").rglob("qnav-flight-kernel.*.compiling"))
+    root, env, cache = ROOT, {}, tmp_path / "cache"
+    if where == "beside the module":
+        root = tmp_path / "src"
+        shutil.copytree(ROOT / "qnav_core", root / "qnav_core",
+                        ignore=shutil.ignore_patterns("__pycache__"))
+        cache = root / "qnav_core" / "flight" / "__pycache__"
+    else:
+        env["NUMBA_CACHE_DIR"] = str(cache)
+    engine, notes = _fly_in_child(tmp_path, dict(env), mode="auto", root=root)
+    assert engine == ("plain without numba" if where == "beside the module"
+                      else "plain with numba")
+    assert notes == ["compiling the flight kernel, once, in the background (10-25 s): this"
+                     " flight ran on the plain simulator, the next ones run compiled"]
+    locks = list(cache.rglob("qnav-flight-kernel.*.compiling"))
     assert locks
     deadline = time.monotonic() + 300
     while any(lock.exists() for lock in locks) and time.monotonic() < deadline:
         time.sleep(1.0)
-    assert not list((tmp_path / "cache").rglob("qnav-flight-kernel.*.failed"))
-    second = _fly_in_child(tmp_path, dict(env), mode="auto")
-    assert second.stdout.splitlines() == ["compiled"], second.stdout + second.stderr
+    assert not list(cache.rglob("qnav-flight-kernel.*.failed"))
+    assert _fly_in_child(tmp_path, dict(env), mode="auto", root=root) == ("compiled with numba", [])
