@@ -77,7 +77,7 @@ def _import_kernel() -> tuple[ModuleType | None, str | None]:
 
 def plain_note(why: str) -> str:
     """The note of a flight on the plain twin."""
-    return f"the flight ran on the plain simulator (about 40x slower): {why}"
+    return f"the flight ran on the plain simulator (30-40x slower): {why}"
 
 
 def _reason(err: BaseException) -> str:
