@@ -16,11 +16,8 @@ instead (tests, benchmarks). Beside numba's cache, three small files of qnav's o
 
 from __future__ import annotations
 
-import hashlib
-import importlib.metadata
 import importlib.util
 import os
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -78,6 +75,9 @@ def in_tree_folder() -> Path | None:
 
 def stamp() -> str:
     """What a compiled kernel depends on: its source, numba's version and Python's."""
+    import hashlib
+    import importlib.metadata  # here, not at import: 30 ms that most flights never need
+
     try:
         numba = importlib.metadata.version("numba")
     except importlib.metadata.PackageNotFoundError:
@@ -125,6 +125,8 @@ def compile_in_background(here: Path) -> str:
 
 def _spawn() -> None:
     """``compiled.compile_kernel()`` in a detached process, with this process's import path."""
+    import subprocess
+
     package = __name__.rsplit(".", 1)[0]
     root = Path(__file__).resolve().parents[package.count(".") + 1]
     code = (f"import sys; sys.path.insert(0, {str(root)!r}); "
