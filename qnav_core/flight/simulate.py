@@ -12,6 +12,7 @@ import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
+from types import ModuleType
 from typing import Protocol
 
 import numpy as np
@@ -84,7 +85,8 @@ class FlightLog:
     hold_start_s: float | None
     """When the final hold at the goal began (the flight time)."""
     wall_time_s: float
-    """Wall time of the flight loop alone (not the reference sampled before it, nor compiling), s."""
+    """Wall time of the flight loop, s: not sampling the reference before it (plain loop), nor
+    loading or compiling the kernel; the kernel's own evaluation of a polynomial is inside."""
     saturation: dict = field(default_factory=dict)
     notes: tuple[str, ...] = ()
     """What a report should say about how this flight was simulated (the kernel compiled, or
@@ -152,7 +154,7 @@ def simulate(
     duration = _check_trajectory(trajectory)
     _check_positive(hold_s, "hold_s", zero=True)
     _check_positive(settle_tolerance, "settle_tolerance")
-    own_controller = controller is None  # the kernel flies the cascade; another controller, plain
+    own_controller = controller is None
     controller, rate = _controller_and_rate(vehicle, gains, controller, sim_rate_hz)
     _check_positive(rate, "sim_rate_hz")
     dt = 1.0 / rate
@@ -163,14 +165,8 @@ def simulate(
         raise SimulationError(f"a {timeout:.0f} s flight at {rate:g} Hz is over {MAX_STEPS:,} steps")
     times = np.arange(n_max) * dt
     hold = _Hold(hold_s, settle_tolerance)
-    how = jit.mode() if own_controller else "off"
-    if how == "auto" and not jit.pays(min(n_max, (duration + hold_s) * rate)):
-        how = "off"  # a short flight: the plain loop ends before numba would have loaded
-    kernel, note = None, None
-    if how == "auto" and (cold := warm.cold_cache()) is not None:
-        note = warm.compile_in_background(cold)  # this flight plain, without importing numba
-    elif how != "off":
-        kernel, note = jit.load_kernel()
+    how = jit.mode() if own_controller else "off"  # the kernel flies the cascade only
+    kernel, note = _kernel(how, min(n_max, (duration + hold_s) * rate))
     if kernel is not None:
         try:
             return _fly_compiled(kernel, trajectory, vehicle, controller, wind, times, dt,
@@ -179,6 +175,16 @@ def simulate(
             note = str(err)
     log = _fly_plain(trajectory, vehicle, controller, wind, times, dt, duration, hold, progress)
     return replace(log, notes=(note,)) if note else log
+
+
+def _kernel(how: str, steps: float) -> tuple[ModuleType | None, str | None]:
+    """The compiled kernel to fly a flight of about ``steps`` steps on, in QNAV_JIT's mode
+    ``how`` (``jit.py``), or None (the plain twin) and the note that says why, if one should."""
+    if how == "off" or (how == "auto" and not jit.pays(steps)):
+        return None, None  # asked for, or a short flight: over before numba would have loaded
+    if how == "auto" and (cold := warm.cold_cache()) is not None:
+        return None, warm.compile_in_background(cold)  # without importing numba at all
+    return jit.load_kernel()
 
 
 def _fly_plain(trajectory, vehicle: Vehicle, controller: Controller, wind: Wind | None,
