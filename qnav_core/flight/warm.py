@@ -1,0 +1,158 @@
+"""Whether the compiled kernel is ready, and its compilation in the background when it is not.
+
+Compiling the kernel takes numba 10-25 s of one core (measured on the project's machine under
+load), longer than the plain twin flies most missions. So a flight that finds numba's cache cold
+flies on the twin and starts a separate process that compiles the kernel into the cache; the next
+flights load it from there in milliseconds. ``QNAV_JIT=1`` compiles in the flight's own process
+instead (tests, benchmarks). Beside numba's cache, three small files of qnav's own:
+
+- ``qnav-flight-kernel.pyXY.ready``: written once the kernel loaded or compiled; where numba
+  caches beside the module (the usual case) and this marker is missing for the current kernel,
+  the cache is surely cold and the flight does not even import numba (0.5-0.8 s);
+- ``....compiling``: the lock that keeps a second compiler from starting (stale after 10 min);
+- ``....failed``: the note of a kernel that cannot compile or load here, so that it is not tried
+  again until qnav, numba or Python changes.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+import sys
+import time
+from pathlib import Path
+from types import ModuleType
+
+from .jit import _reason, plain_note
+
+KERNEL_FILE = Path(__file__).with_name("kernel.py")
+TAG = f"py{sys.version_info[0]}{sys.version_info[1]}"
+"""numba's caches are per Python (``kernel.fly-LINE.py311.nbi``): so are qnav's files beside them."""
+READY, LOCK, FAILED = (f"qnav-flight-kernel.{TAG}.{end}" for end in ("ready", "compiling", "failed"))
+LOCK_TTL_S = 600.0
+"""A lock older than this is a compiler that died: another may start."""
+
+
+def cached(dispatcher, args: tuple) -> bool:
+    """Whether ``dispatcher`` (a numba ``@njit(cache=True)`` function) has machine code for
+    ``args`` (and two ints) without compiling: in memory, or loaded now from numba's cache.
+
+    This is numba's own ``Dispatcher.compile`` up to its cache miss; if numba's internals have
+    moved, True: the call then loads or compiles as numba does (``tests/core/test_kernel.py``
+    holds that they have not)."""
+    try:
+        from numba.core.compiler_lock import global_compiler_lock
+
+        types = tuple(dispatcher.typeof_pyval(a) for a in (*args, 0, 0))
+        if types in dispatcher.overloads:
+            return True
+        with global_compiler_lock:
+            cres = dispatcher._cache.load_overload(types, dispatcher.targetctx)
+            if cres is None:
+                return False
+            dispatcher.targetctx.insert_user_function(cres.entry_point, cres.fndesc, [cres.library])
+            dispatcher.add_overload(cres)
+            dispatcher._cache_hits[types] += 1
+        return True
+    except Exception:  # noqa: BLE001 - numba's internals changed: let numba decide
+        return True
+
+
+def folder(kernel: ModuleType) -> Path:
+    """The folder numba caches the kernel in (writable: numba checked it)."""
+    return Path(kernel.fly.stats.cache_path)
+
+
+def in_tree_folder() -> Path | None:
+    """``__pycache__`` beside ``kernel.py`` where numba surely caches there (no
+    ``NUMBA_CACHE_DIR``, no other locators, the folder writable), found without importing numba."""
+    if os.environ.get("NUMBA_CACHE_DIR") or os.environ.get("NUMBA_CACHE_LOCATOR_CLASSES"):
+        return None
+    here = KERNEL_FILE.parent / "__pycache__"
+    writable = os.access(here, os.W_OK) if here.is_dir() else os.access(here.parent, os.W_OK)
+    return here if writable else None
+
+
+def stamp() -> str:
+    """What a compiled kernel depends on: its source, numba's version and Python's."""
+    import hashlib
+    import importlib.metadata  # here, not at import: 30 ms that most flights never need
+
+    try:
+        numba = importlib.metadata.version("numba")
+    except importlib.metadata.PackageNotFoundError:
+        numba = "none"
+    return hashlib.sha256(KERNEL_FILE.read_bytes() + f"{numba} {sys.version}".encode()).hexdigest()
+
+
+def cold_cache() -> Path | None:
+    """numba's cache folder where it is surely cold: numba caches beside the module and no
+    kernel of this stamp was ready there. None: perhaps warm (numba's cache will tell)."""
+    here = in_tree_folder()
+    return here if here is not None and _recorded(here / READY) is None else None
+
+
+def mark_ready(here: Path) -> None:
+    """Record that the current kernel is in numba's cache in ``here``."""
+    if _recorded(here / READY) is None:
+        try:
+            (here / READY).write_text(stamp())
+        except OSError:
+            pass  # only a hint: the next flight imports numba and asks its cache
+
+
+def compile_in_background(here: Path) -> str:
+    """Start compiling the kernel (cached in ``here``) in another process, unless one is at it,
+    it failed here before or numba is missing; the note of the flight on the twin meanwhile."""
+    if importlib.util.find_spec("numba") is None:
+        return plain_note("numba is not installed (pip install 'qnav[fast]')")
+    failure = _recorded(here / FAILED)
+    if failure is not None:
+        return failure
+    lock = here / LOCK
+    if lock.exists() and time.time() - lock.stat().st_mtime < LOCK_TTL_S:
+        return plain_note("the flight kernel is compiling in the background, once")
+    try:
+        here.mkdir(exist_ok=True)
+        lock.write_text(str(os.getpid()))
+        _spawn()
+    except OSError as err:
+        lock.unlink(missing_ok=True)
+        return plain_note(f"the flight kernel could not start compiling ({_reason(err)})")
+    return ("compiling the flight kernel, once, in the background (10-25 s): this flight ran on"
+            " the plain simulator, the next ones run compiled")
+
+
+def _spawn() -> None:
+    """``compiled.compile_kernel()`` in a detached process, with this process's import path."""
+    import subprocess
+
+    package = __name__.rsplit(".", 1)[0]
+    root = Path(__file__).resolve().parents[package.count(".") + 1]
+    code = (f"import sys; sys.path.insert(0, {str(root)!r}); "
+            f"from {package}.compiled import compile_kernel; compile_kernel()")
+    subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.DEVNULL,
+                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                     start_new_session=True, close_fds=True)
+
+
+def finish(here: Path | None, failure: str | None) -> None:
+    """The background compiler's last act: the kernel marked ready (or its failure's note
+    recorded) and the lock lifted."""
+    if here is None:
+        return
+    if failure is None:
+        mark_ready(here)
+    else:
+        (here / FAILED).write_text(f"{stamp()}\n{failure}")
+    (here / LOCK).unlink(missing_ok=True)
+
+
+def _recorded(path: Path) -> str | None:
+    """What ``path`` records for the current stamp (the text after it; "" for a bare marker),
+    or None if it is missing or about another kernel."""
+    try:
+        recorded, _, text = path.read_text().partition("\n")
+    except OSError:
+        return None
+    return text.strip() if recorded == stamp() else None
