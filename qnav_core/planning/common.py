@@ -102,8 +102,8 @@ def connect(world: World, origin, target, step: float) -> list[list[float]]:
     """The connect strategy: points every ``step`` from ``origin`` toward ``target`` (the last
     one is ``target`` itself when it is reached), stopping before the first step that collides,
     and after ``MAX_CONNECT_POINTS`` (short of a target farther than that many steps)."""
-    a = [float(v) for v in origin]
-    b = [float(v) for v in target]
+    a = origin.tolist() if isinstance(origin, np.ndarray) else [float(v) for v in origin]
+    b = target.tolist() if isinstance(target, np.ndarray) else [float(v) for v in target]
     d = [b[i] - a[i] for i in range(3)]
     length = math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
     if length == 0.0 or not math.isfinite(length) or not step > 0.0:

@@ -1,15 +1,24 @@
 """Nearest-neighbour and radius queries over a growing point set.
 
 A scipy ``cKDTree`` over the older points plus a short linear buffer of the newest ones, scanned
-with one vectorised distance computation. The tree is rebuilt when the buffer exceeds
+with one vectorised distance computation. The tree covers a new prefix when the buffer exceeds
 ``4 sqrt(n)`` points: a rebuild costs O(n) and a scan O(buffer), so a buffer of order sqrt(n)
 balances the two (measured here: 44 us to scan 2,500 points, 14 us for a tree query).
+
+That schedule is kept as it is, but a tree is only built when a query needs it: a nearest query
+over at most ``BRUTE_NEAREST`` points scans them all at once instead (one numpy pass costs less
+than a tree query, and RRT-Connect's trees rarely grow past it), and the tree a radius query
+builds is the one the schedule names, so every answer is what the eager structure gave.
 """
 
 from __future__ import annotations
 
 import numpy as np
 from scipy.spatial import cKDTree
+
+BRUTE_NEAREST = 1024
+"""Up to this many points, ``nearest`` scans them all (measured: a scan of 1,000 points is
+about as fast as one tree query with its buffer scan; below, it is faster)."""
 
 
 class NearestNeighbors:
@@ -23,6 +32,13 @@ class NearestNeighbors:
         self.n = 0
         self._tree: cKDTree | None = None
         self._tree_n = 0
+        """How many of the oldest points the tree covers (its schedule: ``add``)."""
+        self._built_n = 0
+        """How many points ``_tree`` was built over (it lags ``_tree_n`` until a query needs it)."""
+        self._seen: set[tuple[float, float, float]] = set()
+        self._repeats = False
+        """True once a point was stored twice (passages that meet lay one): only then can two
+        points tie for nearest, and a tie is broken by the tree (``nearest``)."""
 
     @property
     def points(self) -> np.ndarray:
@@ -36,17 +52,38 @@ class NearestNeighbors:
             grown[: self.n] = self._points[: self.n]
             self._points = grown
         self._points[self.n] = point
+        if self.n < BRUTE_NEAREST and not self._repeats:  # only brute-force scans need it
+            key = tuple(self._points[self.n].tolist())
+            self._repeats = key in self._seen
+            self._seen.add(key)
         self.n += 1
         if self.n - self._tree_n > max(self.MIN_BUFFER, self.BUFFER_FACTOR * self._tree_n**0.5):
-            self._tree = cKDTree(self._points[: self.n])
             self._tree_n = self.n
         return self.n - 1
 
+    def _kdtree(self) -> cKDTree | None:
+        """The tree over the oldest ``_tree_n`` points, built now if the schedule moved on."""
+        if self._built_n != self._tree_n:
+            self._tree = cKDTree(self._points[: self._tree_n])
+            self._built_n = self._tree_n
+        return self._tree
+
     def nearest(self, query) -> int:
-        """Index of the stored point nearest to ``query`` (ties: the older point)."""
+        """Index of the stored point nearest to ``query`` (ties: as the tree breaks them,
+        else the older point)."""
+        if self.n <= BRUTE_NEAREST:
+            d = self._points[: self.n] - query
+            d2 = np.einsum("ij,ij->i", d, d)
+            k = int(d2.argmin())
+            # Two stored points tie only where one was stored twice (distinct points at exactly
+            # equal distances do not occur with real coordinates): then a tie goes to the tree,
+            # broken as the tree breaks it, so that the answers are the eager structure's.
+            if not self._repeats or np.count_nonzero(d2 == d2[k]) == 1:
+                return k
         best, best_d2 = -1, np.inf
-        if self._tree is not None:
-            d, best = self._tree.query(query)
+        tree = self._kdtree()
+        if tree is not None:
+            d, best = tree.query(query)
             best_d2 = d * d
         if self.n > self._tree_n:
             buffer = self._points[self._tree_n : self.n] - query
@@ -57,10 +94,12 @@ class NearestNeighbors:
         return int(best)
 
     def within(self, query, radius: float) -> np.ndarray:
-        """Indices of the stored points within ``radius`` of ``query`` (closed ball)."""
+        """Indices of the stored points within ``radius`` of ``query`` (closed ball): the tree's
+        (in its order), then the buffer's."""
         found = []
-        if self._tree is not None:
-            found = self._tree.query_ball_point(query, radius)
+        tree = self._kdtree()
+        if tree is not None:
+            found = tree.query_ball_point(query, radius)
         if self.n > self._tree_n:
             buffer = self._points[self._tree_n : self.n] - query
             d2 = np.einsum("ij,ij->i", buffer, buffer)

@@ -7,6 +7,7 @@ either end takes whole."""
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -144,12 +145,17 @@ def _extend_once(world: World, tree: Tree, target, reach: float) -> Grown:
     free."""
     node = tree.nn.nearest(target)
     origin = tree.pos[node]
-    delta = np.asarray(target, dtype=float) - origin
-    distance = float(np.linalg.norm(delta))
+    delta = np.subtract(target, origin)
+    distance = math.sqrt(delta.dot(delta))  # np.linalg.norm's own arithmetic, without its overhead
     if distance == 0.0:
         return TRAPPED
-    point = (origin + delta * (reach / distance)).tolist() if distance > reach else list(target)
-    if not world.segment_free(origin, point):
+    o = origin.tolist()
+    if distance > reach:
+        d, f = delta.tolist(), reach / distance
+        point = [o[0] + d[0] * f, o[1] + d[1] * f, o[2] + d[2] * f]
+    else:
+        point = list(target)
+    if not world.segment_free(o, point):
         return TRAPPED
     return grown(tree.add(point, node, 0.0), distance <= reach)
 

@@ -1,16 +1,24 @@
 """Free-space samplers: uniform, bridge (for narrow passages) and informed (Gammell et al. 2014).
 
-Each draws candidates in batches with one vectorised free-space test and hands them out one at
-a time, so that the per-sample cost is a list pop, not a numpy call.
+Each draws candidates in batches and hands them out one at a time, last first, so that the
+per-sample cost is a list pop, not a numpy call. The uniform and bridge batches are tested
+lazily (``_Lazy``): a first sample costs the test of a few candidates, not of the whole batch,
+and every sample is the one the whole batch's test would have handed out.
 """
 
 from __future__ import annotations
+
+from collections.abc import Callable
 
 import numpy as np
 
 from ..world.space import World
 
 BATCH = 256
+
+FIRST_CHUNK = 8
+"""Candidates of a batch tested at once first; each later test takes twice as many (so a batch
+of 256 takes six vectorised tests, and a search that needs one sample pays for eight)."""
 
 PASSAGE_REACH = 2.0
 """How far (metres) a passage run through a gap sample may extend each way."""
@@ -30,17 +38,30 @@ class FreeSampler:
         self.rng = rng
         self.bridge_fraction = bridge_fraction if world.n_blocks else 0.0
         self.bridge_sigma = bridge_sigma or max(2.0 * world.margin, 0.2)
-        self._uniform: list = []
-        self._bridge: list = []
+        self._uniform: tuple[np.ndarray, _Lazy] | None = None
+        self._bridge: tuple[np.ndarray, np.ndarray, _Lazy] | None = None
         self.last_gap = None
 
-    def _refill_uniform(self) -> None:
+    def _next_uniform(self) -> list[float]:
+        """The batch's next free candidate, drawing a new batch when none is left."""
         w = self.world
-        while not self._uniform:
+        while True:
+            if self._uniform is not None:
+                p, batch = self._uniform
+                k = batch.pop()
+                if k is not None:
+                    return p[k].tolist()
             p = self.rng.uniform(w.bound_lo, w.bound_hi, size=(BATCH, 3))
-            self._uniform = p[w.points_free(p)].tolist()
+            self._uniform = (p, _Lazy(BATCH, lambda s, e, p=p: w.points_free(p[s:e])))
 
-    def _refill_bridge(self) -> None:
+    def _next_bridge(self) -> tuple[list[float], list[float]] | None:
+        """The next bridge sample (midpoint, bridge vector), drawing up to 20 batches when none
+        is left; None (and no more bridge samples) when they hold none."""
+        if self._bridge is not None:
+            mid, gap, batch = self._bridge
+            k = batch.pop()
+            if k is not None:
+                return mid[k].tolist(), gap[k].tolist()
         w = self.world
         # The first point of a bridge must be in collision: draw it inside the inflated blocks
         # (clipped to the boundary) directly, a block chosen by volume, instead of rejecting
@@ -50,32 +71,33 @@ class FreeSampler:
         volume = np.prod(np.maximum(hi - lo, 0.0), axis=1)
         if volume.sum() <= 0:
             self.bridge_fraction = 0.0
-            return
+            return None
         weights = volume / volume.sum()
         for _ in range(20):  # a map may have no narrow gaps at all: then give up quietly
             box = self.rng.choice(len(weights), size=4 * BATCH, p=weights)
             a = lo[box] + self.rng.random((4 * BATCH, 3)) * (hi[box] - lo[box])
             b = a + self.rng.normal(scale=self.bridge_sigma, size=a.shape)
             mid = 0.5 * (a + b)
-            keep = ~w.points_free(a) & ~w.points_free(b) & w.points_free(mid)
-            self._bridge = list(zip(mid[keep].tolist(), (b - a)[keep].tolist()))
-            if self._bridge:
-                return
+            batch = _Lazy(4 * BATCH, lambda s, e, a=a, b=b, mid=mid: _bridged(w, a[s:e], b[s:e],
+                                                                             mid[s:e]))
+            self._bridge = (mid, b - a, batch)
+            k = batch.pop()
+            if k is not None:
+                return mid[k].tolist(), (b[k] - a[k]).tolist()
         self.bridge_fraction = 0.0
+        self._bridge = None
+        return None
 
     def sample(self) -> list[float]:
         """The next sample; ``last_gap`` is the bridge's direction across the gap when it came
         from the bridge test, else None."""
         self.last_gap = None
         if self.bridge_fraction and self.rng.random() < self.bridge_fraction:
-            if not self._bridge:
-                self._refill_bridge()
-            if self._bridge:
-                point, self.last_gap = self._bridge.pop()
+            bridge = self._next_bridge()
+            if bridge is not None:
+                point, self.last_gap = bridge
                 return point
-        if not self._uniform:
-            self._refill_uniform()
-        return self._uniform.pop()
+        return self._next_uniform()
 
     def passages(self, point, gap) -> list[list[list[float]]]:
         """Free straight runs through a gap sample: along each principal axis across which the
@@ -86,19 +108,57 @@ class FreeSampler:
         p = np.asarray(point, dtype=float)
         step = max(0.02, 0.25 * w.margin)
         offsets = np.arange(1, int(PASSAGE_REACH / step) + 1) * step
-        out = []
+        rays = []
         for axis in np.argsort(np.abs(gap))[:2]:
             u = np.zeros(3)
             u[axis] = 1.0
+            rays += [(sign, u) for sign in (1.0, -1.0)]
+        # The four rays' points in one free-space test.
+        free = w.points_free(np.concatenate([p + sign * offsets[:, None] * u for sign, u in rays]))
+        free = free.reshape(len(rays), len(offsets))
+        out = []
+        for pair in range(0, len(rays), 2):
             ends = []
-            for sign in (1.0, -1.0):
-                free = w.points_free(p + sign * offsets[:, None] * u)
-                run = int(np.argmin(free)) if not free.all() else len(free)
+            for (sign, u), ray in zip(rays[pair : pair + 2], free[pair : pair + 2]):
+                run = int(np.argmin(ray)) if not ray.all() else len(ray)
                 ends.append(p + sign * offsets[run - 1] * u if run > 0 else None)
             if ends[0] is None or ends[1] is None or not w.segment_free(ends[0], ends[1]):
                 continue
             out.append([ends[0].tolist(), p.tolist(), ends[1].tolist()])
         return out
+
+
+class _Lazy:
+    """Which of a batch's ``n`` candidates pass a vectorised ``test(start, stop)``, handed out
+    from the last: the candidates are tested in chunks from the end (``FIRST_CHUNK``, then
+    twice as many each time), so the answers are those of one test of the whole batch."""
+
+    def __init__(self, n: int, test: Callable[[int, int], np.ndarray]):
+        self.untested = n
+        self.test = test
+        self.chunk = FIRST_CHUNK
+        self.ready: list[int] = []
+        """Passed candidates of the last chunk tested, ascending (popped from the end)."""
+
+    def pop(self) -> int | None:
+        """The next passing candidate's index (None: the batch holds no more)."""
+        while not self.ready:
+            if self.untested == 0:
+                return None
+            start = max(0, self.untested - self.chunk)
+            self.ready = (np.flatnonzero(self.test(start, self.untested)) + start).tolist()
+            self.untested, self.chunk = start, 2 * self.chunk
+        return self.ready.pop()
+
+
+def _bridged(world: World, a: np.ndarray, b: np.ndarray, mid: np.ndarray) -> np.ndarray:
+    """The bridge test: both ends in collision, the midpoint free (the midpoint's test first:
+    it fails most often, so the ends are tested for a few candidates only)."""
+    keep = world.points_free(mid)
+    k = np.flatnonzero(keep)
+    if k.size:
+        keep[k] = ~world.points_free(a[k]) & ~world.points_free(b[k])
+    return keep
 
 
 class InformedSampler:

@@ -139,6 +139,12 @@ class UniformGrid:
         starts = self.cell_start.tolist()
         self._cell_lists = {c: tuple(boxes[starts[c] : starts[c + 1]]) for c in occupied.tolist()}
 
+    @property
+    def pad(self) -> float:
+        """The rounding allowance by which queries pad what they cover (far above float error
+        at the map's scale, far below a cell)."""
+        return self._pad
+
     def boxes_near(self, lo, hi, max_cells: int) -> set[int] | None:
         """Scalar query: ids of boxes registered in the cells that the box ``[lo, hi]`` overlaps
         (padded by the rounding allowance), or None if that is more than ``max_cells`` cells

@@ -35,10 +35,17 @@ LEG_WIDENING_TOLERANCE_M = 1e-3
 tolerance within which a point rests on a surface (``endpoints.SURFACE_TOLERANCE_M``)."""
 
 _SCALAR_MAX_CELLS = 64
-"""Above this many grid cells a single segment goes to the vectorised path instead."""
+"""Above this many grid cells a single segment's candidates come from one vectorised
+bounding-box screen of every block instead of the grid's cells."""
 
-_SCALAR_ALL_BOXES = 8
-"""With this few blocks, the scalar paths test them all (cheaper than asking the grid)."""
+_SCALAR_ALL_BOXES = 32
+"""With this few blocks, the scalar paths screen them all by bounding box (a few comparisons
+each: cheaper than asking the grid, whose cell walk costs about 10 us per segment)."""
+
+_BRUTE_POINT_PAIRS = 2048
+"""Up to this many point/block pairs, ``points_free`` tests every pair at once: seven numpy
+calls against the grid's dozen (measured break-even: 128 points on the building's 11 blocks;
+the samplers' first chunks of 8 points cost half as much this way)."""
 
 _PAIR_CHUNK = 200_000
 """Segment/box pairs tested at once when no broad phase prunes them (bounds memory)."""
@@ -71,6 +78,15 @@ def check_map(map_: Map) -> None:
         k = int(reversed_[0])
         raise WorldError(f"{source}: {map_.block_label(k)} {format_point(blocks[k])} has a minimum"
                          " above its maximum")
+
+
+def _in_any_box(points: np.ndarray, lo_t: np.ndarray, hi_t: np.ndarray) -> np.ndarray:
+    """(N,) True where a point lies in any closed box (``lo_t``, ``hi_t``: the corners as
+    (3, B) rows): ``points_in_boxes`` over every pair as (N, B) comparisons axis by axis,
+    since numpy's reductions over a last axis of 3 cost more than the comparisons."""
+    x, y, z = points[:, 0, None], points[:, 1, None], points[:, 2, None]
+    return ((x >= lo_t[0]) & (x <= hi_t[0]) & (y >= lo_t[1]) & (y <= hi_t[1])
+            & (z >= lo_t[2]) & (z <= hi_t[2])).any(axis=1)
 
 
 def format_point(p) -> str:
@@ -107,6 +123,7 @@ class World:
         # Plain lists of the same numbers for the scalar fast paths.
         self._bound_lists = (self.bound_lo.tolist(), self.bound_hi.tolist())
         self._box_lists = (self.lo.tolist(), self.hi.tolist())
+        self._lo_t, self._hi_t = self.lo.T.copy(), self.hi.T.copy()
         self.grid = (
             UniformGrid(self.lo, self.hi, map_.boundary[:3], map_.boundary[3:])
             if broad_phase and len(self.lo)
@@ -130,6 +147,8 @@ class World:
         free = self.inside_boundary(points)
         if self.n_blocks == 0:
             return free
+        if self.grid is not None and len(points) * self.n_blocks <= _BRUTE_POINT_PAIRS:
+            return free & ~_in_any_box(points, self._lo_t, self._hi_t)
         if self.grid is None:
             inside = np.zeros(len(points), dtype=bool)
             for start in range(0, len(points), max(1, _PAIR_CHUNK // self.n_blocks)):
@@ -145,19 +164,21 @@ class World:
 
     def point_free(self, point) -> bool:
         """One point: plain-Python fast path (see ``segment_free``)."""
-        p = [float(v) for v in point]
-        lo_b, hi_b = self._bound_lists
-        if not all(lo_b[i] < p[i] < hi_b[i] for i in range(3)):
+        x, y, z = (float(v) for v in point)
+        (lx, ly, lz), (hx, hy, hz) = self._bound_lists
+        if not (lx < x < hx and ly < y < hy and lz < z < hz):
             return False
         if self.n_blocks == 0:
             return True
         if self.grid is None:
-            return bool(self.points_free(np.array([p]))[0])
+            return bool(self.points_free(np.array([[x, y, z]]))[0])
         lo, hi = self._box_lists
-        candidates = (range(self.n_blocks) if self.n_blocks <= _SCALAR_ALL_BOXES
-                      else self.grid.boxes_near(p, p, 8))
-        for box in candidates:
-            if all(lo[box][i] <= p[i] <= hi[box][i] for i in range(3)):
+        if self.n_blocks <= _SCALAR_ALL_BOXES:
+            boxes = zip(lo, hi)
+        else:
+            boxes = ((lo[k], hi[k]) for k in self.grid.boxes_near([x, y, z], [x, y, z], 8))
+        for low, high in boxes:
+            if low[0] <= x <= high[0] and low[1] <= y <= high[1] and low[2] <= z <= high[2]:
                 return False
         return True
 
@@ -202,29 +223,49 @@ class World:
 
     def segment_free(self, p0, p1) -> bool:
         """One segment: plain-Python fast path when it spans few grid cells (the planner's case)."""
-        a = [float(v) for v in p0]
-        b = [float(v) for v in p1]
-        lo_b, hi_b = self._bound_lists
-        for axis in range(3):
-            if not (lo_b[axis] < a[axis] < hi_b[axis] and lo_b[axis] < b[axis] < hi_b[axis]):
-                return False
-        if self.n_blocks == 0:
-            return True
+        a = p0 if type(p0) is list else [float(v) for v in p0]
+        b = p1 if type(p1) is list else [float(v) for v in p1]
+        (lx, ly, lz), (hx, hy, hz) = self._bound_lists
+        x0, x1 = (a[0], b[0]) if a[0] < b[0] else (b[0], a[0])
+        y0, y1 = (a[1], b[1]) if a[1] < b[1] else (b[1], a[1])
+        z0, z1 = (a[2], b[2]) if a[2] < b[2] else (b[2], a[2])
+        if not (lx < x0 and x1 < hx and ly < y0 and y1 < hy and lz < z0 and z1 < hz):
+            return False
         if self.grid is None:
-            return bool(self.segments_free(np.array([a]), np.array([b]))[0])
-        if self.n_blocks <= _SCALAR_ALL_BOXES:
-            candidates = range(self.n_blocks)
-        else:
-            seg_lo = [a[i] if a[i] < b[i] else b[i] for i in range(3)]
-            seg_hi = [b[i] if a[i] < b[i] else a[i] for i in range(3)]
-            candidates = self.grid.boxes_near(seg_lo, seg_hi, _SCALAR_MAX_CELLS)
-            if candidates is None:
-                return bool(self.segments_free(np.array([a]), np.array([b]))[0])
+            return not self.n_blocks or bool(self.segments_free(np.array([a]), np.array([b]))[0])
+        # The segment's bounding box, padded by the grid's rounding allowance: a block farther
+        # than that from it cannot meet it, and the slab test agrees (the padding is far above
+        # its rounding), so screening them out changes no answer.
+        pad = self.grid.pad
+        x0, y0, z0, x1, y1, z1 = x0 - pad, y0 - pad, z0 - pad, x1 + pad, y1 + pad, z1 + pad
         lo, hi = self._box_lists
+        if self.n_blocks <= _SCALAR_ALL_BOXES:
+            for low, high in zip(lo, hi):
+                if (low[0] > x1 or high[0] < x0 or low[1] > y1 or high[1] < y0
+                        or low[2] > z1 or high[2] < z0):
+                    continue
+                if segment_hits_box(a, b, low, high):
+                    return False
+            return True
+        candidates = self.grid.boxes_near([x0, y0, z0], [x1, y1, z1], _SCALAR_MAX_CELLS)
+        if candidates is None:
+            return self._long_segment_free(a, b, [x0, y0, z0], [x1, y1, z1])
         for box in candidates:
             if segment_hits_box(a, b, lo[box], hi[box]):
                 return False
         return True
+
+    def _long_segment_free(self, a: list, b: list, seg_lo: list, seg_hi: list) -> bool:
+        """A segment across many grid cells (RRT-Connect's long reach on a large map): one
+        vectorised bounding-box screen of every block, then the exact test on the few left
+        (about 40 us on the city's 1,213 blocks, against 500 us through the grid's pieces)."""
+        near = np.flatnonzero((self.lo <= seg_hi).all(axis=1) & (self.hi >= seg_lo).all(axis=1))
+        if near.size == 0:
+            return True
+        lo, hi = self._box_lists
+        if near.size <= 16:
+            return not any(segment_hits_box(a, b, lo[k], hi[k]) for k in near.tolist())
+        return not segments_hit_boxes(np.array(a), np.array(b), self.lo[near], self.hi[near]).any()
 
     def path_free(self, waypoints: np.ndarray) -> bool:
         """True when every leg of a polyline is free."""
