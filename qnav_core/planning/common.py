@@ -27,6 +27,11 @@ would otherwise lay (and the tree insert) millions between two budget checks. Th
 0.6 m step needs at most 390 on the 163 m city (234 m across), so this bound never changes its plans."""
 
 
+FREE_VOLUME_SAMPLES = 20_000
+"""Monte Carlo samples of ``free_volume`` (three uniform draws each from the search's
+generator, which ``rrt_star`` may skip past and make later: ``DeferredGamma``)."""
+
+
 @dataclass
 class SearchRecord:
     """A search's outcome: the path (None if none), the tree for drawing, and its statistics."""
@@ -130,7 +135,8 @@ def connect(world: World, origin, target, step: float) -> list[list[float]]:
     return out
 
 
-def free_volume(world: World, rng: np.random.Generator, samples: int = 20_000) -> float:
+def free_volume(world: World, rng: np.random.Generator, samples: int = FREE_VOLUME_SAMPLES
+                ) -> float:
     """Monte Carlo estimate of the free volume (for the RRT* radius). A box too large for
     floats (map files cannot give one: their coordinates are within 1e6 m) is sampled without
     forming its extents, and its volume is capped at the largest float."""
@@ -153,6 +159,34 @@ def rrt_star_gamma(world: World, rng: np.random.Generator, rewire_factor: float)
     """gamma* = 2 (1 + 1/d)^(1/d) (mu(X_free) / zeta_d)^(1/d), d = 3 (Karaman & Frazzoli 2011)."""
     zeta = 4.0 / 3.0 * math.pi
     return rewire_factor * 2.0 * (4.0 / 3.0) ** (1 / 3) * (free_volume(world, rng) / zeta) ** (1 / 3)
+
+
+class DeferredGamma:
+    """``rrt_star_gamma``, drawn now and computed when first asked: its free-volume estimate
+    (20,000 point tests: 5-70 ms on the bundled maps) is only needed once RRT* inserts a node,
+    so the informed planner's first solution does not wait for it, and a search that stops
+    at its first solution never pays it. The generator skips past the estimate's draws at
+    once (``advance``: the same state as drawing them), and the estimate later draws them
+    from a copy of the state it skipped, so every seed gives the same gamma and the same tree.
+    A generator other than numpy's default PCG64 (or one holding a buffered 32-bit draw, which
+    skipping would drop) is used at once."""
+
+    def __init__(self, world: World, rng: np.random.Generator, rewire_factor: float):
+        self.world, self.rewire_factor = world, rewire_factor
+        self.value: float | None = None
+        bits = rng.bit_generator
+        self._state = bits.state
+        if type(bits) is not np.random.PCG64 or self._state["has_uint32"]:
+            self.value = rrt_star_gamma(world, rng, rewire_factor)
+            return
+        bits.advance(3 * FREE_VOLUME_SAMPLES)  # each uniform double is one 64-bit step
+
+    def __call__(self) -> float:
+        if self.value is None:
+            skipped = np.random.PCG64()
+            skipped.state = self._state
+            self.value = rrt_star_gamma(self.world, np.random.Generator(skipped), self.rewire_factor)
+        return self.value
 
 
 def path_length(path: np.ndarray) -> float:

@@ -19,11 +19,11 @@ import numpy as np
 from ..world.space import World
 from .common import (
     Budget,
+    DeferredGamma,
     Progress,
     SearchRecord,
     connect,
     path_length,
-    rrt_star_gamma,
 )
 from .rrt_connect import rrt_connect
 from .sampling import FreeSampler, InformedSampler
@@ -55,7 +55,7 @@ def rrt_star(
     seed with RRT-Connect's first solution, then sample the informed spheroid."""
     label = "informed" if informed else "rrtstar"
     budget = Budget(options, progress)
-    gamma = rrt_star_gamma(world, rng, options.rewire_factor)
+    gamma = DeferredGamma(world, rng, options.rewire_factor)  # not needed for a first solution
     eta, step = options.eta(world), options.step
     goal = [float(v) for v in goal]
     tree = Tree(start)
@@ -70,7 +70,7 @@ def rrt_star(
     best = math.inf
     iteration = seed.iterations if seed is not None else 0
     if seed is not None and seed.path is not None:
-        goal_node = _insert_chain(world, tree, seed.path, step, gamma, eta)
+        goal_node = _insert_chain(world, tree, seed.path, step, gamma(), eta)
         best = float(tree.cost[goal_node])
         time_to_first = seed.time_to_first_s
         history.append((budget.elapsed(), iteration, best))
@@ -82,7 +82,7 @@ def rrt_star(
     while not budget.exhausted(iteration, status):
         iteration += 1
         target = _target(rng, options, goal, goal_node is not None, sampler, spheroid, best)
-        goal_node = _grow(world, tree, target, goal, goal_node, step, gamma, eta, budget)
+        goal_node = _grow(world, tree, target, goal, goal_node, step, gamma(), eta, budget)
         if goal_node is not None and tree.cost[goal_node] < best - _EPS:
             best = float(tree.cost[goal_node])
             history.append((budget.elapsed(), iteration, best))
