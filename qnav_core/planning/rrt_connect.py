@@ -46,14 +46,17 @@ def rrt_connect(
     progress: Progress | None = None,
     budget: Budget | None = None,
 ) -> SearchRecord:
-    """Grow both trees until they meet or ``budget`` (default: from ``options``) ends.
+    """Grow both trees until they meet or ``budget`` (default: from ``options``) ends; where the
+    straight line between the ends is free, that is the path, found before any iteration (no
+    generator draw either: elsewhere, a seed's trees are what they were without the check).
 
     Time to a solution through a narrow gap is heavy-tailed: trees that grew into dead ends stay
     there. So the trees restart from scratch after ``RESTART_AFTER`` iterations, doubling each
     time."""
     budget = budget or Budget(options, progress)
     search = _TwoTrees(world, start, goal, options, rng)
-    iteration, path = 0, None
+    iteration = 0
+    path = search.straight()
     span = restart_at = RESTART_AFTER
     while path is None and not budget.exhausted(iteration, search.status):
         iteration += 1
@@ -92,6 +95,11 @@ class _TwoTrees:
     def restart(self) -> None:
         self.trees = [Tree(self.start), Tree(self.goal)]
         self.passages: list[list[list[float]]] = []
+
+    def straight(self) -> np.ndarray | None:
+        """The straight line between the two roots, when it is free: the shortest path."""
+        start, goal = self.trees[0].pos[0].tolist(), self.trees[1].pos[0].tolist()
+        return np.array([start, goal]) if self.world.segment_free(start, goal) else None
 
     def status(self) -> str:
         return f"rrtconnect: {self.trees[0].n + self.trees[1].n:,} nodes, no path yet"

@@ -39,3 +39,18 @@ def test_deferred_gamma_computes_at_once_where_it_cannot_skip():
         deferred = DeferredGamma(world, lazy_rng, 1.1)
         assert deferred.value == eager
         assert lazy_rng.random() == eager_rng.random()
+
+
+def test_a_free_straight_line_is_the_path_before_any_iteration():
+    from qnav_core.planning import PlannerOptions, PlanningProblem, solve
+    from qnav_core.world.maps import parse_text
+
+    world = World(parse_text("boundary 0 0 0 10 10 10\nblock 7 7 0 9 9 2\n"), 0.25)
+    start, goal = np.array([1.0, 1, 1]), np.array([9.0, 8, 7])
+    assert world.segment_free(start, goal)
+    for planner in ("rrtconnect",):
+        options = PlannerOptions(planner=planner, time_budget=None, max_iterations=50, seed=4)
+        result = solve(PlanningProblem.in_world(world, start, goal), options)
+        assert result.ok and result.iterations == 0
+        assert np.array_equal(result.waypoints, [start, goal])
+        assert result.cost_m == pytest.approx(np.linalg.norm(goal - start), rel=1e-12)
