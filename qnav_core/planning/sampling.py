@@ -16,9 +16,10 @@ from ..world.space import World
 
 BATCH = 256
 
-FIRST_CHUNK = 8
-"""Candidates of a batch tested at once first; each later test takes twice as many (so a batch
-of 256 takes six vectorised tests, and a search that needs one sample pays for eight)."""
+SINGLES = 8
+"""Candidates of a batch tested one at a time first, in plain Python (``World.point_free``, a
+few microseconds: a numpy test of even a handful of points costs tens), before the rest of the
+batch is tested at once: a search that needs a sample or two pays for about as many tests."""
 
 PASSAGE_REACH = 2.0
 """How far (metres) a passage run through a gap sample may extend each way."""
@@ -38,21 +39,41 @@ class FreeSampler:
         self.rng = rng
         self.bridge_fraction = bridge_fraction if world.n_blocks else 0.0
         self.bridge_sigma = bridge_sigma or max(2.0 * world.margin, 0.2)
+        width = world.bound_hi - world.bound_lo
+        self._box = (world.bound_lo, width, world.bound_lo.tolist(), width.tolist())
+        """The free box as (lo, hi - lo), in arrays and in plain floats."""
         self._uniform: tuple[np.ndarray, _Lazy] | None = None
         self._bridge: tuple[np.ndarray, np.ndarray, _Lazy] | None = None
+        self._blocks: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self.last_gap = None
 
     def _next_uniform(self) -> list[float]:
-        """The batch's next free candidate, drawing a new batch when none is left."""
+        """The batch's next free candidate, drawing a new batch when none is left. A batch is
+        ``rng.uniform(lo, hi)``'s draws, as that computes them (lo + (hi - lo) u, u from
+        ``rng.random``), made into points only as they are tested."""
         w = self.world
-        while True:
+        while True:  # a batch may hold no free point: then draw another
             if self._uniform is not None:
-                p, batch = self._uniform
+                u, batch = self._uniform
                 k = batch.pop()
                 if k is not None:
-                    return p[k].tolist()
-            p = self.rng.uniform(w.bound_lo, w.bound_hi, size=(BATCH, 3))
-            self._uniform = (p, _Lazy(BATCH, lambda s, e, p=p: w.points_free(p[s:e])))
+                    return _affine(self._box, u[k])
+            u = self.rng.random((BATCH, 3))
+            self._uniform = (u, _uniform_batch(w, self._box, u))
+
+    def _boxes(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """The inflated blocks clipped to the boundary and their volumes' cumulative shares
+        (None: no volume), made once."""
+        if self._blocks is None:
+            w = self.world
+            lo = np.maximum(w.lo, w.map.boundary[:3])
+            hi = np.minimum(w.hi, w.map.boundary[3:])
+            volume = np.prod(np.maximum(hi - lo, 0.0), axis=1)
+            if volume.sum() <= 0:
+                return None
+            cdf = (volume / volume.sum()).cumsum()  # Generator.choice's own cdf for p=weights
+            self._blocks = (lo, hi, cdf / cdf[-1])
+        return self._blocks
 
     def _next_bridge(self) -> tuple[list[float], list[float]] | None:
         """The next bridge sample (midpoint, bridge vector), drawing up to 20 batches when none
@@ -62,24 +83,21 @@ class FreeSampler:
             k = batch.pop()
             if k is not None:
                 return mid[k].tolist(), gap[k].tolist()
-        w = self.world
         # The first point of a bridge must be in collision: draw it inside the inflated blocks
         # (clipped to the boundary) directly, a block chosen by volume, instead of rejecting
         # uniform draws. Same distribution over the obstacles, far higher yield.
-        lo = np.maximum(w.lo, w.map.boundary[:3])
-        hi = np.minimum(w.hi, w.map.boundary[3:])
-        volume = np.prod(np.maximum(hi - lo, 0.0), axis=1)
-        if volume.sum() <= 0:
+        boxes = self._boxes()
+        if boxes is None:
             self.bridge_fraction = 0.0
             return None
-        weights = volume / volume.sum()
+        lo, hi, cdf = boxes
         for _ in range(20):  # a map may have no narrow gaps at all: then give up quietly
-            box = self.rng.choice(len(weights), size=4 * BATCH, p=weights)
+            # rng.choice(len(cdf), size=n, p=weights) without its checks: the same draws.
+            box = cdf.searchsorted(self.rng.random(4 * BATCH), side="right")
             a = lo[box] + self.rng.random((4 * BATCH, 3)) * (hi[box] - lo[box])
             b = a + self.rng.normal(scale=self.bridge_sigma, size=a.shape)
             mid = 0.5 * (a + b)
-            batch = _Lazy(4 * BATCH, lambda s, e, a=a, b=b, mid=mid: _bridged(w, a[s:e], b[s:e],
-                                                                             mid[s:e]))
+            batch = _bridge_batch(self.world, a, b, mid)
             self._bridge = (mid, b - a, batch)
             k = batch.pop()
             if k is not None:
@@ -129,26 +147,48 @@ class FreeSampler:
 
 
 class _Lazy:
-    """Which of a batch's ``n`` candidates pass a vectorised ``test(start, stop)``, handed out
-    from the last: the candidates are tested in chunks from the end (``FIRST_CHUNK``, then
-    twice as many each time), so the answers are those of one test of the whole batch."""
+    """Which of a batch's ``n`` candidates pass a test, handed out from the last: the last
+    ``SINGLES`` candidates are tested one at a time (``one(k)``), the rest at once
+    (``many(start, stop)``) when they are reached, so the answers are those of one test of the
+    whole batch, at the cost of the few tests needed."""
 
-    def __init__(self, n: int, test: Callable[[int, int], np.ndarray]):
+    def __init__(self, n: int, one: Callable[[int], bool], many: Callable[[int, int], np.ndarray]):
         self.untested = n
-        self.test = test
-        self.chunk = FIRST_CHUNK
+        self.one, self.many = one, many
+        self.singles = SINGLES
         self.ready: list[int] = []
-        """Passed candidates of the last chunk tested, ascending (popped from the end)."""
+        """Passed candidates of the rest, ascending (popped from the end)."""
 
     def pop(self) -> int | None:
         """The next passing candidate's index (None: the batch holds no more)."""
-        while not self.ready:
-            if self.untested == 0:
-                return None
-            start = max(0, self.untested - self.chunk)
-            self.ready = (np.flatnonzero(self.test(start, self.untested)) + start).tolist()
-            self.untested, self.chunk = start, 2 * self.chunk
-        return self.ready.pop()
+        while self.singles and self.untested:
+            self.singles -= 1
+            self.untested -= 1
+            if self.one(self.untested):
+                return self.untested
+        if not self.ready and self.untested:
+            self.ready = np.flatnonzero(self.many(0, self.untested)).tolist()
+            self.untested = 0
+        return self.ready.pop() if self.ready else None
+
+
+def _uniform_batch(world: World, box: tuple, u: np.ndarray) -> _Lazy:
+    """The free ones among the points lo + (hi - lo) u of ``box`` (``_affine``)."""
+    return _Lazy(len(u), lambda k: world.point_free(_affine(box, u[k])),
+                 lambda s, e: world.points_free(box[0] + box[1] * u[s:e]))
+
+
+def _bridge_batch(world: World, a: np.ndarray, b: np.ndarray, mid: np.ndarray) -> _Lazy:
+    """The bridges among the candidates a-b (``_bridged``)."""
+    return _Lazy(len(a), lambda k: _bridged_one(world, a, b, mid, k),
+                 lambda s, e: _bridged(world, a[s:e], b[s:e], mid[s:e]))
+
+
+def _affine(box: tuple, u: np.ndarray) -> list[float]:
+    """lo + (hi - lo) u for one draw, in plain floats: the same operations, the same point."""
+    lo, width = box[2], box[3]
+    x, y, z = u.tolist()
+    return [lo[0] + width[0] * x, lo[1] + width[1] * y, lo[2] + width[2] * z]
 
 
 def _bridged(world: World, a: np.ndarray, b: np.ndarray, mid: np.ndarray) -> np.ndarray:
@@ -159,6 +199,12 @@ def _bridged(world: World, a: np.ndarray, b: np.ndarray, mid: np.ndarray) -> np.
     if k.size:
         keep[k] = ~world.points_free(a[k]) & ~world.points_free(b[k])
     return keep
+
+
+def _bridged_one(world: World, a: np.ndarray, b: np.ndarray, mid: np.ndarray, k: int) -> bool:
+    """``_bridged`` for candidate ``k`` alone."""
+    return (world.point_free(mid[k].tolist()) and not world.point_free(a[k].tolist())
+            and not world.point_free(b[k].tolist()))
 
 
 class InformedSampler:
