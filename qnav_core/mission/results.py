@@ -46,6 +46,8 @@ class MissionReport:
     planning_time_s: float | None = None
     plan_iterations: int | None = None
     plan_nodes: int | None = None
+    plan_stop: str | None = None
+    """Which rule ended the planner's search (``planning.common.Stop``)."""
     path_length_m: float | None = None
     trajectory_time_s: float | None = None
     """Wall time spent building the trajectory."""

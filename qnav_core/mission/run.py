@@ -267,7 +267,7 @@ def run_mission(
     report.update(margin_m=margins.judged, planning_margin_m=margins.planning,
                   curve_margin_m=margins.curve,
                   planning_time_s=result.planning_time_s, plan_iterations=result.iterations,
-                  plan_nodes=result.node_count, notes=mission.notes)
+                  plan_nodes=result.node_count, plan_stop=result.stop, notes=mission.notes)
     if not result.ok:
         report.update(status=Status.NO_PATH, message=result.message)
         return mission

@@ -8,7 +8,7 @@ import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from enum import Enum
+from enum import Enum, StrEnum
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -32,6 +32,24 @@ FREE_VOLUME_SAMPLES = 20_000
 generator, which ``rrt_star`` may skip past and make later: ``DeferredGamma``)."""
 
 
+class Stop(StrEnum):
+    """Which rule ended a search (``SearchRecord.stop``, ``PlanResult.stop``, plan.json's and
+    report.json's ``stop``)."""
+
+    SOLVED = "solved"
+    """A first-solution search found its path (RRT-Connect: it stops there)."""
+    CONVERGED = "converged"
+    """The best cost is within ``rrt_star.CONVERGED_FRACTION`` of the straight line between
+    the ends, which no path beats: it cannot shorten by more than that fraction."""
+    STALLED = "stalled"
+    """The best cost dropped by less than ``rrt_star.CONVERGED_FRACTION`` over the last
+    ``rrt_star.STALL_ITERATIONS`` iterations."""
+    BUDGET = "budget"
+    """The time budget ended it."""
+    ITERATIONS = "iterations"
+    """The iteration budget ended it."""
+
+
 @dataclass
 class SearchRecord:
     """A search's outcome: the path (None if none), the tree for drawing, and its statistics."""
@@ -44,6 +62,8 @@ class SearchRecord:
     time_to_first_s: float | None
     cost_history: list[tuple[float, int, float]] = field(default_factory=list)
     """(seconds since start, iteration, best cost) each time the best cost dropped."""
+    stop: Stop = Stop.BUDGET
+    """Which rule ended the search."""
 
 
 class Budget:
@@ -72,6 +92,10 @@ class Budget:
             by_iter = iteration / self.max_iterations if self.max_iterations < math.inf else 0
             self.progress(min(1.0, max(by_time, by_iter)), status())
         return iteration >= self.max_iterations or now >= self.deadline
+
+    def stop(self, iteration: int) -> Stop:
+        """Which budget ended a search that ``exhausted`` stopped at ``iteration``."""
+        return Stop.ITERATIONS if iteration >= self.max_iterations else Stop.BUDGET
 
 
 class GrowState(Enum):

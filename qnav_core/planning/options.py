@@ -50,8 +50,10 @@ class PlannerOptions:
     time_budget: float | None = setting(
         1.0, "--time-budget", "planning wall time", unit="s", minimum=0.0, exclusive_minimum=True,
         maximum=MAX_TIME_BUDGET_S, metavar="S", unset_by="iterations", ui_default=1.0)
-    """Wall-clock budget in seconds (None: iterations only). After shortening, 1 s of informed
-    RRT* is within a percent of 2 s on the course maps, and a whole mission stays near 3 s."""
+    """Wall-clock budget in seconds (None: iterations only), the cap: the informed planner
+    stops before it once its path cannot shorten by more than a percent (``rrt_star.Done``).
+    After shortening, 1 s of informed RRT* is within a percent of 2 s on the course maps, and
+    a whole mission stays near 3 s."""
     max_iterations: int | None = setting(
         None, "--iterations", "iteration budget; with it, the same seed gives the same plan on"
         " any machine", minimum=1, maximum=MAX_ITERATIONS, integer=True, metavar="N", ui=False,

@@ -17,6 +17,7 @@ from ..world.endpoints import Endpoint, classify_endpoints
 from ..world.free_spaces import FreeSpaces
 from ..world.margins import Margins
 from ..world.space import World
+from .common import Stop
 
 
 @dataclass(frozen=True, eq=False)
@@ -98,6 +99,9 @@ class PlanResult:
     """(H, 3): seconds, iteration, best tree cost, each time it dropped."""
     notes: tuple[str, ...] = field(default=())
     """What the planner did on the user's behalf (e.g. left the margin at the start)."""
+    stop: Stop | None = None
+    """Which rule ended the search (``common.Stop``: solved, converged, stalled, budget,
+    iterations); None where no search ran."""
     endpoints: tuple = field(default=(), compare=False, repr=False)
     """The classified start and goal (``endpoints.Endpoint``), with their end legs."""
     spaces: FreeSpaces | None = field(default=None, compare=False, repr=False)
@@ -119,6 +123,7 @@ class PlanResult:
             if key not in ("endpoints", "spaces"):
                 out[key] = value.tolist() if isinstance(value, np.ndarray) else value
         out["status"] = str(self.status)
+        out["stop"] = None if self.stop is None else str(self.stop)
         out["notes"] = list(self.notes)
         out["node_count"] = self.node_count
         return out

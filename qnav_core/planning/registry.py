@@ -30,8 +30,9 @@ class Planner:
 
     search: SearchFunction
     refines: bool
-    """True: improves its path until the budget ends (anytime); False: stops at its first
-    solution (the fastest to answer "is there a path?", as ``--margin auto`` asks)."""
+    """True: improves its path until the budget ends (anytime; the informed planner stops
+    earlier once it is done, ``rrt_star.Done``); False: stops at its first solution (the
+    fastest to answer "is there a path?", as ``--margin auto`` asks)."""
 
 
 def informed_rrt_star(world: World, start, goal, options: PlannerOptions, rng: np.random.Generator,

@@ -20,6 +20,7 @@ from .common import (
     GrowState,
     Progress,
     SearchRecord,
+    Stop,
     connect,
     grown,
     path_length,
@@ -74,6 +75,7 @@ def rrt_connect(
         time_s=elapsed,
         time_to_first_s=elapsed if path is not None else None,
         cost_history=[(elapsed, iteration, path_length(path))] if path is not None else [],
+        stop=Stop.SOLVED if path is not None else budget.stop(iteration),
     )
 
 

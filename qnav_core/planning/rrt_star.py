@@ -5,13 +5,16 @@ Each iteration samples a free point, finds the nearest node, and *connects*: lay
 node takes the cheapest visible parent within the RRT* radius r(n) = min(gamma (log n / n)^(1/3),
 eta), then rewires its neighbours through itself where that is cheaper (Karaman & Frazzoli 2011).
 After the first solution it keeps refining until the budget ends; with ``informed`` it then samples
-only the prolate spheroid that can still improve the path (Gammell et al. 2014), and it finds
-its first solution with RRT-Connect, whose path then enters the RRT* tree node by node.
+only the prolate spheroid that can still improve the path (Gammell et al. 2014), it finds
+its first solution with RRT-Connect, whose path then enters the RRT* tree node by node, and it
+stops before the budget once its path cannot shorten by more than ``CONVERGED_FRACTION``
+(``Done``).
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -22,6 +25,7 @@ from .common import (
     DeferredGamma,
     Progress,
     SearchRecord,
+    Stop,
     connect,
     path_length,
 )
@@ -34,6 +38,22 @@ if TYPE_CHECKING:
     from .options import PlannerOptions
 
 _EPS = 1e-9
+
+CONVERGED_FRACTION = 0.01
+"""eps of the informed planner's stop rules (``Done``): it stops once its best path can no
+longer shorten by more than 1 % of its length. A percent is within the planner's own noise:
+the shortened paths of different seeds differ by 0.1-4 % on the bundled maps (2 s budgets),
+and shortening removes more than that from a raw tree path."""
+
+STALL_ITERATIONS = 2000
+"""K of the stall rule (``Done``): the fewest iterations without a drop of
+``CONVERGED_FRACTION`` that count as a stall; a search whose last such drop came later than
+that waits as long again as it had run (improvements come ever more rarely as the tree grows,
+and a plateau of a thousand iterations is sometimes followed by a drop of 10-40 %: a new way
+round an obstacle). Measured on 14 maps x 4 seeds with 10,000-iteration budgets: the 25
+searches the rules stopped early (19 stalled, 6 converged, at 4,200 iterations on average)
+ended with shortened paths within 0.32 % of the full budget's (median 0.000 %, worst: window,
+seed 3); K = 1000 stopped forest's seed 0 at 1,058 iterations, 6 % longer."""
 
 MAX_CHAIN_POINTS = 1000
 """Most points of the first solution entered into the tree (``_insert_chain``, which no budget
@@ -52,51 +72,113 @@ def rrt_star(
     informed: bool = False,
 ) -> SearchRecord:
     """Search from ``start`` to ``goal`` (both free); see the module docstring. ``informed``:
-    seed with RRT-Connect's first solution, then sample the informed spheroid."""
-    label = "informed" if informed else "rrtstar"
+    seed with RRT-Connect's first solution, then sample the informed spheroid, and stop when
+    done (``Done``) or at the budget; plain RRT* always runs to its budget."""
     budget = Budget(options, progress)
     gamma = DeferredGamma(world, rng, options.rewire_factor)  # not needed for a first solution
-    eta, step = options.eta(world), options.step
     goal = [float(v) for v in goal]
-    tree = Tree(start)
+    done = Done(start, goal) if informed else None
     # First solution by RRT-Connect (fastest), then refine it as RRT*: the path's points
     # enter the tree as a chain, each choosing its parent and rewiring like any new node.
     seed = rrt_connect(world, start, goal, options, rng, budget=budget) if informed else None
-    sampler = FreeSampler(world, rng, options.bridge_fraction)
-    spheroid = InformedSampler(world, rng, start, goal) if informed else None
-    goal_node: int | None = None
-    history: list[tuple[float, int, float]] = []
-    time_to_first = None
-    best = math.inf
+    if seed is not None and seed.path is not None:
+        if done.stop(seed.iterations, path_length(seed.path)) == Stop.CONVERGED:
+            return replace(seed, stop=Stop.CONVERGED)  # nothing left to refine
+    search = _Refinement(world, Tree(start), goal, options, rng, gamma, informed)
     iteration = seed.iterations if seed is not None else 0
     if seed is not None and seed.path is not None:
-        goal_node = _insert_chain(world, tree, seed.path, step, gamma(), eta)
-        best = float(tree.cost[goal_node])
-        time_to_first = seed.time_to_first_s
-        history.append((budget.elapsed(), iteration, best))
+        search.enter(seed.path, budget.elapsed(), iteration)
+    stop = search.run(budget, iteration, done)
+    return search.record(budget, stop, seed.time_to_first_s if seed is not None else None)
 
-    def status() -> str:
-        cost = f"best {best:.2f} m" if goal_node is not None else "no path yet"
-        return f"{label}: {tree.n:,} nodes, {cost}"
 
-    while not budget.exhausted(iteration, status):
-        iteration += 1
-        target = _target(rng, options, goal, goal_node is not None, sampler, spheroid, best)
-        goal_node = _grow(world, tree, target, goal, goal_node, step, gamma(), eta, budget)
-        if goal_node is not None and tree.cost[goal_node] < best - _EPS:
-            best = float(tree.cost[goal_node])
-            history.append((budget.elapsed(), iteration, best))
-            if time_to_first is None:
-                time_to_first = budget.elapsed()
-    return SearchRecord(
-        path=tree.path_to(goal_node) if goal_node is not None else None,
-        tree_nodes=tree.pos.copy(),
-        tree_parents=tree.parent.copy(),
-        iterations=iteration,
-        time_s=budget.elapsed(),
-        time_to_first_s=time_to_first,
-        cost_history=history,
-    )
+class _Refinement:
+    """The RRT* tree of one search, its samplers and its best path so far."""
+
+    def __init__(self, world: World, tree: Tree, goal: list[float], options: PlannerOptions,
+                 rng: np.random.Generator, gamma: DeferredGamma, informed: bool):
+        self.world, self.tree, self.goal, self.options, self.rng = world, tree, goal, options, rng
+        self.gamma, self.eta, self.step = gamma, options.eta(world), options.step
+        self.label = "informed" if informed else "rrtstar"
+        self.sampler = FreeSampler(world, rng, options.bridge_fraction)
+        self.spheroid = InformedSampler(world, rng, tree.pos[0], goal) if informed else None
+        self.goal_node: int | None = None
+        self.best = math.inf
+        self.history: list[tuple[float, int, float]] = []
+        self.time_to_first: float | None = None
+        self.iteration = 0
+
+    def status(self) -> str:
+        cost = f"best {self.best:.2f} m" if self.goal_node is not None else "no path yet"
+        return f"{self.label}: {self.tree.n:,} nodes, {cost}"
+
+    def enter(self, path: np.ndarray, elapsed: float, iteration: int) -> None:
+        """Take a first solution (RRT-Connect's) into the tree as a chain of RRT* inserts."""
+        self.goal_node = _insert_chain(self.world, self.tree, path, self.step, self.gamma(),
+                                       self.eta)
+        self.best = float(self.tree.cost[self.goal_node])
+        self.history.append((elapsed, iteration, self.best))
+
+    def run(self, budget: Budget, iteration: int, done: Done | None) -> Stop:
+        """Iterate until the budget ends or ``done`` says so; returns the rule that ended it."""
+        tree, gamma = self.tree, self.gamma
+        while not budget.exhausted(iteration, self.status):
+            iteration += 1
+            solved = self.goal_node is not None
+            target = _target(self.rng, self.options, self.goal, solved, self.sampler,
+                             self.spheroid, self.best)
+            self.goal_node = _grow(self.world, tree, target, self.goal, self.goal_node,
+                                   self.step, gamma(), self.eta, budget)
+            if self.goal_node is not None and tree.cost[self.goal_node] < self.best - _EPS:
+                self.best = float(tree.cost[self.goal_node])
+                self.history.append((budget.elapsed(), iteration, self.best))
+                if self.time_to_first is None:
+                    self.time_to_first = budget.elapsed()
+            if done is not None and self.goal_node is not None:
+                stop = done.stop(iteration, self.best)
+                if stop is not None:
+                    self.iteration = iteration
+                    return stop
+        self.iteration = iteration
+        return budget.stop(iteration)
+
+    def record(self, budget: Budget, stop: Stop, seed_first: float | None) -> SearchRecord:
+        goal_node = self.goal_node
+        return SearchRecord(
+            path=self.tree.path_to(goal_node) if goal_node is not None else None,
+            tree_nodes=self.tree.pos.copy(),
+            tree_parents=self.tree.parent.copy(),
+            iterations=self.iteration,
+            time_s=budget.elapsed(),
+            time_to_first_s=seed_first if seed_first is not None else self.time_to_first,
+            cost_history=self.history,
+            stop=stop,
+        )
+
+
+class Done:
+    """When an informed search stops before its budget: its best cost ``c`` can no longer drop
+    by more than ``CONVERGED_FRACTION`` of itself, because it is within that fraction of the
+    straight line between the ends (``converged``: no path is shorter than that line, the
+    informed set's own bound), or because it has not dropped by that fraction since it last
+    did, at iteration a, for max(``STALL_ITERATIONS``, a) iterations (``stalled``). Counted in
+    iterations, never seconds, so that an iteration budget gives the same plan on any machine
+    (and a time budget stops at the same iteration on any machine fast enough to reach it)."""
+
+    def __init__(self, start, goal):
+        self.c_min = math.dist([float(v) for v in start], [float(v) for v in goal])
+        self.anchor_cost = math.inf
+        self.anchor_iteration = 0
+
+    def stop(self, iteration: int, best: float) -> Stop | None:
+        """The rule that ends the search after ``iteration`` with best cost ``best``, if any."""
+        if best <= (1.0 + CONVERGED_FRACTION) * self.c_min:
+            return Stop.CONVERGED
+        if best < (1.0 - CONVERGED_FRACTION) * self.anchor_cost:
+            self.anchor_cost, self.anchor_iteration = best, iteration
+        if iteration - self.anchor_iteration >= max(STALL_ITERATIONS, self.anchor_iteration):
+            return Stop.STALLED
+        return None
 
 
 def _insert_chain(world: World, tree: Tree, path, step: float, gamma: float, eta: float) -> int:

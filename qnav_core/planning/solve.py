@@ -17,7 +17,7 @@ from ..base.status import Status
 from ..world.endpoints import EndKind, Endpoint, same_point
 from ..world.margins import ALLOWANCE_LADDER
 from ..world.space import World
-from .common import Progress, SearchRecord, path_length
+from .common import Progress, SearchRecord, Stop, path_length
 from .options import PlannerOptions
 from .problem import PlanningProblem, PlanResult
 from .registry import first_solution_planner, planner_name, search_function
@@ -251,7 +251,8 @@ def _plan_once(problem: PlanningProblem, options: PlannerOptions,
         planning_time_s=record.time_s + (time.perf_counter() - t0),
         time_to_first_s=record.time_to_first_s,
         cost_m=path_length(raw), shortcut_cost_m=path_length(waypoints),
-        cost_history=np.asarray(record.cost_history, dtype=float).reshape(-1, 3), **common,
+        cost_history=np.asarray(record.cost_history, dtype=float).reshape(-1, 3),
+        stop=record.stop, **common,
     )
 
 
@@ -267,7 +268,7 @@ def _no_path(options: PlannerOptions, record: SearchRecord, common: dict) -> Pla
         status=Status.NO_PATH, message=_no_path_message(options, record.iterations),
         waypoints_raw=empty, waypoints=empty, planning_time_s=record.time_s,
         time_to_first_s=None, cost_m=None, shortcut_cost_m=None,
-        cost_history=np.zeros((0, 3)), **common,
+        cost_history=np.zeros((0, 3)), stop=record.stop, **common,
     )
 
 
@@ -329,5 +330,6 @@ def _hover_plan(point: np.ndarray, common: dict) -> PlanResult:
         status=Status.SUCCESS, message="start and goal are the same point: the drone hovers there",
         waypoints_raw=point[None], waypoints=point[None], tree_nodes=point[None],
         tree_parents=np.array([-1]), iterations=0, planning_time_s=0.0, time_to_first_s=0.0,
-        cost_m=0.0, shortcut_cost_m=0.0, cost_history=np.zeros((0, 3)), **common,
+        cost_m=0.0, shortcut_cost_m=0.0, cost_history=np.zeros((0, 3)), stop=Stop.CONVERGED,
+        **common,
     )

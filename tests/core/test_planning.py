@@ -230,7 +230,8 @@ def test_plan_command(tmp_path):
     assert done.returncode == 0, done.stderr
     record = json.loads(out.read_text())
     for key in ("status", "waypoints_raw", "waypoints", "tree_nodes", "tree_parents", "iterations",
-                "node_count", "time_to_first_s", "cost_m", "shortcut_cost_m", "cost_history"):
+                "node_count", "time_to_first_s", "cost_m", "shortcut_cost_m", "cost_history",
+                "stop"):
         assert key in record
     assert record["status"] == "success" and len(record["tree_parents"]) == record["node_count"]
     again = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
