@@ -7,6 +7,7 @@ either end takes whole."""
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -19,6 +20,7 @@ from .common import (
     GrowState,
     Progress,
     SearchRecord,
+    Stop,
     connect,
     grown,
     path_length,
@@ -45,14 +47,17 @@ def rrt_connect(
     progress: Progress | None = None,
     budget: Budget | None = None,
 ) -> SearchRecord:
-    """Grow both trees until they meet or ``budget`` (default: from ``options``) ends.
+    """Grow both trees until they meet or ``budget`` (default: from ``options``) ends; where the
+    straight line between the ends is free, that is the path, found before any iteration (no
+    generator draw either: elsewhere, a seed's trees are what they were without the check).
 
     Time to a solution through a narrow gap is heavy-tailed: trees that grew into dead ends stay
     there. So the trees restart from scratch after ``RESTART_AFTER`` iterations, doubling each
     time."""
     budget = budget or Budget(options, progress)
     search = _TwoTrees(world, start, goal, options, rng)
-    iteration, path = 0, None
+    iteration = 0
+    path = search.straight()
     span = restart_at = RESTART_AFTER
     while path is None and not budget.exhausted(iteration, search.status):
         iteration += 1
@@ -70,6 +75,7 @@ def rrt_connect(
         time_s=elapsed,
         time_to_first_s=elapsed if path is not None else None,
         cost_history=[(elapsed, iteration, path_length(path))] if path is not None else [],
+        stop=Stop.SOLVED if path is not None else budget.stop(iteration),
     )
 
 
@@ -91,6 +97,11 @@ class _TwoTrees:
     def restart(self) -> None:
         self.trees = [Tree(self.start), Tree(self.goal)]
         self.passages: list[list[list[float]]] = []
+
+    def straight(self) -> np.ndarray | None:
+        """The straight line between the two roots, when it is free: the shortest path."""
+        start, goal = self.trees[0].pos[0].tolist(), self.trees[1].pos[0].tolist()
+        return np.array([start, goal]) if self.world.segment_free(start, goal) else None
 
     def status(self) -> str:
         return f"rrtconnect: {self.trees[0].n + self.trees[1].n:,} nodes, no path yet"
@@ -144,12 +155,17 @@ def _extend_once(world: World, tree: Tree, target, reach: float) -> Grown:
     free."""
     node = tree.nn.nearest(target)
     origin = tree.pos[node]
-    delta = np.asarray(target, dtype=float) - origin
-    distance = float(np.linalg.norm(delta))
+    delta = np.subtract(target, origin)
+    distance = math.sqrt(delta.dot(delta))  # np.linalg.norm's own arithmetic, without its overhead
     if distance == 0.0:
         return TRAPPED
-    point = (origin + delta * (reach / distance)).tolist() if distance > reach else list(target)
-    if not world.segment_free(origin, point):
+    o = origin.tolist()
+    if distance > reach:
+        d, f = delta.tolist(), reach / distance
+        point = [o[0] + d[0] * f, o[1] + d[1] * f, o[2] + d[2] * f]
+    else:
+        point = list(target)
+    if not world.segment_free(o, point):
         return TRAPPED
     return grown(tree.add(point, node, 0.0), distance <= reach)
 
