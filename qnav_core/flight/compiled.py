@@ -3,14 +3,17 @@ progress reports, its outputs unpacked. ``simulate`` chooses it; ``kernel.py`` c
 
 The constants come from the very objects the plain twin flies (``Quadrotor``, ``CascadedPID``,
 ``Mixer``), so both read the same numbers. A trajectory with ``knots``, ``coeffs`` and a
-``yaw_profile`` (``trajectory/polynomial.py``'s ``Trajectory``) is evaluated inside the kernel,
-once its ``evaluate`` has been checked to agree with the kernel's at every segment; any other
-reference is sampled before the flight, as the plain loop does.
+``yaw_profile`` (``trajectory/polynomial.py``'s ``Trajectory``) is evaluated inside the kernel
+(which spares sampling 0.3 s of numpy for the city); after the flight, what the kernel evaluated
+is checked against the trajectory's own ``evaluate`` at every segment, and an object whose
+``evaluate`` says otherwise is flown again on samples. Any other reference is sampled before the
+flight, as the plain loop does.
 """
 
 from __future__ import annotations
 
 import math
+import os
 import time
 import warnings
 from collections.abc import Callable
@@ -24,7 +27,7 @@ from ..vehicles import load_vehicle
 from . import warm
 from .control import CascadedPID
 from .dynamics import Quadrotor, hover_state
-from .jit import KernelUnavailable, _reason, load_kernel, plain_note
+from .jit import KernelUnavailable, load_kernel, one_line, plain_note
 
 STEPS_PER_CALL = 20_000
 """Steps of one kernel call (about 20 ms): progress is reported between calls."""
@@ -138,7 +141,7 @@ def _guarded(call: Callable, *args):
             warnings.simplefilter("ignore")
             return call(*args)
     except Exception as err:  # noqa: BLE001 - the plain twin flies instead, with one note
-        raise KernelUnavailable(plain_note(f"the flight kernel did not compile ({_reason(err)})")) from err
+        raise KernelUnavailable(plain_note(f"the flight kernel did not compile ({one_line(err)})")) from err
 
 
 def _scalars(kernel: ModuleType, n: int, dt: float, duration: float, hold, wind) -> np.ndarray:
@@ -246,7 +249,7 @@ def _load(kernel: ModuleType, args: tuple, progress: Callable | None,
         warm.mark_ready(here)
         return ()
     if not compile_here:
-        raise KernelUnavailable(warm.compile_in_background(here))
+        raise KernelUnavailable(*warm.compile_in_background(here))
     if progress is not None:
         progress(0.0, "compiling the flight kernel, once")
     started = time.perf_counter()
@@ -273,7 +276,10 @@ def example_args(kernel: ModuleType) -> tuple:
 
 def compile_kernel() -> None:
     """Compile the kernel into numba's cache: what ``warm.compile_in_background`` runs (in a
-    process of its own); whatever stops it is recorded beside the cache, never raised."""
+    process of its own, at the lowest priority: on a busy machine it yields to the flight that
+    started it); whatever stops it is recorded beside the cache, never raised."""
+    if hasattr(os, "nice"):
+        os.nice(19)
     kernel, note = load_kernel()
     if kernel is None:
         warm.finish(warm.in_tree_folder(), note)

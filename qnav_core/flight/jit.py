@@ -20,6 +20,7 @@ import functools
 import os
 import sys
 import warnings
+from collections.abc import Callable
 from types import ModuleType
 
 ENV = "QNAV_JIT"
@@ -37,7 +38,12 @@ NUMBA_IMPORT_S = 0.7
 
 
 class KernelUnavailable(Exception):
-    """The compiled kernel cannot run here; the message is the note to show."""
+    """The compiled kernel cannot run here (yet); the message is the note to show, ``then``
+    what to call once the plain twin has flown (start the background compiler), if anything."""
+
+    def __init__(self, note: str, then: Callable[[], None] | None = None):
+        super().__init__(note)
+        self.then = then
 
 
 def mode() -> str:
@@ -67,11 +73,11 @@ def _import_kernel() -> tuple[ModuleType | None, str | None]:
     except ModuleNotFoundError as err:
         if err.name is not None and err.name.split(".")[0] in {"numba", "llvmlite"}:
             return None, plain_note("numba is not installed (pip install 'qnav[fast]')")
-        return None, plain_note(f"numba did not load ({_reason(err)})")
+        return None, plain_note(f"numba did not load ({one_line(err)})")
     except Exception as err:  # noqa: BLE001 - whatever stops numba here, qnav still flies
         if "no locator available" in str(err):
             return None, plain_note("no writable folder for numba's cache (set NUMBA_CACHE_DIR)")
-        return None, plain_note(f"numba did not load ({_reason(err)})")
+        return None, plain_note(f"numba did not load ({one_line(err)})")
     return kernel, None
 
 
@@ -80,7 +86,7 @@ def plain_note(why: str) -> str:
     return f"the flight ran on the plain simulator (30-40x slower): {why}"
 
 
-def _reason(err: BaseException) -> str:
+def one_line(err: BaseException) -> str:
     """An exception in one short line."""
     text = " ".join(str(err).split())
     return f"{type(err).__name__}: {text[:160]}" if text else type(err).__name__

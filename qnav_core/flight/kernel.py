@@ -13,18 +13,18 @@ over modules would load stale code after an edit of a callee. Only the entry poi
 and memory are flat float arrays read at the offsets below (``compiled.py`` packs them): arrays
 inside tuples would cost a reference count at every call, and minutes of compiling.
 
-Measured by ``benchmarks/kernel.py`` on the project's 2-core machine (shared: load average 3-5),
-warm cache, the flight loop's wall time (report.json's ``simulation_wall_time_s``):
+Measured by ``benchmarks/kernel.py`` on the project's 2-core machine (shared: load average 1.4-4.9
+over seven runs), warm cache, the flight loop's wall time (report.json's ``simulation_wall_time_s``):
 
 | map | steps | plain s | compiled s | speed-up |
 | --- | --- | --- | --- | --- |
 | window | 4,987 | 0.44-0.65 | 0.013-0.015 | 31-44x |
-| forest | 8,493 | 0.83-0.99 | 0.026-0.033 | 28-39x |
-| city | 73,805 | 4.8-7.0 | 0.16-0.20 | 30-38x |
+| forest | 8,493 | 0.66-0.99 | 0.017-0.033 | 28-39x |
+| city | 73,805 | 4.8-11.6 | 0.16-0.34 | 30-44x |
 
-(Python 3.11 with numpy 1.26 and 3.13 with numpy 2.5 alike; 250,000-460,000 steps a second, the
-city's 148 s flown 740-920x faster than real time.) Compiling takes numba 16-24 s of one core
-here, once: ``warm.py`` does it in the background on a cold cache.
+(Python 3.11 with numpy 1.26 and 3.13 with numpy 2.5 alike; 220,000-490,000 steps a second, the
+city's 148 s flown 430-920x faster than real time.) Compiling takes numba 13-25 s of one core
+here, once: ``warm.py`` does it in the background after the first flight that finds it cold.
 """
 
 from __future__ import annotations

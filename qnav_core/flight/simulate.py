@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from types import ModuleType
 from typing import Protocol
@@ -166,25 +166,28 @@ def simulate(
     times = np.arange(n_max) * dt
     hold = _Hold(hold_s, settle_tolerance)
     how = jit.mode() if own_controller else "off"  # the kernel flies the cascade only
-    kernel, note = _kernel(how, min(n_max, (duration + hold_s) * rate))
+    kernel, note, then = _kernel(how, min(n_max, (duration + hold_s) * rate))
     if kernel is not None:
         try:
             return _fly_compiled(kernel, trajectory, vehicle, controller, wind, times, dt,
                                  duration, hold, progress, compile_here=how == "on")
         except KernelUnavailable as err:
-            note = str(err)
+            note, then = str(err), err.then
     log = _fly_plain(trajectory, vehicle, controller, wind, times, dt, duration, hold, progress)
+    if then is not None:
+        then()  # the background compiler, once this flight is flown
     return replace(log, notes=(note,)) if note else log
 
 
-def _kernel(how: str, steps: float) -> tuple[ModuleType | None, str | None]:
+def _kernel(how: str, steps: float) -> tuple[ModuleType | None, str | None, Callable | None]:
     """The compiled kernel to fly a flight of about ``steps`` steps on, in QNAV_JIT's mode
-    ``how`` (``jit.py``), or None (the plain twin) and the note that says why, if one should."""
+    ``how`` (``jit.py``), or None (the plain twin) and the note that says why, if one should;
+    and what to call once the twin has flown (the background compiler, ``warm.py``)."""
     if how == "off" or (how == "auto" and not jit.pays(steps)):
-        return None, None  # asked for, or a short flight: over before numba would have loaded
+        return None, None, None  # asked for, or a short flight: over before numba would load
     if how == "auto" and (cold := warm.cold_cache()) is not None:
-        return None, warm.compile_in_background(cold)  # without importing numba at all
-    return jit.load_kernel()
+        return None, *warm.compile_in_background(cold)  # without importing numba at all
+    return *jit.load_kernel(), None
 
 
 def _fly_plain(trajectory, vehicle: Vehicle, controller: Controller, wind: Wind | None,

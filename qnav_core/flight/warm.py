@@ -1,10 +1,10 @@
 """Whether the compiled kernel is ready, and its compilation in the background when it is not.
 
-Compiling the kernel takes numba 10-25 s of one core (measured on the project's machine under
-load), longer than the plain twin flies most missions. So a flight that finds numba's cache cold
-flies on the twin and starts a separate process that compiles the kernel into the cache; the next
-flights load it from there in milliseconds. ``QNAV_JIT=1`` compiles in the flight's own process
-instead (tests, benchmarks). Beside numba's cache, three small files of qnav's own:
+Compiling the kernel takes numba 13-25 s of one core (measured on the project's machine), longer
+than the plain twin flies most missions. So a flight that finds numba's cache cold flies on the
+twin, then starts a separate process (at the lowest priority) that compiles the kernel into the
+cache; the next flights load it from there in milliseconds. ``QNAV_JIT=1`` compiles in the
+flight's own process instead (tests, benchmarks). Beside numba's cache, three files of qnav's:
 
 - ``qnav-flight-kernel.pyXY.ready``: written once the kernel loaded or compiled; where numba
   caches beside the module (the usual case) and this marker is missing for the current kernel,
@@ -20,10 +20,11 @@ import importlib.util
 import os
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 from types import ModuleType
 
-from .jit import _reason, plain_note
+from .jit import one_line, plain_note
 
 KERNEL_FILE = Path(__file__).with_name("kernel.py")
 TAG = f"py{sys.version_info[0]}{sys.version_info[1]}"
@@ -101,39 +102,44 @@ def mark_ready(here: Path) -> None:
             pass  # only a hint: the next flight imports numba and asks its cache
 
 
-def compile_in_background(here: Path) -> str:
-    """Start compiling the kernel (cached in ``here``) in another process, unless one is at it,
-    it failed here before or numba is missing; the note of the flight on the twin meanwhile."""
+def compile_in_background(here: Path) -> tuple[str, Callable[[], None] | None]:
+    """Claim the compiling of the kernel (cached in ``here``), unless another process is at it,
+    it failed here before or numba is missing: the note of the flight flown meanwhile on the
+    twin, and what starts the compiler (None: nothing to start). The caller starts it once its
+    flight is flown, never beside it: the compiler would halve the flight's speed on a machine
+    whose cores share their execution units (measured: 15 s against 7.5 s plain for the city)."""
     if importlib.util.find_spec("numba") is None:
-        return plain_note("numba is not installed (pip install 'qnav[fast]')")
+        return plain_note("numba is not installed (pip install 'qnav[fast]')"), None
     failure = _recorded(here / FAILED)
     if failure is not None:
-        return failure
+        return failure, None
     lock = here / LOCK
     if lock.exists() and time.time() - lock.stat().st_mtime < LOCK_TTL_S:
-        return plain_note("the flight kernel is compiling in the background, once")
+        return plain_note("the flight kernel is compiling in the background, once"), None
     try:
         here.mkdir(exist_ok=True)
         lock.write_text(str(os.getpid()))
-        _spawn()
     except OSError as err:
-        lock.unlink(missing_ok=True)
-        return plain_note(f"the flight kernel could not start compiling ({_reason(err)})")
-    return ("compiling the flight kernel, once, in the background (10-25 s): this flight ran on"
-            " the plain simulator, the next ones run compiled")
+        return plain_note(f"the flight kernel could not start compiling ({one_line(err)})"), None
+    return ("compiling the flight kernel, once, in the background (10-25 s), after this flight,"
+            " which ran on the plain simulator: the next ones run compiled", lambda: _spawn(lock))
 
 
-def _spawn() -> None:
-    """``compiled.compile_kernel()`` in a detached process, with this process's import path."""
+def _spawn(lock: Path) -> None:
+    """``compiled.compile_kernel()`` in a detached process with this process's import path
+    (the lock lifted if it cannot start)."""
     import subprocess
 
     package = __name__.rsplit(".", 1)[0]
     root = Path(__file__).resolve().parents[package.count(".") + 1]
     code = (f"import sys; sys.path.insert(0, {str(root)!r}); "
             f"from {package}.compiled import compile_kernel; compile_kernel()")
-    subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.DEVNULL,
-                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                     start_new_session=True, close_fds=True)
+    try:
+        subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.DEVNULL,
+                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                         start_new_session=True, close_fds=True)
+    except OSError:
+        lock.unlink(missing_ok=True)  # the next flight tries again
 
 
 def finish(here: Path | None, failure: str | None) -> None:

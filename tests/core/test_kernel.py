@@ -225,8 +225,8 @@ def test_a_cold_cache_compiles_in_the_background_once(tmp_path, where):
     engine, notes = _fly_in_child(tmp_path, dict(env), mode="auto", root=root)
     assert engine == ("plain without numba" if where == "beside the module"
                       else "plain with numba")
-    assert notes == ["compiling the flight kernel, once, in the background (10-25 s): this"
-                     " flight ran on the plain simulator, the next ones run compiled"]
+    assert notes == ["compiling the flight kernel, once, in the background (10-25 s), after this"
+                     " flight, which ran on the plain simulator: the next ones run compiled"]
     locks = list(cache.rglob("qnav-flight-kernel.*.compiling"))
     assert locks
     deadline = time.monotonic() + 300
