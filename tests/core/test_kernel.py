@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from qnav_core.base.resources import maps_dir
-from qnav_core.flight import jit
+from qnav_core.flight import compiled, jit
 from qnav_core.flight.control import Gains
 from qnav_core.flight.dynamics import Quadrotor, hover_state
 from qnav_core.flight.simulate import Wind, simulate
@@ -75,7 +75,11 @@ def test_the_kernels_gravity_is_the_vehicles():
 @pytest.mark.parametrize("wind", [None, Wind(mean=(1.0, -0.5, 0.2), gust_std=0.8, seed=4)],
                          ids=["still", "gusts"])
 def test_a_whole_flight_of_a_bundled_map_is_the_twins(monkeypatch, window, drone, wind):
+    runs = []
+    original = compiled._run
+    monkeypatch.setattr(compiled, "_run", lambda *a, **k: runs.append(a[1]) or original(*a, **k))
     plain, fast = twins(monkeypatch, window, load_vehicle(drone), wind=wind)
+    assert len(runs) == 1 and runs[0].sampled.shape == (0, 14)  # the polynomial, in the kernel
     assert plain.held and len(plain.t) > 4000
     assert_same_flight(plain, fast)
     assert all(note.startswith("compiled the flight kernel in") for note in fast.notes)
