@@ -25,6 +25,11 @@ PASSAGE_REACH = 2.0
 """How far (metres) a passage run through a gap sample may extend each way."""
 
 
+RAY_SINGLES = 4
+"""Points of a passage's ray tested one at a time before the rest of the ray at once: most
+rays through a gap sample leave free space within a few steps."""
+
+
 class FreeSampler:
     """Samples of the world's free space from ``rng``.
 
@@ -123,27 +128,42 @@ class FreeSampler:
         ``point`` (at most ``PASSAGE_REACH`` each way), as [end, point, end]. A run that leaves
         the gap on both sides is a ready-made way through it."""
         w = self.world
-        p = np.asarray(point, dtype=float)
+        p = [float(v) for v in point]
         step = max(0.02, 0.25 * w.margin)
-        offsets = np.arange(1, int(PASSAGE_REACH / step) + 1) * step
-        rays = []
-        for axis in np.argsort(np.abs(gap))[:2]:
-            u = np.zeros(3)
-            u[axis] = 1.0
-            rays += [(sign, u) for sign in (1.0, -1.0)]
-        # The four rays' points in one free-space test.
-        free = w.points_free(np.concatenate([p + sign * offsets[:, None] * u for sign, u in rays]))
-        free = free.reshape(len(rays), len(offsets))
+        count = int(PASSAGE_REACH / step)
         out = []
-        for pair in range(0, len(rays), 2):
-            ends = []
-            for (sign, u), ray in zip(rays[pair : pair + 2], free[pair : pair + 2]):
-                run = int(np.argmin(ray)) if not ray.all() else len(ray)
-                ends.append(p + sign * offsets[run - 1] * u if run > 0 else None)
+        for axis in np.argsort(np.abs(gap))[:2].tolist():
+            ends = [self._ray_end(p, axis, sign, step, count) for sign in (1.0, -1.0)]
             if ends[0] is None or ends[1] is None or not w.segment_free(ends[0], ends[1]):
                 continue
-            out.append([ends[0].tolist(), p.tolist(), ends[1].tolist()])
+            out.append([ends[0], p, ends[1]])
         return out
+
+    def _ray_end(self, p: list[float], axis: int, sign: float, step: float, count: int
+                 ) -> list[float] | None:
+        """The last free point p + sign k step e_axis (k = 1..count) before the ray's first one in
+        collision (None: that is its first): the first ``RAY_SINGLES`` tested one at a time,
+        the rest at once. Each point is computed as p + (sign k step) e_axis in arrays would
+        be (the other coordinates plus (sign k step) 0.0), so the ends are those of one
+        vectorised test of the whole ray."""
+        w = self.world
+
+        def at(k: int) -> list[float]:
+            d = sign * (k * step)
+            return [p[j] + d * (1.0 if j == axis else 0.0) for j in range(3)]
+
+        run = 0
+        for k in range(1, min(count, RAY_SINGLES) + 1):
+            if not w.point_free(at(k)):
+                return at(run) if run else None
+            run = k
+        if count > RAY_SINGLES:
+            u = np.zeros(3)
+            u[axis] = 1.0
+            offsets = np.arange(RAY_SINGLES + 1, count + 1) * step
+            free = w.points_free(np.asarray(p) + sign * offsets[:, None] * u)
+            run = RAY_SINGLES + (int(np.argmin(free)) if not free.all() else len(free))
+        return at(run)
 
 
 class _Lazy:
