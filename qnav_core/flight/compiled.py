@@ -225,12 +225,12 @@ def _run(kernel: ModuleType, course: Course, position, yaw: float, quad: Quadrot
             desired, wind_log)
     notes = _load(kernel, args, progress, compile_here)
     start = time.perf_counter()
-    step, status = kernel.fly(*args, 0, STEPS_PER_CALL)
+    step, status = 0, kernel.RUNNING
     while status == kernel.RUNNING and step < n - 1:
-        if progress is not None:
+        step, status = kernel.fly(*args, step, step + STEPS_PER_CALL)
+        if progress is not None:  # after every slice: a flight of one slice reports too
             t = step * dt
             progress(min(1.0, t / (duration + hold.seconds)), f"{t:.1f} of {duration:.1f} s")
-        step, status = kernel.fly(*args, step, step + STEPS_PER_CALL)
     wall = time.perf_counter() - start
     if status == kernel.NOT_FINITE:
         return None

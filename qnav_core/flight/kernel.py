@@ -538,7 +538,7 @@ def _record(m, row, desired):
 
 @njit(cache=True)
 def fly(body, law, course, poly, knots, yaw_knots, yaw_values, sampled, normals, m, counts,
-        states, desired, wind, start, stop):
+        states, desired, wind, start, stop) -> tuple[int, int]:
     """Steps ``start`` to ``stop`` (at most) of the flight, states into ``states`` (step 0's is
     the caller's), the reference into ``desired`` and the wind into ``wind``; the step reached
     and ``RUNNING``, ``HELD`` or ``NOT_FINITE``."""
@@ -573,7 +573,7 @@ def fly(body, law, course, poly, knots, yaw_knots, yaw_values, sampled, normals,
 
 
 @njit(cache=True)
-def open_loop(body, state, commands, dt, substeps):
+def open_loop(body, state, commands, dt, substeps) -> np.ndarray:
     """The dynamics alone: the states after each row of rotor commands ``commands`` (n, 4),
     rad/s, held for ``substeps`` RK4 steps of ``dt``, (n + 1, 17) from ``state``. For the tests
     against ``Quadrotor.step`` and RotorPy; flights never compile it."""
