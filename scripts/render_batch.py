@@ -26,8 +26,8 @@ if str(ROOT) not in sys.path:  # the add-on's tasks: an install of qnav carries 
 
 from qnav_core.base.errors import QnavError  # noqa: E402
 from qnav_core.base.outputs import OutputFolder, write_text_atomic  # noqa: E402
-from qnav_core.batch.cluster import SCHEDULER_HELP  # noqa: E402
 from qnav_core.batch.executor import Crashed, make_executor  # noqa: E402
+from qnav_core.batch.limits import SCHEDULER_HELP  # noqa: E402
 from qnav_core.cli.arguments import make_parser  # noqa: E402
 from qnav_core.world.maps import MapFile  # noqa: E402
 

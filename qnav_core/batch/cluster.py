@@ -28,7 +28,7 @@ from typing import Any
 
 from ..base.errors import QnavError
 from .crashed import Crashed
-from .limits import CONNECT_TIMEOUT_S, SCHEDULER_HELP  # noqa: F401 - SCHEDULER_HELP: said here too
+from .limits import CONNECT_TIMEOUT_S
 
 
 class ClusterError(QnavError):

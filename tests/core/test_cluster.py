@@ -194,7 +194,7 @@ def test_another_scheme_on_the_command_line_is_one_line(tmp_path):
 
 
 def test_the_help_says_the_connect_timeout():
-    from qnav_core.batch.cluster import CONNECT_TIMEOUT_S, SCHEDULER_HELP
+    from qnav_core.batch.limits import CONNECT_TIMEOUT_S, SCHEDULER_HELP
 
     assert f"{CONNECT_TIMEOUT_S:g} s" in SCHEDULER_HELP
     done = subprocess.run([sys.executable, str(ROOT / "scripts" / "render_batch.py"), "--help"],
