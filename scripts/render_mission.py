@@ -188,7 +188,8 @@ def render_into(args: argparse.Namespace, options: RenderOptions, folder: Output
             log(f"no data for figure(s) {', '.join(skipped)}: skipped")
         written += stills.render_stills(
             scene, out, figures,
-            progress=lambda i, n, what: log(f"still {clock.line(i, n)}: {what}"))
+            progress=lambda i, n, what: log(f"still {clock.line(i, n)}: {what}"),
+            transparent=options.transparent)
     if not options.no_video and "pos" not in data:
         log("no flight to film: video skipped")
     elif not options.no_video:

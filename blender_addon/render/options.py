@@ -106,6 +106,8 @@ class RenderOptions:
         metavar="A-B", default_text="the whole flight")
     no_stills: bool = setting(False, "--no-stills", "skip the figure stills")
     no_video: bool = setting(False, "--no-video", "skip the video")
+    transparent: bool = setting(False, "--transparent", "stills with a transparent background"
+                                " (RGBA PNGs, for papers and slides; the video stays opaque)")
     jobs: int = setting(1, "--jobs", "render the video in J chunks in J local processes at once"
                         " and join them (needs ffmpeg; 1: one process, Blender's encoder)",
                         minimum=1, maximum=256, integer=True, metavar="J")

@@ -20,12 +20,22 @@ def still_names() -> set[str]:
 
 
 def render_stills(scene: bpy.types.Scene, out: Path, figures=None, cameras=STILL_CAMERAS,
-                  progress: Progress | None = None) -> list[Path]:
-    """One PNG per figure and camera, ``out/<figure>_<camera>.png``."""
+                  progress: Progress | None = None, transparent: bool = False) -> list[Path]:
+    """One PNG per figure and camera, ``out/<figure>_<camera>.png``; with ``transparent`` the
+    world behind the scene is left out (alpha 0) and the PNGs are RGBA."""
     figures = available_figures() if figures is None else figures
     set_output(scene.render.image_settings, "PNG")
-    scene.render.image_settings.color_mode = "RGB"
+    scene.render.image_settings.color_mode = "RGBA" if transparent else "RGB"
     scene.display.render_aa = STILL_AA
+    scene.render.film_transparent = transparent
+    try:
+        return _render_each(scene, out, figures, cameras, progress)
+    finally:
+        scene.render.film_transparent = False  # the video after them is opaque (H.264)
+
+
+def _render_each(scene: bpy.types.Scene, out: Path, figures, cameras,
+                 progress: Progress | None) -> list[Path]:
     jobs = [(f, c) for f in figures for c in cameras]
     written = []
     for k, (figure, name) in enumerate(jobs):

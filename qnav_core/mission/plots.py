@@ -11,6 +11,12 @@ import numpy as np
 from ..base.outputs import OutputFolder
 from .run import Mission
 
+LAYOUT = "constrained"
+"""Every figure's layout engine: matplotlib places the axes so that every label, title and
+legend fits inside the figure (the default fixed margins cut the tracking error's x label)."""
+DPI = 110
+"""The plots' resolution: 990x770 px for the 9x7 in time series."""
+
 PLOTS = ("position.png", "velocity.png", "tracking_error.png", "map_top.png", "map_oblique.png")
 """The plots' file names, as ``plot_mission`` writes them."""
 
@@ -42,7 +48,7 @@ def _plot_time_series(mission: Mission, out: OutputFolder) -> list[Path]:
     des = traj.evaluate(f.t)
     for name, actual, wanted, unit in (("position", f.pos, des.pos, "m"),
                                        ("velocity", f.vel, des.vel, "m/s")):
-        fig, axes = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
+        fig, axes = plt.subplots(3, 1, figsize=(9, 7), sharex=True, layout=LAYOUT)
         for i, ax in enumerate(axes):
             keep = envelope(np.column_stack([wanted[:, i], actual[:, i]]))
             ax.plot(f.t[keep], wanted[keep, i], "k--", lw=1, label="desired")
@@ -53,7 +59,7 @@ def _plot_time_series(mission: Mission, out: OutputFolder) -> list[Path]:
         axes[-1].set_xlabel("time (s)")
         fig.suptitle(f"{name}: desired and flown")
         written.append(_save(fig, out, f"{name}.png"))
-    fig, ax = plt.subplots(figsize=(9, 3.5))
+    fig, ax = plt.subplots(figsize=(9, 3.5), layout=LAYOUT)
     keep = envelope(f.tracking_error[:, None])
     ax.plot(f.t[keep], f.tracking_error[keep] * 100, "C3")
     ax.set_xlabel("time (s)")
@@ -77,7 +83,7 @@ def _plot_top_view(mission: Mission, out: OutputFolder) -> Path:
     from matplotlib.collections import LineCollection, PolyCollection
 
     m, p, f = mission.map, mission.plan, mission.flight
-    fig, ax = plt.subplots(figsize=(8, 8))
+    fig, ax = plt.subplots(figsize=(8, 8), layout=LAYOUT)
     order = np.argsort(m.blocks[:, 5], kind="stable")  # higher blocks drawn over lower ones
     lo, hi = m.blocks[order, :2], m.blocks[order, 3:5]
     footprints = np.stack([lo, np.c_[hi[:, 0], lo[:, 1]], hi, np.c_[lo[:, 0], hi[:, 1]]], axis=1)
@@ -113,9 +119,11 @@ def _plot_oblique_view(mission: Mission, out: OutputFolder) -> Path:
     tree_a = p.tree_nodes[p.tree_parents[segments]]
     tree_b = p.tree_nodes[segments]
     samples = mission.trajectory.sample(50).pos
-    fig = plt.figure(figsize=(8, 8))
+    fig = plt.figure(figsize=(8, 8), layout=LAYOUT)
     ax = fig.add_subplot(111, projection="3d")
-    ax.add_collection3d(Poly3DCollection(_block_faces(m.blocks), facecolor=(0.6, 0.6, 0.6, 0.25),
+    colours = np.clip(np.asarray(m.colors, dtype=float) / 255.0, 0.0, 1.0)  # 0-255 in maps
+    faces = np.c_[np.repeat(colours, 6, axis=0), np.full(6 * len(colours), 0.3)]
+    ax.add_collection3d(Poly3DCollection(_block_faces(m.blocks), facecolors=faces,
                                          edgecolor=(0.3, 0.3, 0.3, 0.3), lw=0.3))
     ax.add_collection3d(Line3DCollection(np.stack([tree_a, tree_b], axis=1),
                                          colors=[(0.2, 0.4, 1.0, 0.15)], linewidths=0.4))
@@ -128,6 +136,8 @@ def _plot_oblique_view(mission: Mission, out: OutputFolder) -> Path:
     ax.set_zlim(m.boundary[2], m.boundary[5])
     ax.set_box_aspect(m.boundary[3:] - m.boundary[:3])
     ax.view_init(elev=30, azim=-60)
+    for axis, name in zip((ax.set_xlabel, ax.set_ylabel, ax.set_zlabel), "xyz"):
+        axis(f"{name} (m)")
     ax.legend(loc="upper left")
     ax.set_title(f"{Path(m.source).name}: oblique view")
     return _save(fig, out, "map_oblique.png")
@@ -175,6 +185,6 @@ def _save(fig, out: OutputFolder, name: str) -> Path:
     import matplotlib.pyplot as plt
 
     try:
-        return out.write(name, lambda handle: fig.savefig(handle, dpi=110, format="png"))
+        return out.write(name, lambda handle: fig.savefig(handle, dpi=DPI, format="png"))
     finally:
         plt.close(fig)

@@ -29,3 +29,41 @@ def test_envelope_keeps_every_bins_extremes_and_the_ends(n):
         kept = keep[(keep >= run[0]) & (keep <= run[-1])]
         assert np.array_equal(series[kept].min(axis=0), series[run].min(axis=0))
         assert np.array_equal(series[kept].max(axis=0), series[run].max(axis=0))
+
+
+@pytest.fixture(scope="module")
+def window_mission():
+    from qnav_core.base.resources import maps_dir
+    from qnav_core.mission.run import MissionOptions, run_mission
+
+    return run_mission(maps_dir() / "window.txt", MissionOptions.of(seed=0, time_budget=None,
+                                                                iterations=400))
+
+
+def test_every_plot_label_lies_inside_its_figure(window_mission, monkeypatch, tmp_path):
+    """Drawn by Agg, everything a figure shows (axis labels, tick labels, titles, legends, as
+    matplotlib's own tight box measures it) lies inside the saved figure: nothing is cut at
+    the edge (the fixed margins cut the tracking error's x label)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from qnav_core.mission import plots
+
+    cut, seen = {}, []
+
+    def check_then_save(fig, out, name):
+        fig.canvas.draw()
+        drawn = fig.get_tightbbox(fig.canvas.get_renderer())  # inches
+        width, height = fig.get_size_inches()
+        tolerance = 1.0 / fig.dpi  # a pixel
+        if drawn.x0 < -tolerance or drawn.y0 < -tolerance or drawn.x1 > width + tolerance \
+                or drawn.y1 > height + tolerance:
+            cut[name] = (tuple(np.round(drawn.extents, 3)), (width, height))
+        seen.append(name)
+        matplotlib.pyplot.close(fig)
+        return tmp_path / name
+
+    monkeypatch.setattr(plots, "_save", check_then_save)
+    plots.plot_mission(window_mission, out=None)
+    assert sorted(seen) == sorted(plots.PLOTS)
+    assert not cut, cut
