@@ -39,6 +39,9 @@ FlightRun._progress = _held_report
 blender_addon.register()
 scene = bpy.context.scene
 scene.qnav.map_path = MAP
+# A budget a busy machine can plan in (at 1 s a machine at load 13 drew 6 samples and found no
+# path); the planner stops by itself once the path stops shortening, so it costs nothing idle.
+scene.qnav.time_budget = 10.0
 SHOTS.mkdir(parents=True, exist_ok=True)
 state = {"steps": [], "statuses": [], "t0": time.time(), "phase": "start", "shots": {}}
 
