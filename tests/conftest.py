@@ -58,3 +58,35 @@ def _signals_left_as_found(request):
         with open(os.environ.get("QNAV_SIGNAL_LOG", os.devnull), "a") as log:
             log.write(f"{request.node.nodeid}: {before} -> {after}\n")
         pytest.fail(f"the test changed this process's SIGINT handling: {before} -> {after}")
+
+
+ONCE = {
+    "tests/blender/test_window_tour.py": "Debian's Blender binary in a window",
+    "tests/blender/test_addon_window.py": "Debian's Blender binary in a window",
+    "tests/blender/test_editor_window.py": "Debian's Blender binary in a window",
+    "tests/blender/test_render.py::test_short_render_writes_stills_and_a_playable_video[blender]":
+        "Debian's Blender binary",
+    "tests/blender/test_render.py::test_bad_input_is_one_line_and_exit_2[blender-":
+        "Debian's Blender binary",
+    "tests/core/test_cli_properties.py": "the CLI's argument handling, 60 subprocesses",
+    "tests/core/test_cluster.py": "a Dask cluster's protocol and its workers' deaths",
+    "tests/blender/test_cluster_renders.py": "a Dask cluster's protocol (the renders run in both)",
+    "tests/core/test_kernel.py::test_a_cold_cache_compiles_in_the_background_once[beside":
+        "numba's cache folders (NUMBA_CACHE_DIR runs in both)",
+    "tests/core/test_executor.py::test_missions_in_warm_workers_fly_as_in_one_process":
+        "the bench's missions in warm workers (the executor's own tests run in both)",
+}
+"""Tests marked ``once``: what they test does not depend on the venv's Python, numpy or bpy
+(a Blender binary with its own Python, a protocol, argument handling), so ``.ci/run``'s second
+and third environments leave them out (``-m "not once"``) and the README's command runs them.
+Keys are node-id prefixes; values say why."""
+
+
+def pytest_configure(config) -> None:
+    config.addinivalue_line("markers", "once: run in one environment only (see conftest.ONCE)")
+
+
+def pytest_collection_modifyitems(config, items) -> None:
+    for item in items:
+        if any(item.nodeid.startswith(prefix) for prefix in ONCE):
+            item.add_marker(pytest.mark.once)
