@@ -18,6 +18,9 @@
 - The lock is an OS advisory lock (``fcntl.flock``; ``msvcrt.locking`` on Windows) held for the
   run's life: the kernel drops it when its holder dies, so a lock file left behind is simply
   taken over; a lock is unlinked only by its holder.
+- A run may also add its files to a folder another run wrote (``OutputFolder(adding=True)``:
+  ``qnav view`` writes ``mission.html`` into a mission's folder): everything else there stays,
+  manifest entries included, and its own file is replaced only as ``--force`` replaces any.
 - An output must be a regular file or a new name (never a device, a FIFO, a socket, a link):
   ``refuse_special`` is the one check, used by every writer here and by ``check_output_file``.
 """
@@ -222,7 +225,7 @@ class OutputFolder:
     removes this run's files (and the folder if this run made it)."""
 
     def __init__(self, path: str | Path, names: Iterable[str], *, force: bool = False,
-                 inputs: Iterable[str | Path] = ()):
+                 inputs: Iterable[str | Path] = (), adding: bool = False):
         if str(path) == "":
             raise OutputError("'': empty output path")
         self.path = Path(path)
@@ -230,6 +233,13 @@ class OutputFolder:
         """Every file name this kind of run may write (its own, and an earlier run's)."""
         self.force = force
         self.inputs = [Path(p) for p in inputs if p]
+        self.adding = adding
+        """This run adds its files to a folder another run wrote (``qnav view`` into a mission's
+        folder): the folder must exist, every other file in it stays, and so does its entry in
+        the manifest; a file of this run's names already there is replaced only with ``force``,
+        and only if qnav wrote it (the manifest's digest)."""
+        self.kept: dict[str, str] = {}
+        """The manifest's entries of the other runs' files (``adding``), written back with ours."""
         self.created = False
         self.written: dict[str, str] = {}
         self._lock_fd: int | None = None
@@ -263,6 +273,8 @@ class OutputFolder:
             raise OutputError(f"{path} is a symbolic link: refusing to write through it")
         if path.exists() and not path.is_dir():
             raise OutputError(f"{path} exists and is not a directory")
+        if self.adding and not path.is_dir():
+            raise OutputError(f"{path}: no such folder")
         for given in self.inputs:
             if given.resolve().parent == path.resolve() and given.name in self.names:
                 raise OutputError(f"{given} is this run's input and would be overwritten")
@@ -322,6 +334,9 @@ class OutputFolder:
     def _clear_last_run(self) -> None:
         """Refuse a folder with files of the user's; with ``force``, remove qnav's own earlier
         outputs (the report first, so that no report outlives its files)."""
+        if self.adding:
+            self._clear_own_files()
+            return
         present = [p for p in self.path.iterdir() if p.name not in (LOCK,)]
         if not present:
             return
@@ -335,6 +350,24 @@ class OutputFolder:
         for name in sorted(owned, key=lambda n: n != "report.json"):
             (self.path / name).unlink(missing_ok=True)
         (self.path / MANIFEST).unlink(missing_ok=True)
+
+    def _clear_own_files(self) -> None:
+        """``adding``: keep the other runs' manifest entries; refuse a file of this run's names
+        unless ``force`` is given and qnav wrote it, and then remove it (and its entry)."""
+        manifest = _read_manifest(self.path / MANIFEST)
+        self.kept = {name: digest for name, digest in manifest.items() if name not in self.names}
+        present = sorted(name for name in self.names if os.path.lexists(self.path / name))
+        if not present:
+            return
+        if not self.force:
+            raise OutputError(f"{self.path / present[0]} exists; pass --force to replace it")
+        strangers = [name for name in present if name not in self.owned()]
+        if strangers:
+            raise OutputError(f"{self.path / strangers[0]} was not written by qnav (or was changed"
+                              " since): refusing to replace it, even with --force")
+        self._write_manifest({})
+        for name in present:
+            (self.path / name).unlink()
 
     def owned(self) -> set[str]:
         """The files here that this run may replace: its own output names, regular files (not
@@ -380,6 +413,7 @@ class OutputFolder:
     def _write_manifest(self, files: dict[str, str | None]) -> None:
         from .. import __version__
 
+        files = {**self.kept, **files}
         write_text_atomic(self.path / MANIFEST,
                           json.dumps({"qnav_version": __version__, "files": files}, indent=1) + "\n")
 
@@ -396,7 +430,10 @@ class OutputFolder:
             (self.path / name).unlink(missing_ok=True)
         for temporary in [t for t in _TEMPORARIES if t.parent == self.path]:
             _forget_temporary(temporary)
-        (self.path / MANIFEST).unlink(missing_ok=True)
+        if self.adding and self.kept:  # the other runs' files stay on the books
+            self._write_manifest({})
+        else:
+            (self.path / MANIFEST).unlink(missing_ok=True)
 
 
 def _is_regular(path: Path) -> bool:

@@ -121,9 +121,10 @@ def cmd_plan(args: argparse.Namespace) -> int:
 
 
 def cmd_fly(args: argparse.Namespace) -> int:
-    """The whole mission; writes report.json, mission.npz and plots into --out."""
+    """The whole mission; writes report.json, mission.npz, plots and mission.html into --out."""
     from ..mission.folder import OUTPUTS, write_outputs  # here: the other commands need neither
     from ..mission.run import run_mission
+    from ..scene.viewer import mission_title, write_view  # plotly itself only if it is there
 
     out = Path(args.out)
     options = mission_options_from_args(args)
@@ -134,6 +135,8 @@ def cmd_fly(args: argparse.Namespace) -> int:
             mission = run_mission(map_path(args), options, start=args.start,
                                   goal=args.goal, progress=bar, strict=args.strict)
         notes = write_outputs(mission, folder, plots=not args.no_plots)
+        if not args.no_plots and mission.map is not None:
+            notes.append(write_view(mission.arrays(), folder, mission_title(mission.report)))
         folder.finish()
     finally:
         folder.close()
@@ -196,6 +199,39 @@ def cmd_export(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_view(args: argparse.Namespace) -> int:
+    """Write a mission folder's page (``scene.viewer``): into the folder as mission.html (beside
+    the files of qnav fly, on its manifest), or as ``--out FILE``."""
+    from ..mission.folder import VIEW, MissionFolder
+    from ..scene.viewer import ViewerUnavailable, mission_html, mission_title
+
+    mission = MissionFolder.open(args.source)
+    if args.out is not None:
+        refuse_overwrite(Path(args.out), args.force, read_inputs(args.source))
+    report, arrays = mission.read_report(), mission.read_arrays()
+    folder = None if args.out is not None else OutputFolder(
+        mission.path, [VIEW], force=args.force, adding=True)
+    try:
+        if folder is not None:
+            folder.open()  # checked and locked before the page is built
+        try:
+            page = mission_html(arrays.to_dict(), mission_title(report))
+        except ViewerUnavailable as err:
+            raise CommandError(str(err)) from None
+        if folder is None:
+            target = Path(args.out)
+            write_text_atomic(target, page)
+        else:
+            target = folder.write_text(VIEW, page)
+            folder.finish()
+    finally:
+        if folder is not None:
+            folder.close()
+    print(f"qnav view: wrote {target} ({len(page.encode()) / 1e6:.1f} MB): open it in a browser",
+          file=sys.stderr)
+    return 0
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     """Many missions in parallel (``qnav_core.batch.bench``): a CSV row each as it ends, a summary."""
     from ..batch.bench import bench_jobs, bench_summary, run_bench
@@ -235,7 +271,7 @@ def seed_count(text: str) -> int:
     return value
 
 
-COMMANDS = ("check", "plan", "fly", "export", "bench")
+COMMANDS = ("check", "plan", "fly", "export", "view", "bench")
 """The commands, in the order ``--help`` lists them."""
 
 
@@ -249,7 +285,7 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"qnav {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     adders = {"check": _add_check, "plan": _add_plan, "fly": _add_fly, "export": _add_export,
-              "bench": _add_bench}
+              "view": _add_view, "bench": _add_bench}
     for name in COMMANDS if only is None else (only,):
         adders[name](sub)
     return parser
@@ -291,7 +327,8 @@ def _add_plan(sub: argparse._SubParsersAction) -> None:
 
 def _add_fly(sub: argparse._SubParsersAction) -> None:
     fly = sub.add_parser(
-        "fly", help="plan, smooth and fly a mission; write report.json, mission.npz and plots",
+        "fly", help="plan, smooth and fly a mission; write report.json, mission.npz, plots and"
+                    " mission.html",
         description="The whole mission: plan, shorten, build the trajectory, fly it in the"
                     " simulation and judge it. Exit codes: 0 success, 2 invalid input, 3 no path"
                     " or infeasible, 4 collision or timeout.",
@@ -301,7 +338,8 @@ def _add_fly(sub: argparse._SubParsersAction) -> None:
     fly.add_argument("--out", required=True, metavar="DIR", type=output_argument,
                      help="folder for the mission's files")
     fly.add_argument("--force", action="store_true", help="write into a non-empty DIR")
-    fly.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    fly.add_argument("--no-plots", action="store_true",
+                     help="skip the PNG plots and the browser page (mission.html)")
     fly.set_defaults(run=cmd_fly)
 
 
@@ -322,6 +360,23 @@ def _add_export(sub: argparse._SubParsersAction) -> None:
     add_export_arguments(export)
     export.add_argument("--force", action="store_true", help="replace existing files")
     export.set_defaults(run=cmd_export)
+
+
+def _add_view(sub: argparse._SubParsersAction) -> None:
+    view = sub.add_parser(
+        "view", help="write a mission's page for the browser (mission.html)",
+        description="Write one self-contained HTML page (plotly.js inlined: it opens offline in any"
+                    " browser) of a folder of qnav fly: the blocks, the inflated shells (click"
+                    " their legend entry), the tree, the path, the trajectory coloured by speed,"
+                    " and the drone flying along its flown states, with a time slider, a play"
+                    " button and hover labels with time and speed. Needs plotly (the 'view'"
+                    " extra). Written into DIR as mission.html unless --out is given.",
+    )
+    view.add_argument("source", metavar="DIR", help="folder written by qnav fly")
+    view.add_argument("--out", metavar="FILE", type=output_argument,
+                      help="write the page here instead of DIR/mission.html")
+    view.add_argument("--force", action="store_true", help="replace the page if it exists")
+    view.set_defaults(run=cmd_view)
 
 
 def _add_bench(sub: argparse._SubParsersAction) -> None:

@@ -1,5 +1,6 @@
 """A mission's folder, written and read here only: ``report.json`` (the contract),
-``mission.npz`` (what Blender draws, and what an export reads back) and the plots.
+``mission.npz`` (what Blender draws, and what an export reads back), the plots and the page
+``mission.html`` (written by ``scene.viewer``, above this layer).
 
 ``write_outputs`` is ``qnav fly``'s writer; ``MissionFolder`` reads a folder back (``qnav
 export``), checking only what the files themselves must be: what a reader does with the mission
@@ -26,7 +27,10 @@ from .run import Mission
 
 REPORT = "report.json"
 ARRAYS = "mission.npz"
-OUTPUTS = (REPORT, ARRAYS, *PLOTS)
+VIEW = "mission.html"
+"""The mission in the browser (``scene.viewer``: plotly, the ``view`` extra), written by ``qnav
+fly`` beside the plots and by ``qnav view`` into an existing folder."""
+OUTPUTS = (REPORT, ARRAYS, *PLOTS, VIEW)
 """Every file ``qnav fly`` may write into its folder (``outputs.OutputFolder``'s names)."""
 
 
