@@ -1,5 +1,5 @@
-"""External programs the tests use (Blender, ffmpeg, Xvfb): skipped where absent, except under CI,
-which installs them (.ci/run), so there a missing one fails instead of skipping."""
+"""External programs the tests use (Blender, ffmpeg, Xvfb, Chromium): skipped where absent, except
+under CI, which installs them (.ci/run), so there a missing one fails instead of skipping."""
 
 from __future__ import annotations
 
@@ -18,6 +18,24 @@ def needs_tool(name: str) -> str:
             pytest.fail(f"{name} is not installed, but CI must have it (.ci/run installs it)")
         pytest.skip(f"{name} is not installed")
     return path
+
+
+def needs_module(name: str):
+    """The Python module, imported, or skip (fail under CI, whose test extra installs it)."""
+    import importlib
+
+    try:
+        return importlib.import_module(name)
+    except ImportError:
+        if os.environ.get("CI"):
+            pytest.fail(f"{name} is not importable, but CI must have it (the test extra)")
+        pytest.skip(f"{name} is not installed")
+
+
+def needs_browser() -> str:
+    """Debian's chromium, the browser playwright drives here (its own browser download is not
+    used), or skip (fail under CI, which installs it)."""
+    return needs_tool("chromium")
 
 
 BPY_VARIABLES = ("OCIO", "MATERIALX_SEARCH_PATH", "PXR_MTLX_STDLIB_SEARCH_PATHS",

@@ -223,7 +223,7 @@ def trajectory_trace(t: np.ndarray, pos: np.ndarray, vel: np.ndarray) -> dict[st
     return {"type": "scatter3d", "mode": "lines", "name": "trajectory (colour: speed)",
             "meta": "trajectory", **_xyz(pos[keep]),
             "line": {"color": typed_array(speed), "colorscale": SPEED_COLORS, "cmin": 0.0, "cmax": top,
-                     "width": 5, "showscale": True,
+                     "width": 7, "showscale": True,
                      "colorbar": {"title": {"text": "speed (m/s)"}, "thickness": 14, "len": 0.6}},
             "customdata": typed_array(np.c_[t[keep], speed]),
             "hovertemplate": _speed_hover("trajectory")}
@@ -252,11 +252,11 @@ def play_speed(duration: float) -> float:
 
 
 def _drone_data(t: float, at: np.ndarray, speed: float) -> dict[str, Any]:
-    return {**_xyz(at[None], "f8"), "customdata": [[round(t, 3), round(speed, 3)]]}
+    return {"type": "scatter3d", **_xyz(at[None], "f8"), "customdata": [[t, round(speed, 4)]]}
 
 
 def _trail_data(trail: np.ndarray) -> dict[str, Any]:
-    return _xyz(trail)
+    return {"type": "scatter3d", **_xyz(trail)}
 
 
 def flight_animation(t: np.ndarray, pos: np.ndarray, vel: np.ndarray,
@@ -270,7 +270,7 @@ def flight_animation(t: np.ndarray, pos: np.ndarray, vel: np.ndarray,
     bends = simplify_polyline(pos, LINE_TOLERANCE_M)  # the trail's points: the flown path's bends
     traces = [
         {"type": "scatter3d", "mode": "lines", "name": "flown", "meta": "trail",
-         **_trail_data(pos[:1]), "line": {"color": "rgb(20,20,20)", "width": 3},
+         **_trail_data(pos[:1]), "line": {"color": "rgba(20,20,20,0.8)", "width": 2},
          "hoverinfo": "skip"},
         {"type": "scatter3d", "mode": "markers", "name": "drone", "meta": "drone",
          **_drone_data(float(t[0]), pos[0], float(speed[0])),
@@ -285,7 +285,7 @@ def flight_animation(t: np.ndarray, pos: np.ndarray, vel: np.ndarray,
         name = f"{n}"
         frames.append({"name": name, "traces": [first_trace, first_trace + 1],
                        "data": [_trail_data(trail),
-                                _drone_data(time_s, pos[state], float(speed[state]))]})
+                                _drone_data(float(t[state]), pos[state], float(speed[state]))]})
         steps.append({"method": "animate", "label": f"{time_s:.1f}",
                       "args": [[name], {"mode": "immediate", "frame": {"duration": 0, "redraw": True},
                                         "transition": {"duration": 0}}]})

@@ -4,6 +4,7 @@ exit codes for each failure kind, and qnav bench surviving a failing mission."""
 from __future__ import annotations
 
 import csv
+import importlib.util
 import json
 import subprocess
 import sys
@@ -46,6 +47,9 @@ def test_fly_default_map_writes_a_consistent_record(tmp_path):
         assert key in data, key
     for name in ("position", "velocity", "tracking_error", "map_top", "map_oblique"):
         assert (out / f"{name}.png").stat().st_size > 10_000
+    if importlib.util.find_spec("plotly") is not None:  # the browser page, beside the plots
+        assert (out / "mission.html").stat().st_size > 3_000_000
+        assert "note: wrote mission.html" in done.stderr
     # Recompute the report's figures from the arrays, independently of the mission code.
     pos, t = data["pos"], data["t"]
     assert report["goal_error_m"] == pytest.approx(np.linalg.norm(pos[-1] - report["goal"]))
