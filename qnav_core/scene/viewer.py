@@ -230,10 +230,10 @@ def trajectory_trace(t: np.ndarray, pos: np.ndarray, vel: np.ndarray) -> dict[st
 
 
 def ends_trace(start: np.ndarray, goal: np.ndarray) -> dict[str, Any]:
-    """The start (green) and the goal (red)."""
-    return {"type": "scatter3d", "mode": "markers+text", "name": "start, goal", "meta": "ends",
-            **_xyz(np.stack([start, goal]), "f8"), "text": ["start", "goal"],
-            "textposition": "top center",
+    """The start (green) and the goal (red), named in their hover labels (not as text in the
+    scene: plotly's 3-D text is traced glyph by glyph, slow on a software GL)."""
+    return {"type": "scatter3d", "mode": "markers", "name": "start (green), goal (red)",
+            "meta": "ends", **_xyz(np.stack([start, goal]), "f8"), "text": ["start", "goal"],
             "marker": {"size": 6, "color": ["rgb(30,170,60)", "rgb(210,30,30)"]},
             "hovertemplate": "%{text}<br>(%{x:.2f}, %{y:.2f}, %{z:.2f}) m<extra></extra>"}
 

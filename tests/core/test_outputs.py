@@ -461,3 +461,30 @@ def test_export_never_writes_over_the_mission_it_reads(tmp_path):
     assert snapshot(ex) == before
     done = qnav("fly", WINDOW, "--iterations", "300", "--out", str(ex), "--force", "--no-plots")
     assert done.returncode == 0, done.stderr  # still qnav's folder
+
+
+def test_an_adding_run_keeps_the_folder_and_its_manifest_and_undoes_only_itself(tmp_path):
+    """``OutputFolder(adding=True)`` (qnav view into a mission's folder): the other run's files
+    and manifest entries stay; a run that does not finish leaves the folder as it found it."""
+    folder = tmp_path / "mission"
+    with OutputFolder(folder, ["report.json", "mission.npz"]) as first:
+        first.write_text("mission.npz", "arrays\n")
+        first.write_text("report.json", "report\n")
+        first.finish()
+    (folder / "notes.txt").write_text("the user's own\n")
+    before = snapshot(folder)
+    with pytest.raises(RuntimeError), OutputFolder(folder, ["page.html"], adding=True) as adding:
+        adding.write_text("page.html", "half a page\n")
+        raise RuntimeError("interrupted")
+    assert snapshot(folder) == before
+    with OutputFolder(folder, ["page.html"], adding=True) as adding:
+        adding.write_text("page.html", "page\n")
+        adding.finish()
+    files = json.loads((folder / MANIFEST).read_text())["files"]
+    assert set(files) == {"report.json", "mission.npz", "page.html"}
+    with pytest.raises(OutputError, match="page.html exists; pass --force"):
+        OutputFolder(folder, ["page.html"], adding=True).open()
+    with OutputFolder(folder, ["report.json", "mission.npz", "page.html"], force=True):
+        assert sorted(p.name for p in folder.iterdir()) == [LOCK, "notes.txt"]  # all qnav's
+    with pytest.raises(OutputError, match="no such folder"):
+        OutputFolder(tmp_path / "none", ["page.html"], adding=True).open()
