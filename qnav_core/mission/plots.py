@@ -14,6 +14,9 @@ from .run import Mission
 LAYOUT = "constrained"
 """Every figure's layout engine: matplotlib places the axes so that every label, title and
 legend fits inside the figure (the default fixed margins cut the tracking error's x label)."""
+OBLIQUE_ZOOM = 0.88
+"""The oblique view's box drawn at this size within its axes: a 3-D axes' labels stick out of
+the box the layout engine measures, and at full size the z label was cut at the right edge."""
 DPI = 110
 """The plots' resolution: 990x770 px for the 9x7 in time series."""
 
@@ -134,7 +137,7 @@ def _plot_oblique_view(mission: Mission, out: OutputFolder) -> Path:
     ax.set_xlim(m.boundary[0], m.boundary[3])
     ax.set_ylim(m.boundary[1], m.boundary[4])
     ax.set_zlim(m.boundary[2], m.boundary[5])
-    ax.set_box_aspect(m.boundary[3:] - m.boundary[:3])
+    ax.set_box_aspect(m.boundary[3:] - m.boundary[:3], zoom=OBLIQUE_ZOOM)
     ax.view_init(elev=30, azim=-60)
     for axis, name in zip((ax.set_xlabel, ax.set_ylabel, ax.set_zlabel), "xyz"):
         axis(f"{name} (m)")
