@@ -215,10 +215,31 @@ def render_the_video(args: argparse.Namespace, options: RenderOptions, scene, ou
         log(f"video frame {clock.line(i, n)} ({what})")
 
     npz = Path(args.from_npz) if args.from_npz else out / "mission.npz"
+    report = mission_report(npz)
     try:
-        return render_flight_video(scene, out, data, options, npz, progress=progress, log=log)
+        return render_flight_video(scene, out, data, options, npz, progress=progress, log=log,
+                                   report=report, map_name=map_name(args, report, npz))
     except QnavError as err:  # a split video's chunk failed, no ffmpeg to join or encode
         raise RenderError(str(err)) from None
+
+
+def mission_report(npz: Path) -> dict | None:
+    """The report.json beside a mission.npz (``qnav fly`` writes both), or None: the video's
+    HUD and title then say nothing of the mission's status."""
+    import json
+
+    try:
+        return json.loads((npz.parent / "report.json").read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def map_name(args: argparse.Namespace, report: dict | None, npz: Path) -> str:
+    """The map's name for the title card: the map file's stem (the report's when loaded)."""
+    from qnav_core.base.resources import default_map_path
+
+    source = (args.map or default_map_path()) if not args.from_npz else (report or {}).get("map")
+    return Path(source).stem if source else npz.parent.name
 
 
 def main(argv: list[str]) -> int:

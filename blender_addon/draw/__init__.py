@@ -13,7 +13,7 @@ from qnav_core.scene.drawing import FPS
 
 from .bpyutil import COLLECTION, PARTS, TAG, clear, collection, keyframes, tag
 from .build import build_scene
-from .cameras import build_cameras, build_chase_camera, fit_cameras
+from .cameras import build_cameras, build_chase_camera, build_follow_camera, fit_cameras
 from .drone import build_drone, trail_action
 from .map import build_map, build_shells
 from .markers import MARKERS, build_markers, marker_positions
@@ -22,6 +22,7 @@ from .tree import build_tree
 
 __all__ = [
     "COLLECTION", "FPS", "MARKERS", "PARTS", "TAG", "build_cameras", "build_chase_camera",
+    "build_follow_camera",
     "build_drone", "build_map", "build_markers", "build_path", "build_scene", "build_shells",
     "build_trajectory", "build_tree", "clear", "collection", "fit_cameras", "keyframes",
     "marker_positions", "tag", "trail_action",

@@ -180,11 +180,13 @@ def animate(owner: bpy.types.ID, name: str) -> bpy.types.Action:
     return action
 
 
-def keyframes(fcurve: bpy.types.FCurve, frames: np.ndarray, values: np.ndarray) -> None:
-    """All keyframes of an F-curve at once, linearly interpolated."""
+def keyframes(fcurve: bpy.types.FCurve, frames: np.ndarray, values: np.ndarray,
+              interpolation: str = "LINEAR") -> None:
+    """All keyframes of an F-curve at once, linearly interpolated (``CONSTANT``: held until the
+    next, a cut)."""
     points = fcurve.keyframe_points
     points.add(len(frames))
     points.foreach_set("co", np.c_[frames, values].astype(np.float32).ravel())
-    linear = bpy.types.Keyframe.bl_rna.properties["interpolation"].enum_items["LINEAR"].value
-    points.foreach_set("interpolation", np.full(len(frames), linear, dtype=np.int32))
+    kind = bpy.types.Keyframe.bl_rna.properties["interpolation"].enum_items[interpolation].value
+    points.foreach_set("interpolation", np.full(len(frames), kind, dtype=np.int32))
     fcurve.update()

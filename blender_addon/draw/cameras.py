@@ -1,5 +1,5 @@
-"""The cameras: an oblique and a top (orthographic) one framing the whole map, and a chase
-camera following the drone."""
+"""The cameras: an oblique and a top (orthographic) one framing the whole map, a chase camera
+following the drone, and a following camera of held oblique shots (``qnav_core.scene.follow``)."""
 
 from __future__ import annotations
 
@@ -8,6 +8,7 @@ import numpy as np
 from mathutils import Vector
 
 from qnav_core.scene.drawing import FPS, Arrays, chase_camera_path, drawing_scale, framing_corners
+from qnav_core.scene.follow import FOLLOW_LENS_MM, SENSOR_MM, follow_shots
 
 from .. import names
 from ..compat import new_fcurve
@@ -101,4 +102,32 @@ def build_chase_camera(scene: bpy.types.Scene, data: Arrays, fps: int = FPS,
     track.target = bpy.data.objects.get(names.DRONE)
     track.track_axis = "TRACK_NEGATIVE_Z"
     track.up_axis = "UP_Y"
+    return obj
+
+
+def build_follow_camera(scene: bpy.types.Scene, data: Arrays, size: tuple[int, int],
+                        fps: int = FPS, speed: float = 1.0) -> bpy.types.Object:
+    """The following camera (``names.camera("follow")``): one held oblique shot while the drone
+    crosses it, then a cut to the next (location and rotation keyed with constant
+    interpolation), framed for a video of ``size`` (w, h) pixels."""
+    part = collection(scene, "cameras")
+    shots = follow_shots(data["t"], data["pos"], data["vel"], size, fps, speed)
+    camera = tag(bpy.data.cameras.new("qnav follow"))
+    camera.lens, camera.sensor_width, camera.sensor_fit = FOLLOW_LENS_MM, SENSOR_MM, "HORIZONTAL"
+    b = np.asarray(data["boundary"], dtype=float)
+    camera.clip_start = 0.01 * drawing_scale(b)
+    camera.clip_end = float(np.linalg.norm(b[3:] - b[:3])) * 10
+    obj = link(bpy.data.objects.new(names.camera("follow"), camera), part)
+    frames = np.array([shot.first for shot in shots], dtype=float)
+    rotations = []
+    for shot in shots:
+        obj.location = shot.location
+        _look_at(obj, shot.target)
+        rotations.append(tuple(obj.rotation_euler))
+    action = animate(obj, "qnav follow camera")
+    for i in range(3):
+        keyframes(new_fcurve(action, obj, "location", i), frames,
+                  np.array([shot.location[i] for shot in shots]), "CONSTANT")
+        keyframes(new_fcurve(action, obj, "rotation_euler", i), frames,
+                  np.array([r[i] for r in rotations]), "CONSTANT")
     return obj

@@ -24,15 +24,17 @@ from qnav_core.scene.legibility import (
     diagonal,
 )
 
+from qnav_core.scene import legibility
+
 from .bpyutil import collection, link, material, poly_curve, sphere_mesh
 
 __all__ = ["PATH_RGBA", "WAYPOINT_RGBA", "build_path", "build_trajectory", "speed_rgba"]
 
 
 def speed_rgba(k: int) -> tuple[float, float, float, float]:
-    """Speed bin k's colour: blue (0, slowest) to red (``SPEED_BINS - 1``, fastest)."""
-    f = k / max(SPEED_BINS - 1, 1)
-    return (f, 0.2, 1.0 - f, 1.0)
+    """Speed bin k's colour: blue (0, slowest) to red (``SPEED_BINS - 1``, fastest); the one
+    colour scale of ``legibility``, which the video's legend shows too."""
+    return legibility.speed_rgba(k, SPEED_BINS)
 
 
 def build_path(scene: bpy.types.Scene, data: Arrays) -> dict[str, int]:

@@ -26,7 +26,12 @@ from qnav_core.scene.drawing import FPS, MAX_VIDEO_FRAMES
 ENGINES = ("workbench", "cycles", "eevee")
 """Workbench (the default) is fast and needs no GPU; Cycles on the CPU for quality; EEVEE runs
 on a software GL here and is slow (tens of seconds a frame)."""
-CAMERAS = ("oblique", "top", "chase")
+CAMERAS = ("auto", "oblique", "top", "chase", "follow")
+"""``auto`` (the default) is the whole-map oblique camera where the drone visibly moves in it
+(``AUTO_MIN_PACE_PX``), else the following camera of held shots (``follow``; the city)."""
+AUTO_MIN_PACE_PX = 1.0
+"""The drone's median on-screen step (px a frame) below which the whole-map oblique camera
+shows it standing still (a quarter of a pixel on the city at 960x540, 2.3 px on the forest)."""
 
 
 MAX_SIDE_PX = 7680
@@ -83,7 +88,9 @@ class PictureOptions:
                        metavar="N")
     speed: float = setting(1.0, "--speed", "playback speed, x real time", minimum=0.01,
                            maximum=1000.0, metavar="F")
-    camera: str = setting("oblique", "--camera", "video camera", choices=CAMERAS)
+    camera: str = setting("auto", "--camera", "video camera (auto: the whole-map oblique one"
+                          " where the drone is seen moving in it, else the following one)",
+                          choices=CAMERAS)
 
     def __post_init__(self) -> None:
         check(self)
@@ -115,6 +122,13 @@ class RenderOptions:
     chunks: int | None = setting(None, "--chunks", "video chunks", minimum=1, maximum=10_000,
                                  integer=True,
                                  metavar="N", default_text="J, or the cluster's worker threads")
+    no_hud: bool = setting(False, "--no-hud", "leave the heads-up display (time, speed, height,"
+                           " distance to the goal, the status at the end) and the speed legend"
+                           " out of the video")
+    no_inset: bool = setting(False, "--no-inset", "leave the top-view inset of the whole map"
+                             " out of the video")
+    no_title: bool = setting(False, "--no-title", "leave out the title card (the map and the"
+                             " mission's result; only a whole flight's video has one)")
     legacy: bool = setting(False, "--legacy", "render the way before (for comparisons): every"
                            " block its own object, every video frame whole, Blender's own encoder")
     frame_images: bool = setting(False, "--frame-images", "write the video's frames as PNGs"
@@ -134,14 +148,15 @@ class RenderOptions:
     def video_strategy(self) -> str:
         """How the video is made, the fastest way that gives its picture: ``frames`` (PNGs, one
         chunk of a split render), ``chunks`` (split across workers and joined), ``windows``
-        (each frame rendered only where it changes; needs ffmpeg, else ``whole``) or ``whole``
-        (Blender renders and encodes every frame whole: ``--legacy``, the moving chase camera,
-        and EEVEE, whose screen-space effects reach too far for windows)."""
+        (each frame rendered only where it changes, whole where the camera moves (chase, the
+        following camera's cuts), the overlay burnt in; needs ffmpeg, else ``whole``) or
+        ``whole`` (Blender renders and encodes every frame whole: ``--legacy`` and EEVEE, whose
+        screen-space effects reach too far for windows)."""
         if self.frame_images:
             return "frames"
         if self.jobs > 1 or self.scheduler:
             return "chunks"
-        if self.legacy or self.picture.engine == "eevee" or self.picture.camera == "chase":
+        if self.legacy or self.picture.engine == "eevee":
             return "whole"
         return "windows"
 

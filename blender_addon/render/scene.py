@@ -19,8 +19,9 @@ from mathutils import Vector
 from qnav_core.base.errors import OptionsError
 
 from .. import draw as builders
+from .. import names
 from ..compat import eevee_engine, set_output, set_world_color
-from .options import ENGINES, PictureOptions, RenderOptions
+from .options import AUTO_MIN_PACE_PX, ENGINES, PictureOptions, RenderOptions
 
 FIGURES = {
     "1_inflated": ("map", "inflated"),
@@ -30,8 +31,9 @@ FIGURES = {
 }
 """The original work's four figures: the inflated environment, the RRT tree, the path (red)
 with its waypoints (green) and the trajectory (coloured by speed), and the flown path."""
-VIDEO_PARTS = ("map", "drone")
-"""The video shows the map, the drone and its trail growing behind it."""
+VIDEO_PARTS = ("map", "trajectory", "drone")
+"""The video shows the map, the trajectory ahead of the drone in its speed colours (the HUD's
+legend reads them) and the drone with its trail growing behind it."""
 
 WORLD_RGB = (0.92, 0.93, 0.95)
 SUN_DIRECTION = (-0.35, -0.5, -1.0)
@@ -62,10 +64,69 @@ def prepare(data: dict, options: RenderOptions) -> bpy.types.Scene:
     if has_flight and frames is not None and frames[1] > scene.frame_end:
         raise OptionsError(f"--frames {frames[0]}-{frames[1]}: the flight has frames"
                            f" 1-{scene.frame_end} at {picture.fps} fps and speed {picture.speed:g}")
-    if picture.camera == "chase" and has_flight:
-        builders.build_chase_camera(scene, data, fps=picture.fps, speed=picture.speed)
     configure(scene, picture, data["boundary"])
+    if has_flight:
+        name = choose_camera(scene, data, picture) if picture.camera == "auto" else picture.camera
+        if name == "chase":
+            builders.build_chase_camera(scene, data, fps=picture.fps, speed=picture.speed)
+        elif name == "follow":
+            builders.build_follow_camera(scene, data, picture.resolution, fps=picture.fps,
+                                         speed=picture.speed)
+            draw_for_follow(data, picture)
+        scene[VIDEO_CAMERA] = name
     return scene
+
+
+VIDEO_CAMERA = "qnav video camera"
+"""The scene's custom property naming the video's camera (``auto`` resolved by ``prepare``)."""
+
+
+def video_camera(scene: bpy.types.Scene, asked: str) -> str:
+    """The camera the video is filmed from: ``asked``, or what ``prepare`` chose for ``auto``."""
+    return str(scene.get(VIDEO_CAMERA, asked)) if asked == "auto" else asked
+
+
+def draw_for_follow(data: dict, picture: PictureOptions) -> None:
+    """Size the drone, its trail and the trajectory for the following camera's close view
+    rather than a whole-map view: the lines keep the share of the picture they have in a
+    whole-map view (their radii scaled by the view's width over the map's diagonal), and the
+    drone is drawn ``FOLLOW_DRONE_PX`` across (no larger than in the whole-map view)."""
+    from qnav_core.scene.drawing import drone_size
+    from qnav_core.scene.follow import follow_px_per_m
+    from qnav_core.scene.legibility import FOLLOW_DRONE_PX, diagonal
+
+    px_per_m = follow_px_per_m(data["t"], data["vel"], picture.fps, picture.speed)
+    width, height = picture.resolution
+    lines = min(1.0, width / px_per_m / diagonal(data["boundary"]))
+    for name in ("qnav trajectory", names.TRAIL):
+        obj = bpy.data.objects.get(name)
+        if obj is not None:
+            obj.data.bevel_depth *= lines
+    unit = height / 540
+    drone = bpy.data.objects[names.DRONE]
+    scale = min(1.0, FOLLOW_DRONE_PX * unit / px_per_m / drone_size(data["boundary"]))
+    drone.scale = (scale, scale, scale)
+
+
+def choose_camera(scene: bpy.types.Scene, data: dict, picture: PictureOptions) -> str:
+    """``oblique`` where the drone's median step in the whole-map oblique camera (at the
+    video's resolution, fps and speed) is at least ``AUTO_MIN_PACE_PX`` while it flies, else
+    ``follow``: a fixed whole-map view of a big map shows the drone standing still."""
+    from bpy_extras.object_utils import world_to_camera_view
+
+    from qnav_core.scene.drawing import flight_frames
+    from qnav_core.scene.follow import screen_pace
+
+    _, sample = flight_frames(np.asarray(data["t"]), picture.fps, picture.speed)
+    cam = camera("oblique")
+    width, height = picture.resolution
+    pixels = []
+    for p in np.asarray(data["pos"], dtype=float)[sample]:
+        ndc = world_to_camera_view(scene, cam, Vector(p))
+        pixels.append((ndc.x * width, (1.0 - ndc.y) * height))
+    speeds = np.linalg.norm(np.asarray(data["vel"], dtype=float)[sample], axis=1)
+    pace = screen_pace(np.array(pixels), speeds)
+    return "oblique" if pace >= AUTO_MIN_PACE_PX else "follow"
 
 
 def configure(scene: bpy.types.Scene, picture: PictureOptions, boundary) -> None:

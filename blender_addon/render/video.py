@@ -12,12 +12,13 @@ import bpy
 
 from qnav_core.base.errors import QnavError
 from qnav_core.scene.drawing import drone_size
-from qnav_core.scene.legibility import marker_reach
+from qnav_core.scene.hud import Overlay, OverlayOptions
 from qnav_core.scene.video import find_ffmpeg
 
+from .. import names
 from ..compat import set_output
 from .options import RenderOptions
-from .scene import VIDEO_AA, VIDEO_PARTS, Progress, camera, frames_as_png, show_only
+from .scene import VIDEO_AA, VIDEO_PARTS, Progress, camera, frames_as_png, show_only, video_camera
 from .windows import DRONE_REACH, render_video_incremental
 
 FRAME_NAME = "frame_{:06d}.png"
@@ -31,11 +32,15 @@ def video_name(camera_name: str) -> str:
 
 def render_flight_video(scene: bpy.types.Scene, out: Path, data: dict, options: RenderOptions,
                         npz: Path, progress: Progress | None = None,
-                        log: Callable[[str], None] = lambda text: None) -> list[Path]:
+                        log: Callable[[str], None] = lambda text: None,
+                        report: dict | None = None, map_name: str = "") -> list[Path]:
     """The video's file (or its frames) in ``out``, the fastest way that gives its picture
     (``options.video_strategy``); ``npz`` is the mission's file, which chunk workers are sent.
-    Without ffmpeg, a video rendered where it changes is rendered whole instead."""
-    name, frames = options.picture.camera, options.frames
+    Without ffmpeg, a video rendered where it changes is rendered whole instead. A video qnav
+    encodes itself carries the overlay (``qnav_core.scene.hud``: the drone's marker, the HUD,
+    the inset, the title card, as the options say), its numbers from ``data`` and ``report``
+    (the mission's report.json, if known), its title naming ``map_name``."""
+    name, frames = video_camera(scene, options.picture.camera), options.frames
     strategy = options.video_strategy()
     if strategy == "frames":
         return render_frames(scene, out, name, frames, progress=progress)
@@ -46,14 +51,22 @@ def render_flight_video(scene: bpy.types.Scene, out: Path, data: dict, options: 
                                        out / video_name(name),
                                        blender=bpy.app.binary_path or None, log=log)]
     path = out / video_name(name)
-    if strategy == "windows" and _have_ffmpeg(log):
+    if (strategy == "windows" or not options.legacy) and _have_ffmpeg(log):
         boundary = data["boundary"]
-        span = drone_size(boundary)  # the window takes in the drone and its marker ring
-        reach = max(DRONE_REACH * span, marker_reach(boundary, span))
+        # The window takes in the drone as drawn (the overlay draws the ring).
+        span = drone_size(boundary) * bpy.data.objects[names.DRONE].scale[0]
+        picture = options.picture
+        first, last = frames or (scene.frame_start, scene.frame_end)
+        overlay = Overlay(data, report, map_name, picture.resolution, picture.fps, picture.speed,
+                          (first, last), OverlayOptions(hud=not options.no_hud,
+                                                        inset=not options.no_inset,
+                                                        legend=not options.no_hud,
+                                                        title=not options.no_title))
         return [render_video_incremental(
-            scene, path, name, frames, reach=reach,
-            shadow_floor=float(boundary[2]) if options.picture.engine == "cycles" else None,
-            progress=progress)]
+            scene, path, name, frames, reach=DRONE_REACH * span,
+            shadow_floor=float(boundary[2]) if picture.engine == "cycles" else None,
+            progress=progress, overlay=overlay, title=frames is None and not options.no_title,
+            always_whole=strategy == "whole", drone_span=span)]
     return [render_video(scene, path, name, frames, progress=progress)]
 
 

@@ -18,8 +18,11 @@ import bpy
 import numpy as np
 from mathutils import Vector
 
+from qnav_core.scene.hud import Marker, Overlay
 from qnav_core.scene.video import encode_stream
 
+from .. import names
+from ..draw.drone import MARKER
 from .scene import SUN_DIRECTION, Progress, frames_as_png
 
 WINDOW_PAD_PX = 16
@@ -156,42 +159,115 @@ def render_pixels(scene: bpy.types.Scene, scratch: Path) -> np.ndarray:
 
 def render_video_incremental(scene: bpy.types.Scene, path: Path, camera: str, frames,
                              reach: float, shadow_floor: float | None = None,
-                             progress: Progress | None = None) -> Path:
-    """The video of a fixed camera, each frame rendered only where it differs from the frame
-    before (a window about the drone at both frames; see ``changed_window``) and pasted into
-    it, the first frame whole; then encoded once with ffmpeg in Blender's video settings
-    (``qnav_core.scene.video.encode_stream``). The same picture as ``render_video`` at a fraction of
-    the pixels: Workbench's time per frame goes with the pixels it renders. ``reach`` (m): how
-    far from the drone's centre anything of the drone or its trail's new piece is drawn;
-    ``shadow_floor``: the floor's height, for engines that cast the sun's shadows (Cycles)."""
+                             progress: Progress | None = None, overlay: Overlay | None = None,
+                             title: bool = False, always_whole: bool = False,
+                             drone_span: float = 0.0) -> Path:
+    """The video of a camera, each frame rendered only where it differs from the frame before
+    (a window about the drone at both frames; see ``changed_window``) and pasted into it, the
+    first frame whole and every frame at which the camera moved (the chase camera, the
+    following camera's cuts; every frame with ``always_whole``); then encoded once with ffmpeg
+    in Blender's video settings (``qnav_core.scene.video.encode_stream``). The same picture as
+    ``render_video`` at a fraction of the pixels: Workbench's time per frame goes with the
+    pixels it renders. ``reach`` (m): how far from the drone's centre anything of the drone or
+    its trail's new piece is drawn; ``shadow_floor``: the floor's height, for engines that cast
+    the sun's shadows (Cycles).
+
+    With an ``overlay`` (``qnav_core.scene.hud``), each frame's pixels get it burnt in before
+    encoding (the clean pixels stay the base the next window is pasted into), the drone's
+    marker where the camera sees it (the 3D ring is hidden: the overlay's replaces it), and,
+    with ``title``, the title card before the first frame; ``drone_span`` (m) is the drawn
+    drone's, which the marker goes round."""
     first, last = frames or (scene.frame_start, scene.frame_end)
     cam = frames_as_png(scene, camera, compression=0)  # read back at once: no squeezing
     scene.render.use_border = False
     width, height = scene.render.resolution_x, scene.render.resolution_y
     sub = SubWindowCamera(scene, cam)
     total = last - first + 1
+    drone = bpy.data.objects["qnav drone"]
+    ring = bpy.data.objects.get(MARKER)
+    ring_hidden = ring.hide_render if ring is not None else True
+    if overlay is not None and overlay.options.marker and ring is not None:
+        ring.hide_render = True
     with tempfile.TemporaryDirectory(prefix="qnav-frame-") as temp, \
             encode_stream(path, width, height, scene.render.fps) as stream:
         scratch = Path(temp) / "window.png"
-        drone = bpy.data.objects["qnav drone"]
-        frame, before = None, None
+        frame, before, view = None, None, None
         try:
             for k in range(first, last + 1):
                 scene.frame_set(k)
                 now = tuple(drone.matrix_world.translation)
-                window = None if frame is None else changed_window(
+                moved = view is not None and cam.matrix_world != view
+                view = cam.matrix_world.copy()
+                window = None if frame is None or moved or always_whole else changed_window(
                     scene, cam, (before, now), reach, width, height, shadow_floor)
                 before = now
                 if window is None or window.area > FULL_FRAME_FRACTION * width * height:
                     frame = render_pixels(scene, scratch)
                 elif window.area > 0:
                     _paste_window(scene, sub, frame, window, scratch)
-                stream.write(frame)
+                if overlay is None:
+                    stream.write(frame)
+                else:
+                    if title and k == first:
+                        card = overlay.title(frame)
+                        for _ in range(overlay.title_frames()):
+                            stream.write(card)
+                    marker = drone_marker(scene, cam, drone, drone_span, width, height)
+                    stream.write(overlay.apply(frame, k, marker))
                 if progress is not None:
                     progress(k - first + 1, total, f"frame {k}")
         finally:
             sub.restore()
+            if ring is not None:
+                ring.hide_render = ring_hidden
     return path
+
+
+MAX_OCCLUDERS = 8
+"""How many objects that are not buildings (the trail, the path, hidden shells) a ray from the
+camera to the drone passes through before it stops looking for a building in the way."""
+
+
+def drone_marker(scene: bpy.types.Scene, cam: bpy.types.Object, drone: bpy.types.Object,
+                 span: float, width: int, height: int) -> Marker | None:
+    """Where the camera sees the drone (None if behind it): its pixel, its drawn span in pixels
+    and whether a map block stands between them (a ray cast from the camera)."""
+    from bpy_extras.object_utils import world_to_camera_view
+
+    centre = drone.matrix_world.translation.copy()
+    ndc = world_to_camera_view(scene, cam, centre)
+    if ndc.z <= 0:
+        return None
+    right = cam.matrix_world.to_3x3() @ Vector((1.0, 0.0, 0.0))
+    side = world_to_camera_view(scene, cam, centre + right * span)
+    span_px = abs(side.x - ndc.x) * width
+    return Marker(ndc.x * width, (1.0 - ndc.y) * height, span_px,
+                  _hidden(scene, cam.matrix_world.translation, centre, span))
+
+
+def _hidden(scene: bpy.types.Scene, eye: Vector, centre: Vector, span: float) -> bool:
+    """Whether a map block stands between ``eye`` and the drone at ``centre``."""
+    map_part = bpy.data.collections.get(names.part_collection("map"))
+    if map_part is None:
+        return False
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    direction = centre - eye
+    distance = direction.length - span
+    direction.normalize()
+    origin = eye.copy()
+    for _ in range(MAX_OCCLUDERS):
+        if distance <= 0:
+            return False
+        hit, where, _normal, _index, obj, _matrix = scene.ray_cast(depsgraph, origin, direction,
+                                                                   distance=distance)
+        if not hit:
+            return False
+        name = obj.original.name if obj is not None else ""
+        if name in map_part.objects and name not in (names.BOUNDARY, names.GROUND):
+            return True
+        step = (where - origin).length + 1e-4
+        origin, distance = where + direction * 1e-4, distance - step
+    return False
 
 
 def _paste_window(scene: bpy.types.Scene, sub: SubWindowCamera, frame: np.ndarray,

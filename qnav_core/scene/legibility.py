@@ -37,6 +37,10 @@ MARKER_CLEARS_DRONE = 0.8
 the centre (arms of half a span, rotors of 0.22), so the ring goes round the drone on small
 maps too."""
 
+FOLLOW_DRONE_PX = 36
+"""The drone's span in the following camera's close view, px at 960x540: its arms and four
+rotors read as a quadrotor (in a whole-map view it is drawn grown with the map instead)."""
+
 PATH_RGBA = (1.0, 0.02, 0.02, 1.0)
 WAYPOINT_RGBA = (0.05, 0.9, 0.05, 1.0)
 """The mission statement's colours, saturated: the path red, its waypoints green."""
@@ -65,3 +69,11 @@ def marker_reach(boundary: ArrayLike, drone_span: float) -> float:
     """How far (m) from the drone's centre its marker ring is drawn: the ring's radius and its
     tube's (what a video rendered only where it changes must take in)."""
     return marker_radius(boundary, drone_span) * (1.0 + MARKER_TUBE)
+
+
+def speed_rgba(k: int, bins: int = 8) -> tuple[float, float, float, float]:
+    """Speed bin k's colour (linear, as a material): blue (0, slowest) to red (``bins - 1``,
+    fastest), the green channel held at 0.2 so that no bin is confused with the trail's cyan or
+    the waypoints' green; the video's legend shows the same colours."""
+    f = k / max(bins - 1, 1)
+    return (f, 0.2, 1.0 - f, 1.0)
