@@ -15,6 +15,11 @@ loads its ``mission.npz`` (``--from-npz``), so each row renders the very same sc
 - the four figures' stills (each from the oblique and the top camera: 8 PNGs) at 1280x720 with
   Workbench.
 
+``--before WORKTREE`` instead compares the default video (``--camera auto``, the overlay on) of
+each map at 960x540 with a checkout of the code before issue 27 (``git worktree add W
+1242278``): seconds a frame and the share of consecutive frame pairs, while the drone flies, in
+which at least 50 pixels changed (with the overlay, and outside its HUD, legend and inset).
+
 Times are the render script's own progress clock (first image started to last written), so
 Python start-up, ``import bpy``, flying and building the scene are excluded; ``setup s`` gives
 the rest of the process's wall time. Frames per second = images / render seconds.
@@ -23,6 +28,7 @@ the rest of the process's wall time. Frames per second = images / render seconds
 from __future__ import annotations
 
 import argparse
+import os
 import re
 import shutil
 import subprocess
@@ -82,6 +88,115 @@ def video_ssim(a: Path, b: Path, samples: int = 10) -> float:
     return min(structural_similarity(x[k], y[k], channel_axis=2) for k in picks)
 
 
+CHANGED_LEVEL = 10
+"""A pixel changed between two frames when its grey level moved by more than this (of 255):
+above H.264's noise on a still picture, below any drawn edge's contrast."""
+CHANGED_PIXELS = 50
+"""A frame pair shows the drone moving when at least this many pixels changed (issue 27)."""
+
+
+def gray(mp4: Path) -> np.ndarray:
+    """Every frame of an MP4 as grey levels, (n, h, w) uint8."""
+    from qnav_core.scene.video import find_ffmpeg
+
+    rgb = decode(mp4)
+    raw = subprocess.run([find_ffmpeg(), "-v", "error", "-i", str(mp4), "-f", "rawvideo",
+                          "-pix_fmt", "gray", "-"], capture_output=True, check=True).stdout
+    return np.frombuffer(raw, np.uint8).reshape(rgb.shape[:3])
+
+
+def flying_frames(npz: Path, fps: int = 30) -> tuple[int, int]:
+    """The video frames (from 1) from the drone's first to its last at over a tenth of its top
+    speed."""
+    from qnav_core.scene.drawing import flight_frames
+
+    data = np.load(npz)
+    frames, sample = flight_frames(data["t"], fps)
+    speed = np.linalg.norm(data["vel"][sample], axis=1)
+    moving = np.flatnonzero(speed > 0.1 * speed.max())
+    return int(frames[moving[0]]), int(frames[moving[-1]])
+
+
+def overlay_mask(npz: Path, size: tuple[int, int], frames: tuple[int, int]) -> np.ndarray:
+    """(h, w) True where the HUD, the legend and the inset are drawn (not the drone's marker):
+    the pixels the overlay changes on blank frames, over frames spread across the video."""
+    import json
+
+    from qnav_core.scene.hud import Overlay
+
+    data = dict(np.load(npz))
+    report_path = npz.parent / "report.json"
+    report = json.loads(report_path.read_text()) if report_path.exists() else None
+    overlay = Overlay(data, report, npz.parent.name, size, 30, 1.0, frames)
+    mask = np.zeros((size[1], size[0]), bool)
+    for k in np.linspace(frames[0], frames[1], 12).astype(int):
+        for level in (0, 255):
+            blank = np.full((size[1], size[0], 3), level, np.uint8)
+            mask |= (overlay.apply(blank, int(k), None) != blank).any(axis=2)
+    return mask
+
+
+def moving_pairs(mp4: Path, npz: Path, frames: tuple[int, int],
+                 mask: np.ndarray | None = None) -> float:
+    """The fraction of consecutive frame pairs, while the drone flies, in which at least
+    ``CHANGED_PIXELS`` pixels changed by more than ``CHANGED_LEVEL`` (outside ``mask``)."""
+    video = gray(mp4).astype(np.int16)
+    fly_first, fly_last = flying_frames(npz)
+    lo, hi = max(frames[0], fly_first), min(frames[1], fly_last)
+    counts = []
+    for k in range(lo, hi):
+        changed = np.abs(video[k + 1 - frames[0]] - video[k - frames[0]]) > CHANGED_LEVEL
+        if mask is not None:
+            changed &= ~mask
+        counts.append(int(changed.sum()))
+    return float(np.mean(np.array(counts) >= CHANGED_PIXELS)) if counts else float("nan")
+
+
+def default_video(args: argparse.Namespace) -> int:
+    """Today's default video (camera auto, overlay on) against the code before issue 27 (a
+    worktree of 1242278, ``--before``) at 960x540, Workbench, in one run: seconds a frame and
+    the share of frame pairs that show the drone moving (with the overlay, and outside its
+    panels)."""
+    size = (960, 540)
+    before = Path(args.before)
+    print(f"{'map':<8} {'code':<8} {'camera':<9} {'frames':>7} {'s/frame':>8} {'ratio':>6}"
+          f" {'moving pairs':>13} {'outside HUD':>12}")
+    print("-" * 78)
+    with tempfile.TemporaryDirectory() as tmp:
+        for map_name in args.maps.split(","):
+            mission = Path(tmp) / map_name
+            subprocess.run([sys.executable, "-m", "qnav_core.cli", "fly",
+                            str(ROOT / "maps" / f"{map_name}.txt"), "--iterations", "3000",
+                            "--no-plots", "--out", str(mission)], check=True, cwd=ROOT,
+                           capture_output=True)
+            npz = mission / "mission.npz"
+            last = min(args.video_frames, flying_frames(npz)[1] + 30)
+            frames = (1, last)
+            common = ["--from-npz", str(npz), "--no-stills", "--resolution", f"{size[0]}x{size[1]}",
+                      "--frames", f"{frames[0]}-{frames[1]}"]
+            mask = overlay_mask(npz, size, frames)
+            old_time = None
+            for code, script, path in (("1242278", before / "scripts" / "render_mission.py", before),
+                                       ("today", SCRIPT, ROOT)):
+                out = Path(tmp) / f"{map_name}_{code}"
+                env = {**os.environ, "PYTHONPATH": str(path)}
+                done = subprocess.run([sys.executable, str(script), *common, "--out", str(out)],
+                                      capture_output=True, text=True, env=env)
+                if done.returncode != 0:
+                    raise SystemExit(f"{code}: exit {done.returncode}\n{done.stderr[-2000:]}")
+                clock = CLOCK.findall(done.stderr)[-1]
+                images, seconds = int(clock[0]), float(clock[2])
+                mp4 = sorted(out.glob("*.mp4"))[0]
+                per = seconds / images
+                ratio = f"{per / old_time:.2f}" if old_time else ""
+                old_time = old_time or per
+                camera = mp4.stem.split("_", 1)[1]
+                print(f"{map_name:<8} {code:<8} {camera:<9} {images:>7} {per:>8.3f} {ratio:>6}"
+                      f" {moving_pairs(mp4, npz, frames):>13.1%}"
+                      f" {moving_pairs(mp4, npz, frames, mask):>12.1%}", flush=True)
+    return 0
+
+
 def command(runner: str, blender: bool) -> list[str]:
     """How a runner starts render_mission.py: a Python with bpy, or a Blender binary."""
     if blender:
@@ -118,7 +233,14 @@ def main() -> int:
     parser.add_argument("--blender", default=shutil.which("blender"))
     parser.add_argument("--python", action="append", default=[],
                         help="another interpreter with bpy and qnav (repeatable)")
+    parser.add_argument("--before", metavar="WORKTREE",
+                        help="compare the default video with this checkout of the code before"
+                        " issue 27 (1242278) instead: forest and city at 960x540")
+    parser.add_argument("--video-frames", type=int, default=100_000,
+                        help="with --before: at most this many frames from the first")
     args = parser.parse_args()
+    if args.before:
+        return default_video(args)
     runners = [(py, False) for py in [sys.executable, *args.python]]
     runners += [(args.blender, True)] if args.blender else []
     versions = [version(runner, blender) for runner, blender in runners]

@@ -7,6 +7,7 @@ from __future__ import annotations
 import bpy
 import numpy as np
 
+from qnav_core.scene import legibility
 from qnav_core.scene.drawing import (
     SPEED_BINS,
     TRAJECTORY_SIMPLIFY,
@@ -23,8 +24,6 @@ from qnav_core.scene.legibility import (
     WAYPOINT_RGBA,
     diagonal,
 )
-
-from qnav_core.scene import legibility
 
 from .bpyutil import collection, link, material, poly_curve, sphere_mesh
 

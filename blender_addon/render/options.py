@@ -129,6 +129,9 @@ class RenderOptions:
                              " out of the video")
     no_title: bool = setting(False, "--no-title", "leave out the title card (the map and the"
                              " mission's result; only a whole flight's video has one)")
+    plain: bool = setting(False, "--plain", "burn nothing into the video (no marker, HUD,"
+                          " inset or title): the frames as Blender renders them, with the 3D"
+                          " marker ring (for comparisons)")
     legacy: bool = setting(False, "--legacy", "render the way before (for comparisons): every"
                            " block its own object, every video frame whole, Blender's own encoder")
     frame_images: bool = setting(False, "--frame-images", "write the video's frames as PNGs"

@@ -13,6 +13,7 @@ import bpy
 from qnav_core.base.errors import QnavError
 from qnav_core.scene.drawing import drone_size
 from qnav_core.scene.hud import Overlay, OverlayOptions
+from qnav_core.scene.legibility import marker_reach
 from qnav_core.scene.video import find_ffmpeg
 
 from .. import names
@@ -57,15 +58,17 @@ def render_flight_video(scene: bpy.types.Scene, out: Path, data: dict, options: 
         span = drone_size(boundary) * bpy.data.objects[names.DRONE].scale[0]
         picture = options.picture
         first, last = frames or (scene.frame_start, scene.frame_end)
-        overlay = Overlay(data, report, map_name, picture.resolution, picture.fps, picture.speed,
-                          (first, last), OverlayOptions(hud=not options.no_hud,
-                                                        inset=not options.no_inset,
-                                                        legend=not options.no_hud,
-                                                        title=not options.no_title))
+        overlay = None if options.plain else Overlay(
+            data, report, map_name, picture.resolution, picture.fps, picture.speed,
+            (first, last), OverlayOptions(hud=not options.no_hud, inset=not options.no_inset,
+                                          legend=not options.no_hud, title=not options.no_title))
+        if overlay is None:  # the 3D ring marks the drone: the window takes it in
+            span = max(span, marker_reach(boundary, span) / DRONE_REACH)
         return [render_video_incremental(
             scene, path, name, frames, reach=DRONE_REACH * span,
             shadow_floor=float(boundary[2]) if picture.engine == "cycles" else None,
-            progress=progress, overlay=overlay, title=frames is None and not options.no_title,
+            progress=progress, overlay=overlay,
+            title=overlay is not None and frames is None and not options.no_title,
             always_whole=strategy == "whole", drone_span=span)]
     return [render_video(scene, path, name, frames, progress=progress)]
 

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .drawing import SPEED_BINS, flight_frames
+from .follow import flying_span
 from .glyphs import ATLASES, CHARS
 from .legibility import MARKER_RGBA, TRAIL_RGBA, speed_rgba
 
@@ -42,7 +43,8 @@ SUCCESS_RGB = (70, 230, 90)
 FAILURE_RGB = (255, 80, 60)
 """The final status: green for a success, red for anything else (no path, collision, ...)."""
 STATUS_SECONDS = 1.5
-"""The mission's status is shown over the video's last seconds (the drone holding at the goal)."""
+"""The mission's status is shown once the drone has stopped flying (the hold at the goal), and
+over at least the video's last this many seconds."""
 
 MARKER_MIN_RADIUS_PX = 13.0
 """The drone's marker ring never shrinks below this radius: 26 px across, found at a glance in a
@@ -92,12 +94,17 @@ def srgb(linear: tuple[float, ...]) -> tuple[int, int, int]:
 class Font:
     """A monospace glyph atlas (``glyphs.ATLASES``) scaled by a whole factor."""
 
-    def __init__(self, name: str, scale: int = 1):
+    def __init__(self, name: str, scale: int = 1, halved: bool = False):
         height, width, chunks = ATLASES[name]
         raw = zlib.decompress(base64.b64decode("".join(chunks)))
         cells = np.frombuffer(raw, np.uint8).reshape(len(CHARS), height, width)
         cells = cells.repeat(scale, axis=1).repeat(scale, axis=2) if scale > 1 else cells
-        self.cells = cells.astype(np.float32) / 255.0
+        cells = cells.astype(np.float32) / 255.0
+        if halved:  # each 2x2 block averaged: the small size for frames under 405 px high
+            n, h, w = cells.shape
+            cells = cells[:, :h // 2 * 2, :w // 2 * 2].reshape(n, h // 2, 2, w // 2, 2).mean(
+                axis=(2, 4))
+        self.cells = cells
         self.height, self.width = self.cells.shape[1:]
 
     def coverage(self, text: str) -> np.ndarray:
@@ -252,9 +259,9 @@ class Overlay:
                  options: OverlayOptions = OverlayOptions()):
         self.options, self.size, self.fps = options, frame_size, fps
         self.unit = frame_size[1] / REFERENCE_HEIGHT_PX
-        big = self.unit >= 1.5  # from 810 px high the larger glyphs, below the small ones
-        self.font = Font("large" if big else "small")
-        self.title_font = Font("large", 2 if big else 1)
+        big, tiny = self.unit >= 1.5, self.unit < 0.75  # 810 px high and up; under 405
+        self.font = Font("large" if big else "small", halved=tiny)
+        self.title_font = Font("large", 2 if big else 1, halved=tiny)
         t = np.asarray(data["t"], dtype=float)
         numbers, sample = flight_frames(t, fps, speed)
         self.first_frame = int(numbers[0])
@@ -262,6 +269,8 @@ class Overlay:
         self.times = np.minimum((numbers - 1) * speed / fps, t[-1])
         self.pos = np.asarray(data["pos"], dtype=float)[sample]
         self.speed = np.linalg.norm(np.asarray(data["vel"], dtype=float)[sample], axis=1)
+        landed = self.first_frame + flying_span(self.speed)[1] + 1
+        self.status_from = min(landed, self.last_frame - STATUS_SECONDS * fps)
         goal = data.get("goal")
         self.to_goal = None if goal is None else np.linalg.norm(self.pos - np.asarray(goal), axis=1)
         self.top_speed = float(np.linalg.norm(np.asarray(data.get("vel_des", data["vel"])),
@@ -298,7 +307,7 @@ class Overlay:
         """A copy of the rendered ``clean`` pixels with the overlay of ``frame`` burnt in."""
         out = clean.copy()
         u, o = self.unit, self.options
-        m = int(round(MARGIN_PX * u))
+        m = max(int(round(MARGIN_PX * u)), 1)
         if o.marker and marker is not None:
             draw_marker(out, marker, u)
         if o.hud:
@@ -311,7 +320,7 @@ class Overlay:
                 text(out, self.font, label, 2 * m, y, DIM_TEXT_RGB)
                 text(out, self.font, value, 2 * m + label_w * self.font.width, y)
             status = self.status()
-            if status is not None and frame > self.last_frame - STATUS_SECONDS * self.fps:
+            if status is not None and frame >= self.status_from:
                 self._banner(out, *status)
         if o.legend:
             self._legend(out, m)
@@ -324,12 +333,13 @@ class Overlay:
         return out
 
     def _banner(self, out: np.ndarray, line: str, rgb) -> None:
-        """The status, large, centred near the bottom (clipped to the frame's width)."""
+        """The status, large, centred below the middle, above the legend (clipped to the
+        frame's width)."""
         font = self.font if len(line) * self.title_font.width > 0.9 * out.shape[1] else self.title_font
         chars = max(int(0.9 * out.shape[1] / font.width), 1)
         line = line if len(line) <= chars else line[:chars - 3] + "..."
         w, m = len(line) * font.width, int(round(MARGIN_PX * self.unit))
-        x, y = (out.shape[1] - w) // 2, out.shape[0] - font.height - 6 * m
+        x, y = (out.shape[1] - w) // 2, int(out.shape[0] * 0.62)
         panel(out, x - m, y - m, w + 2 * m, font.height + 2 * m, 0.75)
         text(out, font, line, x, y, rgb)
 

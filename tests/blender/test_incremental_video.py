@@ -111,7 +111,7 @@ def test_the_video_rendered_where_it_changes_is_the_whole_frames_video(flown, tm
     clip = ["--from-npz", str(flown), "--no-stills", "--frames", "35-58", "--speed", "4",
             "--camera", camera, "--resolution", f"{SIZE[0]}x{SIZE[1]}", "--engine", engine,
             "--samples", "4"]
-    render(*clip, "--out", str(tmp_path / "new"))
+    render(*clip, "--plain", "--out", str(tmp_path / "new"))  # no overlay: Blender's pixels
     render(*clip, "--frame-images", "--out", str(tmp_path / "frames"))
     render(*clip, "--legacy", "--out", str(tmp_path / "legacy"))
     whole = encode_frames(tmp_path / "frames", 35, 24, 30, tmp_path / "whole.mp4")

@@ -87,6 +87,25 @@ def test_the_drone_is_seen_at_mid_flight_in_the_oblique_camera(mission, tmp_path
     assert yellow(hidden).sum() == 0
 
 
+def test_the_default_camera_keeps_the_drone_in_the_frame(mission):
+    """Issue 27: the default camera at 960x540 is the whole-map oblique one on the forest, where
+    the drone crosses it at about 2 px a frame, and the following one on the city, where it
+    would cover a quarter of a pixel a frame; the drone's projected centre (Blender's own
+    projection) is inside the picture at every frame, cuts included."""
+    name, data, _ = mission
+    scene = render_scene.prepare(data, render_options(resolution=(960, 540)))
+    chosen = render_scene.video_camera(scene, "auto")
+    assert chosen == {"city": "follow", "forest": "oblique"}[name]
+    camera, drone = render_scene.camera(chosen), bpy.data.objects[names.DRONE]
+    outside = []
+    for frame in range(scene.frame_start, scene.frame_end + 1):
+        scene.frame_set(frame)
+        where = world_to_camera_view(scene, camera, drone.matrix_world.translation)
+        if not (where.z > 0 and 0.0 <= where.x <= 1.0 and 0.0 <= where.y <= 1.0):
+            outside.append(frame)
+    assert not outside, f"{name}: the drone is out of the picture at frames {outside[:10]}"
+
+
 def yellow(rgb: np.ndarray) -> np.ndarray:
     """Pixels of the marker's hue as Workbench's studio light shades it (about 0.6, 0.56, 0.1 on
     the ring's lit side): red and green alike and well above blue; no map's colour (the city's

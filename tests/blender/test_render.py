@@ -211,8 +211,10 @@ def test_the_video_strategy_follows_the_options():
     assert render_options(frame_images=True, frames=(1, 2), jobs=2).video_strategy() == "frames"
     assert render_options(jobs=2, legacy=True).video_strategy() == "chunks"
     assert render_options(scheduler="tcp://127.0.0.1:1").video_strategy() == "chunks"
-    for whole in ({"legacy": True}, {"engine": "eevee"}, {"camera": "chase"}):
+    for whole in ({"legacy": True}, {"engine": "eevee"}):
         assert render_options(**whole).video_strategy() == "whole", whole
+    # A moving camera's frames are rendered whole inside the windows' loop (the overlay burnt in).
+    assert render_options(camera="chase").video_strategy() == "windows"
 
 
 def test_a_split_renders_client_and_tasks_need_no_bpy_nor_the_add_on_on_workers(tmp_path):
