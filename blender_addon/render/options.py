@@ -30,8 +30,11 @@ CAMERAS = ("auto", "oblique", "top", "chase", "follow")
 """``auto`` (the default) is the whole-map oblique camera where the drone visibly moves in it
 (``AUTO_MIN_PACE_PX``), else the following camera of held shots (``follow``; the city)."""
 AUTO_MIN_PACE_PX = 1.0
-"""The drone's median on-screen step (px a frame) below which the whole-map oblique camera
-shows it standing still (a quarter of a pixel on the city at 960x540, 2.3 px on the forest)."""
+"""The drone's median on-screen step (px a frame at 960 px wide) below which the whole-map
+oblique camera shows it standing still (a quarter of a pixel on the city, 2.3 px on the
+forest). Judged at that width whatever the video's, so that the choice is the map's (and the
+video's name predictable): a smaller video of the forest is still filmed whole."""
+AUTO_REFERENCE_WIDTH_PX = 960
 
 
 MAX_SIDE_PX = 7680

@@ -21,7 +21,13 @@ from qnav_core.base.errors import OptionsError
 from .. import draw as builders
 from .. import names
 from ..compat import eevee_engine, set_output, set_world_color
-from .options import AUTO_MIN_PACE_PX, ENGINES, PictureOptions, RenderOptions
+from .options import (
+    AUTO_MIN_PACE_PX,
+    AUTO_REFERENCE_WIDTH_PX,
+    ENGINES,
+    PictureOptions,
+    RenderOptions,
+)
 
 FIGURES = {
     "1_inflated": ("map", "inflated"),
@@ -110,8 +116,9 @@ def draw_for_follow(data: dict, picture: PictureOptions) -> None:
 
 def choose_camera(scene: bpy.types.Scene, data: dict, picture: PictureOptions) -> str:
     """``oblique`` where the drone's median step in the whole-map oblique camera (at the
-    video's resolution, fps and speed) is at least ``AUTO_MIN_PACE_PX`` while it flies, else
-    ``follow``: a fixed whole-map view of a big map shows the drone standing still."""
+    video's fps and speed, in pixels of a frame ``AUTO_REFERENCE_WIDTH_PX`` wide) is at least
+    ``AUTO_MIN_PACE_PX`` while it flies, else ``follow``: a fixed whole-map view of a big map
+    shows the drone standing still."""
     from bpy_extras.object_utils import world_to_camera_view
 
     from qnav_core.scene.drawing import flight_frames
@@ -125,7 +132,7 @@ def choose_camera(scene: bpy.types.Scene, data: dict, picture: PictureOptions) -
         ndc = world_to_camera_view(scene, cam, Vector(p))
         pixels.append((ndc.x * width, (1.0 - ndc.y) * height))
     speeds = np.linalg.norm(np.asarray(data["vel"], dtype=float)[sample], axis=1)
-    pace = screen_pace(np.array(pixels), speeds)
+    pace = screen_pace(np.array(pixels), speeds) * AUTO_REFERENCE_WIDTH_PX / width
     return "oblique" if pace >= AUTO_MIN_PACE_PX else "follow"
 
 

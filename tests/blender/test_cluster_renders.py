@@ -78,7 +78,7 @@ def test_local_chunks_join_into_the_one_process_video(mission, tmp_path):
 
 def test_the_joined_video_shows_what_blenders_own_encoder_shows(mission, tmp_path):
     npz, reference = mission
-    done = render("--from-npz", str(npz), *CLIP, "--out", str(tmp_path / "direct"))
+    done = render("--from-npz", str(npz), *CLIP, "--plain", "--out", str(tmp_path / "direct"))
     assert done.returncode == 0, done.stderr[-2000:]
     direct = frames(tmp_path / "direct" / "flight_oblique.mp4").astype(float)
     joined = frames(reference).astype(float)

@@ -67,7 +67,7 @@ def drone_objects() -> list:
 
 def test_the_drone_is_seen_at_mid_flight_in_the_oblique_camera(mission, tmp_path):
     name, data, _ = mission
-    scene = render_scene.prepare(data, render_options(resolution=SIZE))
+    scene = render_scene.prepare(data, render_options(resolution=SIZE, camera="oblique"))
     camera = render_scene.frames_as_png(scene, "oblique", 15)  # the video's parts and camera
     scene.frame_set((scene.frame_start + scene.frame_end) // 2)
     shown = render_rgb(scene, tmp_path / "shown.png")
@@ -116,7 +116,7 @@ def yellow(rgb: np.ndarray) -> np.ndarray:
 
 def test_sizes_are_fractions_of_the_map_diagonal(mission):
     name, data, city_map = mission
-    render_scene.prepare(data, render_options(resolution=SIZE))
+    render_scene.prepare(data, render_options(resolution=SIZE, camera="oblique"))
     lo, hi = city_map.boundary[:3], city_map.boundary[3:]
     diagonal = math.sqrt(sum((b - a) ** 2 for a, b in zip(lo, hi)))  # from the map file itself
     curves = {n: bpy.data.objects[n].data.bevel_depth
