@@ -97,6 +97,9 @@ def test_the_default_camera_keeps_the_drone_in_the_frame(mission):
     chosen = render_scene.video_camera(scene, "auto")
     assert chosen == {"city": "follow", "forest": "oblique"}[name]
     camera, drone = render_scene.camera(chosen), bpy.data.objects[names.DRONE]
+    for obj in list(bpy.data.objects):  # only the two animated objects stay: a fast frame_set
+        if obj not in (camera, drone):
+            bpy.data.objects.remove(obj)
     outside = []
     for frame in range(scene.frame_start, scene.frame_end + 1):
         scene.frame_set(frame)
