@@ -208,12 +208,8 @@ def render_video_incremental(scene: bpy.types.Scene, path: Path, camera: str, fr
                 if overlay is None:
                     stream.write(frame)
                 else:
-                    if title and k == first:
-                        card = overlay.title(frame)
-                        for _ in range(overlay.title_frames()):
-                            stream.write(card)
-                    marker = drone_marker(scene, cam, drone, drone_span, width, height)
-                    stream.write(overlay.apply(frame, k, marker))
+                    _write_overlaid(stream, overlay, frame, k, title and k == first,
+                                    drone_marker(scene, cam, drone, drone_span, width, height))
                 if progress is not None:
                     progress(k - first + 1, total, f"frame {k}")
         finally:
@@ -221,6 +217,16 @@ def render_video_incremental(scene: bpy.types.Scene, path: Path, camera: str, fr
             if ring is not None:
                 ring.hide_render = ring_hidden
     return path
+
+
+def _write_overlaid(stream, overlay: Overlay, frame: np.ndarray, k: int, title: bool,
+                    marker: Marker | None) -> None:
+    """Frame ``k`` with its overlay burnt in (after the title card, if ``title``)."""
+    if title:
+        card = overlay.title(frame)
+        for _ in range(overlay.title_frames()):
+            stream.write(card)
+    stream.write(overlay.apply(frame, k, marker))
 
 
 MAX_OCCLUDERS = 8
