@@ -7,6 +7,7 @@ from __future__ import annotations
 import bpy
 import numpy as np
 
+from qnav_core.scene import legibility
 from qnav_core.scene.drawing import (
     SPEED_BINS,
     TRAJECTORY_SIMPLIFY,
@@ -30,9 +31,9 @@ __all__ = ["PATH_RGBA", "WAYPOINT_RGBA", "build_path", "build_trajectory", "spee
 
 
 def speed_rgba(k: int) -> tuple[float, float, float, float]:
-    """Speed bin k's colour: blue (0, slowest) to red (``SPEED_BINS - 1``, fastest)."""
-    f = k / max(SPEED_BINS - 1, 1)
-    return (f, 0.2, 1.0 - f, 1.0)
+    """Speed bin k's colour: blue (0, slowest) to red (``SPEED_BINS - 1``, fastest); the one
+    colour scale of ``legibility``, which the video's legend shows too."""
+    return legibility.speed_rgba(k, SPEED_BINS)
 
 
 def build_path(scene: bpy.types.Scene, data: Arrays) -> dict[str, int]:

@@ -67,7 +67,7 @@ def drone_objects() -> list:
 
 def test_the_drone_is_seen_at_mid_flight_in_the_oblique_camera(mission, tmp_path):
     name, data, _ = mission
-    scene = render_scene.prepare(data, render_options(resolution=SIZE))
+    scene = render_scene.prepare(data, render_options(resolution=SIZE, camera="oblique"))
     camera = render_scene.frames_as_png(scene, "oblique", 15)  # the video's parts and camera
     scene.frame_set((scene.frame_start + scene.frame_end) // 2)
     shown = render_rgb(scene, tmp_path / "shown.png")
@@ -87,6 +87,28 @@ def test_the_drone_is_seen_at_mid_flight_in_the_oblique_camera(mission, tmp_path
     assert yellow(hidden).sum() == 0
 
 
+def test_the_default_camera_keeps_the_drone_in_the_frame(mission):
+    """Issue 27: the default camera at 960x540 is the whole-map oblique one on the forest, where
+    the drone crosses it at about 2 px a frame, and the following one on the city, where it
+    would cover a quarter of a pixel a frame; the drone's projected centre (Blender's own
+    projection) is inside the picture at every frame, cuts included."""
+    name, data, _ = mission
+    scene = render_scene.prepare(data, render_options(resolution=(960, 540)))
+    chosen = render_scene.video_camera(scene, "auto")
+    assert chosen == {"city": "follow", "forest": "oblique"}[name]
+    camera, drone = render_scene.camera(chosen), bpy.data.objects[names.DRONE]
+    for obj in list(bpy.data.objects):  # only the two animated objects stay: a fast frame_set
+        if obj not in (camera, drone):
+            bpy.data.objects.remove(obj)
+    outside = []
+    for frame in range(scene.frame_start, scene.frame_end + 1):
+        scene.frame_set(frame)
+        where = world_to_camera_view(scene, camera, drone.matrix_world.translation)
+        if not (where.z > 0 and 0.0 <= where.x <= 1.0 and 0.0 <= where.y <= 1.0):
+            outside.append(frame)
+    assert not outside, f"{name}: the drone is out of the picture at frames {outside[:10]}"
+
+
 def yellow(rgb: np.ndarray) -> np.ndarray:
     """Pixels of the marker's hue as Workbench's studio light shades it (about 0.6, 0.56, 0.1 on
     the ring's lit side): red and green alike and well above blue; no map's colour (the city's
@@ -97,7 +119,7 @@ def yellow(rgb: np.ndarray) -> np.ndarray:
 
 def test_sizes_are_fractions_of_the_map_diagonal(mission):
     name, data, city_map = mission
-    render_scene.prepare(data, render_options(resolution=SIZE))
+    render_scene.prepare(data, render_options(resolution=SIZE, camera="oblique"))
     lo, hi = city_map.boundary[:3], city_map.boundary[3:]
     diagonal = math.sqrt(sum((b - a) ** 2 for a, b in zip(lo, hi)))  # from the map file itself
     curves = {n: bpy.data.objects[n].data.bevel_depth
