@@ -20,7 +20,7 @@ from blender_addon.draw.drone import MARKER  # noqa: E402
 from blender_addon.render import scene as render_scene  # noqa: E402
 from blender_addon.render.options import render_options  # noqa: E402
 from qnav_core.base.resources import maps_dir  # noqa: E402
-from qnav_core.mission.run import run_mission  # noqa: E402
+from qnav_core.mission.run import MissionOptions, run_mission  # noqa: E402
 from qnav_core.scene import legibility  # noqa: E402
 from qnav_core.scene.drawing import drone_size  # noqa: E402
 from qnav_core.world.maps import read_map  # noqa: E402
@@ -42,7 +42,10 @@ noise between two identical renders (zero in Workbench) and below any drawn obje
 def mission(request):
     """The map's mission (its arrays) and the map itself, flown once for the module."""
     path = maps_dir() / f"{request.param}.txt"
-    return request.param, run_mission(str(path)).arrays(), read_map(str(path))
+    # An iteration budget, not the clock: a busy machine's 1 s found no path through the city.
+    options = MissionOptions.of(seed=0, time_budget=None,
+                                iterations={"city": 1500}.get(request.param, 3000))
+    return request.param, run_mission(str(path), options).arrays(), read_map(str(path))
 
 
 def render_rgb(scene, path) -> np.ndarray:
