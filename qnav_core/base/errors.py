@@ -27,12 +27,25 @@ class MapError(QnavError):
         super().__init__(f"{where}: {problem}")
 
 
+class TeamError(MapError):
+    """A team file (TEAM.csv) that cannot be flown as written: ``FILE:LINE: problem``, as a
+    map's, so that the command line refuses both the same way (exit 2)."""
+
+
 class WorldError(QnavError):
     """A world that cannot be built from a map, e.g. a margin that leaves no free space."""
 
 
 class PlanningError(QnavError):
     """A start or goal that no planner can use (outside, in an obstacle, or too close to one)."""
+
+
+class TeamPlanningError(QnavError):
+    """No joint plan keeps the named drones apart within the budget (exit 3, as no path)."""
+
+    def __init__(self, drones: tuple[str, ...], problem: str):
+        self.drones = tuple(drones)
+        super().__init__(problem)
 
 
 class TrajectoryError(QnavError):

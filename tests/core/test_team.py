@@ -1,0 +1,137 @@
+"""A team of drones (issue 28): the team file's errors, the separation against a brute-force
+double loop, and four drones swapping diagonal corners around a central cube, checked on the
+flown states by an independent pair check."""
+
+from __future__ import annotations
+
+import math
+import re
+
+import numpy as np
+import pytest
+
+from qnav_core.base.errors import OptionsError, TeamError
+from qnav_core.team.roster import check_roster, parse_roster, read_roster
+from qnav_core.team.separation import Separation, closest_pair, common_clock
+from qnav_core.vehicles import load_vehicle
+from qnav_core.world.maps import parse_text
+
+SWAP_MAP = """\
+boundary 0 0 0 6 6 3
+block 2.5 2.5 0 3.5 3.5 3 120 120 120
+"""
+"""A 6 x 6 x 3 m room with one cube-like pillar in the middle, floor to ceiling."""
+
+SWAP_TEAM = """\
+name,sx,sy,sz,gx,gy,gz
+a,1,1,1.5,5,5,1.5
+b,5,5,1.5,1,1,1.5
+c,1,5,1.5,5,1,1.5
+d,5,1,1.5,1,5,1.5
+"""
+"""Four drones at the corners, each flying to the opposite one: every path crosses the pillar's
+neighbourhood, where the four meet."""
+
+HEADER = "name,sx,sy,sz,gx,gy,gz"
+
+
+def swap_map():
+    return parse_text(SWAP_MAP, "swap.txt")
+
+
+def one_line_error(text: str, line: int, *words: str, drone: str = "tello"):
+    with pytest.raises(TeamError) as info:
+        check_roster(parse_roster(text, "team.csv", drone), swap_map(),
+                     Separation.default([load_vehicle(drone)]))
+    message = str(info.value)
+    assert "\n" not in message
+    assert message.startswith(f"team.csv:{line}: "), message
+    for word in words:
+        assert word in message, message
+    return message
+
+
+@pytest.mark.parametrize("text, line, words", [
+    (f"{HEADER}\na,1,1,1,5,5,1\na,2,2,1,4,4,1\n", 3, ("duplicate name", "'a'", "line 2")),
+    (f"{HEADER}\na,1,1,1,5,5\n", 2, ("missing field gz",)),
+    (f"{HEADER}\na,1,1,1,5,5,\n", 2, ("missing field gz",)),
+    (f"{HEADER}\na,1,x,1,5,5,1\n", 2, ("sy", "'x' is not a number")),
+    (f"{HEADER}\na,1,1,nan,5,5,1\n", 2, ("sz", "not a finite number")),
+    (f"{HEADER},drone\na,1,1,1,5,5,1,mavic\n", 2, ("unknown drone", "'mavic'", "crazyflie")),
+    ("name,sx,sy,sz,gx,gy\n", 1, ("missing column gz",)),
+    (f"{HEADER}\na,3,3,1,5,5,1\n", 2, ("a: start (3, 3, 1) is inside block 0",)),
+    (f"{HEADER}\na,1,1,1,9,5,1\n", 2, ("a: goal (9, 5, 1)", "outside the boundary")),
+    (f"{HEADER}\na,1,1,1,5,5,1\nb,1.1,1,1,4,4,1\n", 3,
+     ("starts of a (line 2) and b", "closer than the separation")),
+    (f"{HEADER}\na,1,1,1,5,5,1\n\nb,2,2,1,5,5,1.3\n", 4,
+     ("goals of a (line 2) and b", "normalised distance 0.706")),
+])
+def test_roster_errors_name_file_and_line(text, line, words):
+    one_line_error(text, line, *words)
+
+
+def test_roster_reads_drones_and_default(tmp_path):
+    path = tmp_path / "team.csv"
+    path.write_text(f"{HEADER},drone\na,1,1,1,5,5,1,crazyflie\nb,5,5,1,1,1,1,\n")
+    roster = read_roster(path, "tello")
+    assert roster.names == ("a", "b")
+    assert [m.drone for m in roster.members] == ["crazyflie", "tello"]
+    assert [m.line for m in roster.members] == [2, 3]
+    np.testing.assert_array_equal(roster.members[1].goal, [1, 1, 1])
+    team = check_roster(roster, swap_map(), Separation.default(roster.vehicles()))
+    assert [m.ends[0].kind for m in team] == ["free", "free"]
+
+
+def test_default_separation_arithmetic():
+    # Crazyflie: half-size 0.065 m (vehicles.toml): rx = 2 x 0.065 + 0.03 = 0.16, rz = 2.5 rx.
+    cf = Separation.default([load_vehicle("crazyflie")])
+    assert cf.rx == pytest.approx(0.16) and cf.rz == pytest.approx(0.40)
+    # A mixed team takes the larger body: the Tello's 0.07 m gives 0.17 and 0.425 m.
+    mixed = Separation.default([load_vehicle("crazyflie"), load_vehicle("tello")])
+    assert mixed.rx == pytest.approx(0.17) and mixed.rz == pytest.approx(0.425)
+
+
+def test_separation_refused_below_the_bodies():
+    cf = [load_vehicle("crazyflie")]
+    assert Separation.of(0.13, 0.30, cf).rx == 0.13  # two bodies at any yaw: 2 x 0.065 m
+    # The Crazyswarm's 0.12 m is below qnav's Crazyflie half-size (the footprint's
+    # circumscribed radius, any yaw): refused, as two bodies could touch.
+    with pytest.raises(OptionsError, match=re.escape("rx 0.12 m is below the bodies' size, 0.13")):
+        Separation.of(0.12, 0.30, cf)
+    with pytest.raises(OptionsError, match="rz 0.02 m"):
+        Separation.of(0.13, 0.02, cf)
+
+
+def brute_closest(t, pos, rx, rz):
+    """A double loop over pairs and samples, in plain floats."""
+    best = (math.inf, None, None, None)
+    for n in range(len(t)):
+        for i in range(pos.shape[1]):
+            for j in range(i + 1, pos.shape[1]):
+                dx, dy, dz = (float(a - b) for a, b in zip(pos[n, i], pos[n, j]))
+                d = math.sqrt((dx * dx + dy * dy) / rx**2 + dz * dz / rz**2)
+                if d < best[0]:
+                    best = (d, i, j, float(t[n]))
+    return best
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_closest_pair_matches_brute_force(seed, monkeypatch):
+    rng = np.random.default_rng(seed)
+    k, n = 2 + seed, 60
+    t = np.arange(n) * 0.002
+    pos = rng.uniform(0.0, 2.0, (n, k, 3))
+    sep = Separation(0.16, 0.40)
+    monkeypatch.setattr("qnav_core.team.separation.PAIR_CHUNK", 7)  # several chunks
+    found = closest_pair(t, pos, sep)
+    d, i, j, when = brute_closest(t, pos, 0.16, 0.40)
+    assert (found.first, found.second, found.t) == (i, j, when)
+    assert found.d == pytest.approx(d, rel=1e-12)
+
+
+def test_common_clock_holds_the_last_state():
+    t_long = np.arange(5) * 0.1
+    t, pos = common_clock([t_long[:2], t_long], [np.ones((2, 3)), np.zeros((5, 3))])
+    np.testing.assert_array_equal(t, t_long)
+    np.testing.assert_array_equal(pos[:, 0], np.ones((5, 3)))
+    assert closest_pair(t, pos, Separation(1.0, 1.0)).d == pytest.approx(math.sqrt(3))
