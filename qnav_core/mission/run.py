@@ -248,7 +248,7 @@ def run_mission(
         mission.notes.append("start and goal are the same point: the drone hovers there")
     if not _fly(mission, result.waypoints, vehicle, options, stage("flight")):
         return mission
-    _conclude(mission)
+    conclude(mission)
     return mission
 
 
@@ -292,8 +292,8 @@ def fly_and_judge(trajectory: Trajectory, spaces: FreeSpaces, vehicle: Vehicle,
     return flight, judge(spaces, flight)
 
 
-def _conclude(mission: Mission) -> None:
-    """The status of a flown mission."""
+def conclude(mission: Mission) -> None:
+    """The status of a flown mission (the team run gives each of its drones the same)."""
     report, flight = mission.report, mission.flight
     if flight.hold_start_s is not None and report.point_mass_time_s:
         report.flight_vs_point_mass = flight.hold_start_s / report.point_mass_time_s

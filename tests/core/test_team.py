@@ -135,3 +135,80 @@ def test_common_clock_holds_the_last_state():
     np.testing.assert_array_equal(t, t_long)
     np.testing.assert_array_equal(pos[:, 0], np.ones((5, 3)))
     assert closest_pair(t, pos, Separation(1.0, 1.0)).d == pytest.approx(math.sqrt(3))
+
+
+SWAP_OPTIONS = dict(seed=1, time_budget=None, iterations=1500, drone="crazyflie")
+"""An iteration budget and a seed: the same plans on any machine."""
+
+
+@pytest.fixture(scope="module")
+def swap(tmp_path_factory):
+    from qnav_core.mission.options import MissionOptions
+    from qnav_core.team.run import run_team
+
+    path = tmp_path_factory.mktemp("team") / "team.csv"
+    path.write_text(SWAP_TEAM)
+    return run_team(swap_map(), path, MissionOptions.of(**SWAP_OPTIONS))
+
+
+def test_four_drones_swap_corners_around_the_cube(swap):
+    report = swap.report
+    assert report.status == "success", report.message
+    assert report.separation == {"rx_m": pytest.approx(0.16), "ry_m": pytest.approx(0.16),
+                                 "rz_m": pytest.approx(0.40)}
+    roster = parse_roster(SWAP_TEAM, "team.csv", "crazyflie")
+    for member in roster.members:
+        mission = swap.missions[member.name]
+        assert mission.status == "success", (member.name, mission.report.message)
+        assert np.linalg.norm(mission.flight.pos[-1] - member.goal) < 0.1
+        assert not mission.report.collision
+    assert [row["name"] for row in report.drones] == ["a", "b", "c", "d"]
+
+
+def test_swap_flown_states_keep_the_ellipsoid_by_brute_force(swap):
+    """Every pair at every simulation step, each drone held at its last state after its flight
+    ended: a plain loop over the flights' own arrays, not the team's common clock."""
+    flights = [swap.missions[name].flight for name in ("a", "b", "c", "d")]
+    rates = {round(1.0 / float(f.t[1] - f.t[0])) for f in flights}
+    assert rates == {500}  # the simulation's rate: every step checked
+    n = max(len(f.t) for f in flights)
+    rx, rz = 0.16, 0.40
+    best = math.inf
+    for step in range(n):
+        at = [f.pos[min(step, len(f.pos) - 1)] for f in flights]
+        for i in range(4):
+            for j in range(i + 1, 4):
+                dx, dy, dz = at[i] - at[j]
+                best = min(best, math.sqrt((dx * dx + dy * dy) / rx**2 + dz * dz / rz**2))
+    assert best >= 1.0
+    assert swap.report.closest_pair["d"] == pytest.approx(best, rel=1e-9)
+
+
+def test_swap_delays_are_on_the_grid_and_hovered(swap):
+    from qnav_core.team.plan import DELAY_STEP_S
+
+    for drone in swap.plan.drones:
+        assert drone.delay_s / DELAY_STEP_S == pytest.approx(round(drone.delay_s / DELAY_STEP_S))
+        flown = swap.missions[drone.name].trajectory
+        assert flown.duration == pytest.approx(drone.delay_s + drone.trajectory.duration)
+        before = flown.evaluate(np.linspace(0.0, drone.delay_s, 5)).pos
+        np.testing.assert_allclose(before, np.tile(drone.member.member.start, (5, 1)),
+                                   atol=1e-12)
+    assert swap.plan.min_planned_d >= swap.plan.factor
+
+
+def test_no_joint_plan_names_the_drones(tmp_path):
+    """Two drones swapping ends in a tube too narrow to pass: exit 3, both named."""
+    from qnav_core.mission.options import MissionOptions
+    from qnav_core.team.plan import TeamPlanOptions
+    from qnav_core.team.run import run_team
+
+    tube = parse_text("boundary 0 0 0 4 0.7 0.7\n", "tube.txt")
+    path = tmp_path / "team.csv"
+    path.write_text(f"{HEADER}\na,0.5,0.35,0.35,3.5,0.35,0.35\nb,3.5,0.35,0.35,0.5,0.35,0.35\n")
+    outcome = run_team(tube, path, MissionOptions.of(**SWAP_OPTIONS),
+                       team_options=TeamPlanOptions(max_delay_s=5.0, replan_rounds=1))
+    assert outcome.report.status == "no_path", outcome.report.message
+    assert outcome.report.exit_code == 3
+    assert sorted(outcome.report.unseparated) == ["a", "b"]
+    assert "a" in outcome.report.message and "b" in outcome.report.message
