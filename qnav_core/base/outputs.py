@@ -21,6 +21,8 @@
 - A run may also add its files to a folder another run wrote (``OutputFolder(adding=True)``:
   ``qnav view`` writes ``mission.html`` into a mission's folder): everything else there stays,
   manifest entries included, and its own file is replaced only as ``--force`` replaces any.
+- A name may be ``SUB/FILE`` (a team's ``NAME/report.json``): the subfolder is made by the
+  write, held by the one lock and manifest of the run's folder, and removed with its files.
 - An output must be a regular file or a new name (never a device, a FIFO, a socket, a link):
   ``refuse_special`` is the one check, used by every writer here and by ``check_output_file``.
 """
@@ -343,13 +345,24 @@ class OutputFolder:
         if not self.force:
             raise OutputError(f"{self.path} exists and is not empty; pass --force to write into it")
         owned = self.owned()
-        strangers = sorted(p.name for p in present if p.name in self.names and p.name not in owned)
+        strangers = sorted(name for name in self.names
+                           if os.path.lexists(self.path / name) and name not in owned)
         if strangers:
             raise OutputError(f"{self.path / strangers[0]} was not written by qnav (or was changed"
                               " since): refusing to replace it, even with --force")
         for name in sorted(owned, key=lambda n: n != "report.json"):
             (self.path / name).unlink(missing_ok=True)
         (self.path / MANIFEST).unlink(missing_ok=True)
+        self._remove_empty_subfolders()
+
+    def _remove_empty_subfolders(self) -> None:
+        """A name ``SUB/FILE`` (a team's ``NAME/report.json``) lives in a subfolder that its
+        write made: once its files are gone, an empty one goes too (never a link, never one
+        holding anything else)."""
+        for sub in sorted({Path(name).parent for name in self.names} - {Path(".")}):
+            folder = self.path / sub
+            if folder.is_dir() and not folder.is_symlink() and not any(folder.iterdir()):
+                folder.rmdir()
 
     def _clear_own_files(self) -> None:
         """``adding``: keep the other runs' manifest entries; refuse a file of this run's names
@@ -397,6 +410,15 @@ class OutputFolder:
     def write(self, name: str, write: Callable[[BinaryIO], None]) -> Path:
         """Write one of the run's files atomically, and record it."""
         target = self.file(name)
+        if target.parent != self.path:  # a subfolder of the run's (``SUB/FILE``)
+            if target.parent.is_symlink():
+                raise OutputError(f"{target.parent} is a symbolic link: refusing to write"
+                                  " through it")
+            try:
+                target.parent.mkdir(exist_ok=True)
+            except OSError as err:
+                raise OutputError(f"{target.parent}: cannot create ({err.strerror or err})"
+                                  ) from None
         write_atomic(target, write)
         self.wrote(name)
         return target
@@ -434,6 +456,7 @@ class OutputFolder:
             self._write_manifest({})
         else:
             (self.path / MANIFEST).unlink(missing_ok=True)
+        self._remove_empty_subfolders()
 
 
 def _is_regular(path: Path) -> bool:

@@ -46,6 +46,7 @@ from .arguments import (  # noqa: E402
     map_path,
     mission_options_from_args,
     output_argument,
+    positive,
     settings_from_args,
 )
 
@@ -126,6 +127,8 @@ def cmd_fly(args: argparse.Namespace) -> int:
     from ..mission.run import run_mission
     from ..scene.viewer import mission_title, write_view  # plotly itself only if it is there
 
+    if args.team is not None:
+        return cmd_fly_team(args)
     out = Path(args.out)
     options = mission_options_from_args(args)
     folder = OutputFolder(out, OUTPUTS, force=args.force, inputs=[args.map])
@@ -150,6 +153,33 @@ def cmd_fly(args: argparse.Namespace) -> int:
     else:
         print(f"qnav fly: {mission.status}: {r.message} -> {out}", file=sys.stderr)
     return mission.exit_code
+
+
+def cmd_fly_team(args: argparse.Namespace) -> int:
+    """A team mission (``--team TEAM.csv``): DIR/report.json and DIR/NAME/ per drone."""
+    from ..team.folder import team_outputs, write_team_outputs
+    from ..team.roster import read_roster
+    from ..team.run import run_team
+
+    if args.start is not None or args.goal is not None:
+        raise CommandError("--team gives every drone its start and goal: drop --start/--goal")
+    out = Path(args.out)
+    options = mission_options_from_args(args)
+    roster = read_roster(args.team, options.flight.drone)  # the names make the folder's files
+    folder = OutputFolder(out, team_outputs(roster.names), force=args.force,
+                          inputs=[args.map, args.team])
+    try:
+        folder.open()
+        outcome = run_team(map_path(args), args.team, options, separation=args.separation)
+        write_team_outputs(outcome, folder)
+        folder.finish()
+    finally:
+        folder.close()
+    r = outcome.report
+    for note in r.notes:
+        print(f"note: {note}", file=sys.stderr)
+    print(f"qnav fly: {r.status}: {r.message} -> {out}", file=sys.stderr)
+    return r.exit_code
 
 
 def export_source(args: argparse.Namespace) -> MissionFiles:
@@ -340,6 +370,12 @@ def _add_fly(sub: argparse._SubParsersAction) -> None:
     fly.add_argument("--force", action="store_true", help="write into a non-empty DIR")
     fly.add_argument("--no-plots", action="store_true",
                      help="skip the PNG plots and the browser page (mission.html)")
+    fly.add_argument("--team", metavar="TEAM.csv",
+                     help="fly a team: a header name,sx,sy,sz,gx,gy,gz[,drone] and a line per"
+                          " drone; writes DIR/report.json and DIR/NAME/ per drone")
+    fly.add_argument("--separation", nargs=2, type=positive, metavar=("RX", "RZ"),
+                     help="the team's downwash ellipsoid, m (default: rx = 2 x the larger"
+                          " half-size + 0.03, rz = 2.5 rx)")
     fly.set_defaults(run=cmd_fly)
 
 

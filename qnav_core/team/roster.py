@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import csv
 import io
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -33,6 +34,8 @@ from .separation import Separation
 
 REQUIRED_COLUMNS = ("name", "sx", "sy", "sz", "gx", "gy", "gz")
 OPTIONAL_COLUMNS = ("drone",)
+NAME_PATTERN = re.compile(r"[A-Za-z0-9_-][A-Za-z0-9_.-]{0,63}", re.ASCII)
+"""A drone's name: it names its folder ``DIR/NAME/``, so a plain portable file name."""
 MAX_TEAM_FILE_BYTES = 1_000_000
 """Largest team file read (a million bytes: ~25,000 drones, far beyond any swarm flown)."""
 
@@ -131,6 +134,9 @@ def _member(row: list[str], columns: dict[str, int], source: str, line: int,
         return value
 
     name = field_("name")
+    if not NAME_PATTERN.fullmatch(name):
+        raise TeamError(source, line, f"name {shown(name)}: up to 64 letters, digits, '-', '_'"
+                        " and '.', not starting with '.' (it names the drone's folder)")
     values = []
     for column in REQUIRED_COLUMNS[1:]:
         try:

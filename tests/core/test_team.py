@@ -59,6 +59,7 @@ def one_line_error(text: str, line: int, *words: str, drone: str = "tello"):
     (f"{HEADER}\na,1,1,nan,5,5,1\n", 2, ("sz", "not a finite number")),
     (f"{HEADER},drone\na,1,1,1,5,5,1,mavic\n", 2, ("unknown drone", "'mavic'", "crazyflie")),
     ("name,sx,sy,sz,gx,gy\n", 1, ("missing column gz",)),
+    (f"{HEADER}\n../x,1,1,1,5,5,1\n", 2, ("name '../x'", "names the drone's folder")),
     (f"{HEADER}\na,3,3,1,5,5,1\n", 2, ("a: start (3, 3, 1) is inside block 0",)),
     (f"{HEADER}\na,1,1,1,9,5,1\n", 2, ("a: goal (9, 5, 1)", "outside the boundary")),
     (f"{HEADER}\na,1,1,1,5,5,1\nb,1.1,1,1,4,4,1\n", 3,
@@ -212,3 +213,71 @@ def test_no_joint_plan_names_the_drones(tmp_path):
     assert outcome.report.exit_code == 3
     assert sorted(outcome.report.unseparated) == ["a", "b"]
     assert "a" in outcome.report.message and "b" in outcome.report.message
+
+
+def test_team_folder_files_keep_the_ellipsoid_by_brute_force(swap, tmp_path):
+    """The written files, read back with plain numpy: one mission folder per drone, one
+    manifest for the team, and no pair inside the ellipsoid on the flown states."""
+    import json
+
+    from qnav_core.base.outputs import OutputFolder
+    from qnav_core.team.folder import team_outputs, write_team_outputs
+
+    out = tmp_path / "swap"
+    with OutputFolder(out, team_outputs(swap.missions)) as folder:
+        write_team_outputs(swap, folder)
+        folder.finish()
+    manifest = json.loads((out / ".qnav-manifest.json").read_text())["files"]
+    assert sorted(manifest) == sorted(["report.json"] + [f"{n}/{f}" for n in "abcd"
+                                                         for f in ("mission.npz", "report.json")])
+    team = json.loads((out / "report.json").read_text())
+    assert team["status"] == "success"
+    flown = []
+    for name in "abcd":
+        assert json.loads((out / name / "report.json").read_text())["status"] == "success"
+        with np.load(out / name / "mission.npz") as arrays:
+            flown.append((arrays["t"], arrays["pos"], arrays["goal"]))
+    n = max(len(t) for t, _, _ in flown)
+    best = math.inf
+    for step in range(n):
+        at = [pos[min(step, len(pos) - 1)] for _, pos, _ in flown]
+        for i in range(4):
+            for j in range(i + 1, 4):
+                dx, dy, dz = at[i] - at[j]
+                best = min(best, math.sqrt((dx * dx + dy * dy) / 0.16**2 + dz * dz / 0.40**2))
+    assert best >= 1.0
+    assert team["closest_pair"]["d"] == pytest.approx(best, rel=1e-9)
+    for _, pos, goal in flown:
+        assert np.linalg.norm(pos[-1] - goal) < 0.1
+
+
+def test_cli_team_errors_are_one_line(tmp_path, capsys):
+    from qnav_core.cli.commands import main
+
+    (tmp_path / "swap.txt").write_text(SWAP_MAP)
+    (tmp_path / "team.csv").write_text(f"{HEADER}\na,1,1,1,5,5,1\na,5,5,1,1,1,1\n")
+    code = main(["fly", str(tmp_path / "swap.txt"), "--team", str(tmp_path / "team.csv"),
+                 "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err.strip()
+    assert code == 2
+    assert err == (f"qnav fly: error: {tmp_path / 'team.csv'}:3: duplicate name 'a' (first on"
+                   " line 2)")
+    assert not (tmp_path / "out").exists()
+
+
+def test_team_folder_subfolders_are_owned_like_files(tmp_path):
+    """A drone's folder is made by its first write, removed with its files by a run that does
+    not finish, and a file there that qnav did not write is refused even with --force."""
+    from qnav_core.base.outputs import OutputError, OutputFolder
+
+    out = tmp_path / "team"
+    names = ["report.json", "a/report.json"]
+    with OutputFolder(out, names) as folder:
+        folder.write_text("a/report.json", "{}")
+        assert (out / "a" / "report.json").is_file()
+    assert not out.exists()  # not finished: nothing left, the subfolder included
+    (out / "a").mkdir(parents=True)
+    (out / "a" / "report.json").write_text("mine")
+    with pytest.raises(OutputError, match="a/report.json was not written by qnav"):
+        OutputFolder(out, names, force=True).open()
+    assert (out / "a" / "report.json").read_text() == "mine"
