@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable, Iterable
+from pathlib import Path
 from typing import BinaryIO
 
 from ..base.outputs import OutputFolder
@@ -28,10 +29,10 @@ class _DroneFolder:
     def __init__(self, team: OutputFolder, name: str):
         self.team, self.prefix = team, f"{name}/"
 
-    def write(self, name: str, write: Callable[[BinaryIO], None]):
+    def write(self, name: str, write: Callable[[BinaryIO], None]) -> Path:
         return self.team.write(self.prefix + name, write)
 
-    def write_text(self, name: str, text: str):
+    def write_text(self, name: str, text: str) -> Path:
         return self.team.write_text(self.prefix + name, text)
 
 
