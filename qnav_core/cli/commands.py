@@ -68,6 +68,8 @@ def cmd_check(args: argparse.Namespace) -> int:
     """Validate a map and its mission; print a summary line, then one line per point saying
     exactly what ``qnav fly`` will do there (the same classification)."""
     map_ = read_map(map_path(args), strict=args.strict)
+    if args.team is not None:
+        return check_team(args, map_)
     map_ = map_.with_mission(start=args.start, goal=args.goal)
     vehicle = load_vehicle(args.drone or load_vehicle().key)
     margins = resolve_margins(args.margin, map_, vehicle)
@@ -87,6 +89,30 @@ def cmd_check(args: argparse.Namespace) -> int:
     for note in (*map_.notes, margins.note()):
         if note:
             print(f"note: {note}")
+    return 0
+
+
+def check_team(args: argparse.Namespace, map_) -> int:
+    """``check --team``: the team file read and each drone's ends classified as ``fly --team``
+    does (the same ``check_roster``), the separation checked between starts and between goals;
+    a line per drone and end."""
+    from ..team.roster import check_roster, read_roster
+    from ..team.separation import Separation
+
+    if args.start is not None or args.goal is not None:
+        raise CommandError("--team gives every drone its start and goal: drop --start/--goal")
+    roster = read_roster(args.team, args.drone or load_vehicle().key)
+    vehicles = roster.vehicles()
+    separation = (Separation.default(vehicles) if args.separation is None
+                  else Separation.of(*args.separation, vehicles))
+    team = check_roster(roster, map_, separation, args.margin)
+    lines = [f"{map_.source}: {len(team)} drone{'s' if len(team) != 1 else ''} from"
+             f" {roster.source}, separation rx = ry = {separation.rx:g} m, rz = {separation.rz:g} m"]
+    for member in team:
+        start, goal = member.ends
+        lines.append(f"{member.name} ({member.vehicle.key}, margin"
+                     f" {member.spaces.margins.judged:g} m): {start.note}; {goal.note}")
+    print("\n".join(lines))
     return 0
 
 
@@ -337,7 +363,18 @@ def _add_check(sub: argparse._SubParsersAction) -> None:
     )
     add_map_arguments(check)
     add_settings(check, MissionOptions, only={"drone"})
+    _add_team_arguments(check)
     check.set_defaults(run=cmd_check)
+
+
+def _add_team_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--team`` and ``--separation``, as check and fly take them."""
+    parser.add_argument("--team", metavar="TEAM.csv",
+                        help="a team: a header name,sx,sy,sz,gx,gy,gz[,drone] and a line per"
+                             " drone (fly writes DIR/report.json and DIR/NAME/ per drone)")
+    parser.add_argument("--separation", nargs=2, type=positive, metavar=("RX", "RZ"),
+                        help="the team's downwash ellipsoid, m (default: rx = 2 x the larger"
+                             " half-size + 0.03, rz = 2.5 rx)")
 
 
 def _add_plan(sub: argparse._SubParsersAction) -> None:
@@ -370,12 +407,7 @@ def _add_fly(sub: argparse._SubParsersAction) -> None:
     fly.add_argument("--force", action="store_true", help="write into a non-empty DIR")
     fly.add_argument("--no-plots", action="store_true",
                      help="skip the PNG plots and the browser page (mission.html)")
-    fly.add_argument("--team", metavar="TEAM.csv",
-                     help="fly a team: a header name,sx,sy,sz,gx,gy,gz[,drone] and a line per"
-                          " drone; writes DIR/report.json and DIR/NAME/ per drone")
-    fly.add_argument("--separation", nargs=2, type=positive, metavar=("RX", "RZ"),
-                     help="the team's downwash ellipsoid, m (default: rx = 2 x the larger"
-                          " half-size + 0.03, rz = 2.5 rx)")
+    _add_team_arguments(fly)
     fly.set_defaults(run=cmd_fly)
 
 
@@ -468,3 +500,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             what = "terminated (SIGTERM)" if signum == signal.SIGTERM else "interrupted"
             print(f"qnav {args.command}: {what}; unfinished outputs removed", file=sys.stderr)
             return signal_exit_code(signum)
+        except BrokenPipeError:  # `qnav check ... | head`: the reader left; no traceback
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, sys.stdout.fileno())  # Python's own flush at exit would fail too
+            return 128 + getattr(signal, "SIGPIPE", 13)  # what a shell reports when its pipe ended

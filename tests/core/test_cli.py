@@ -80,3 +80,14 @@ def test_missing_file_and_bad_arguments(tmp_path):
     assert out.returncode == 2 and "no such file" in out.stderr and "Traceback" not in out.stderr
     out = run("check", "--margin", "-1")
     assert out.returncode == 2 and "--margin: -1 is outside 0 <= margin" in out.stderr
+
+
+def test_a_reader_that_leaves_early_gets_no_traceback():
+    """``qnav check | head -1``: the pipe's reader is gone before qnav prints (closed here at
+    once; qnav takes far longer to start); qnav ends as a program whose pipe ended does, 141
+    (128 + SIGPIPE), with nothing on stderr."""
+    done = subprocess.Popen([sys.executable, "-m", "qnav_core.cli", "check", str(default_map_path())],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    done.stdout.close()
+    _, err = done.communicate(timeout=120)
+    assert err.decode() == "" and done.returncode == 141

@@ -281,3 +281,25 @@ def test_team_folder_subfolders_are_owned_like_files(tmp_path):
     with pytest.raises(OutputError, match="a/report.json was not written by qnav"):
         OutputFolder(out, names, force=True).open()
     assert (out / "a" / "report.json").read_text() == "mine"
+
+
+def test_check_team_says_per_drone_what_the_single_check_says(tmp_path, capsys):
+    """``qnav check MAP --team``: a header, then each drone's start and goal lines as the
+    single-drone ``qnav check --start --goal`` prints them for that drone (floor starts too)."""
+    from qnav_core.cli.commands import main
+
+    (tmp_path / "swap.txt").write_text(SWAP_MAP)
+    team = f"{HEADER},drone\na,1,1,0,5,5,1.5,crazyflie\nb,5,5,1.5,1,1,0,tello\n"
+    (tmp_path / "team.csv").write_text(team)
+    assert main(["check", str(tmp_path / "swap.txt"), "--team", str(tmp_path / "team.csv")]) == 0
+    header, *drones = capsys.readouterr().out.strip().splitlines()
+    assert "2 drones" in header and "rx = ry = 0.17 m, rz = 0.425 m" in header  # a Tello's
+    assert len(drones) == 2
+    for line, row in zip(drones, team.splitlines()[1:]):
+        name, *numbers, drone = row.split(",")
+        assert main(["check", str(tmp_path / "swap.txt"), "--drone", drone,
+                     "--start", *numbers[:3], "--goal", *numbers[3:]]) == 0
+        single = capsys.readouterr().out.strip().splitlines()
+        start_note, goal_note = single[1], single[2]
+        assert line.startswith(f"{name} ({drone}, margin ")
+        assert line.endswith(f": {start_note}; {goal_note}")
