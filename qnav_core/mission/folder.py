@@ -12,6 +12,7 @@ matplotlib (the ``plot`` extra); without it the mission's files are still writte
 from __future__ import annotations
 
 import json
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -74,7 +75,8 @@ class MissionFolder:
         """The folder, if it is one with a report and arrays; MissionFolderError if not."""
         folder = Path(folder)
         if not folder.is_dir():
-            raise MissionFolderError(f"{folder}: not a folder (expected the --out folder of qnav fly)")
+            what = "not a folder" if os.path.lexists(folder) else "no such folder"
+            raise MissionFolderError(f"{folder}: {what} (expected the --out folder of qnav fly)")
         found = cls(folder)
         for path in (found.report_path, found.arrays_path):
             if not path.is_file():

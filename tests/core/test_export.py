@@ -621,7 +621,10 @@ def test_the_mission_folder_reads_back_what_it_wrote(flown, tmp_path):
     assert np.array_equal(trajectory.knots, mission.trajectory.knots)
     assert np.allclose(trajectory.yaw_profile.values, mission.trajectory.yaw_profile.values)
     assert np.array_equal(map_.blocks, mission.map.blocks) and map_.source == str(folder)
-    with pytest.raises(MissionFolderError, match="not a folder"):
+    with pytest.raises(MissionFolderError, match="nowhere: no such folder"):
         MissionFolder.open(tmp_path / "nowhere")
+    (tmp_path / "a file").write_text("")
+    with pytest.raises(MissionFolderError, match="a file: not a folder"):
+        MissionFolder.open(tmp_path / "a file")
     with pytest.raises(MissionFolderError, match=r"report\.json: missing"):
         MissionFolder.open(tmp_path)
