@@ -68,6 +68,12 @@ ONCE = {
         "Debian's Blender binary",
     "tests/blender/test_render.py::test_bad_input_is_one_line_and_exit_2[blender-":
         "Debian's Blender binary",
+    "tests/blender/test_video_overlay.py::test_the_default_video_has_a_title_a_hud_and_the_drone_moving[blender]":
+        "Debian's Blender binary",
+    "tests/blender/test_stills.py": "a still's resolution and alpha (the stills' code runs in both:"
+                                    " test_render)",
+    "tests/core/test_viewer_browser.py": "Debian's chromium (the page's figure is tested in both:"
+                                         " test_viewer)",
     "tests/core/test_cli_properties.py": "the CLI's argument handling, 60 subprocesses",
     "tests/core/test_cluster.py": "a Dask cluster's protocol and its workers' deaths",
     "tests/blender/test_cluster_renders.py": "a Dask cluster's protocol (the renders run in both)",
