@@ -77,8 +77,9 @@ ONCE = {
     "tests/core/test_cli_properties.py": "the CLI's argument handling, 60 subprocesses",
     "tests/core/test_cluster.py": "a Dask cluster's protocol and its workers' deaths",
     "tests/blender/test_cluster_renders.py": "a Dask cluster's protocol (the renders run in both)",
-    "tests/core/test_kernel.py::test_a_cold_cache_compiles_in_the_background_once[beside":
-        "numba's cache folders (NUMBA_CACHE_DIR runs in both)",
+    "tests/core/test_kernel.py::test_a_cold_cache_compiles_in_the_background_once":
+        "numba's cold cache, compiled in the background (the compiled kernel's twin tests run"
+        " in both)",
     "tests/core/test_executor.py::test_missions_in_warm_workers_fly_as_in_one_process":
         "the bench's missions in warm workers (the executor's own tests run in both)",
 }
