@@ -74,6 +74,11 @@ ONCE = {
                                     " test_render)",
     "tests/core/test_viewer_browser.py": "Debian's chromium (the page's figure is tested in both:"
                                          " test_viewer)",
+    "tests/blender/test_extension.py::test_lean_zip_leaves_the_compiler_out":
+        "the zip builder's wheel choice, the same for any interpreter (the full zip is built,"
+        " installed and flown in every environment)",
+    "tests/blender/test_render.py::test_batch_continues_past_a_failing_mission":
+        "render_batch's bookkeeping of its subprocesses (single renders run in both)",
     "tests/core/test_cli_properties.py": "the CLI's argument handling, 60 subprocesses",
     "tests/core/test_cluster.py": "a Dask cluster's protocol and its workers' deaths",
     "tests/blender/test_cluster_renders.py": "a Dask cluster's protocol (the renders run in both)",
