@@ -196,12 +196,17 @@ def test_a_run_under_way_shows_consistent_progress_then_clears(registered):
     gated = GatedJob(work.prepare(settings))
     run = FlightRun(gated).start()
     ops.RUNNING[0] = run  # as Plan & Fly's execute does
-    seen = []
+    seen, quiet = [], None
     try:
         while ops.poll_run(bpy.context, run):
             assert ops.running() is run
             seen.append((run.fraction, run.text, settings.status))
-            if gated.done.is_set():
+            if gated.done.is_set() and not gated.go.is_set():
+                # The worker waits at the gate and its text stands still: one more tick, and the
+                # status line must be that text exactly (while it flies, the worker may move on
+                # between the tick's copy and this test's reading).
+                assert ops.poll_run(bpy.context, run)
+                quiet = (run.text, settings.status)
                 gated.go.set()
             run.wait(0.05)
     finally:
@@ -212,10 +217,12 @@ def test_a_run_under_way_shows_consistent_progress_then_clears(registered):
     assert all(0.0 <= f <= 1.0 for f in fractions)
     assert all(b >= a for a, b in zip(fractions, fractions[1:]))
     assert seen[-1][1].startswith("flight: ")  # the worker's last report was seen
+    assert quiet is not None and quiet[0] == quiet[1]  # the status line follows the run
     for _, text, status in seen:
-        assert status == text  # the status line follows the run
-        for done, total in re.findall(r"(\d+(?:\.\d+)?) of (\d+(?:\.\d+)?)", text):
-            assert float(done) <= float(total), text
+        assert status.split(":")[0] in {"", *(t.split(":")[0] for _, t, _ in seen)}
+        for line in (text, status):
+            for done, total in re.findall(r"(\d+(?:\.\d+)?) of (\d+(?:\.\d+)?)", line):
+                assert float(done) <= float(total), line
 
 
 def view_regions() -> list:
