@@ -152,6 +152,17 @@ def moving_pairs(mp4: Path, npz: Path, frames: tuple[int, int],
     return float(np.mean(np.array(counts) >= CHANGED_PIXELS)) if counts else float("nan")
 
 
+def fly_mission(map_name: str, tmp: Path) -> Path:
+    """The bundled map's mission, flown once (``qnav fly``, seed 0, 3,000 planner iterations)
+    into ``tmp/MAP``, for every row to render from its ``mission.npz``."""
+    mission = tmp / map_name
+    subprocess.run([sys.executable, "-m", "qnav_core.cli", "fly",
+                    str(ROOT / "maps" / f"{map_name}.txt"), "--iterations", "3000",
+                    "--no-plots", "--out", str(mission)], check=True, cwd=ROOT,
+                   capture_output=True)
+    return mission
+
+
 def default_video(args: argparse.Namespace) -> int:
     """Today's default video (camera auto, overlay on) against the code before issue 27 (a
     worktree of 1242278, ``--before``) at 960x540, Workbench, in one run: seconds a frame and
@@ -164,11 +175,7 @@ def default_video(args: argparse.Namespace) -> int:
     print("-" * 78)
     with tempfile.TemporaryDirectory() as tmp:
         for map_name in args.maps.split(","):
-            mission = Path(tmp) / map_name
-            subprocess.run([sys.executable, "-m", "qnav_core.cli", "fly",
-                            str(ROOT / "maps" / f"{map_name}.txt"), "--iterations", "3000",
-                            "--no-plots", "--out", str(mission)], check=True, cwd=ROOT,
-                           capture_output=True)
+            mission = fly_mission(map_name, Path(tmp))
             npz = mission / "mission.npz"
             last = min(args.video_frames, flying_frames(npz)[1] + 30)
             frames = (1, last)
@@ -250,11 +257,7 @@ def main() -> int:
     print("-" * 104)
     with tempfile.TemporaryDirectory() as tmp:
         for map_name in args.maps.split(","):
-            mission = Path(tmp) / map_name
-            subprocess.run([sys.executable, "-m", "qnav_core.cli", "fly",
-                            str(ROOT / "maps" / f"{map_name}.txt"), "--iterations", "3000",
-                            "--no-plots", "--out", str(mission)], check=True, cwd=ROOT,
-                           capture_output=True)
+            mission = fly_mission(map_name, Path(tmp))
             for k, (name, extra, frames_key, compare) in enumerate(ROWS):
                 if frames_key is not None:
                     extra = extra + ["--frames", f"1-{getattr(args, frames_key)}"]

@@ -92,6 +92,13 @@ def cmd_check(args: argparse.Namespace) -> int:
     return 0
 
 
+def _refuse_one_mission_with_team(args: argparse.Namespace) -> None:
+    """``--team`` gives every drone its start and goal: ``--start``/``--goal`` beside it are a
+    mistake, for check and fly alike."""
+    if args.start is not None or args.goal is not None:
+        raise CommandError("--team gives every drone its start and goal: drop --start/--goal")
+
+
 def check_team(args: argparse.Namespace, map_) -> int:
     """``check --team``: the team file read and each drone's ends classified as ``fly --team``
     does (the same ``check_roster``), the separation checked between starts and between goals;
@@ -99,12 +106,10 @@ def check_team(args: argparse.Namespace, map_) -> int:
     from ..team.roster import check_roster, read_roster
     from ..team.separation import Separation
 
-    if args.start is not None or args.goal is not None:
-        raise CommandError("--team gives every drone its start and goal: drop --start/--goal")
+    _refuse_one_mission_with_team(args)
     roster = read_roster(args.team, args.drone or load_vehicle().key)
     vehicles = roster.vehicles()
-    separation = (Separation.default(vehicles) if args.separation is None
-                  else Separation.of(*args.separation, vehicles))
+    separation = Separation.chosen(args.separation, vehicles)
     team = check_roster(roster, map_, separation, args.margin)
     lines = [f"{map_.source}: {len(team)} drone{'s' if len(team) != 1 else ''} from"
              f" {roster.source}, separation rx = ry = {separation.rx:g} m, rz = {separation.rz:g} m"]
@@ -187,8 +192,7 @@ def cmd_fly_team(args: argparse.Namespace) -> int:
     from ..team.roster import read_roster
     from ..team.run import run_team
 
-    if args.start is not None or args.goal is not None:
-        raise CommandError("--team gives every drone its start and goal: drop --start/--goal")
+    _refuse_one_mission_with_team(args)
     out = Path(args.out)
     options = mission_options_from_args(args)
     roster = read_roster(args.team, options.flight.drone)  # the names make the folder's files

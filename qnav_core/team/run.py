@@ -122,8 +122,7 @@ def run_team(map_source: str | Map, team_path: str | Path,
                               else read_map(map_source))
         roster = read_roster(team_path, options.flight.drone)
         vehicles = roster.vehicles()
-        sep = (Separation.default(vehicles) if separation is None
-               else Separation.of(*separation, vehicles))
+        sep = Separation.chosen(separation, vehicles)
         report.separation = sep.to_dict()
         team = check_roster(roster, map_, sep, options.margin)
         t0 = time.perf_counter()

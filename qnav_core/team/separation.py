@@ -45,6 +45,12 @@ class Separation:
         return cls(rx, VERTICAL_RATIO * rx)
 
     @classmethod
+    def chosen(cls, given: tuple[float, float] | None, vehicles: list[Vehicle]) -> Separation:
+        """``--separation RX RZ`` if given (checked by ``of``), else the default: what check
+        and fly use alike."""
+        return cls.default(vehicles) if given is None else cls.of(*given, vehicles)
+
+    @classmethod
     def of(cls, rx: float, rz: float, vehicles: list[Vehicle]) -> Separation:
         """A chosen ellipsoid; OptionsError below the bodies' size: two bodies side by side
         reach 2 x the larger half-size apart, one above the other the larger body height."""
