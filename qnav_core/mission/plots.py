@@ -126,10 +126,12 @@ def _plot_oblique_view(mission: Mission, out: OutputFolder) -> Path:
     ax = fig.add_subplot(111, projection="3d")
     colours = np.clip(np.asarray(m.colors, dtype=float) / 255.0, 0.0, 1.0)  # 0-255 in maps
     faces = np.c_[np.repeat(colours, 6, axis=0), np.full(6 * len(colours), 0.3)]
-    ax.add_collection3d(Poly3DCollection(_block_faces(m.blocks), facecolors=faces,
-                                         edgecolor=(0.3, 0.3, 0.3, 0.3), lw=0.3))
-    ax.add_collection3d(Line3DCollection(np.stack([tree_a, tree_b], axis=1),
-                                         colors=[(0.2, 0.4, 1.0, 0.15)], linewidths=0.4))
+    if len(m.blocks):  # mplot3d cannot add an empty collection (a room without blocks)
+        ax.add_collection3d(Poly3DCollection(_block_faces(m.blocks), facecolors=faces,
+                                             edgecolor=(0.3, 0.3, 0.3, 0.3), lw=0.3))
+    if len(tree_b):  # nor an empty tree (a straight line from start to goal)
+        ax.add_collection3d(Line3DCollection(np.stack([tree_a, tree_b], axis=1),
+                                             colors=[(0.2, 0.4, 1.0, 0.15)], linewidths=0.4))
     ax.plot(*p.waypoints.T, "r-", lw=1.5, label="path")
     ax.scatter(*p.waypoints.T, color="g", s=12, label="waypoints")
     ax.plot(*samples.T, color="C0", lw=1.2, label="trajectory")

@@ -31,7 +31,7 @@ from ..base.errors import MapError, QnavError, TrajectoryError
 from ..base.settings import parameters
 from ..flight.simulate import FlightLog, Wind, simulate
 from ..planning import PlanningProblem, PlanResult, path_length, solve
-from ..trajectory import Trajectory, TrajectoryOptions, YawProfile, build_trajectory
+from ..trajectory import Trajectory, TrajectoryOptions, YawProfile, build_trajectory, chain
 from ..vehicles import Vehicle, load_vehicle
 from ..world.free_spaces import FreeSpaces, free_spaces
 from ..world.maps import Map, MapFile, read_map
@@ -147,17 +147,29 @@ def read_mission_map(map_source: str | Map | MapFile, start=None, goal=None, *,
 
 
 def build_flight_trajectory(waypoints: np.ndarray, spaces: FreeSpaces,
-                            options: TrajectoryOptions) -> Trajectory:
+                            options: TrajectoryOptions, stops: tuple[int, ...] = ()
+                            ) -> Trajectory:
     """The waypoints as a trajectory whose curve stays in ``spaces.curve``; the end legs (not
-    free there) are checked against ``spaces.legs`` instead. A path of one point (start = goal)
-    is a hover. TrajectoryError if none fits the limits, free space or the flight-time cap."""
+    free there) are checked against ``spaces.legs`` instead. The drone comes to rest at the
+    waypoints ``stops`` (``PlanResult.rest_stops``: a take-off's top, a landing's): one
+    trajectory per stretch between them, chained. A path of one point (start = goal) is a
+    hover. TrajectoryError if none fits the limits, free space or the flight-time cap."""
     if len(waypoints) == 1:
         return hover(waypoints[0], HOVER_S)
     _refuse_overlong(waypoints, options.limits.v_max)
     world = spaces.curve
     relaxed = ~world.segments_free(waypoints[:-1], waypoints[1:])
-    trajectory = build_trajectory(waypoints, world, options, relaxed_legs=relaxed,
-                                  relaxed_world=spaces.legs)
+    cuts = [0, *sorted(k for k in set(stops) if 0 < k < len(waypoints) - 1), len(waypoints) - 1]
+    pieces = [build_trajectory(waypoints[a:b + 1], world, options, relaxed_legs=relaxed[a:b],
+                               relaxed_world=spaces.legs) for a, b in zip(cuts[:-1], cuts[1:])]
+    trajectory = pieces[0]
+    if len(pieces) > 1:
+        yaw = None
+        if options.yaw == "follow":  # one heading rule along the whole path, not per piece
+            knots = np.r_[0.0, np.cumsum(np.concatenate([p.durations for p in pieces]))]
+            every = np.vstack([pieces[0].waypoints[:1]] + [p.waypoints[1:] for p in pieces])
+            yaw = YawProfile.follow(knots, every)
+        trajectory = chain(pieces, yaw)
     if trajectory.duration > MAX_FLIGHT_S:
         raise TrajectoryError(f"the trajectory would take {trajectory.duration:.0f} s, over the"
                               f" {MAX_FLIGHT_S:.0f} s a flight may last")
@@ -261,7 +273,8 @@ def _fly(mission: Mission, waypoints: np.ndarray, vehicle: Vehicle, options: Mis
     drone_limits = options.trajectory.limits.for_vehicle(vehicle)
     try:
         trajectory = build_flight_trajectory(waypoints, spaces,
-                                             replace(options.trajectory, limits=drone_limits))
+                                             replace(options.trajectory, limits=drone_limits),
+                                             mission.plan.rest_stops)
     except QnavError as err:
         report.update(status=Status.INFEASIBLE, message=f"no feasible trajectory: {err}",
                       trajectory_time_s=time.perf_counter() - t0)
@@ -298,8 +311,9 @@ def conclude(mission: Mission) -> None:
     if flight.hold_start_s is not None and report.point_mass_time_s:
         report.flight_vs_point_mass = flight.hold_start_s / report.point_mass_time_s
     if report.collision:
-        report.update(status=Status.COLLISION, message=f"collision at t = {report.first_collision_s}"
-                      f" s, min clearance {report.min_clearance_m:.3f} m")
+        report.update(status=Status.COLLISION,
+                      message=f"collision at t = {report.first_collision_s:.3f} s,"
+                              f" min clearance {report.min_clearance_m:.3f} m")
     elif not flight.held:
         report.update(status=Status.TIMEOUT, message="the drone did not settle at the goal in time")
     else:

@@ -13,7 +13,7 @@ import numpy as np
 from ..base.errors import PlanningError
 from ..base.status import Status
 from ..vehicles import load_vehicle
-from ..world.endpoints import Endpoint, classify_endpoints
+from ..world.endpoints import EndKind, Endpoint, classify_endpoints
 from ..world.free_spaces import FreeSpaces
 from ..world.margins import Margins
 from ..world.space import World
@@ -115,6 +115,21 @@ class PlanResult:
     @property
     def node_count(self) -> int:
         return len(self.tree_nodes)
+
+    @property
+    def rest_stops(self) -> tuple[int, ...]:
+        """Indices into ``waypoints`` where the drone comes to rest on the way: the top of a
+        take-off climb and the top of a landing descent (a drone takes off, then sets off, as
+        Crazyswarm's ``takeOff`` then ``goTo`` and Tello's ``takeoff`` do). Without the stop the
+        minimum-snap curve carries the climb's speed round the corner and ripples up and down
+        along a cruise that lies just above the floor's margin (an empty room's floor-to-floor
+        mission dipped 4 cm under its trajectory, into the margin)."""
+        last = len(self.waypoints) - 1
+        stops = []
+        for end, index in zip(self.endpoints, (1, last - 1)):
+            if end.kind == EndKind.ON_SURFACE and 0 < index < last:
+                stops.append(index)
+        return tuple(sorted(set(stops)))
 
     def to_dict(self) -> dict:
         """JSON-ready: arrays as nested lists."""

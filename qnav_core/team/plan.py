@@ -211,7 +211,8 @@ def _plan_alone(member: TeamMember, map_: Map, extra: np.ndarray, planner_option
             raise _Blocked(member.name, (), f"{member.name}: {result.message}")
         limits = options.trajectory.limits.for_vehicle(member.vehicle)
         trajectory = build_flight_trajectory(result.waypoints, result.spaces,
-                                             replace(options.trajectory, limits=limits))
+                                             replace(options.trajectory, limits=limits),
+                                             result.rest_stops)
     except QnavError as err:
         raise _Blocked(member.name, (), f"{member.name}: {err}") from None
     judged = member.spaces.with_margins(result.spaces.margins).resting_on(result.spaces.supports)

@@ -3,7 +3,7 @@ and yaw."""
 
 from .build import TrajectoryError, TrajectoryOptions, build_trajectory, colliding_segments, fit
 from .minsnap import minimum_snap
-from .polynomial import FlatOutputs, Trajectory
+from .polynomial import FlatOutputs, Trajectory, chain
 from .timing import GRAVITY, TIME_METHODS, Limits, allocate_times, scale_to_limits
 from .yaw import YAW_MODES, YawProfile
 
@@ -19,6 +19,7 @@ __all__ = [
     "YawProfile",
     "allocate_times",
     "build_trajectory",
+    "chain",
     "colliding_segments",
     "fit",
     "minimum_snap",

@@ -157,3 +157,36 @@ def test_strict_refuses_what_would_be_a_note(tmp_path):
                             capture_output=True, text=True, timeout=60)
     assert strict.returncode == 2 and strict.stderr.count("\n") == 1
     assert "swapped.txt:2: block: xmin 6 > xmax 4" in strict.stderr
+
+
+ROOM = parse_text("boundary 0 0 0 5 5 2.5\n", "room.txt")
+
+
+@pytest.mark.parametrize("drone", ["tello", "crazyflie"])
+def test_floor_to_floor_in_an_empty_room_stops_at_the_top_of_each_climb(drone):
+    """Take off, fly across an empty room, land (the first thing a swarm does). The
+    minimum-snap curve through the climb's corner rippled 10 cm up and down along a cruise that
+    lies 6 cm above the floor's margin, and the flight dipped into it (collision at 1.6 s, both
+    drones). With a rest at the top of each climb, the cruise between two rests through
+    collinear waypoints is straight (each axis is a scalar rest-to-rest problem, the same up to
+    scale): every sampled point of it lies on the line between the two tops."""
+    m = run_mission(ROOM, MissionOptions.of(seed=0, time_budget=None, iterations=800,
+                                            drone=drone), start=(1.5, 1.5, 0), goal=(3.5, 3.5, 0))
+    assert m.status == Status.SUCCESS, m.report.message
+    traj = m.trajectory
+    stops = m.plan.rest_stops
+    assert stops == (1, len(m.plan.waypoints) - 2)
+    tops = m.plan.waypoints[list(stops)]
+    at_tops = [float(traj.knots[np.flatnonzero(np.all(traj.waypoints == top, axis=1))[0]])
+               for top in tops]
+    assert np.abs(traj.evaluate(np.array(at_tops)).vel).max() < 1e-9  # at rest there
+    cruise = traj.evaluate(np.linspace(at_tops[0], at_tops[1], 400)).pos
+    along = tops[1] - tops[0]
+    off_line = np.cross(cruise - tops[0], along / np.linalg.norm(along))
+    assert np.abs(off_line).max() < 1e-6
+    # Brute force over the flown states: once the drone has left the climb's margin, it stays
+    # out of the judged margin until it enters the landing's.
+    judged = World(ROOM, m.report.margin_m)
+    curve_free = World(ROOM, m.report.curve_margin_m).points_free(m.flight.pos)
+    first, last = np.flatnonzero(curve_free)[[0, -1]]
+    assert judged.points_free(m.flight.pos[first:last + 1]).all()

@@ -67,3 +67,25 @@ def test_every_plot_label_lies_inside_its_figure(window_mission, monkeypatch, tm
     plots.plot_mission(window_mission, out=None)
     assert sorted(seen) == sorted(plots.PLOTS)
     assert not cut, cut
+
+
+def test_a_room_without_blocks_and_a_straight_plan_is_plotted(tmp_path):
+    """No blocks and no tree (the straight line from start to goal is the plan): mplot3d cannot
+    add an empty collection, and ``qnav fly`` on an empty room ended in a traceback."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from qnav_core.base.outputs import OutputFolder
+    from qnav_core.mission import plots
+    from qnav_core.mission.run import MissionOptions, run_mission
+    from qnav_core.world.maps import parse_text
+
+    room = parse_text("boundary 0 0 0 5 5 2.5\n", "room.txt")
+    m = run_mission(room, MissionOptions.of(seed=0, time_budget=None, iterations=200),
+                    start=(1, 1, 1), goal=(4, 4, 1))
+    assert len(m.map.blocks) == 0 and not (m.plan.tree_parents >= 0).any()
+    with OutputFolder(tmp_path / "out", plots.PLOTS) as folder:
+        written = plots.plot_mission(m, folder)
+        folder.finish()
+    assert sorted(p.name for p in written) == sorted(plots.PLOTS)
+    assert all((tmp_path / "out" / name).stat().st_size > 1000 for name in plots.PLOTS)

@@ -330,3 +330,27 @@ def test_time_scale_factor_has_its_closed_form(limits):
         vel, acc = peak_demands(waypoints, rng.uniform(0.2, 3.0, len(waypoints) - 1))
         assert _bisect_factor(vel, acc, limits) == pytest.approx(
             _brute_factor(vel, acc, limits), rel=1e-9)
+
+
+def test_chained_pieces_are_each_piece_in_turn_and_rest_at_the_joins():
+    """``chain``: at every time, the chained trajectory is the piece that owns that time,
+    evaluated at its own local time (checked against each piece directly)."""
+    from qnav_core.trajectory import build_trajectory, chain
+
+    legs = [np.array([[0, 0, 0], [0, 0, 1.0]]), np.array([[0, 0, 1.0], [2, 1, 1], [4, 0, 1.5]]),
+            np.array([[4, 0, 1.5], [4, 0, 0.2]])]
+    pieces = [build_trajectory(w) for w in legs]
+    whole = chain(pieces)
+    assert whole.duration == pytest.approx(sum(p.duration for p in pieces))
+    assert whole.n_segments == sum(p.n_segments for p in pieces)
+    t0 = 0.0
+    for piece in pieces:
+        local = np.linspace(0.0, piece.duration, 50)
+        mine, theirs = whole.evaluate(t0 + local), piece.evaluate(local)
+        for field in ("pos", "vel", "acc", "jerk"):
+            assert np.allclose(getattr(mine, field), getattr(theirs, field), atol=1e-9), field
+        assert np.abs(theirs.vel[[0, -1]]).max() < 1e-9  # each piece starts and ends at rest
+        t0 += piece.duration
+    joined = np.vstack([pieces[0].waypoints] + [p.waypoints[1:] for p in pieces[1:]])
+    assert np.array_equal(whole.waypoints, joined)
+    assert all(any(np.all(whole.waypoints == leg[-1], axis=1)) for leg in legs)  # joins kept
