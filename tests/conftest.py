@@ -87,6 +87,21 @@ ONCE = {
         " in both)",
     "tests/core/test_executor.py::test_missions_in_warm_workers_fly_as_in_one_process":
         "the bench's missions in warm workers (the executor's own tests run in both)",
+    "tests/core/test_bench.py": "the bench's rows, resume and interrupts: files and processes"
+                                " (its missions are test_mission's, run in both)",
+    "tests/core/test_outputs.py": "the output folder's locks, manifests and full disks: the"
+                                  " file system, not numpy or bpy",
+    "tests/core/test_packaging.py": "the wheel's contents and an install outside the checkout"
+                                    " (the extension zip is built and flown in every"
+                                    " environment)",
+    "tests/blender/test_incremental_video.py::test_the_video_rendered_where_it_changes_is_the_"
+    "whole_frames_video[workbench-top]":
+        "a second camera and engine of the same comparison (workbench-oblique runs in every"
+        " environment; the window tests run both cameras in both)",
+    "tests/blender/test_incremental_video.py::test_the_video_rendered_where_it_changes_is_the_"
+    "whole_frames_video[cycles-oblique]":
+        "a second camera and engine of the same comparison (workbench-oblique runs in every"
+        " environment; test_render's Cycles chase renders in both)",
 }
 """Tests marked ``once``: what they test does not depend on the venv's Python, numpy or bpy
 (a Blender binary with its own Python, a protocol, argument handling), so ``.ci/run``'s second

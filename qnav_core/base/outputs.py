@@ -344,22 +344,24 @@ class OutputFolder:
             return
         if not self.force:
             raise OutputError(f"{self.path} exists and is not empty; pass --force to write into it")
-        owned = self.owned()
+        owned = self.owned(every=True)
         strangers = sorted(name for name in self.names
                            if os.path.lexists(self.path / name) and name not in owned)
         if strangers:
             raise OutputError(f"{self.path / strangers[0]} was not written by qnav (or was changed"
                               " since): refusing to replace it, even with --force")
-        for name in sorted(owned, key=lambda n: n != "report.json"):
+        reports_first = sorted(owned, key=lambda n: (n != "report.json", Path(n).name != "report.json", n))
+        for name in reports_first:
             (self.path / name).unlink(missing_ok=True)
         (self.path / MANIFEST).unlink(missing_ok=True)
-        self._remove_empty_subfolders()
+        self._remove_empty_subfolders(owned)
 
-    def _remove_empty_subfolders(self) -> None:
+    def _remove_empty_subfolders(self, removed: Iterable[str] = ()) -> None:
         """A name ``SUB/FILE`` (a team's ``NAME/report.json``) lives in a subfolder that its
         write made: once its files are gone, an empty one goes too (never a link, never one
         holding anything else)."""
-        for sub in sorted({Path(name).parent for name in self.names} - {Path(".")}):
+        names = {*self.names, *removed}
+        for sub in sorted({Path(name).parent for name in names} - {Path(".")}):
             folder = self.path / sub
             if folder.is_dir() and not folder.is_symlink() and not any(folder.iterdir()):
                 folder.rmdir()
@@ -382,23 +384,31 @@ class OutputFolder:
         for name in present:
             (self.path / name).unlink()
 
-    def owned(self) -> set[str]:
-        """The files here that this run may replace: its own output names, regular files (not
-        links, not inputs) whose bytes match the digest the manifest recorded. OutputError if
-        the manifest is not a small regular JSON file."""
+    def owned(self, every: bool = False) -> set[str]:
+        """The files here that this run may replace: its own output names (``every``: also the
+        last run's files of the same kinds in other subfolders, ``SUB/FILE`` with ``FILE`` one
+        of this run's ``SUB/...`` files: the drones a team re-run no longer has), regular files
+        (not links, not inputs) whose bytes match the digest the manifest recorded. OutputError
+        if the manifest is not a small regular JSON file."""
         files = _read_manifest(self.path / MANIFEST)
+        in_subfolders = {Path(n).name for n in self.names if len(Path(n).parts) == 2}
         out = set()
         for name, digest in files.items():
+            if not isinstance(name, str):
+                continue
+            parts = Path(name).parts
+            other_drone = (every and len(parts) == 2 and parts[1] in in_subfolders
+                           and _plain_relative(name))
+            if name not in self.names and not other_drone:
+                continue
             target = self.path / name
-            if name not in self.names or not isinstance(digest, str) or not _is_regular(target):
+            if not isinstance(digest, str) or not _is_regular(target):
                 continue
             if any(_same_file(target, given) for given in self.inputs):
                 continue
             if _digest(target) == digest:
                 out.add(name)
         return out
-
-    # ---------------------------------------------------------------------------- writing
 
     def file(self, name: str) -> Path:
         """Where ``name`` goes (for writers that need a path, e.g. a plot's ``savefig``); record
@@ -464,6 +474,14 @@ def _is_regular(path: Path) -> bool:
         return stat.S_ISREG(os.lstat(path).st_mode)
     except OSError:
         return False
+
+
+def _plain_relative(name: str) -> bool:
+    """A manifest name qnav could have written: a relative path of plain parts (no ``..``, no
+    root), so that no entry, however made, points outside its folder."""
+    parts = Path(name).parts
+    return bool(parts) and not Path(name).is_absolute() and all(
+        part not in ("", ".", "..") for part in parts)
 
 
 def _read_manifest(path: Path) -> dict:

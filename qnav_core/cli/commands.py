@@ -126,11 +126,14 @@ def cmd_plan(args: argparse.Namespace) -> int:
     from ..mission.run import read_mission_map
     from ..planning import PlanningProblem, solve
 
+    if args.team is not None:
+        return cmd_plan_team(args)
     out = Path(args.out)
     refuse_overwrite(out, args.force, [args.map])
     options = settings_from_args(PlannerOptions, args)
     map_ = read_mission_map(map_path(args), args.start, args.goal, strict=args.strict)
-    margins = resolve_margins(args.margin, map_, load_vehicle())
+    vehicle = load_vehicle(args.drone) if args.drone else load_vehicle()
+    margins = resolve_margins(args.margin, map_, vehicle)
     problem = PlanningProblem.of(free_spaces(map_, margins), map_.start, map_.goal)
     with ProgressBar("plan") as bar:
         result = solve(problem, options, bar)
@@ -150,6 +153,36 @@ def cmd_plan(args: argparse.Namespace) -> int:
           f" first solution {first}, {result.iterations:,} iterations, {result.node_count:,} nodes"
           f" in {result.planning_time_s:.2f} s -> {out}")
     return 0
+
+
+def cmd_plan_team(args: argparse.Namespace) -> int:
+    """``plan --team``: the joint plan (order, start delays, each drone's plan) as JSON; exit 3
+    naming the drones when there is none."""
+    from ..team.run import plan_record, plan_team_mission
+
+    _refuse_one_mission_with_team(args)
+    out = Path(args.out)
+    refuse_overwrite(out, args.force, [args.map, args.team])
+    options = mission_options_from_args(args)
+    with ProgressBar("plan") as bar:
+        outcome = plan_team_mission(map_path(args), args.team, options,
+                                    separation=args.separation,
+                                    team_options=_team_options(args), progress=bar)
+    r = outcome.report
+    if r.status == Status.INVALID_INPUT:
+        raise CommandError(r.message)
+    write_text_atomic(out, json.dumps(plan_record(outcome), indent=1) + "\n")
+    for note in r.notes:
+        print(f"note: {note}", file=sys.stderr)
+    print(f"qnav plan: {r.status}: {r.message} -> {out}", file=sys.stderr)
+    return r.exit_code
+
+
+def _team_options(args: argparse.Namespace):
+    """The joint plan's search options of ``--team-budget``."""
+    from ..team.plan import TeamPlanOptions
+
+    return TeamPlanOptions(time_budget_s=args.team_budget)
 
 
 def cmd_fly(args: argparse.Namespace) -> int:
@@ -200,7 +233,9 @@ def cmd_fly_team(args: argparse.Namespace) -> int:
                           inputs=[args.map, args.team])
     try:
         folder.open()
-        outcome = run_team(map_path(args), args.team, options, separation=args.separation)
+        with ProgressBar("team") as bar:
+            outcome = run_team(map_path(args), args.team, options, separation=args.separation,
+                               team_options=_team_options(args), progress=bar)
         write_team_outputs(outcome, folder)
         folder.finish()
     finally:
@@ -367,18 +402,26 @@ def _add_check(sub: argparse._SubParsersAction) -> None:
     )
     add_map_arguments(check)
     add_settings(check, MissionOptions, only={"drone"})
-    _add_team_arguments(check)
+    _add_team_arguments(check, planned=False)
     check.set_defaults(run=cmd_check)
 
 
-def _add_team_arguments(parser: argparse.ArgumentParser) -> None:
-    """``--team`` and ``--separation``, as check and fly take them."""
+def _add_team_arguments(parser: argparse.ArgumentParser, planned: bool = True) -> None:
+    """``--team`` and ``--separation``, as check, plan and fly take them (and, where a joint
+    plan is searched, ``--team-budget``)."""
     parser.add_argument("--team", metavar="TEAM.csv",
                         help="a team: a header name,sx,sy,sz,gx,gy,gz[,drone] and a line per"
                              " drone (fly writes DIR/report.json and DIR/NAME/ per drone)")
     parser.add_argument("--separation", nargs=2, type=positive, metavar=("RX", "RZ"),
                         help="the team's downwash ellipsoid, m (default: rx = 2 x the larger"
                              " half-size + 0.03, rz = 2.5 rx)")
+    if planned:
+        from ..team.plan import TEAM_BUDGET_S_PER_DRONE
+
+        parser.add_argument("--team-budget", type=positive, metavar="S",
+                            help="wall time for the team's joint plan, s (default:"
+                                 f" {TEAM_BUDGET_S_PER_DRONE:g} s per drone); exit 3 naming the"
+                                 " drones not planned when it runs out")
 
 
 def _add_plan(sub: argparse._SubParsersAction) -> None:
@@ -393,6 +436,8 @@ def _add_plan(sub: argparse._SubParsersAction) -> None:
     plan_cmd.add_argument("--out", required=True, metavar="FILE", type=output_argument,
                           help="plan file to write (JSON)")
     plan_cmd.add_argument("--force", action="store_true", help="replace FILE if it exists")
+    add_settings(plan_cmd, MissionOptions, only={"drone"})
+    _add_team_arguments(plan_cmd)
     plan_cmd.set_defaults(run=cmd_plan)
 
 

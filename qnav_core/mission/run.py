@@ -306,10 +306,11 @@ def fly_and_judge(trajectory: Trajectory, spaces: FreeSpaces, vehicle: Vehicle,
 
 
 def conclude(mission: Mission) -> None:
-    """The status of a flown mission (the team run gives each of its drones the same)."""
+    """The status of a flown mission (the team run gives each of its drones the same, with its
+    start delay already taken out of ``flight_time_s``)."""
     report, flight = mission.report, mission.flight
-    if flight.hold_start_s is not None and report.point_mass_time_s:
-        report.flight_vs_point_mass = flight.hold_start_s / report.point_mass_time_s
+    if report.flight_time_s is not None and report.point_mass_time_s:
+        report.flight_vs_point_mass = report.flight_time_s / report.point_mass_time_s
     if report.collision:
         report.update(status=Status.COLLISION,
                       message=f"collision at t = {report.first_collision_s:.3f} s,"
@@ -317,5 +318,5 @@ def conclude(mission: Mission) -> None:
     elif not flight.held:
         report.update(status=Status.TIMEOUT, message="the drone did not settle at the goal in time")
     else:
-        report.update(status=Status.SUCCESS, message=f"reached the goal in {flight.hold_start_s:.2f}"
+        report.update(status=Status.SUCCESS, message=f"reached the goal in {report.flight_time_s:.2f}"
                       f" s, tracking RMS {report.tracking_rms_m * 100:.1f} cm")

@@ -27,6 +27,7 @@ no order and delay finds), and the answer depends on the order.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -35,6 +36,7 @@ from ..base.errors import QnavError, TeamPlanningError
 from ..mission.options import MissionOptions
 from ..mission.run import build_flight_trajectory
 from ..planning import PlanningProblem, PlanResult, solve
+from ..planning.common import Progress
 from ..trajectory import Trajectory
 from ..world.free_spaces import FreeSpaces, free_spaces
 from ..world.maps import Map
@@ -45,9 +47,10 @@ from .separation import Separation
 DELAY_STEP_S = 0.25
 """The start delays tried are multiples of this, seconds."""
 
-CHECK_RATE_HZ = 50.0
-"""Samples per second at which the plan's separation is checked (at 2 m/s apart, 4 cm between
-samples: well inside the room that ``PLANNING_FACTOR`` leaves)."""
+CHECK_RATE_HZ = 100.0
+"""Samples per second at which the plan's separation is checked (at 4 m/s apart, 4 cm between
+samples: well inside the room that ``PLANNING_FACTOR`` leaves). A whole number of samples per
+``DELAY_STEP_S``, so that a delayed trajectory's samples are its undelayed ones, shifted."""
 
 PLANNING_FACTOR = 1.3
 """The planned trajectories keep a normalised distance of at least this (the flown ones must
@@ -55,6 +58,11 @@ keep 1): 30 % of the ellipsoid for the tracking error of two drones."""
 
 MAX_DELAY_S = 30.0
 """Longest start delay tried, seconds."""
+
+TEAM_BUDGET_S_PER_DRONE = 20.0
+"""The joint plan's wall-time budget, seconds per drone (``--team-budget`` sets the whole):
+several times a drone's plan, trajectory and delay search on the course maps (1-3 s), so that
+re-plans and re-orderings fit, while a team that cannot be separated still ends."""
 
 REPLAN_ROUNDS = 3
 """Re-plans of a drone with extra blocks at its conflicts before it is moved to the front."""
@@ -88,7 +96,7 @@ class PlannedDrone:
 
     def positions(self, t: np.ndarray) -> np.ndarray:
         """(N, 3) where the plan puts it at team times ``t`` (hovering before and after)."""
-        return self.trajectory.evaluate(np.asarray(t, float) - self.delay_s).pos
+        return self.trajectory.positions(np.asarray(t, float) - self.delay_s)
 
 
 @dataclass(frozen=True, eq=False)
@@ -113,6 +121,12 @@ class TeamPlanOptions:
     max_delay_s: float = MAX_DELAY_S
     replan_rounds: int = REPLAN_ROUNDS
     check_rate_hz: float = CHECK_RATE_HZ
+    time_budget_s: float | None = None
+    """The whole joint plan's wall time (None: ``TEAM_BUDGET_S_PER_DRONE`` per drone)."""
+
+    def budget_for(self, drones: int) -> float:
+        return (self.time_budget_s if self.time_budget_s is not None
+                else TEAM_BUDGET_S_PER_DRONE * drones)
 
 
 class _Blocked(Exception):
@@ -125,18 +139,23 @@ class _Blocked(Exception):
 
 def plan_team(team: list[TeamMember], map_: Map, separation: Separation,
               options: MissionOptions | None = None,
-              team_options: TeamPlanOptions | None = None) -> TeamPlan:
+              team_options: TeamPlanOptions | None = None,
+              progress: Progress | None = None) -> TeamPlan:
     """The joint plan (see the module docstring); TeamPlanningError naming the drones that
-    could not be separated (or the drone that has no path at all)."""
+    could not be separated (or the drone that has no path at all, or the drones not yet placed
+    when the team's time budget ran out). ``progress(fraction, text)`` after each drone."""
     options = options or MissionOptions()
     team_options = team_options or TeamPlanOptions()
+    budget = team_options.budget_for(len(team))
+    clock = _Budget(time.perf_counter() + budget, budget, progress, len(team))
     order = list(range(len(team)))
     tried: set[tuple[int, ...]] = set()
     notes: list[str] = []
     while True:
         tried.add(tuple(order))
         try:
-            planned = _plan_in_order(team, order, map_, separation, options, team_options)
+            planned = _plan_in_order(team, order, map_, separation, options, team_options,
+                                     clock)
             break
         except _Blocked as blocked:
             k = next(i for i in order if team[i].name == blocked.name)
@@ -157,11 +176,33 @@ def plan_team(team: list[TeamMember], map_: Map, separation: Separation,
                     min_d, tuple(notes))
 
 
+class _Budget:
+    """The joint plan's deadline, checked before each drone, its progress reports, and the
+    drones' plans so far (by drone and planning-only blocks: an order tried after another
+    re-uses them, the seed being the drone's own, not its rank's)."""
+
+    def __init__(self, deadline: float, budget: float, progress: Progress | None, drones: int):
+        self.deadline, self.budget, self.progress, self.drones = deadline, budget, progress, drones
+        self.plans: dict[tuple[int, bytes], PlannedDrone] = {}
+
+    def check(self, team: list[TeamMember], order: list[int], placed: int) -> None:
+        if time.perf_counter() <= self.deadline:
+            return
+        names = tuple(team[i].name for i in order[placed:])
+        raise TeamPlanningError(names, f"the team's planning budget of {self.budget:g} s ran out"
+                                f" with {', '.join(names)} not yet planned (--team-budget)")
+
+    def placed(self, count: int, name: str) -> None:
+        if self.progress is not None:
+            self.progress(count / self.drones, f"planned {name} ({count}/{self.drones})")
+
+
 def _plan_in_order(team: list[TeamMember], order: list[int], map_: Map,
                    separation: Separation, options: MissionOptions,
-                   team_options: TeamPlanOptions) -> list[PlannedDrone]:
+                   team_options: TeamPlanOptions, clock: _Budget) -> list[PlannedDrone]:
     planned: list[PlannedDrone] = []
     for rank, k in enumerate(order):
+        clock.check(team, order, rank)
         member = team[k]
         seeded = replace(options.planner, seed=options.planner.seed + k)
         extra = np.zeros((0, 6))
@@ -169,7 +210,10 @@ def _plan_in_order(team: list[TeamMember], order: list[int], map_: Map,
         conflicting: list[PlannedDrone] = []
         for _round in range(team_options.replan_rounds + 1):
             try:
-                drone = _plan_alone(member, map_, extra, seeded, options)
+                drone = clock.plans.get((k, extra.tobytes()))
+                if drone is None:  # each drone's plan among the same blocks is made once
+                    drone = _plan_alone(member, map_, extra, seeded, options)
+                    clock.plans[(k, extra.tobytes())] = drone
             except _Blocked as blocked:
                 if not len(extra):  # no path even alone: no order or delay can help
                     raise TeamPlanningError((member.name,), blocked.why) from None
@@ -194,6 +238,7 @@ def _plan_in_order(team: list[TeamMember], order: list[int], map_: Map,
         if len(planned) == rank:  # not placed
             names = tuple(p.name for p in conflicting or planned)
             raise _Blocked(member.name, names, why)
+        clock.placed(len(planned), member.name)
     return planned
 
 
@@ -250,10 +295,16 @@ def _smallest_delay(drone: PlannedDrone, planned: list[PlannedDrone], separation
     horizon = (n_delays - 1) * options.delay_step_s + drone.trajectory.duration
     t = _clock(planned, rate, horizon)
     others = np.stack([p.positions(t) for p in planned])  # (P, N, 3)
+    step = options.delay_step_s * rate  # samples per delay step
+    shifts = round(step) == step  # then each delay's positions are the undelayed ones, shifted
+    own_at_zero = drone.trajectory.positions(t)
     worst = (-np.inf, 0.0, 0.0)
     for n in range(n_delays):
         delay = n * options.delay_step_s
-        own = drone.trajectory.evaluate(t - delay).pos
+        if shifts:
+            own = own_at_zero[np.clip(np.arange(len(t)) - n * round(step), 0, len(t) - 1)]
+        else:
+            own = drone.trajectory.positions(t - delay)
         d = separation.distance(others, own[None])  # (P, N)
         low = float(d.min())
         if low >= options.factor:
@@ -261,7 +312,7 @@ def _smallest_delay(drone: PlannedDrone, planned: list[PlannedDrone], separation
         if low > worst[0]:
             worst = (low, delay, float(t[np.argmin(d.min(axis=0))]))
     _, delay, t_worst = worst
-    own = drone.trajectory.evaluate(t_worst - delay).pos
+    own = drone.trajectory.positions(t_worst - delay)[0]
     near = [p for p in planned
             if separation.distance(p.positions(np.array([t_worst]))[0], own) < options.factor]
     return None, (t_worst, near)

@@ -30,6 +30,7 @@ from ..mission.options import MissionOptions
 from ..mission.results import MissionReport
 from ..mission.run import Mission, conclude, flight_figures, judge, point_mass_time
 from ..planning import path_length
+from ..planning.common import Progress
 from ..trajectory import Trajectory, YawProfile
 from ..world.maps import Map, read_map
 from .plan import PlannedDrone, TeamPlan, TeamPlanOptions, plan_team
@@ -68,6 +69,8 @@ class TeamReport:
     order: list[str] | None = None
     """The priority order of the joint plan."""
     planning_time_s: float | None = None
+    team_time_s: float | None = None
+    """From t = 0 until the last drone holds at its goal (start delays included)."""
     min_planned_d: float | None = None
     closest_pair: dict | None = None
     """On the flown states: ``drones`` (two names), ``t_s``, ``d`` (normalised distance)."""
@@ -105,14 +108,16 @@ DRONE_FIGURES = ("status", "message", "drone", "goal_error_m", "tracking_rms_m",
 """What the team report repeats of each drone's own report (the rest is in DIR/NAME/)."""
 
 
-def run_team(map_source: str | Map, team_path: str | Path,
-             options: MissionOptions | None = None, *,
-             separation: tuple[float, float] | None = None,
-             team_options: TeamPlanOptions | None = None) -> TeamMission:
-    """Read, plan, fly and judge a team; never raises for bad input or for a team that cannot
-    be planned (the report says why): only qnav's own errors are caught."""
+def plan_team_mission(map_source: str | Map, team_path: str | Path,
+                      options: MissionOptions | None = None, *,
+                      separation: tuple[float, float] | None = None,
+                      team_options: TeamPlanOptions | None = None,
+                      progress: Progress | None = None) -> TeamMission:
+    """Read the team and find its joint plan (``qnav plan --team``, and ``run_team``'s first
+    half); the report says why where there is none (``plan`` stays None)."""
     options = options or MissionOptions()
     team_options = team_options or TeamPlanOptions()
+    progress = progress or _silent
     report = TeamReport(map=str(getattr(map_source, "source", map_source)),
                         team=str(team_path), parameters=parameters(options),
                         planning_factor=team_options.factor)
@@ -126,7 +131,7 @@ def run_team(map_source: str | Map, team_path: str | Path,
         report.separation = sep.to_dict()
         team = check_roster(roster, map_, sep, options.margin)
         t0 = time.perf_counter()
-        plan = plan_team(team, map_, sep, options, team_options)
+        plan = plan_team(team, map_, sep, options, team_options, progress)
     except TeamPlanningError as err:
         report.status, report.message = Status.NO_PATH, str(err)
         report.unseparated = list(err.drones)
@@ -138,10 +143,53 @@ def run_team(map_source: str | Map, team_path: str | Path,
     report.planning_time_s = time.perf_counter() - t0
     report.order, report.min_planned_d = list(plan.order), plan.min_planned_d
     report.notes.extend(plan.notes)
-    for k, drone in enumerate(plan.drones):
-        outcome.missions[drone.name] = _fly_drone(drone, map_, options, k)
-    _judge_team(outcome, sep)
+    report.status = Status.SUCCESS
+    report.message = (f"a joint plan for {len(plan.drones)} drones, closest planned pair"
+                      f" d = {plan.min_planned_d:.2f}")
     return outcome
+
+
+def run_team(map_source: str | Map, team_path: str | Path,
+             options: MissionOptions | None = None, *,
+             separation: tuple[float, float] | None = None,
+             team_options: TeamPlanOptions | None = None,
+             progress: Progress | None = None) -> TeamMission:
+    """Read, plan, fly and judge a team; never raises for bad input or for a team that cannot
+    be planned (the report says why): only qnav's own errors are caught. ``progress(fraction,
+    text)``: the joint plan is the first half, the flights the second."""
+    options = options or MissionOptions()
+    progress = progress or _silent
+    outcome = plan_team_mission(map_source, team_path, options, separation=separation,
+                                team_options=team_options,
+                                progress=lambda f, text: progress(0.5 * f, text))
+    if outcome.plan is None:
+        return outcome
+    for k, drone in enumerate(outcome.plan.drones):
+        progress(0.5 + 0.5 * k / len(outcome.plan.drones), f"flying {drone.name}")
+        outcome.missions[drone.name] = _fly_drone(drone, outcome.map, options, k)
+    progress(1.0, "judging the team")
+    _judge_team(outcome, outcome.plan.separation)
+    return outcome
+
+
+def plan_record(outcome: TeamMission) -> dict:
+    """``qnav plan --team``'s file: the team's planning figures and, per drone in the team
+    file's order, its start delay, its trajectory (``knots``, s, from its own t = 0, before
+    the delay; ``coeffs`` (M, 3, 8), ascending powers of each piece's local time) and its own
+    plan (as ``qnav plan`` writes one)."""
+    record = {key: value for key, value in outcome.report.to_dict().items()
+              if key not in ("closest_pair", "drones", "team_time_s")}
+    record["drones"] = [] if outcome.plan is None else [
+        {"name": d.name, "drone": d.member.vehicle.key, "start_delay_s": d.delay_s,
+         "trajectory_duration_s": d.trajectory.duration, "extra_blocks": d.extra_blocks,
+         "trajectory": {"knots": d.trajectory.knots.tolist(),
+                        "coeffs": d.trajectory.coeffs.tolist()},
+         "plan": d.plan.to_dict()} for d in outcome.plan.drones]
+    return record
+
+
+def _silent(fraction: float, text: str) -> None:
+    """No progress shown."""
 
 
 def _fly_drone(drone: PlannedDrone, map_: Map, options: MissionOptions, k: int) -> Mission:
@@ -161,7 +209,7 @@ def _fly_drone(drone: PlannedDrone, map_: Map, options: MissionOptions, k: int) 
                   plan_stop=drone.plan.stop, path_length_m=drone.plan.shortcut_cost_m,
                   trajectory_duration_s=trajectory.duration,
                   trajectory_waypoints=len(trajectory.waypoints),
-                  point_mass_time_s=drone.delay_s + _point_mass(drone, limits),
+                  point_mass_time_s=_point_mass(drone, limits),
                   notes=mission.notes)
     mission.notes.extend(drone.plan.notes)
     if drone.delay_s:
@@ -177,6 +225,8 @@ def _fly_drone(drone: PlannedDrone, map_: Map, options: MissionOptions, k: int) 
                   min_clearance_m=verdict.min_clearance_m,
                   first_collision_s=verdict.first_collision_s,
                   **flight_figures(flight, trajectory, member.goal))
+    if report.flight_time_s is not None:  # its own flight: from when it sets off
+        report.flight_time_s -= drone.delay_s
     conclude(mission)
     return mission
 
@@ -199,6 +249,9 @@ def _judge_team(outcome: TeamMission, separation: Separation) -> None:
         row.update({key: getattr(mission.report, key) for key in DRONE_FIGURES})
         row["status"] = str(row["status"])
         report.drones.append(row)
+    holds = [m.flight.hold_start_s for m in outcome.missions.values()]
+    if all(h is not None for h in holds):
+        report.team_time_s = float(max(holds))
     failed = [(n, m) for n, m in outcome.missions.items() if m.status != Status.SUCCESS]
     if failed:
         name, mission = failed[0]

@@ -109,6 +109,14 @@ class Trajectory:
         out = FlatOutputs(times, *values, yaw, yaw_rate)
         return out.single() if scalar else out
 
+    def positions(self, t) -> np.ndarray:
+        """(N, 3) positions only at times ``t`` (``evaluate(t).pos``, a fifth of the work:
+        a team's separation checks need nothing else)."""
+        times = np.atleast_1d(np.asarray(t, dtype=float))
+        clamped = np.clip(times, 0.0, self.duration)
+        seg = np.clip(np.searchsorted(self.knots, clamped, side="right") - 1, 0, self.n_segments - 1)
+        return horner(self.coeffs[seg], clamped - self.knots[seg])
+
     def sample(self, rate_hz: float = 100.0) -> FlatOutputs:
         """Evenly spaced samples from 0 to ``duration`` inclusive, at least ``rate_hz``."""
         n = max(2, int(np.ceil(self.duration * rate_hz)) + 1)

@@ -4,6 +4,7 @@ flown states by an independent pair check."""
 
 from __future__ import annotations
 
+import json
 import math
 import re
 
@@ -196,6 +197,16 @@ def test_swap_delays_are_on_the_grid_and_hovered(swap):
         np.testing.assert_allclose(before, np.tile(drone.member.member.start, (5, 1)),
                                    atol=1e-12)
     assert swap.plan.min_planned_d >= swap.plan.factor
+    # A drone's own flight time starts when it sets off; the team's ends with the last landing.
+    holds = []
+    for row in swap.report.drones:
+        flight = swap.missions[row["name"]].flight
+        moved = np.flatnonzero(np.linalg.norm(flight.pos - flight.pos[0], axis=1) > 1e-3)[0]
+        assert flight.t[moved] >= row["start_delay_s"]  # it hovered through its delay
+        assert row["flight_time_s"] == pytest.approx(flight.hold_start_s - row["start_delay_s"])
+        holds.append(flight.hold_start_s)
+    assert swap.report.team_time_s == pytest.approx(max(holds))
+    assert any(row["start_delay_s"] > 0 for row in swap.report.drones)
 
 
 def test_no_joint_plan_names_the_drones(tmp_path):
@@ -265,6 +276,64 @@ def test_cli_team_errors_are_one_line(tmp_path, capsys):
     assert not (tmp_path / "out").exists()
 
 
+def test_plan_team_writes_delays_and_trajectories_that_keep_the_planning_factor(tmp_path,
+                                                                                capsys):
+    """``qnav plan --team``: the file's trajectories, evaluated here with plain numpy (each
+    drone at its start before its delay, at its goal after its end), keep every pair at
+    d >= the planning factor at 200 Hz (the planner checks at 100 Hz)."""
+    import json
+
+    from qnav_core.cli.commands import main
+
+    (tmp_path / "swap.txt").write_text(SWAP_MAP)
+    (tmp_path / "team.csv").write_text(SWAP_TEAM)
+    out = tmp_path / "plan.json"
+    code = main(["plan", str(tmp_path / "swap.txt"), "--team", str(tmp_path / "team.csv"),
+                 "--drone", "crazyflie", "--iterations", "1500", "--seed", "1", "--out", str(out)])
+    assert code == 0, capsys.readouterr().err
+    record = json.loads(out.read_text())
+    assert record["status"] == "success" and sorted(record["order"]) == list("abcd")
+    drones = record["drones"]
+    assert [d["name"] for d in drones] == list("abcd")
+
+    def position(drone, t):
+        knots = np.array(drone["trajectory"]["knots"])
+        coeffs = np.array(drone["trajectory"]["coeffs"])
+        local = np.clip(t - drone["start_delay_s"], 0.0, knots[-1])
+        seg = np.minimum(np.searchsorted(knots, local, side="right") - 1, len(coeffs) - 1)
+        tau = local - knots[seg]
+        powers = tau[:, None] ** np.arange(8)
+        return np.einsum("nak,nk->na", coeffs[seg], powers)
+
+    end = max(d["start_delay_s"] + d["trajectory_duration_s"] for d in drones)
+    t = np.linspace(0.0, end, int(end * 200) + 1)
+    at = [position(d, t) for d in drones]
+    roster = parse_roster(SWAP_TEAM, "team.csv", "crazyflie")
+    for member, pos in zip(roster.members, at):
+        np.testing.assert_allclose(pos[0], member.start, atol=1e-9)
+        np.testing.assert_allclose(pos[-1], member.goal, atol=1e-6)
+    best = min(float(np.sqrt(((at[i][:, :2] - at[j][:, :2]) ** 2).sum(1) / 0.16**2
+                             + (at[i][:, 2] - at[j][:, 2]) ** 2 / 0.40**2).min())
+               for i in range(4) for j in range(i + 1, 4))
+    assert best >= record["planning_factor"] - 1e-3
+    assert record["min_planned_d"] == pytest.approx(best, abs=0.02)
+
+
+def test_a_spent_team_budget_is_exit_3_naming_the_drones_not_planned(tmp_path, capsys):
+    from qnav_core.cli.commands import main
+
+    (tmp_path / "swap.txt").write_text(SWAP_MAP)
+    (tmp_path / "team.csv").write_text(SWAP_TEAM)
+    code = main(["plan", str(tmp_path / "swap.txt"), "--team", str(tmp_path / "team.csv"),
+                 "--team-budget", "1e-9", "--iterations", "200", "--out",
+                 str(tmp_path / "plan.json")])
+    err = capsys.readouterr().err
+    assert code == 3
+    assert "planning budget of 1e-09 s ran out with a, b, c, d not yet planned" in err
+    record = json.loads((tmp_path / "plan.json").read_text())
+    assert record["status"] == "no_path" and record["unseparated"] == list("abcd")
+
+
 def test_team_folder_subfolders_are_owned_like_files(tmp_path):
     """A drone's folder is made by its first write, removed with its files by a run that does
     not finish, and a file there that qnav did not write is refused even with --force."""
@@ -281,6 +350,34 @@ def test_team_folder_subfolders_are_owned_like_files(tmp_path):
     with pytest.raises(OutputError, match="a/report.json was not written by qnav"):
         OutputFolder(out, names, force=True).open()
     assert (out / "a" / "report.json").read_text() == "mine"
+
+
+def test_a_forced_rerun_with_other_drones_removes_the_old_drones_folders(tmp_path):
+    """``--force`` replaces the last run's outputs, all of them: a team re-run with other names
+    leaves no folder of a drone it no longer has (which a viewer would take for this run's),
+    keeps a file of the user's there, and never follows a manifest entry out of the folder."""
+    import json
+
+    from qnav_core.base.outputs import MANIFEST, OutputFolder
+
+    out = tmp_path / "team"
+    with OutputFolder(out, ["report.json", "a/report.json", "b/report.json"]) as folder:
+        for name in ("a/report.json", "b/report.json", "report.json"):
+            folder.write_text(name, "{}")
+        folder.finish()
+    (out / "b" / "notes.txt").write_text("mine")
+    outside = tmp_path / "outside.txt"
+    outside.write_text("{}")
+    manifest = json.loads((out / MANIFEST).read_text())
+    manifest["files"]["../outside.txt"] = manifest["files"]["report.json"]  # same bytes
+    (out / MANIFEST).write_text(json.dumps(manifest))
+    with OutputFolder(out, ["report.json", "c/report.json"], force=True) as folder:
+        folder.write_text("c/report.json", "{}")
+        folder.write_text("report.json", "{}")
+        folder.finish()
+    assert sorted(p.relative_to(out).as_posix() for p in out.rglob("*") if p.is_file()) == [
+        MANIFEST, "b/notes.txt", "c/report.json", "report.json"]
+    assert not (out / "a").exists() and outside.read_text() == "{}"
 
 
 def test_check_team_says_per_drone_what_the_single_check_says(tmp_path, capsys):
