@@ -8,8 +8,10 @@ Usage: ``.venv/bin/python benchmarks/team.py [--quick] [--before WORKTREE] [--se
   of a room. Each must succeed with every drone within 0.1 m of its goal and no pair inside the
   ellipsoid, checked here on the flown states by a brute-force pair loop (not the team code's
   vectorised closest pair).
-- **Scale**: drones crossing the bundled forest (west to east and south to north) and an open
-  20 x 20 x 5 m map, in teams of growing size: wall time per drone and its growth.
+- **Scale**: drones crossing the bundled forest (west to east and south to north, in lanes at
+  two heights) and an open 20 x 20 x 5 m map (the same lanes, all at one height: every west
+  drone's lane crosses every south drone's), in teams of growing size: wall time per drone and
+  its growth.
 - **Single drone**: the bundled forest's default mission (`qnav fly`, as the README's first
   command) in this checkout and in ``--before`` (a worktree of the commit before issue 28),
   side by side in one run: the same figures, and the wall time.
@@ -166,7 +168,7 @@ def main() -> None:
     sizes = (4, 8) if args.quick else (4, 8, 16)
     cases += [(f"forest{n}", forest, crossing(n), None) for n in sizes]
     sizes = (8,) if args.quick else (8, 16, 32)
-    cases += [(f"open{n}", OPEN, crossing(n), None) for n in sizes]
+    cases += [(f"open{n}", OPEN, crossing(n, heights=(2.5,)), None) for n in sizes]  # one layer
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)

@@ -236,12 +236,12 @@ def cmd_fly_team(args: argparse.Namespace) -> int:
         with ProgressBar("team") as bar:
             outcome = run_team(map_path(args), args.team, options, separation=args.separation,
                                team_options=_team_options(args), progress=bar)
-        write_team_outputs(outcome, folder)
+        written = write_team_outputs(outcome, folder, plots=not args.no_plots)
         folder.finish()
     finally:
         folder.close()
     r = outcome.report
-    for note in r.notes:
+    for note in (*r.notes, *written):
         print(f"note: {note}", file=sys.stderr)
     print(f"qnav fly: {r.status}: {r.message} -> {out}", file=sys.stderr)
     return r.exit_code

@@ -15,7 +15,7 @@ import numpy as np
 from ..base.errors import OptionsError, PlanningError, WorldError
 from ..base.status import Status
 from ..world.endpoints import EndKind, Endpoint, same_point
-from ..world.margins import ALLOWANCE_LADDER
+from ..world.margins import allowance_ladder
 from ..world.space import World
 from .common import Progress, SearchRecord, Stop, path_length
 from .options import PlannerOptions
@@ -78,7 +78,8 @@ def solve(problem: PlanningProblem, options: PlannerOptions | None = None,
 
     1. **Allowance ladder.** Plan at the problem's margins; while there is no path (or an end
        cannot be used at that margin), lower the tracking allowance down
-       ``margins.ALLOWANCE_LADDER`` (3 cm, 1.5 cm, 0) and plan again, with a note. The end
+       ``margins.allowance_ladder`` (the drone's allowance, half of it, 0) and plan again,
+       with a note. The end
        legs keep leaving the margin by the allowance asked for, where there is room.
     2. **--margin auto** (``margins.auto``), at each rung: bisect the planning margin between
        the drone's half-size and the margin asked for: the upper bound is probed first, then
@@ -102,7 +103,7 @@ def solve(problem: PlanningProblem, options: PlannerOptions | None = None,
     options = options or PlannerOptions()
     deadline = Deadline(options)
     margins = problem.spaces.margins
-    ladder = [a for a in ALLOWANCE_LADDER if a <= margins.allowance] or [margins.allowance]
+    ladder = allowance_ladder(margins.allowance)
     problem = replace(problem, end_depth=problem.depth)  # the legs keep the allowance asked for
     for allowance in ladder:
         rung = problem.with_margins(margins.with_allowance(allowance))

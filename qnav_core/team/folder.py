@@ -14,12 +14,15 @@ from ..mission.folder import ARRAYS, REPORT, write_outputs
 from .run import TeamMission
 
 DRONE_FILES = (REPORT, ARRAYS)
-"""What each drone's folder holds (no plots yet: the team's plots are still to come)."""
+"""What each drone's folder holds (the plots are the team's, in the team folder)."""
 
 
 def team_outputs(names: Iterable[str]) -> list[str]:
-    """Every file a team run may write: its report and each drone's files, ``NAME/FILE``."""
-    return [REPORT] + [f"{name}/{file}" for name in names for file in DRONE_FILES]
+    """Every file a team run may write: its report, its plots and each drone's files,
+    ``NAME/FILE``."""
+    from .plots import TEAM_PLOTS
+
+    return [REPORT, *TEAM_PLOTS] + [f"{name}/{file}" for name in names for file in DRONE_FILES]
 
 
 class _DroneFolder:
@@ -36,8 +39,16 @@ class _DroneFolder:
         return self.team.write_text(self.prefix + name, text)
 
 
-def write_team_outputs(outcome: TeamMission, folder: OutputFolder) -> None:
-    """Each drone's folder, then the team's report last (the caller ``finish``es the folder)."""
+def write_team_outputs(outcome: TeamMission, folder: OutputFolder,
+                       plots: bool = True) -> list[str]:
+    """Each drone's folder, the team's plots (where it flew, ``plots``), then the team's report
+    last (the caller ``finish``es the folder); the notes saying what was written."""
+    from .plots import write_team_plots
+
     for name, mission in outcome.missions.items():
         write_outputs(mission, _DroneFolder(folder, name), plots=False)
+    notes = []
+    if plots and outcome.missions:
+        notes.append(write_team_plots(outcome, folder))
     folder.write_text(REPORT, json.dumps(outcome.report.to_dict(), indent=1) + "\n")
+    return notes

@@ -1,11 +1,13 @@
 """A team mission: read the team, plan it jointly, fly every drone, judge each and the team.
 
 Each drone flies its own trajectory (its start delay as a hover segment in front of it) with its
-own controller in its own simulation, and is judged by the single-drone zero-tolerance verdict
-(``mission.run.judge``) in its map's free spaces, without the planning-only blocks of the joint
-plan. The team verdict is then taken on the flown states, not on the plan: every flight on one
-clock (the simulation's rate, from t = 0; a drone whose flight ended stays at its last state),
-and every pair's normalised ellipsoid distance must stay at or above 1 at every step.
+own controller in its own simulation, all in the same wind (one seed: the gusts are a function
+of the team's clock, which every drone's simulation shares from t = 0), and is judged by the
+single-drone zero-tolerance verdict (``mission.run.judge``) in its map's free spaces, without the
+planning-only blocks of the joint plan. The team verdict is then taken on the flown states, not
+on the plan: every flight on one clock (the simulation's rate, from t = 0; a drone whose flight
+ended stays at its last state), and every pair's normalised ellipsoid distance must stay at or
+above 1 at every step.
 
 Team statuses: the first drone's (in the team file's order) that did not succeed; else
 ``collision`` when a pair entered the ellipsoid; else ``success``. Planning that finds no joint
@@ -218,7 +220,7 @@ def _fly_drone(drone: PlannedDrone, map_: Map, options: MissionOptions, k: int) 
         mission.notes.append(f"planned around {drone.extra_blocks} blocks where other drones"
                              " were (team plan; not judged)")
     mission.flight = flight = simulate(trajectory, drone.member.vehicle,
-                                       wind=options.flight.wind_model(options.seed + k))
+                                       wind=options.flight.wind_model(options.seed))
     mission.notes.extend(flight.notes)
     verdict = judge(drone.spaces, flight)
     report.update(drone=drone.member.vehicle.key, collision=verdict.collision,

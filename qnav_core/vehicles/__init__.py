@@ -73,6 +73,9 @@ class Vehicle:
     source of the drone's size for inflation, escapes and the verdict."""
     drag: np.ndarray
     limits: VehicleLimits
+    tracking_allowance: float = 0.03
+    """Room planned beyond the judged margin for this drone's tracking error, metres
+    (``world.margins``: the path keeps all of it, the trajectory's curve half)."""
 
     @property
     def max_thrust(self) -> float:
@@ -134,6 +137,7 @@ def load_vehicle(key: str = DEFAULT_VEHICLE, path: Path = DATA_FILE) -> Vehicle:
         rotor_directions=check.signs("rotor_directions"),
         body_size=check.positive("body_size", (3,)), half_size=check.positive("half_size"),
         drag=check.at_least("drag", 0.0, (3,)),
+        tracking_allowance=check.at_least("tracking_allowance", 0.0),
         limits=VehicleLimits(
             trajectory_tilt_max_deg=limits.angle("trajectory_tilt_max_deg"),
             trajectory_thrust_accel_max=limits.above("trajectory_thrust_accel_max", GRAVITY,

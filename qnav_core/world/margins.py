@@ -23,12 +23,11 @@ SAFETY_DISTANCE_M = 0.18
 """Room for tracking error and gusts on top of the body: several times the few-centimetre RMS
 error the controller is tuned for, so that a tracked trajectory keeps its body clear."""
 
-TRACKING_ALLOWANCE_M = 0.03
-"""Extra inflation for planning and the trajectory, on top of the judged margin: several times
-the controller's helix RMS error. Halved, then dropped, with a note, when no path exists with it."""
-
-ALLOWANCE_LADDER = (TRACKING_ALLOWANCE_M, TRACKING_ALLOWANCE_M / 2, 0.0)
-"""Allowances tried in turn: narrow gaps may admit only a thinner one."""
+def allowance_ladder(allowance: float) -> tuple[float, ...]:
+    """The tracking allowances tried in turn (the drone's own ``tracking_allowance``, extra
+    inflation for planning and the trajectory on top of the judged margin; then half of it;
+    then none), each with a note: narrow gaps may admit only a thinner one."""
+    return tuple(dict.fromkeys((allowance, allowance / 2, 0.0)))
 
 
 @dataclass(frozen=True)
@@ -82,8 +81,11 @@ def default_margin(map_: Map | None = None, vehicle: Vehicle | None = None) -> f
 
 
 def resolve_margins(requested: float | str | None, map_: Map, vehicle: Vehicle,
-                    allowance: float = TRACKING_ALLOWANCE_M) -> Margins:
-    """The margins for ``requested`` (metres, ``"auto"`` or None) on ``map_`` for ``vehicle``."""
+                    allowance: float | None = None) -> Margins:
+    """The margins for ``requested`` (metres, ``"auto"`` or None) on ``map_`` for ``vehicle``,
+    planned with ``allowance`` (default: the drone's ``tracking_allowance``)."""
+    if allowance is None:
+        allowance = vehicle.tracking_allowance
     auto = requested == "auto"
     if requested is None or auto:
         judged = default_margin(map_, vehicle)

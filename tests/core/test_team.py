@@ -139,8 +139,9 @@ def test_common_clock_holds_the_last_state():
     assert closest_pair(t, pos, Separation(1.0, 1.0)).d == pytest.approx(math.sqrt(3))
 
 
-SWAP_OPTIONS = dict(seed=1, time_budget=None, iterations=1500, drone="crazyflie")
-"""An iteration budget and a seed: the same plans on any machine."""
+SWAP_OPTIONS = dict(seed=4, time_budget=None, iterations=1500, drone="crazyflie")
+"""An iteration budget and a seed: the same plans on any machine (seed 4: two of the drones
+wait 0.5 s; seeds 0-3 find paths round opposite sides of the pillar that need no delay)."""
 
 
 @pytest.fixture(scope="module")
@@ -239,8 +240,10 @@ def test_team_folder_files_keep_the_ellipsoid_by_brute_force(swap, tmp_path):
         write_team_outputs(swap, folder)
         folder.finish()
     manifest = json.loads((out / ".qnav-manifest.json").read_text())["files"]
-    assert sorted(manifest) == sorted(["report.json"] + [f"{n}/{f}" for n in "abcd"
-                                                         for f in ("mission.npz", "report.json")])
+    from qnav_core.team.plots import TEAM_PLOTS
+
+    assert sorted(manifest) == sorted(["report.json", *TEAM_PLOTS] + [
+        f"{n}/{f}" for n in "abcd" for f in ("mission.npz", "report.json")])
     team = json.loads((out / "report.json").read_text())
     assert team["status"] == "success"
     flown = []
@@ -258,6 +261,13 @@ def test_team_folder_files_keep_the_ellipsoid_by_brute_force(swap, tmp_path):
                 best = min(best, math.sqrt((dx * dx + dy * dy) / 0.16**2 + dz * dz / 0.40**2))
     assert best >= 1.0
     assert team["closest_pair"]["d"] == pytest.approx(best, rel=1e-9)
+    # The separation plot's curves: each drone's nearest teammate, their lowest the closest pair.
+    from qnav_core.team.plots import nearest_teammate
+
+    nearest = nearest_teammate(swap.t, swap.pos, swap.plan.separation)
+    assert nearest.shape == (len(swap.t), 4)
+    assert nearest.min() == pytest.approx(best, rel=1e-9)
+    assert all((out / name).stat().st_size > 10_000 for name in TEAM_PLOTS)
     for _, pos, goal in flown:
         assert np.linalg.norm(pos[-1] - goal) < 0.1
 
@@ -289,7 +299,7 @@ def test_plan_team_writes_delays_and_trajectories_that_keep_the_planning_factor(
     (tmp_path / "team.csv").write_text(SWAP_TEAM)
     out = tmp_path / "plan.json"
     code = main(["plan", str(tmp_path / "swap.txt"), "--team", str(tmp_path / "team.csv"),
-                 "--drone", "crazyflie", "--iterations", "1500", "--seed", "1", "--out", str(out)])
+                 "--drone", "crazyflie", "--iterations", "1500", "--seed", "4", "--out", str(out)])
     assert code == 0, capsys.readouterr().err
     record = json.loads(out.read_text())
     assert record["status"] == "success" and sorted(record["order"]) == list("abcd")
