@@ -15,8 +15,9 @@ LAYERS = {
     "world": 2,
     "planning": 3, "trajectory": 3, "flight": 3,
     "mission": 4,
-    "export": 5, "batch": 5, "scene": 5, "team": 5,
-    "cli": 6,
+    "team": 5,
+    "export": 6, "batch": 6, "scene": 6,
+    "cli": 7,
 }
 """qnav_core's packages by height: a module may import its own package and lower ones only."""
 ROOT_FILES = {"__init__"}
