@@ -114,27 +114,31 @@ class MissionReport:
 
     @classmethod
     def read(cls, path: Path) -> MissionReport:
-        """report.json, its cost bounded before it is parsed (``MAX_REPORT_BYTES``,
-        ``MAX_REPORT_DEPTH``): a tampered one is a ReportError, never a RecursionError or a
-        read without end."""
-        try:
-            with open(path, "rb") as handle:
-                raw = handle.read(MAX_REPORT_BYTES + 1)
-        except OSError as err:
-            raise ReportError(f"{path}: not readable JSON ({err})") from None
-        if len(raw) > MAX_REPORT_BYTES:
-            raise ReportError(f"{path}: larger than {MAX_REPORT_BYTES // 2**20} MiB, not a report"
-                              " of qnav fly")
-        try:
-            text = raw.decode("utf-8")
-            depth = json_depth(text)
-            if depth > MAX_REPORT_DEPTH:
-                raise ReportError(f"{path}: nested {depth} deep, more than the"
-                                  f" {MAX_REPORT_DEPTH} a report of qnav fly may be")
-            data = json.loads(text)
-        except (UnicodeDecodeError, ValueError) as err:
-            raise ReportError(f"{path}: not readable JSON ({err})") from None
-        return cls.from_dict(data, str(path))
+        """report.json, its cost bounded before it is parsed (``read_report_json``)."""
+        return cls.from_dict(read_report_json(path), str(path))
+
+
+def read_report_json(path: Path) -> Any:
+    """The JSON of a report.json (a mission's or a team's), its cost bounded before it is parsed
+    (``MAX_REPORT_BYTES``, ``MAX_REPORT_DEPTH``): a tampered one is a ReportError, never a
+    RecursionError or a read without end."""
+    try:
+        with open(path, "rb") as handle:
+            raw = handle.read(MAX_REPORT_BYTES + 1)
+    except OSError as err:
+        raise ReportError(f"{path}: not readable JSON ({err})") from None
+    if len(raw) > MAX_REPORT_BYTES:
+        raise ReportError(f"{path}: larger than {MAX_REPORT_BYTES // 2**20} MiB, not a report"
+                          " of qnav fly")
+    try:
+        text = raw.decode("utf-8")
+        depth = json_depth(text)
+        if depth > MAX_REPORT_DEPTH:
+            raise ReportError(f"{path}: nested {depth} deep, more than the"
+                              f" {MAX_REPORT_DEPTH} a report of qnav fly may be")
+        return json.loads(text)
+    except (UnicodeDecodeError, ValueError) as err:
+        raise ReportError(f"{path}: not readable JSON ({err})") from None
 
 
 MAX_REPORT_BYTES = 2**20

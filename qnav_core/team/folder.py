@@ -1,17 +1,26 @@
 """A team's folder: ``DIR/report.json`` (the team's report) and one ordinary mission folder per
 drone, ``DIR/NAME/`` (its ``report.json`` and ``mission.npz``, as ``qnav fly`` writes them), all
-under one ``OutputFolder``: one lock and one manifest for the whole team folder."""
+under one ``OutputFolder``: one lock and one manifest for the whole team folder. Written
+(``write_team_outputs``) and read back (``TeamFolder``) here."""
 
 from __future__ import annotations
 
 import json
+import math
+import os
 from collections.abc import Callable, Iterable
+from dataclasses import dataclass
 from pathlib import Path
-from typing import BinaryIO
+from typing import Any, BinaryIO
 
+from ..base.errors import QnavError
 from ..base.outputs import OutputFolder
+from ..base.status import MISSION_STATUSES, Status
 from ..mission.folder import ARRAYS, REPORT, write_outputs
+from ..mission.results import read_report_json
+from .roster import NAME_PATTERN
 from .run import TeamMission
+from .separation import Separation
 
 DRONE_FILES = (REPORT, ARRAYS)
 """What each drone's folder holds (no plots yet: the team's plots are still to come)."""
@@ -41,3 +50,107 @@ def write_team_outputs(outcome: TeamMission, folder: OutputFolder) -> None:
     for name, mission in outcome.missions.items():
         write_outputs(mission, _DroneFolder(folder, name), plots=False)
     folder.write_text(REPORT, json.dumps(outcome.report.to_dict(), indent=1) + "\n")
+
+
+class TeamFolderError(QnavError):
+    """A folder that is not a team folder of ``qnav fly --team``, or whose report is broken: one
+    line naming the file and the key."""
+
+
+@dataclass(frozen=True)
+class TeamFolder:
+    """A team folder read back: its report's status and, for a successful team, what a reader
+    relies on (the drones' names, which name their folders, their start delays and the
+    separation), each checked before use: a tampered name must not lead a reader (an export)
+    out of the folder. The drones' own folders are read by their own readers
+    (``mission.folder``, ``export.load_mission_files``)."""
+
+    path: Path
+    status: Status
+    message: str
+    names: tuple[str, ...] = ()
+    """In the team file's order."""
+    delays: tuple[float, ...] = ()
+    """Each drone's start delay (s), in the same order."""
+    separation: Separation | None = None
+
+    @staticmethod
+    def holds_team(folder: str | Path) -> bool:
+        """Whether ``folder`` looks like a team folder: a report.json of a team (its ``drones``
+        and ``team``) and no mission.npz beside it. Never raises (a broken report is for the
+        reader that opens it to name)."""
+        folder = Path(folder)
+        if not (folder / REPORT).is_file() or os.path.lexists(folder / ARRAYS):
+            return False
+        try:
+            data = read_report_json(folder / REPORT)
+        except QnavError:
+            return False
+        return isinstance(data, dict) and "drones" in data and "team" in data
+
+    @classmethod
+    def open(cls, folder: str | Path) -> TeamFolder:
+        """The folder and its report; TeamFolderError (``FILE: key: problem``) if it is not one
+        ``qnav fly --team`` wrote, and for a successful team if a drone's folder is missing."""
+        folder = Path(folder)
+        if not folder.is_dir():
+            what = "not a folder" if os.path.lexists(folder) else "no such folder"
+            raise TeamFolderError(f"{folder}: {what} (expected the --out folder of qnav fly"
+                                  " --team)")
+        path = folder / REPORT
+        data = read_report_json(path)
+        if not isinstance(data, dict):
+            raise TeamFolderError(f"{path}: not a JSON object")
+        status = data.get("status")
+        if status not in MISSION_STATUSES:
+            raise TeamFolderError(f"{path}: status {status!r} is not one of"
+                                  f" {', '.join(s.value for s in MISSION_STATUSES)}")
+        message = data.get("message")
+        found = cls(folder, Status(status), message if isinstance(message, str) else "")
+        if found.status != Status.SUCCESS:
+            return found
+        names, delays = _drones(data.get("drones"), path)
+        for name in names:
+            if not (folder / name).is_dir() or (folder / name).is_symlink():
+                raise TeamFolderError(f"{folder / name}: missing, or not a folder (the drone"
+                                      f" {name} of {path})")
+        return cls(folder, found.status, found.message, names, delays,
+                   _separation(data.get("separation"), path))
+
+    def drone_folder(self, name: str) -> Path:
+        return self.path / name
+
+
+def _number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def _drones(rows: Any, path: Path) -> tuple[tuple[str, ...], tuple[float, ...]]:
+    """The drones' names (plain folder names, each once) and start delays (finite, >= 0)."""
+    if not isinstance(rows, list) or not rows:
+        raise TeamFolderError(f"{path}: drones: expected a list of the drones, one or more")
+    names, delays = [], []
+    for k, row in enumerate(rows):
+        name = row.get("name") if isinstance(row, dict) else None
+        if not isinstance(name, str) or not NAME_PATTERN.fullmatch(name):
+            raise TeamFolderError(f"{path}: drones[{k}].name: {name!r} is not a drone's name"
+                                  " (a plain folder name)")
+        if name in names:
+            raise TeamFolderError(f"{path}: drones[{k}].name: {name!r} appears twice")
+        delay = row.get("start_delay_s")
+        if not _number(delay) or delay < 0:
+            raise TeamFolderError(f"{path}: drones[{k}].start_delay_s: {delay!r}, expected a"
+                                  " finite number >= 0")
+        names.append(name)
+        delays.append(float(delay))
+    return tuple(names), tuple(delays)
+
+
+def _separation(value: Any, path: Path) -> Separation:
+    """The ellipsoid the team was judged with (``Separation.to_dict``'s keys)."""
+    radii = [value.get(key) if isinstance(value, dict) else None
+             for key in ("rx_m", "ry_m", "rz_m")]
+    if not all(_number(r) and r > 0 for r in radii) or radii[0] != radii[1]:
+        raise TeamFolderError(f"{path}: separation: {value!r}, expected rx_m = ry_m and rz_m,"
+                              " finite and > 0")
+    return Separation(float(radii[0]), float(radii[2]))

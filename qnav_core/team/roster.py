@@ -65,21 +65,41 @@ class Roster:
         return [load_vehicle(m.drone) for m in self.members]
 
 
-def read_roster(path: str | Path, default_drone: str) -> Roster:
-    """Read and check ``path`` line by line (see the module docstring)."""
-    source = str(path)
-    try:
-        with open(path, "rb") as handle:
-            data = handle.read(MAX_TEAM_FILE_BYTES + 1)
-    except OSError as err:
-        raise TeamError(source, None, f"cannot read the team file: {err.strerror}") from None
-    if len(data) > MAX_TEAM_FILE_BYTES:
-        raise TeamError(source, None, f"over {MAX_TEAM_FILE_BYTES:,} bytes: not a team file")
-    try:
-        text = data.decode("utf-8-sig")
-    except UnicodeDecodeError as err:
-        raise TeamError(source, None, f"not UTF-8 text (byte {err.start})") from None
-    return parse_roster(text, source, default_drone)
+@dataclass(frozen=True)
+class TeamFile:
+    """A team file's bytes and its name as given (``world.maps.MapFile``'s twin): read where the
+    file is (a bench's client), parsed where the team is flown (a cluster's worker, which cannot
+    see the file), with the same ``FILE:LINE`` messages."""
+
+    source: str
+    data: bytes
+
+    @classmethod
+    def read(cls, path: str | Path) -> TeamFile:
+        """The file's bytes, at most ``MAX_TEAM_FILE_BYTES`` of them; TeamError if not."""
+        source = str(path)
+        try:
+            with open(path, "rb") as handle:
+                data = handle.read(MAX_TEAM_FILE_BYTES + 1)
+        except OSError as err:
+            raise TeamError(source, None, f"cannot read the team file: {err.strerror}") from None
+        if len(data) > MAX_TEAM_FILE_BYTES:
+            raise TeamError(source, None, f"over {MAX_TEAM_FILE_BYTES:,} bytes: not a team file")
+        return cls(source, data)
+
+    def parse(self, default_drone: str) -> Roster:
+        """The roster (see the module docstring)."""
+        try:
+            text = self.data.decode("utf-8-sig")
+        except UnicodeDecodeError as err:
+            raise TeamError(self.source, None, f"not UTF-8 text (byte {err.start})") from None
+        return parse_roster(text, self.source, default_drone)
+
+
+def read_roster(path: str | Path | TeamFile, default_drone: str) -> Roster:
+    """Read and check ``path`` (or a team file already read) line by line (see the module
+    docstring)."""
+    return (path if isinstance(path, TeamFile) else TeamFile.read(path)).parse(default_drone)
 
 
 def parse_roster(text: str, source: str, default_drone: str) -> Roster:

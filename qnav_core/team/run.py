@@ -31,9 +31,9 @@ from ..mission.results import MissionReport
 from ..mission.run import Mission, conclude, flight_figures, judge, point_mass_time
 from ..planning import path_length
 from ..trajectory import Trajectory, YawProfile
-from ..world.maps import Map, read_map
+from ..world.maps import Map, MapFile, read_map
 from .plan import PlannedDrone, TeamPlan, TeamPlanOptions, plan_team
-from .roster import check_roster, read_roster
+from .roster import TeamFile, check_roster, read_roster
 from .separation import ClosestPair, Separation, closest_pair, common_clock
 
 
@@ -105,20 +105,23 @@ DRONE_FIGURES = ("status", "message", "drone", "goal_error_m", "tracking_rms_m",
 """What the team report repeats of each drone's own report (the rest is in DIR/NAME/)."""
 
 
-def run_team(map_source: str | Map, team_path: str | Path,
+def run_team(map_source: str | Map | MapFile, team_path: str | Path | TeamFile,
              options: MissionOptions | None = None, *,
              separation: tuple[float, float] | None = None,
              team_options: TeamPlanOptions | None = None) -> TeamMission:
     """Read, plan, fly and judge a team; never raises for bad input or for a team that cannot
-    be planned (the report says why): only qnav's own errors are caught."""
+    be planned (the report says why): only qnav's own errors are caught. The map and the team
+    file may come as their bytes (``MapFile``, ``TeamFile``: a bench's worker on a cluster)."""
     options = options or MissionOptions()
     team_options = team_options or TeamPlanOptions()
     report = TeamReport(map=str(getattr(map_source, "source", map_source)),
-                        team=str(team_path), parameters=parameters(options),
+                        team=str(getattr(team_path, "source", team_path)),
+                        parameters=parameters(options),
                         planning_factor=team_options.factor)
     outcome = TeamMission(report)
     try:
         outcome.map = map_ = (map_source if isinstance(map_source, Map)
+                              else map_source.parse() if isinstance(map_source, MapFile)
                               else read_map(map_source))
         roster = read_roster(team_path, options.flight.drone)
         vehicles = roster.vehicles()
