@@ -215,9 +215,11 @@ def _fmt(p) -> str:
 
 def tello_script(moves: list[TelloMove], reached: np.ndarray, source: str,
                  options: TelloOptions | None = None,
-                 surfaces: tuple[float, float] = (0.0, 0.0)) -> str:
+                 surfaces: tuple[float, float] = (0.0, 0.0), start_delay_s: float = 0.0) -> str:
     """The command script, with comments (lines starting with #) saying the frame and setup.
-    ``surfaces``: heights of what the Tello stands on at take-off and lands on (m)."""
+    ``surfaces``: heights of what the Tello stands on at take-off and lands on (m).
+    ``start_delay_s``: a team's start delay, a ``delay S`` line after ``takeoff`` (the SDK has no
+    wait: DJI's own sender, Tello-Python's ``tello_test.py``, sleeps on such a line)."""
     options = options or TelloOptions()
     takeoff = reached[0]
     length = sum(math.hypot(m.dx, m.dy, m.dz) for m in moves) / 100.0
@@ -237,8 +239,12 @@ def tello_script(moves: list[TelloMove], reached: np.ndarray, source: str,
         f" ({takeoff[0]:.2f}, {takeoff[1]:.2f}, {takeoff[2]:.2f}) m.",
         f"# {len(moves)} moves, {length:.2f} m, about {seconds:.0f} s, then land straight down"
         f" onto z = {surfaces[1]:.2f} m.",
+        *([f"# 'delay {start_delay_s:g}' is this drone's start delay in its team's plan: not a"
+           " Tello command, the sender waits that long (as DJI's Tello-Python tello_test.py"
+           " does)."] if start_delay_s > 0 else []),
         "command",
         "takeoff",
+        *([f"delay {start_delay_s:g}"] if start_delay_s > 0 else []),
         *(m.command() for m in moves),
         "land",
     ]
@@ -261,11 +267,17 @@ class TelloExporter:
         return map_.with_mission(start=start, goal=goal), mission
 
     def build(self, files: MissionFiles, path: Path, options: TelloOptions) -> Export:
-        """The script of ``go`` moves, each checked against the mission's free space."""
-        moves, reached = tello_moves(files.trajectory.waypoints, files.trajectory.knots,
+        """The script of ``go`` moves, each checked against the mission's free space. A
+        trajectory that holds still at its start first (a team's start delay) waits that long
+        after take-off (``delay``), and its moves are timed from the end of the hold."""
+        trajectory = files.trajectory
+        held, delay = trajectory.leading_hold()
+        if held == trajectory.n_segments:  # nothing but holding: no move to time from its end
+            held, delay = 0, 0.0
+        moves, reached = tello_moves(trajectory.waypoints[held:], trajectory.knots[held:],
                                      files.spaces.judged, files.spaces.body, options)
         surfaces = (surface_below(files.map, reached[0]), surface_below(files.map, reached[-1]))
-        script = tello_script(moves, reached, files.source, options, surfaces)
+        script = tello_script(moves, reached, files.source, options, surfaces, delay)
         return Export(path, script, (), (f"qnav export: {path}: Tello script, {len(moves)} moves",))
 
     def write(self, path: Path, content: object) -> None:

@@ -94,6 +94,15 @@ class Trajectory:
     def n_segments(self) -> int:
         return len(self.coeffs)
 
+    def leading_hold(self) -> tuple[int, float]:
+        """How many leading pieces hold still at the first waypoint (every coefficient zero but
+        the constant, which is that waypoint), and how long they last (s): a team's start delay
+        (``team.run.delayed``), which an export keeps where its format cannot hold the piece."""
+        moving = np.any(self.coeffs[:, :, 1:] != 0.0, axis=(1, 2)) | np.any(
+            self.coeffs[:, :, 0] != self.waypoints[0], axis=1)
+        count = int(np.argmax(moving)) if moving.any() else self.n_segments
+        return count, float(self.knots[count])
+
     def evaluate(self, t) -> FlatOutputs:
         """Flat outputs at time(s) ``t`` (a scalar gives arrays without the sample axis)."""
         scalar = np.ndim(t) == 0
