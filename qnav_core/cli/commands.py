@@ -244,10 +244,18 @@ def read_inputs(source: str | None) -> list[Path]:
 
 
 def cmd_export(args: argparse.Namespace) -> int:
-    """Write every requested export (Crazyswarm CSV, Tello SDK script, ...) of a successful mission."""
-    from ..export import export_all, export_paths
-    from .export import export_requests
+    """Write every requested export (Crazyswarm CSV, Tello SDK script, ...) of a successful mission,
+    or of a successful team (``cmd_export_team``)."""
+    from ..export import EXPORTERS, export_all, export_paths
+    from ..team.folder import TeamFolder
+    from .export import export_requests, team_only_flags
 
+    if TeamFolder.holds_team(args.source):
+        return cmd_export_team(args)
+    for fmt in team_only_flags(args):
+        raise CommandError(f"{fmt.flag} OUTDIR takes a team folder (qnav fly --team); for one"
+                           f" mission give {EXPORTERS[fmt.exporter].flag}"
+                           f" {EXPORTERS[fmt.exporter].metavar}")
     requests = export_requests(args)
     inputs = [*read_inputs(args.source), *read_inputs(args.map if "map" in args else None)]
     for path in export_paths(requests):
@@ -255,6 +263,22 @@ def cmd_export(args: argparse.Namespace) -> int:
     files = export_source(args)
     lines = export_all(files, requests)
     for line in lines:
+        print(line, file=sys.stderr)
+    return 0
+
+
+def cmd_export_team(args: argparse.Namespace) -> int:
+    """``qnav export DIR`` of a team folder: a folder per format, a file per drone
+    (``export.team``); the single formats' flags are refused, naming the team's."""
+    from ..export.team import TEAM_FORMATS, export_team
+    from .export import single_only_flags, team_requests
+
+    for flag in single_only_flags(args):
+        choices = " or ".join(f"{fmt.flag} OUTDIR" for fmt in TEAM_FORMATS.values())
+        raise CommandError(f"{args.source} is a team folder: {flag} writes one mission's file;"
+                           f" give {choices} (a file per drone), or export one drone's folder"
+                           f" {Path(args.source) / 'NAME'} with {flag}")
+    for line in export_team(args.source, team_requests(args), force=args.force):
         print(line, file=sys.stderr)
     return 0
 
@@ -421,10 +445,13 @@ def _add_export(sub: argparse._SubParsersAction) -> None:
         description="Export a successful mission (a folder of qnav fly, or a map flown now with"
                     " the usual options) as Crazyswarm's uav_trajectory CSV (one row per"
                     " polynomial piece: duration, then x, y, z and yaw coefficients in ascending"
-                    " powers of local time) and/or a DJI Tello SDK 2.0 command script.",
+                    " powers of local time) and/or a DJI Tello SDK 2.0 command script; or a"
+                    " successful team (a folder of qnav fly --team) as a folder of them, one per"
+                    " drone, with the swarm's crazyflies.yaml for Crazyswarm2.",
     )
     export.add_argument("source", metavar="MISSION",
-                        help="folder written by qnav fly, or a map (then flown with the options below)")
+                        help="folder written by qnav fly (or qnav fly --team), or a map (then"
+                             " flown with the options below)")
     add_map_arguments(export, auto_margin=True, positional=False)
     add_mission_arguments(export, yaw=False)
     from .export import add_export_arguments  # the exporters' options: only this command's

@@ -348,9 +348,10 @@ def test_tello_moves_on_random_paths_obey_the_sdk():
 
 # --- the registry and the orchestrator (qnav_core.export.run) ---
 
-EXPORT_FLAGS = ["--crazyflie", "--tello", "--frame-origin", "--yaw", "--max-pieces", "--refit",
-                "--takeoff-height", "--cruise-height", "--tello-max-speed"]
-"""The flags ``qnav export --help`` listed for its formats before the registry existed."""
+EXPORT_FLAGS = ["--crazyflie", "--tello", "--crazyswarm", "--frame-origin", "--yaw", "--max-pieces",
+                "--refit", "--takeoff-height", "--cruise-height", "--tello-max-speed"]
+"""The flags ``qnav export --help`` listed for its formats before the registry existed, and the
+team's ``--crazyswarm OUTDIR`` (issue 28; a team's ``--tello OUTDIR`` is the single flag's)."""
 
 
 def export_parser() -> argparse.ArgumentParser:
