@@ -9,6 +9,9 @@ cache holds it (``flight.warm.preload``). A worker that dies makes its mission a
 identity is its map (the path as given), its seed and ``options``, a key of every other setting
 it was flown with (``options_key``).
 
+What a row is (its columns, its identity, the worker's function) is a ``RowKind``: ``MISSIONS``
+here, a team's rows in ``team_bench.py``; the streaming, resuming and crash handling are the same.
+
 The command line (``qnav_core/cli/commands.py``) parses the arguments and prints; this module runs.
 """
 
@@ -21,7 +24,7 @@ import json
 import os
 import signal
 import statistics
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from contextlib import closing
 from dataclasses import dataclass
 from dataclasses import fields as dataclass_fields
@@ -51,6 +54,22 @@ _NUMBERS = {f.name: int if str(f.type).startswith("int") else float
 
 Job = tuple[str, MissionOptions]
 """One mission: the map as given and its options (seed included)."""
+
+
+@dataclass(frozen=True)
+class RowKind:
+    """What one bench row is: its CSV columns, the columns that identify its job (a resumed
+    bench skips a job whose identity has a row), what a worker runs on one task (a module-level
+    function, so that it travels to a worker by name; it never raises), the tasks of the jobs
+    (what a worker needs, read by the client) and a job's (or its task's) identity columns."""
+
+    fields: tuple[str, ...]
+    key: tuple[str, ...]
+    numbers: Mapping[str, type]
+    """The numeric columns, read back as numbers (an empty cell is None)."""
+    run: Callable[[Any], dict]
+    tasks: Callable[[Sequence[Any]], list[Any]]
+    label: Callable[[Any], dict]
 
 class BenchError(QnavError):
     """The CSV cannot be used (exists without resume or force, foreign columns, ...): a
@@ -99,13 +118,19 @@ def options_key(options: MissionOptions) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:12]
 
 
-def job_identity(job: Job) -> tuple[str, str, str]:
-    path, options = job
-    return str(path), str(options.seed), options_key(options)
+def _mission_label(job: Job | Task) -> dict:
+    path, options = job[:2]
+    return {"map": str(path), "seed": options.seed, "options": options_key(options)}
 
 
-def row_identity(row: dict) -> tuple[str, str, str]:
-    return str(row.get("map", "")), str(row.get("seed", "")), str(row.get("options", ""))
+def job_identity(job: Any, kind: RowKind | None = None) -> tuple[str, ...]:
+    kind = kind or MISSIONS
+    label = kind.label(job)
+    return tuple(str(label[name]) for name in kind.key)
+
+
+def row_identity(row: dict, kind: RowKind | None = None) -> tuple[str, ...]:
+    return tuple(str(row.get(name, "")) for name in (kind or MISSIONS).key)
 
 
 Task = tuple[str, MissionOptions, "MapFile | None"]
@@ -139,31 +164,36 @@ def _bench_one(task: Task) -> dict:
                 "message": f"{type(err).__name__}: {err}"}
 
 
-def bench_row(job: Job | Task, result: dict | Crashed) -> dict:
+def bench_row(job: Any, result: dict | Crashed, kind: RowKind | None = None) -> dict:
     """The CSV row of a finished job: its report, or a ``crashed`` row naming how it died."""
-    path, options = job[:2]
     if isinstance(result, Crashed):
         result = {"status": Status.CRASHED, "message": result.describe()}
-    return {**result, "map": str(path), "seed": options.seed, "options": options_key(options)}
+    return {**result, **(kind or MISSIONS).label(job)}
 
 
-def run_bench(jobs: Sequence[Job], out: Path, *, workers: int = 1, resume: bool = False,
+MISSIONS = RowKind(BENCH_FIELDS, ("map", "seed", "options"), _NUMBERS, _bench_one, _tasks,
+                   _mission_label)
+"""A mission's row: its report's scalars."""
+
+
+def run_bench(jobs: Sequence[Any], out: Path, *, workers: int = 1, resume: bool = False,
               force: bool = False, progress: Callable[[float, str], None] | None = None,
-              scheduler: str | None = None) -> BenchOutcome:
+              scheduler: str | None = None, kind: RowKind = MISSIONS) -> BenchOutcome:
     """Fly the jobs not yet in ``out`` (all of them unless ``resume``), appending a row as each
     ends: ``workers`` local processes, or the Dask cluster at ``scheduler``. Ctrl-C or SIGTERM
     stops the bench (the running missions are dropped, the finished ones kept): the outcome says
     so. Raises BenchError before anything runs if ``out`` cannot be used (and ClusterError if
-    the cluster cannot be)."""
+    the cluster cannot be). ``kind``: what a row is (a mission's, or a team's)."""
     executor = make_executor(workers, scheduler)  # a cluster is reached (or not) before any work
     try:
-        earlier = open_bench_csv(out, resume=resume, force=force,
-                                 inputs=[path for path, _ in jobs])
+        inputs = sorted({v for job in jobs for k, v in kind.label(job).items()
+                         if k in ("map", "team")})
+        earlier = open_bench_csv(out, resume=resume, force=force, inputs=inputs, kind=kind)
     except BenchError:
         executor.close()
         raise
-    done = {row_identity(r) for r in earlier if r.get("status") != Status.CRASHED}
-    todo = [job for job in jobs if job_identity(job) not in done]
+    done = {row_identity(r, kind) for r in earlier if r.get("status") != Status.CRASHED}
+    todo = [job for job in jobs if job_identity(job, kind) not in done]
     outcome = BenchOutcome(rows=[], total=len(jobs), skipped=len(jobs) - len(todo), ran=0)
     fresh: list[dict] = []
     progress = progress or (lambda fraction, text: None)
@@ -171,21 +201,21 @@ def run_bench(jobs: Sequence[Job], out: Path, *, workers: int = 1, resume: bool 
         try:
             if handle.tell() == 0:
                 with held_signals():
-                    append_line(handle, BENCH_FIELDS)
+                    append_line(handle, kind.fields)
             progress(outcome.skipped / max(len(jobs), 1), f"{outcome.skipped} of {len(jobs)} missions")
-            with closing(executor.submit_all(_bench_one, _tasks(todo))) as results:
+            with closing(executor.submit_all(kind.run, kind.tasks(todo))) as results:
                 for job, result in results:
-                    row = bench_row(job, result)
+                    row = bench_row(job, result, kind)
                     with held_signals():  # on disk and counted, or neither
-                        append_line(handle, [row.get(name) for name in BENCH_FIELDS])
+                        append_line(handle, [row.get(name) for name in kind.fields])
                         fresh.append(row)
                         outcome.ran += 1
                     progress(outcome.finished / len(jobs), f"{outcome.finished} of {len(jobs)} missions")
         except KeyboardInterrupt as err:
             outcome.interrupted_by = interrupting_signal(err)
         outcome.retried = executor.retried if todo else 0
-    latest = {row_identity(r): r for r in [*earlier, *fresh]}
-    mine = [latest[key] for key in map(job_identity, jobs) if key in latest]
+    latest = {row_identity(r, kind): r for r in [*earlier, *fresh]}
+    mine = [latest[key] for key in (job_identity(job, kind) for job in jobs) if key in latest]
     outcome.rows = sorted(mine, key=lambda r: (str(r.get("map", "")), _seed(r)))
     return outcome
 
@@ -212,7 +242,8 @@ def append_line(handle: BinaryIO, cells: Sequence[Any]) -> None:
         raise BenchError(f"{handle.name}: cannot write: {err.strerror or err}") from None
 
 
-def open_bench_csv(out: Path, *, resume: bool, force: bool, inputs: Sequence[str] = ()) -> list[dict]:
+def open_bench_csv(out: Path, *, resume: bool, force: bool, inputs: Sequence[str] = (),
+                   kind: RowKind | None = None) -> list[dict]:
     """Check that ``out`` can take the bench's rows (``outputs.check_output_file``: not a link,
     a folder or one of the ``inputs``) and return the rows already there (resume; a truncated
     last line is cut off the file). Without resume, an existing file is refused unless
@@ -228,13 +259,13 @@ def open_bench_csv(out: Path, *, resume: bool, force: bool, inputs: Sequence[str
     if not resume:
         out.write_bytes(b"")
         return []
-    return _read_rows(out)
+    return _read_rows(out, kind or MISSIONS)
 
 
-def _read_rows(out: Path) -> list[dict]:
+def _read_rows(out: Path, kind: RowKind) -> list[dict]:
     data = out.read_bytes()
     whole = data[:data.rfind(b"\n") + 1]  # a last line without its end was cut short: drop it
-    header = _header_line().encode()
+    header = _header_line(kind.fields).encode()
     if not (whole.startswith(header) or (not whole and header.startswith(data))):
         raise BenchError(f"{out}: not a CSV of this qnav's bench (its columns differ); pass"
                          " --force to replace it or choose another --out")
@@ -242,24 +273,25 @@ def _read_rows(out: Path) -> list[dict]:
         os.truncate(out, len(whole))
     rows = []
     for cells in csv.reader(io.StringIO(whole[len(header):].decode("utf-8", errors="replace"))):
-        if len(cells) == len(BENCH_FIELDS):
-            rows.append({name: _parse_cell(name, cell) for name, cell in zip(BENCH_FIELDS, cells)})
+        if len(cells) == len(kind.fields):
+            rows.append({name: _parse_cell(name, cell, kind.numbers)
+                         for name, cell in zip(kind.fields, cells)})
     return rows
 
 
-def _header_line() -> str:
+def _header_line(fields: Sequence[str]) -> str:
     buffer = io.StringIO()
-    csv.writer(buffer).writerow(BENCH_FIELDS)
+    csv.writer(buffer).writerow(fields)
     return buffer.getvalue()
 
 
-def _parse_cell(name: str, cell: str) -> Any:
-    if name not in _NUMBERS:
+def _parse_cell(name: str, cell: str, numbers: Mapping[str, type]) -> Any:
+    if name not in numbers:
         return cell
     if cell == "":
         return None
     try:
-        return _NUMBERS[name](cell)
+        return numbers[name](cell)
     except ValueError:
         return cell
 

@@ -317,24 +317,38 @@ def cmd_view(args: argparse.Namespace) -> int:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
-    """Many missions in parallel (``qnav_core.batch.bench``): a CSV row each as it ends, a summary."""
-    from ..batch.bench import bench_jobs, bench_summary, run_bench
+    """Many missions in parallel (``qnav_core.batch.bench``): a CSV row each as it ends, a summary;
+    with ``--team``, team missions (``batch.team_bench``)."""
+    from ..batch.bench import MISSIONS, bench_jobs, bench_summary, run_bench
     from ..batch.executor import local_workers
 
     out = Path(args.out)
-    jobs = bench_jobs(args.maps or [str(default_map_path())], args.seeds, mission_options_from_args(args))
+    maps = args.maps or [str(default_map_path())]
+    options = mission_options_from_args(args)
+    kind, summary = MISSIONS, bench_summary
+    if args.team is not None:
+        from ..batch.team_bench import TEAMS, team_bench_jobs, team_bench_summary
+        from ..team.roster import read_roster
+
+        read_roster(args.team, options.flight.drone)  # a broken team file: one line, nothing run
+        jobs = team_bench_jobs(maps, args.seeds, options, args.team, args.separation)
+        kind, summary = TEAMS, team_bench_summary
+    else:
+        if args.separation is not None:
+            raise CommandError("--separation is a team's: give --team TEAM.csv too")
+        jobs = bench_jobs(maps, args.seeds, options)
     workers, note = (args.jobs, None) if args.scheduler else local_workers(args.jobs,
                                                                           args.oversubscribe)
     if note:
         print(f"note: {note}", file=sys.stderr)
     with ProgressBar("bench") as bar:
         outcome = run_bench(jobs, out, workers=workers, resume=args.resume,
-                            force=args.force, progress=bar, scheduler=args.scheduler)
+                            force=args.force, progress=bar, scheduler=args.scheduler, kind=kind)
     if outcome.interrupted_by is not None:
         print(f"qnav bench: interrupted after {outcome.finished} of {outcome.total} missions;"
               " rerun with --resume to finish", file=sys.stderr)
         return outcome.exit_code
-    print(bench_summary(outcome.rows))
+    print(summary(outcome.rows))
     if args.scheduler is not None:
         print(f"{outcome.retried} of {outcome.ran} missions ran again on another Dask worker"
               " (theirs was lost mid-task)")
@@ -395,11 +409,13 @@ def _add_check(sub: argparse._SubParsersAction) -> None:
     check.set_defaults(run=cmd_check)
 
 
-def _add_team_arguments(parser: argparse.ArgumentParser) -> None:
-    """``--team`` and ``--separation``, as check and fly take them."""
+def _add_team_arguments(parser: argparse.ArgumentParser,
+                        does: str = "fly writes DIR/report.json and DIR/NAME/ per drone") -> None:
+    """``--team`` and ``--separation``, as check, fly and bench take them (``does``: what the
+    command does with a team, for the help)."""
     parser.add_argument("--team", metavar="TEAM.csv",
                         help="a team: a header name,sx,sy,sz,gx,gy,gz[,drone] and a line per"
-                             " drone (fly writes DIR/report.json and DIR/NAME/ per drone)")
+                             f" drone ({does})")
     parser.add_argument("--separation", nargs=2, type=positive, metavar=("RX", "RZ"),
                         help="the team's downwash ellipsoid, m (default: rx = 2 x the larger"
                              " half-size + 0.03, rz = 2.5 rx)")
@@ -486,7 +502,9 @@ def _add_bench(sub: argparse._SubParsersAction) -> None:
                     " mission's CSV row as it ends. One failing mission never stops the others; a"
                     " worker that dies becomes a 'crashed' row. Ctrl-C keeps the finished rows"
                     " (exit code 130; 143 on SIGTERM) and --resume finishes the bench. Exit code 1"
-                    " if any mission failed.",
+                    " if any mission failed. With --team, each row is a team mission: its status,"
+                    " drones, successes, closest pair, planning and total wall time, and each"
+                    " drone's wall time.",
     )
     bench.add_argument("maps", nargs="*", metavar="MAP", help="map files (default: the default map)")
     bench.add_argument("--seeds", type=seed_count, default=3, metavar="N",
@@ -501,6 +519,7 @@ def _add_bench(sub: argparse._SubParsersAction) -> None:
                             f" (needs the 'cluster' extra): {SCHEDULER_HELP}")
     add_settings(bench, MissionOptions, only={"margin"})
     add_mission_arguments(bench)
+    _add_team_arguments(bench, "every MAP and seed is this team's mission, a row each")
     bench.add_argument("--out", required=True, metavar="FILE", type=output_argument,
                        help="CSV file to append the rows to")
     existing = bench.add_mutually_exclusive_group()
