@@ -81,6 +81,8 @@ ONCE = {
         "render_batch's bookkeeping of its subprocesses (single renders run in both)",
     "tests/core/test_cli_properties.py": "the CLI's argument handling, 60 subprocesses",
     "tests/core/test_cluster.py": "a Dask cluster's protocol and its workers' deaths",
+    "tests/core/test_team_export.py::test_bench_team_rows_on_a_dask_cluster":
+        "a team's row through the Dask executor (the same row on the local bench runs in both)",
     "tests/blender/test_cluster_renders.py": "a Dask cluster's protocol (the renders run in both)",
     "tests/core/test_kernel.py::test_a_cold_cache_compiles_in_the_background_once":
         "numba's cold cache, compiled in the background (the compiled kernel's twin tests run"
