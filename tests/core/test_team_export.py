@@ -10,6 +10,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import re
 import shutil
 from dataclasses import dataclass
 from pathlib import Path
@@ -287,3 +288,20 @@ def test_bench_team_rows_on_a_dask_cluster(flown, tmp_path, capsys):
     rows = read_rows(out)
     assert len(rows) == 1
     check_row(rows[0], flown)
+
+
+def test_swarm_names_are_ros_names_and_stay_strings_in_yaml():
+    """Crazyswarm2 names ROS 2 topics after its robots: 'cf-1' is refused; a name YAML 1.1 would
+    read as a boolean ('on', 'No') is quoted, so that it comes back a string."""
+    yaml = pytest.importorskip("yaml")
+    from qnav_core.base.errors import ExportError
+    from qnav_core.export.swarm import SwarmRobot, check_robot_name, crazyflies_yaml
+
+    for name in ("cf-1", "1cf", "cf.1"):
+        with pytest.raises(ExportError, match=f"drone '{re.escape(name)}': Crazyswarm2 names"):
+            check_robot_name(name, "team")
+    robots = [SwarmRobot(name, k + 1, np.zeros(3), np.array([0.0, 0.0, 1.0]), 0.0)
+              for k, name in enumerate(("on", "No", "cf_3"))]
+    swarm = yaml.safe_load(crazyflies_yaml(robots, "team", ["on.csv", "No.csv", "cf_3.csv"]))
+    assert list(swarm["robots"]) == ["on", "No", "cf_3"]
+    assert swarm["robots"]["cf_3"]["uri"] == "radio://0/80/2M/E7E7E7E703"
