@@ -279,10 +279,18 @@ def read_inputs(source: str | None) -> list[Path]:
 
 
 def cmd_export(args: argparse.Namespace) -> int:
-    """Write every requested export (Crazyswarm CSV, Tello SDK script, ...) of a successful mission."""
-    from ..export import export_all, export_paths
-    from .export import export_requests
+    """Write every requested export (Crazyswarm CSV, Tello SDK script, ...) of a successful mission,
+    or of a successful team (``cmd_export_team``)."""
+    from ..export import EXPORTERS, export_all, export_paths
+    from ..team.folder import TeamFolder
+    from .export import export_requests, team_only_flags
 
+    if TeamFolder.holds_team(args.source):
+        return cmd_export_team(args)
+    for fmt in team_only_flags(args):
+        raise CommandError(f"{fmt.flag} OUTDIR takes a team folder (qnav fly --team); for one"
+                           f" mission give {EXPORTERS[fmt.exporter].flag}"
+                           f" {EXPORTERS[fmt.exporter].metavar}")
     requests = export_requests(args)
     inputs = [*read_inputs(args.source), *read_inputs(args.map if "map" in args else None)]
     for path in export_paths(requests):
@@ -290,6 +298,22 @@ def cmd_export(args: argparse.Namespace) -> int:
     files = export_source(args)
     lines = export_all(files, requests)
     for line in lines:
+        print(line, file=sys.stderr)
+    return 0
+
+
+def cmd_export_team(args: argparse.Namespace) -> int:
+    """``qnav export DIR`` of a team folder: a folder per format, a file per drone
+    (``export.team``); the single formats' flags are refused, naming the team's."""
+    from ..export.team import TEAM_FORMATS, export_team
+    from .export import single_only_flags, team_requests
+
+    for flag in single_only_flags(args):
+        choices = " or ".join(f"{fmt.flag} OUTDIR" for fmt in TEAM_FORMATS.values())
+        raise CommandError(f"{args.source} is a team folder: {flag} writes one mission's file;"
+                           f" give {choices} (a file per drone), or export one drone's folder"
+                           f" {Path(args.source) / 'NAME'} with {flag}")
+    for line in export_team(args.source, team_requests(args), force=args.force):
         print(line, file=sys.stderr)
     return 0
 
@@ -328,24 +352,39 @@ def cmd_view(args: argparse.Namespace) -> int:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
-    """Many missions in parallel (``qnav_core.batch.bench``): a CSV row each as it ends, a summary."""
-    from ..batch.bench import bench_jobs, bench_summary, run_bench
+    """Many missions in parallel (``qnav_core.batch.bench``): a CSV row each as it ends, a summary;
+    with ``--team``, team missions (``batch.team_bench``)."""
+    from ..batch.bench import MISSIONS, bench_jobs, bench_summary, run_bench
     from ..batch.executor import local_workers
 
     out = Path(args.out)
-    jobs = bench_jobs(args.maps or [str(default_map_path())], args.seeds, mission_options_from_args(args))
+    maps = args.maps or [str(default_map_path())]
+    options = mission_options_from_args(args)
+    kind, summary = MISSIONS, bench_summary
+    if args.team is not None:
+        from ..batch.team_bench import TEAMS, team_bench_jobs, team_bench_summary
+        from ..team.roster import read_roster
+
+        read_roster(args.team, options.flight.drone)  # a broken team file: one line, nothing run
+        jobs = team_bench_jobs(maps, args.seeds, options, args.team, args.separation,
+                               args.team_budget)
+        kind, summary = TEAMS, team_bench_summary
+    else:
+        if args.separation is not None:
+            raise CommandError("--separation is a team's: give --team TEAM.csv too")
+        jobs = bench_jobs(maps, args.seeds, options)
     workers, note = (args.jobs, None) if args.scheduler else local_workers(args.jobs,
                                                                           args.oversubscribe)
     if note:
         print(f"note: {note}", file=sys.stderr)
     with ProgressBar("bench") as bar:
         outcome = run_bench(jobs, out, workers=workers, resume=args.resume,
-                            force=args.force, progress=bar, scheduler=args.scheduler)
+                            force=args.force, progress=bar, scheduler=args.scheduler, kind=kind)
     if outcome.interrupted_by is not None:
         print(f"qnav bench: interrupted after {outcome.finished} of {outcome.total} missions;"
               " rerun with --resume to finish", file=sys.stderr)
         return outcome.exit_code
-    print(bench_summary(outcome.rows))
+    print(summary(outcome.rows))
     if args.scheduler is not None:
         print(f"{outcome.retried} of {outcome.ran} missions ran again on another Dask worker"
               " (theirs was lost mid-task)")
@@ -402,16 +441,19 @@ def _add_check(sub: argparse._SubParsersAction) -> None:
     )
     add_map_arguments(check)
     add_settings(check, MissionOptions, only={"drone"})
-    _add_team_arguments(check, planned=False)
+    _add_team_arguments(check, "check classifies every drone's ends", planned=False)
     check.set_defaults(run=cmd_check)
 
 
-def _add_team_arguments(parser: argparse.ArgumentParser, planned: bool = True) -> None:
-    """``--team`` and ``--separation``, as check, plan and fly take them (and, where a joint
-    plan is searched, ``--team-budget``)."""
+def _add_team_arguments(parser: argparse.ArgumentParser,
+                        does: str = "fly writes DIR/report.json and DIR/NAME/ per drone",
+                        planned: bool = True) -> None:
+    """``--team`` and ``--separation``, as check, plan, fly and bench take them (``does``: what
+    the command does with a team, for the help; ``planned``: a joint plan is searched, so
+    ``--team-budget`` too)."""
     parser.add_argument("--team", metavar="TEAM.csv",
                         help="a team: a header name,sx,sy,sz,gx,gy,gz[,drone] and a line per"
-                             " drone (fly writes DIR/report.json and DIR/NAME/ per drone)")
+                             f" drone ({does})")
     parser.add_argument("--separation", nargs=2, type=positive, metavar=("RX", "RZ"),
                         help="the team's downwash ellipsoid, m (default: rx = 2 x the larger"
                              " half-size + 0.03, rz = 2.5 rx)")
@@ -437,7 +479,7 @@ def _add_plan(sub: argparse._SubParsersAction) -> None:
                           help="plan file to write (JSON)")
     plan_cmd.add_argument("--force", action="store_true", help="replace FILE if it exists")
     add_settings(plan_cmd, MissionOptions, only={"drone"})
-    _add_team_arguments(plan_cmd)
+    _add_team_arguments(plan_cmd, "plan writes the joint plan: order, delays, trajectories")
     plan_cmd.set_defaults(run=cmd_plan)
 
 
@@ -466,10 +508,13 @@ def _add_export(sub: argparse._SubParsersAction) -> None:
         description="Export a successful mission (a folder of qnav fly, or a map flown now with"
                     " the usual options) as Crazyswarm's uav_trajectory CSV (one row per"
                     " polynomial piece: duration, then x, y, z and yaw coefficients in ascending"
-                    " powers of local time) and/or a DJI Tello SDK 2.0 command script.",
+                    " powers of local time) and/or a DJI Tello SDK 2.0 command script; or a"
+                    " successful team (a folder of qnav fly --team) as a folder of them, one per"
+                    " drone, with the swarm's crazyflies.yaml for Crazyswarm2.",
     )
     export.add_argument("source", metavar="MISSION",
-                        help="folder written by qnav fly, or a map (then flown with the options below)")
+                        help="folder written by qnav fly (or qnav fly --team), or a map (then"
+                             " flown with the options below)")
     add_map_arguments(export, auto_margin=True, positional=False)
     add_mission_arguments(export, yaw=False)
     from .export import add_export_arguments  # the exporters' options: only this command's
@@ -504,7 +549,9 @@ def _add_bench(sub: argparse._SubParsersAction) -> None:
                     " mission's CSV row as it ends. One failing mission never stops the others; a"
                     " worker that dies becomes a 'crashed' row. Ctrl-C keeps the finished rows"
                     " (exit code 130; 143 on SIGTERM) and --resume finishes the bench. Exit code 1"
-                    " if any mission failed.",
+                    " if any mission failed. With --team, each row is a team mission: its status,"
+                    " drones, successes, closest pair, planning and total wall time, and each"
+                    " drone's wall time.",
     )
     bench.add_argument("maps", nargs="*", metavar="MAP", help="map files (default: the default map)")
     bench.add_argument("--seeds", type=seed_count, default=3, metavar="N",
@@ -519,6 +566,7 @@ def _add_bench(sub: argparse._SubParsersAction) -> None:
                             f" (needs the 'cluster' extra): {SCHEDULER_HELP}")
     add_settings(bench, MissionOptions, only={"margin"})
     add_mission_arguments(bench)
+    _add_team_arguments(bench, "every MAP and seed is this team's mission, a row each")
     bench.add_argument("--out", required=True, metavar="FILE", type=output_argument,
                        help="CSV file to append the rows to")
     existing = bench.add_mutually_exclusive_group()

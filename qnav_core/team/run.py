@@ -34,9 +34,9 @@ from ..mission.run import Mission, conclude, flight_figures, judge, point_mass_t
 from ..planning import path_length
 from ..planning.common import Progress
 from ..trajectory import Trajectory, YawProfile
-from ..world.maps import Map, read_map
+from ..world.maps import Map, MapFile, read_map
 from .plan import PlannedDrone, TeamPlan, TeamPlanOptions, plan_team
-from .roster import check_roster, read_roster
+from .roster import TeamFile, check_roster, read_roster
 from .separation import ClosestPair, Separation, closest_pair, common_clock
 
 
@@ -110,22 +110,25 @@ DRONE_FIGURES = ("status", "message", "drone", "goal_error_m", "tracking_rms_m",
 """What the team report repeats of each drone's own report (the rest is in DIR/NAME/)."""
 
 
-def plan_team_mission(map_source: str | Map, team_path: str | Path,
+def plan_team_mission(map_source: str | Map | MapFile, team_path: str | Path | TeamFile,
                       options: MissionOptions | None = None, *,
                       separation: tuple[float, float] | None = None,
                       team_options: TeamPlanOptions | None = None,
                       progress: Progress | None = None) -> TeamMission:
     """Read the team and find its joint plan (``qnav plan --team``, and ``run_team``'s first
-    half); the report says why where there is none (``plan`` stays None)."""
+    half); the report says why where there is none (``plan`` stays None). The map and the team
+    file may come as their bytes (``MapFile``, ``TeamFile``: a bench's worker on a cluster)."""
     options = options or MissionOptions()
     team_options = team_options or TeamPlanOptions()
     progress = progress or _silent
     report = TeamReport(map=str(getattr(map_source, "source", map_source)),
-                        team=str(team_path), parameters=parameters(options),
+                        team=str(getattr(team_path, "source", team_path)),
+                        parameters=parameters(options),
                         planning_factor=team_options.factor)
     outcome = TeamMission(report)
     try:
         outcome.map = map_ = (map_source if isinstance(map_source, Map)
+                              else map_source.parse() if isinstance(map_source, MapFile)
                               else read_map(map_source))
         roster = read_roster(team_path, options.flight.drone)
         vehicles = roster.vehicles()
@@ -151,7 +154,7 @@ def plan_team_mission(map_source: str | Map, team_path: str | Path,
     return outcome
 
 
-def run_team(map_source: str | Map, team_path: str | Path,
+def run_team(map_source: str | Map | MapFile, team_path: str | Path | TeamFile,
              options: MissionOptions | None = None, *,
              separation: tuple[float, float] | None = None,
              team_options: TeamPlanOptions | None = None,
