@@ -14,7 +14,8 @@ Usage: ``.venv/bin/python benchmarks/team.py [--quick] [--before WORKTREE] [--se
   its growth.
 - **Single drone**: the bundled forest's default mission (`qnav fly`, as the README's first
   command) in this checkout and in ``--before`` (a worktree of the commit before issue 28),
-  side by side in one run: the same figures, and the wall time.
+  side by side in one run: with an iteration budget, the same figures to the last digit; with
+  the default time budget, the wall time.
 
 Figures go in the issue's closing note (no timed assertions anywhere).
 """
@@ -134,13 +135,16 @@ def run_case(name: str, map_text: str | Path, rows: list, drone: str | None, see
     return row
 
 
-def single_drone(checkout: Path, folder: Path, label: str) -> dict:
-    """The README's first command's mission in ``checkout``: its figures and wall time."""
-    out = folder / f"single_{label}"
+def single_drone(checkout: Path, folder: Path, label: str, fixed: bool) -> dict:
+    """The README's first command's mission in ``checkout``: its figures and wall time.
+    ``fixed``: with an iteration budget (``--iterations 3000 --seed 0``), so that the same code
+    gives the same figures to the last digit; else the default time budget, for the speed."""
+    out = folder / f"single_{label}_{fixed}"
     env = {"PYTHONPATH": str(checkout), "PATH": "/usr/bin:/bin"}
+    extra = ["--iterations", "3000", "--seed", "0"] if fixed else []
     t0 = time.perf_counter()
     done = subprocess.run([sys.executable, "-m", "qnav_core.cli", "fly", "--out", str(out),
-                           "--force", "--no-plots"], cwd=checkout, env=env,
+                           "--force", "--no-plots", *extra], cwd=checkout, env=env,
                           capture_output=True, text=True)
     wall = time.perf_counter() - t0
     if done.returncode != 0:
@@ -192,13 +196,15 @@ def main() -> None:
                                               f" ({r['per_drone_s'] / base:.2f}x)" for r in series))
         print("\nsingle drone, the bundled forest's default mission (qnav fly --no-plots):")
         checkouts = [("now", REPO)] + ([("before", args.before)] if args.before else [])
-        print(f"  {'code':<7} {'status':<8} {'path_m':>7} {'flight_s':>9} {'goal_err':>9}"
-              f" {'rms_m':>7} {'wall_s':>7}")
-        for label, checkout in checkouts:
-            s = single_drone(checkout, folder, label)
-            print(f"  {label:<7} {s['status']:<8} {fmt(s.get('path_m')):>7}"
-                  f" {fmt(s.get('flight_s')):>9} {fmt(s.get('goal_err_m'), '.4f'):>9}"
-                  f" {fmt(s.get('rms_m'), '.4f'):>7} {s['wall_s']:>7.1f}")
+        print(f"  {'code':<7} {'budget':<16} {'status':<8} {'path_m':>9} {'flight_s':>9}"
+              f" {'goal_err':>9} {'rms_m':>9} {'wall_s':>7}")
+        for fixed in (True, False):
+            for label, checkout in checkouts:
+                s = single_drone(checkout, folder, label, fixed)
+                budget = "3000 iterations" if fixed else "1 s (default)"
+                print(f"  {label:<7} {budget:<16} {s['status']:<8} {fmt(s.get('path_m'), '.5f'):>9}"
+                      f" {fmt(s.get('flight_s'), '.4f'):>9} {fmt(s.get('goal_err_m'), '.6f'):>9}"
+                      f" {fmt(s.get('rms_m'), '.6f'):>9} {s['wall_s']:>7.1f}")
 
 
 if __name__ == "__main__":

@@ -36,3 +36,32 @@ def polyline_collides(world, path: np.ndarray, step: float = 2e-3) -> bool:
         if not np.all((samples > world.bound_lo) & (samples < world.bound_hi)):
             return True
     return False
+
+
+def team_folder_separation(folder, rx: float, rz: float) -> tuple[float, float]:
+    """(smallest normalised ellipsoid distance of any pair at any flown step, largest goal
+    error) of a team folder, from each drone's written ``mission.npz`` alone: every step of
+    every drone's own clock, each drone held at its last state after its flight ended, a plain
+    double loop over the pairs."""
+    import json
+    from pathlib import Path
+
+    folder = Path(folder)
+    names = [row["name"] for row in json.loads((folder / "report.json").read_text())["drones"]]
+    flights = []
+    for name in names:
+        with np.load(folder / name / "mission.npz") as arrays:
+            flights.append((arrays["t"], arrays["pos"], arrays["goal"]))
+    clock = np.unique(np.concatenate([t for t, _, _ in flights]))
+    held = []
+    for t, pos, _ in flights:
+        index = np.clip(np.searchsorted(t, clock, side="right") - 1, 0, len(t) - 1)
+        held.append(pos[index])
+    best = np.inf
+    for i in range(len(held)):
+        for j in range(i + 1, len(held)):
+            gap = held[i] - held[j]
+            d = np.sqrt((gap[:, 0] ** 2 + gap[:, 1] ** 2) / rx**2 + gap[:, 2] ** 2 / rz**2)
+            best = min(best, float(d.min()))
+    goal_error = max(float(np.linalg.norm(pos[-1] - goal)) for _, pos, goal in flights)
+    return best, goal_error

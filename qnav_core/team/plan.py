@@ -20,7 +20,9 @@ path is re-planned with extra static blocks where the earlier drones were at the
 and where they rest at their goals (boxes of the ellipsoid's half-sizes times ``factor``,
 inflated by the planning margin to that size, leaving out any that would cover its own start or
 goal), for ``replan_rounds`` rounds;
-then the drone is moved to the front of the order and the team planned again (each order once).
+then the drone is moved to the front of the order (else one place earlier, else a seeded random
+order: Bennewitz et al. 2002's randomised restarts) and the team planned again, each order once,
+up to ``MAX_ORDERS`` orders and the team's time budget.
 The usual limits of prioritised planning hold: it is not complete (a joint plan may exist that
 no order and delay finds), and the answer depends on the order.
 """
@@ -63,6 +65,13 @@ TEAM_BUDGET_S_PER_DRONE = 20.0
 """The joint plan's wall-time budget, seconds per drone (``--team-budget`` sets the whole):
 several times a drone's plan, trajectory and delay search on the course maps (1-3 s), so that
 re-plans and re-orderings fit, while a team that cannot be separated still ends."""
+
+BOX_SLACK_M = 0.02
+"""Room added to a planning-only block around another drone, metres: the curve, checked at
+discrete samples, may graze the block's inflated surface."""
+
+MAX_ORDERS = 24
+"""Priority orders tried at most (the team budget bounds the time as well)."""
 
 REPLAN_ROUNDS = 3
 """Re-plans of a drone with extra blocks at its conflicts before it is moved to the front."""
@@ -121,6 +130,7 @@ class TeamPlanOptions:
     max_delay_s: float = MAX_DELAY_S
     replan_rounds: int = REPLAN_ROUNDS
     check_rate_hz: float = CHECK_RATE_HZ
+    max_orders: int = MAX_ORDERS
     time_budget_s: float | None = None
     """The whole joint plan's wall time (None: ``TEAM_BUDGET_S_PER_DRONE`` per drone)."""
 
@@ -151,6 +161,7 @@ def plan_team(team: list[TeamMember], map_: Map, separation: Separation,
     order = list(range(len(team)))
     tried: set[tuple[int, ...]] = set()
     notes: list[str] = []
+    rng = np.random.default_rng(options.seed)
     while True:
         tried.add(tuple(order))
         try:
@@ -159,15 +170,13 @@ def plan_team(team: list[TeamMember], map_: Map, separation: Separation,
             break
         except _Blocked as blocked:
             k = next(i for i in order if team[i].name == blocked.name)
-            front = [k] + [i for i in order if i != k]
-            if tuple(front) in tried:
+            order, how = _next_order(order, k, tried, rng, team_options.max_orders)
+            if order is None:
                 names = (blocked.name, *blocked.others)
                 raise TeamPlanningError(names, f"no joint plan separates {', '.join(names)}:"
                                         f" {blocked.why}") from None
             notes.append(f"{blocked.name} could not be separated from"
-                         f" {', '.join(blocked.others)} in the order"
-                         f" {', '.join(team[i].name for i in order)}: moved to the front")
-            order = front
+                         f" {', '.join(blocked.others)}: {how}")
     by_index = dict(zip(order, planned, strict=True))
     drones = tuple(by_index[i] for i in range(len(team)))
     t = _clock(drones, team_options.check_rate_hz)
@@ -195,6 +204,30 @@ class _Budget:
     def placed(self, count: int, name: str) -> None:
         if self.progress is not None:
             self.progress(count / self.drones, f"planned {name} ({count}/{self.drones})")
+
+
+def _next_order(order: list[int], k: int, tried: set[tuple[int, ...]],
+                rng: np.random.Generator, max_orders: int) -> tuple[list[int] | None, str]:
+    """The next priority order after drone ``k`` was blocked in ``order``: ``k`` moved to the
+    front (the planner's usual repair), else ``k`` one place earlier, else a random order (the
+    randomised restarts of Bennewitz, Burgard and Thrun, "Finding and optimizing solvable
+    priority schemes for decoupled path planning", 2002), each order once; (None, why) after
+    ``max_orders`` orders or when every order has been tried."""
+    if len(tried) >= max_orders:
+        return None, ""
+    front = [k] + [i for i in order if i != k]
+    if tuple(front) not in tried:
+        return front, "moved to the front"
+    place = order.index(k)
+    if place > 0:
+        earlier = order[:place - 1] + [k, order[place - 1]] + order[place + 1:]
+        if tuple(earlier) not in tried:
+            return earlier, "moved one place earlier"
+    for _ in range(100):
+        shuffled = [int(i) for i in rng.permutation(order)]
+        if tuple(shuffled) not in tried:
+            return shuffled, "a random order"
+    return None, ""
 
 
 def _plan_in_order(team: list[TeamMember], order: list[int], map_: Map,
@@ -321,12 +354,14 @@ def _smallest_delay(drone: PlannedDrone, planned: list[PlannedDrone], separation
 def _blocks_around(others: list[PlannedDrone], t_team: float, separation: Separation,
                    factor: float, drone: PlannedDrone) -> np.ndarray:
     """Planning-only blocks where ``others`` are at team time ``t_team``, when ``drone`` is
-    worst off, and where they rest at their goals. The blocks are
-    inflated by the planning margin like any other, so their raw half-sizes are the ellipsoid's
-    times ``factor`` less that margin (at least 1 cm); one that would cover the drone's own start
-    or goal in its planning world is left out."""
+    worst off, and where they rest at their goals. The blocks are inflated like any other, and
+    the trajectory's curve keeps only the curve margin from them (less than the planning
+    margin the path keeps), so their raw half-sizes are the ellipsoid's times ``factor`` less
+    the curve margin, plus ``BOX_SLACK_M`` (at least 1 cm): a curve that grazes one still keeps
+    the factor. One that would cover the drone's own start or goal in its planning world is
+    left out."""
     margin = drone.spaces.margins.planning
-    half = np.maximum(separation.radii * factor - margin, 0.01)
+    half = np.maximum(separation.radii * factor - drone.spaces.margins.curve + BOX_SLACK_M, 0.01)
     own_ends = np.array([drone.member.member.start, drone.member.member.goal])
     boxes = []
     for other in others:
