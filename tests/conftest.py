@@ -104,6 +104,13 @@ ONCE = {
     "whole_frames_video[cycles-oblique]":
         "a second camera and engine of the same comparison (workbench-oblique runs in every"
         " environment; test_render's Cycles chase renders in both)",
+    "tests/core/test_team_targets.py::test_a_target_team_flies_with_every_pair_apart[head_on]":
+        "a second team target (the floor grid's runs in every environment, and test_team's"
+        " swap)",
+    "tests/core/test_real_maps.py::test_every_real_map_flies_or_is_correctly_impossible[ece276b_maze":
+        "the course's two slowest maps (the other real maps fly in every environment)",
+    "tests/core/test_real_maps.py::test_every_real_map_flies_or_is_correctly_impossible[ece276b_monza":
+        "the course's two slowest maps (the other real maps fly in every environment)",
 }
 """Tests marked ``once``: what they test does not depend on the venv's Python, numpy or bpy
 (a Blender binary with its own Python, a protocol, argument handling), so ``.ci/run``'s second
