@@ -33,7 +33,7 @@ import numpy as np
 
 from ..base.errors import QnavError, TeamPlanningError
 from ..mission.options import MissionOptions
-from ..mission.run import build_flight_trajectory
+from ..mission.run import Progress, build_flight_trajectory
 from ..planning import PlanningProblem, PlanResult, solve
 from ..trajectory import Trajectory
 from ..world.free_spaces import FreeSpaces, free_spaces
@@ -125,9 +125,11 @@ class _Blocked(Exception):
 
 def plan_team(team: list[TeamMember], map_: Map, separation: Separation,
               options: MissionOptions | None = None,
-              team_options: TeamPlanOptions | None = None) -> TeamPlan:
+              team_options: TeamPlanOptions | None = None,
+              progress: Progress | None = None) -> TeamPlan:
     """The joint plan (see the module docstring); TeamPlanningError naming the drones that
-    could not be separated (or the drone that has no path at all)."""
+    could not be separated (or the drone that has no path at all). ``progress`` hears each
+    drone's planning as ``plan: NAME (k of K): ...`` (k its place in the order tried)."""
     options = options or MissionOptions()
     team_options = team_options or TeamPlanOptions()
     order = list(range(len(team)))
@@ -136,7 +138,8 @@ def plan_team(team: list[TeamMember], map_: Map, separation: Separation,
     while True:
         tried.add(tuple(order))
         try:
-            planned = _plan_in_order(team, order, map_, separation, options, team_options)
+            planned = _plan_in_order(team, order, map_, separation, options, team_options,
+                                     progress)
             break
         except _Blocked as blocked:
             k = next(i for i in order if team[i].name == blocked.name)
@@ -157,19 +160,34 @@ def plan_team(team: list[TeamMember], map_: Map, separation: Separation,
                     min_d, tuple(notes))
 
 
+def drone_progress(progress: Progress | None, stage: str, k: int, count: int,
+                   name: str) -> Progress | None:
+    """Drone ``k`` of ``count``'s share of a stage's progress, its text naming the drone."""
+    if progress is None:
+        return None
+
+    def report(fraction: float, text: str) -> None:
+        share = min(1.0, max(0.0, float(fraction)))
+        progress((k + share) / count, f"{stage}: {name} ({k + 1} of {count}): {text}")
+
+    return report
+
+
 def _plan_in_order(team: list[TeamMember], order: list[int], map_: Map,
                    separation: Separation, options: MissionOptions,
-                   team_options: TeamPlanOptions) -> list[PlannedDrone]:
+                   team_options: TeamPlanOptions,
+                   progress: Progress | None = None) -> list[PlannedDrone]:
     planned: list[PlannedDrone] = []
     for rank, k in enumerate(order):
         member = team[k]
+        told = drone_progress(progress, "plan", rank, len(order), member.name)
         seeded = replace(options.planner, seed=options.planner.seed + k)
         extra = np.zeros((0, 6))
         why = ""
         conflicting: list[PlannedDrone] = []
         for _round in range(team_options.replan_rounds + 1):
             try:
-                drone = _plan_alone(member, map_, extra, seeded, options)
+                drone = _plan_alone(member, map_, extra, seeded, options, told)
             except _Blocked as blocked:
                 if not len(extra):  # no path even alone: no order or delay can help
                     raise TeamPlanningError((member.name,), blocked.why) from None
@@ -177,10 +195,14 @@ def _plan_in_order(team: list[TeamMember], order: list[int], map_: Map,
                 break
             if not planned:
                 planned.append(drone)
+                if told is not None:
+                    told(1.0, "planned")
                 break
             delay, conflict = _smallest_delay(drone, planned, separation, team_options)
             if delay is not None:
                 planned.append(replace(drone, delay_s=delay))
+                if told is not None:
+                    told(1.0, f"planned, start delay {delay:g} s")
                 break
             t_team, others = conflict
             conflicting += [p for p in others if p not in conflicting]
@@ -198,7 +220,7 @@ def _plan_in_order(team: list[TeamMember], order: list[int], map_: Map,
 
 
 def _plan_alone(member: TeamMember, map_: Map, extra: np.ndarray, planner_options,
-                options: MissionOptions) -> PlannedDrone:
+                options: MissionOptions, progress: Progress | None = None) -> PlannedDrone:
     """The drone's single-drone plan and trajectory (as ``run_mission``'s stages), among the
     map's blocks and ``extra`` planning-only blocks; _Blocked if it has none."""
     spaces = member.spaces
@@ -206,7 +228,7 @@ def _plan_alone(member: TeamMember, map_: Map, extra: np.ndarray, planner_option
         spaces = free_spaces(Obstacles(_with_blocks(map_, extra)), member.spaces.margins)
     try:
         result = solve(PlanningProblem.of(spaces, member.member.start, member.member.goal),
-                       planner_options)
+                       planner_options, progress)
         if not result.ok:
             raise _Blocked(member.name, (), f"{member.name}: {result.message}")
         limits = options.trajectory.limits.for_vehicle(member.vehicle)

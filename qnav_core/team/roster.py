@@ -18,6 +18,7 @@ from __future__ import annotations
 import csv
 import io
 import re
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -104,6 +105,24 @@ def parse_roster(text: str, source: str, default_drone: str) -> Roster:
         raise TeamError(source, header_line, "no drones: a line per drone expected after the"
                         " header")
     return Roster(source, tuple(members))
+
+
+TeamRow = tuple[str, Sequence[float], Sequence[float], str | None]
+"""A drone as a team file writes it: name, start, goal and its drone (None: the mission's)."""
+
+
+def roster_text(rows: list[TeamRow]) -> str:
+    """A team file of ``rows`` in their order: ``parse_roster`` reads it back to the same names
+    and the same numbers (each float as its ``repr``, the shortest text that reads back to it);
+    the ``drone`` column only when a row names one (an empty field: the mission's drone)."""
+    with_drone = any(drone for *_, drone in rows)
+    out = io.StringIO()
+    writer = csv.writer(out, lineterminator="\n")
+    writer.writerow(REQUIRED_COLUMNS + (OPTIONAL_COLUMNS if with_drone else ()))
+    for name, start, goal, drone in rows:
+        numbers = [repr(float(v)) for v in (*start, *goal)]
+        writer.writerow([name, *numbers] + ([drone or ""] if with_drone else []))
+    return out.getvalue()
 
 
 def _columns(header: list[str], source: str, line: int) -> dict[str, int]:

@@ -28,12 +28,12 @@ from ..base.status import Status
 from ..flight.simulate import simulate
 from ..mission.options import MissionOptions
 from ..mission.results import MissionReport
-from ..mission.run import Mission, conclude, flight_figures, judge, point_mass_time
+from ..mission.run import Mission, Progress, conclude, flight_figures, judge, point_mass_time
 from ..planning import path_length
 from ..trajectory import Trajectory, YawProfile
 from ..world.maps import Map, read_map
-from .plan import PlannedDrone, TeamPlan, TeamPlanOptions, plan_team
-from .roster import check_roster, read_roster
+from .plan import PlannedDrone, TeamPlan, TeamPlanOptions, drone_progress, plan_team
+from .roster import Roster, check_roster, read_roster
 from .separation import ClosestPair, Separation, closest_pair, common_clock
 
 
@@ -105,28 +105,33 @@ DRONE_FIGURES = ("status", "message", "drone", "goal_error_m", "tracking_rms_m",
 """What the team report repeats of each drone's own report (the rest is in DIR/NAME/)."""
 
 
-def run_team(map_source: str | Map, team_path: str | Path,
+def run_team(map_source: str | Map, team_path: str | Path | Roster,
              options: MissionOptions | None = None, *,
              separation: tuple[float, float] | None = None,
-             team_options: TeamPlanOptions | None = None) -> TeamMission:
+             team_options: TeamPlanOptions | None = None,
+             progress: Progress | None = None) -> TeamMission:
     """Read, plan, fly and judge a team; never raises for bad input or for a team that cannot
-    be planned (the report says why): only qnav's own errors are caught."""
+    be planned (the report says why): only qnav's own errors are caught. ``team_path`` may be
+    a roster already read (the add-on's scene markers); ``progress(fraction, text)`` hears
+    ``plan: NAME (k of K): ...`` and ``flight: NAME (k of K): ...``, the fraction over the
+    stage's drones."""
     options = options or MissionOptions()
     team_options = team_options or TeamPlanOptions()
+    given = team_path if isinstance(team_path, Roster) else None
     report = TeamReport(map=str(getattr(map_source, "source", map_source)),
-                        team=str(team_path), parameters=parameters(options),
-                        planning_factor=team_options.factor)
+                        team=given.source if given else str(team_path),
+                        parameters=parameters(options), planning_factor=team_options.factor)
     outcome = TeamMission(report)
     try:
         outcome.map = map_ = (map_source if isinstance(map_source, Map)
                               else read_map(map_source))
-        roster = read_roster(team_path, options.flight.drone)
+        roster = given or read_roster(team_path, options.flight.drone)
         vehicles = roster.vehicles()
         sep = Separation.chosen(separation, vehicles)
         report.separation = sep.to_dict()
         team = check_roster(roster, map_, sep, options.margin)
         t0 = time.perf_counter()
-        plan = plan_team(team, map_, sep, options, team_options)
+        plan = plan_team(team, map_, sep, options, team_options, progress)
     except TeamPlanningError as err:
         report.status, report.message = Status.NO_PATH, str(err)
         report.unseparated = list(err.drones)
@@ -138,13 +143,18 @@ def run_team(map_source: str | Map, team_path: str | Path,
     report.planning_time_s = time.perf_counter() - t0
     report.order, report.min_planned_d = list(plan.order), plan.min_planned_d
     report.notes.extend(plan.notes)
+    count = len(plan.drones)
     for k, drone in enumerate(plan.drones):
-        outcome.missions[drone.name] = _fly_drone(drone, map_, options, k)
+        flown = drone_progress(progress, "flight", k, count, drone.name)
+        outcome.missions[drone.name] = mission = _fly_drone(drone, map_, options, k, flown)
+        if flown is not None:
+            flown(1.0, f"flown, {mission.status}")
     _judge_team(outcome, sep)
     return outcome
 
 
-def _fly_drone(drone: PlannedDrone, map_: Map, options: MissionOptions, k: int) -> Mission:
+def _fly_drone(drone: PlannedDrone, map_: Map, options: MissionOptions, k: int,
+               progress: Progress | None = None) -> Mission:
     """One drone's flight and single-drone verdict, reported as its own mission."""
     member = drone.member.member
     trajectory = delayed(drone.trajectory, drone.delay_s)
@@ -170,7 +180,8 @@ def _fly_drone(drone: PlannedDrone, map_: Map, options: MissionOptions, k: int) 
         mission.notes.append(f"planned around {drone.extra_blocks} blocks where other drones"
                              " were (team plan; not judged)")
     mission.flight = flight = simulate(trajectory, drone.member.vehicle,
-                                       wind=options.flight.wind_model(options.seed + k))
+                                       wind=options.flight.wind_model(options.seed + k),
+                                       progress=progress)
     mission.notes.extend(flight.notes)
     verdict = judge(drone.spaces, flight)
     report.update(drone=drone.member.vehicle.key, collision=verdict.collision,
