@@ -13,6 +13,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from qnav_core.mission.run import Mission, MissionOptions, run_mission
+from qnav_core.team.roster import Roster
+from qnav_core.team.run import TeamMission, run_team
 from qnav_core.world.maps import Map
 
 from .progress import RunProgress
@@ -25,16 +27,24 @@ Progress = Callable[[float, str], None]
 class FlightJob:
     """What a mission needs, read from the scene before anything flies. ``source`` is the map
     file's path, or the scene's map as edited; ``start`` and ``goal`` None mean the map's own
-    lines; ``note`` (if any) is added to the report's notes."""
+    lines; ``note`` (if any) is added to the report's notes. With a ``team`` (a team file's
+    path, or the roster of the scene's marker pairs) every drone of it flies instead
+    (``run_team``; ``start`` and ``goal`` unused)."""
 
     source: str | Map
     options: MissionOptions
     start: Point | None = None
     goal: Point | None = None
     note: str = ""
+    team: str | Roster | None = None
 
-    def fly(self, progress: Progress | None = None) -> Mission:
+    def fly(self, progress: Progress | None = None) -> Mission | TeamMission:
         """The mission itself: no Blender data touched, so it may run in a worker thread."""
+        if self.team is not None:
+            outcome = run_team(self.source, self.team, self.options, progress=progress)
+            if self.note:
+                outcome.report.notes.append(self.note)
+            return outcome
         mission = run_mission(self.source, self.options, start=self.start, goal=self.goal,
                               progress=progress)
         if self.note:
@@ -55,7 +65,7 @@ class FlightRun:
     def __init__(self, job: FlightJob) -> None:
         self.job = job
         self._bar = RunProgress()
-        self.mission: Mission | None = None
+        self.mission: Mission | TeamMission | None = None
         self.stopped = False
         self.error: str | None = None
         self._cancel = threading.Event()

@@ -14,6 +14,7 @@ from __future__ import annotations
 import bpy
 
 from . import names
+from .draw.bpyutil import part_collections
 
 LAYERS: dict[str, tuple[str, str, str]] = {
     "tree": ("draw_tree", "Tree", "The planner's search tree (not built while off)"),
@@ -31,14 +32,16 @@ OFF_BY_DEFAULT = frozenset({"tree"})
 
 
 def objects(layer: str) -> list[bpy.types.Object]:
-    """The drawn objects of one layer (the trail lives in the drone's collection). A list:
-    hiding an object rebuilds ``all_objects``' cache, so iterating it meanwhile crashes."""
+    """The drawn objects of one layer (the trail lives in the drone's collection), every team
+    drone's included. A list: hiding an object rebuilds ``all_objects``' cache, so iterating
+    it meanwhile crashes."""
     part = "drone" if layer == "trail" else layer
-    found = bpy.data.collections.get(names.part_collection(part))
-    if found is None:
-        return []
-    return [obj for obj in list(found.all_objects)
-            if part != "drone" or (obj.name == names.TRAIL) == (layer == "trail")]
+    return [obj for found in part_collections(part) for obj in list(found.all_objects)
+            if part != "drone" or _is_trail(obj) == (layer == "trail")]
+
+
+def _is_trail(obj: bpy.types.Object) -> bool:
+    return obj.name == names.TRAIL or obj.get(names.ROLE) == names.ROLE_TRAIL
 
 
 def apply(settings) -> None:

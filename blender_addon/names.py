@@ -8,6 +8,8 @@ again by the same names: one spelling here, so a rename cannot break one side on
 
 from __future__ import annotations
 
+from pathlib import Path
+
 TAG = "qnav"
 """The custom property that marks a data-block as qnav's (``clear`` removes only those)."""
 
@@ -78,3 +80,62 @@ def remembered_point(point: str) -> str:
 
 REPLAN_UNDO = "qnav re-plan"
 """The undo step a re-plan's drawing is pushed as."""
+
+
+# --- a team of drones (issue 28): every drone's own objects, collections and marker pair
+
+TEAM_SCENE_SOURCE = "the scene's team"
+"""How messages name a team read from the scene's marker pairs."""
+DRONE_NAME = "qnav_drone"
+"""On a team drone's collections and drawn objects: the drone's name in its team file (found
+by this key, not by object names: Blender cuts names past 63 characters)."""
+PART = "qnav_part"
+"""On a team drone's part collections: which of ``PARTS`` it holds (the Show toggles and the
+renders' figures find every drone's part by it)."""
+ORDER = "qnav_order"
+"""On a team's start marker and drone: its place in the team file (the drones' order)."""
+POINT = "qnav_point"
+"""On a team's marker: the point its team file gave (doubles, exact: a location is float32)."""
+VEHICLE = "qnav_vehicle"
+"""On a team's start marker: the drone its team file named, where it is not the panel's."""
+TEAM_SOURCE = "qnav_team_source"
+"""On the markers' collection: the team file the scene's marker pairs were drawn from ("" when
+they were made in the scene)."""
+ROLE_TRAIL = "trail"
+"""The role of a team drone's trail (its drone's collection holds it, as the single drone's)."""
+TEAM_MARKER_POINTS = ("start", "goal")
+
+
+def team_marker(point: str, name: str) -> str:
+    """The marker of drone ``name``'s ``start`` or ``goal``: ``qnav start NAME``. A space, not
+    a dot, before the name: Blender names a duplicate of ``qnav start`` ``qnav start.001``,
+    which stays a copy of the single mission's sphere, not a drone."""
+    return f"qnav {point} {name}"
+
+
+def team_marker_of(object_name: str) -> tuple[str, str] | None:
+    """``(point, name)`` of a team marker's object name, or None for any other object."""
+    for point in TEAM_MARKER_POINTS:
+        prefix = f"qnav {point} "
+        if object_name.startswith(prefix) and len(object_name) > len(prefix):
+            return point, object_name[len(prefix):]
+    return None
+
+
+def of_drone(base: str, name: str) -> str:
+    """A team drone's own object: ``base`` (the single drone's name for it) and the drone's
+    name, ``qnav drone cf1``, ``qnav flown path cf1``."""
+    return f"{base} {name}"
+
+
+def team_collection(name: str, part: str | None = None) -> str:
+    """Drone ``name``'s collection (``qnav team cf1``: hide it to hide that drone), or one of
+    its parts in it (``qnav team cf1 path``)."""
+    return f"{COLLECTION} team {name}" + (f" {part}" if part else "")
+
+
+def team_file_beside(map_path: str) -> str:
+    """The team file Save Map writes beside a map: its stem and ``.team.csv``
+    (``room.txt`` -> ``room.team.csv``)."""
+    path = Path(map_path)
+    return str(path.with_name(f"{path.stem}.team.csv"))

@@ -18,7 +18,7 @@ from pathlib import Path
 import bpy
 from bpy_extras.io_utils import ExportHelper
 
-from . import compat, names, redraw, replan, scene_map, views, work
+from . import compat, names, redraw, replan, scene_map, scene_team, views, work
 from . import draw as builders
 from .draw.bpyutil import box_mesh, link, material
 from .jobs import FlightRun
@@ -234,15 +234,43 @@ class QNAV_OT_add_block(bpy.types.Operator):
         return {"FINISHED"}
 
 
+class QNAV_OT_add_drone(bpy.types.Operator):
+    bl_idname = "qnav.add_drone"
+    bl_label = "Add Drone"
+    bl_description = ("Add a start (sphere) and goal (cube) for one more drone, in its colour: "
+                      "the scene then flies as a team (the first pair is the mission's own)")
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context) -> set[str]:
+        try:
+            name = scene_team.add_drone(context.scene)
+        except scene_map.SceneMapError as err:
+            self.report({"ERROR"}, str(err))
+            return {"CANCELLED"}
+        start = bpy.data.objects.get(names.team_marker("start", name))
+        if start is not None:
+            for other in context.selected_objects:
+                other.select_set(False)
+            start.select_set(True)
+            context.view_layer.objects.active = start
+        self.report({"INFO"}, f"added {name}: drag its sphere (start) and cube (goal)")
+        return {"FINISHED"}
+
+
 class QNAV_OT_save_map(bpy.types.Operator, ExportHelper):
     bl_idname = "qnav.save_map"
     bl_label = "Save Map"
     bl_description = ("Write the scene's map (blocks, boundary, start, goal, margin) to a file: "
-                      "course text, or JSON for a .json name")
+                      "course text, or JSON for a .json name; a team's marker pairs go to "
+                      "NAME.team.csv beside it")
     bl_options = {"REGISTER", "UNDO"}
 
     filename_ext = ".txt"
     filter_glob: bpy.props.StringProperty(default="*.txt;*.json", options={"HIDDEN"})  # type: ignore[valid-type]
+    replace_team: bpy.props.BoolProperty(  # type: ignore[valid-type]
+        name="Replace team file", default=False, options={"SKIP_SAVE"},
+        description="Replace a team file beside the map that is not this scene's own (it is "
+                    "kept as NAME.bak)")
 
     def invoke(self, context, event) -> set[str]:
         self.filepath = scene_map.suggested_path(work.bpy_path(context.scene.qnav.map_path))
@@ -255,12 +283,14 @@ class QNAV_OT_save_map(bpy.types.Operator, ExportHelper):
     def execute(self, context) -> set[str]:
         settings = context.scene.qnav
         try:
-            written, backup = scene_map.save_map(settings, self.filepath)
+            written, backup, team = scene_team.save_map_and_team(settings, self.filepath,
+                                                                 self.replace_team)
         except scene_map.SceneMapError as err:
             self.report({"ERROR"}, str(err))
             return {"CANCELLED"}
         kept = f" (the file before is {backup.name})" if backup else ""
-        self.report({"INFO"}, f"saved {Path(written).name}{kept}")
+        also = f" and the team in {team.name}" if team is not None else ""
+        self.report({"INFO"}, f"saved {Path(written).name}{kept}{also}")
         return {"FINISHED"}
 
 
@@ -313,4 +343,5 @@ class QNAV_OT_play_flight(bpy.types.Operator):
 
 
 CLASSES = (QNAV_OT_plan_fly, QNAV_OT_cancel, QNAV_OT_load_map, QNAV_OT_clear, QNAV_OT_add_block,
-           QNAV_OT_save_map, QNAV_OT_jump_to_collision, QNAV_OT_frame_map, QNAV_OT_play_flight)
+           QNAV_OT_add_drone, QNAV_OT_save_map, QNAV_OT_jump_to_collision, QNAV_OT_frame_map,
+           QNAV_OT_play_flight)

@@ -98,10 +98,13 @@ def draw_status(layout, s) -> None:
 def draw_map(layout, s) -> None:
     layout.prop(s, "map_choice", text="")
     layout.prop(s, "map_path", text="File")
+    layout.prop(s, "team_path", text="Team")
     row = layout.row(align=True)
     row.operator("qnav.load_map", icon="IMPORT")
     row.operator("qnav.save_map", icon="EXPORT")
-    layout.operator("qnav.add_block", icon="CUBE")
+    row = layout.row(align=True)
+    row.operator("qnav.add_block", icon="CUBE")
+    row.operator("qnav.add_drone", icon="EMPTY_SINGLE_ARROW")
 
 
 def draw_setting(layout, s, spec, default) -> None:
@@ -176,7 +179,7 @@ def draw_report(layout, s, run: FlightRun | None = None) -> None:
               icon="CHECKMARK" if s.last_status == "success" else "ERROR")
     if not current:
         box.label(text="Out of date: the settings changed since", icon="TIME")
-    for line in report_lines(s):
+    for line in (s.last_team.split("\n") if s.last_team else report_lines(s)):
         box.label(text=line)
     if s.last_map:
         box.label(text=f"Map: {s.last_map}", icon="FILE")

@@ -55,6 +55,11 @@ def _annotations() -> dict[str, Any]:
         "map_path": bpy.props.StringProperty(
             name="Map", subtype="FILE_PATH", default=str(default_map_path()),
             description="The map file to load and fly: course text, or a JSON world"),
+        "team_path": bpy.props.StringProperty(
+            name="Team", subtype="FILE_PATH", default="",
+            description="A team file (a header name,sx,sy,sz,gx,gy,gz[,drone] and a line per "
+                        "drone): Plan & Fly then flies every drone of it in its own colour. "
+                        "Empty: one drone, or the team of the scene's marker pairs"),
         "use_map_mission": bpy.props.BoolProperty(
             name="Map's start and goal", default=True,
             description="Use the map file's start and goal lines (else the markers below)"),
@@ -117,6 +122,10 @@ def _run_and_report() -> dict[str, Any]:
             name="Made from", default="",
             description="The settings and map file the last mission was made from (to tell "
                         "when the report is out of date)"),
+        last_team=bpy.props.StringProperty(
+            name="Team report", default="",
+            description="The last team's drones, closest pair and each drone's verdict, a line "
+                        "each (empty: the last mission was one drone's)"),
         last_scene_note=bpy.props.StringProperty(
             name="Scene note", default="",
             description="How the planned scene differed from its map file"),

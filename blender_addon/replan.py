@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import bpy
 import numpy as np
 
+from . import draw as builders
 from . import names, redraw, scene_map, work
 from .jobs import FlightRun
 
@@ -52,6 +53,8 @@ def signature() -> bytes:
     for name in (names.BOUNDARY, *names.MARKERS):
         if (obj := bpy.data.objects.get(name)) is not None:
             objects.append(obj)
+    team = builders.team_markers()
+    objects += [obj for name in sorted(team) for obj in team[name].values()]
     parts = [obj.name.encode() + np.array(obj.matrix_world, dtype=np.float32).tobytes()
              + np.array(obj.color, dtype=np.float32).tobytes() for obj in objects]
     return b"|".join(parts)
@@ -74,6 +77,7 @@ def touches_map(depsgraph) -> bool:
             return True
         if isinstance(block, bpy.types.Object) and (changed or update.is_updated_shading) and (
                 block.name in (names.BOUNDARY, *names.MARKERS)
+                or names.team_marker_of(block.name) is not None
                 or any(c.name == names.MAP_PART for c in block.users_collection)):
             return True
         if isinstance(block, bpy.types.Scene) and changed:  # objects added or deleted

@@ -54,6 +54,38 @@ def made_with(parameters: dict[str, Any]) -> str:
     return ", ".join(shown)
 
 
-def fingerprint(parameters: dict[str, Any], map_path: str) -> str:
-    """What a report was made from, as a string to compare (settings and map file)."""
-    return json.dumps({"parameters": parameters, "map": map_path}, sort_keys=True)
+def fingerprint(parameters: dict[str, Any], map_path: str, team_path: str = "") -> str:
+    """What a report was made from, as a string to compare (settings, map file and the team
+    file, if any)."""
+    made_from: dict[str, Any] = {"parameters": parameters, "map": map_path}
+    if team_path:
+        made_from["team"] = team_path
+    return json.dumps(made_from, sort_keys=True)
+
+
+def team_lines(report: dict[str, Any]) -> list[str]:
+    """A team's report as the panel shows it (``report`` is report.json's dict): the drones,
+    the closest pair on the flown states, then a line per drone with its own verdict and the
+    numbers rounded as its status line rounds them."""
+    drones = report.get("drones") or []
+    lines = [f"Team: {len(drones)} drone{'s' if len(drones) != 1 else ''}"
+             + (f" ({', '.join(d['name'] for d in drones)})" if drones else "")]
+    pair, sep = report.get("closest_pair"), report.get("separation")
+    if pair:
+        first, second = pair["drones"]
+        lines.append(f"Closest pair: {first}-{second}, d = {pair['d']:.2f} at {pair['t_s']:.2f} s"
+                     + (f" (separation {sep['rx_m']:.2f} x {sep['rz_m']:.2f} m)" if sep else ""))
+    if not drones and report.get("message"):
+        lines.append(report["message"])  # why no drone flew: a bad team file, no joint plan
+    if report.get("unseparated"):
+        lines.append(f"Not separated: {', '.join(report['unseparated'])}")
+    for d in drones:
+        facts = [d["status"]]
+        if d.get("start_delay_s"):
+            facts.append(f"delay {d['start_delay_s']:g} s")
+        if d.get("flight_time_s") is not None:
+            facts.append(f"flight {number(d['flight_time_s'], 1.0, 's', 2)}")
+        if d.get("min_clearance_m") is not None:
+            facts.append(f"clearance {number(d['min_clearance_m'], 1.0, 'm', 3)}")
+        lines.append(f"{d['name']}: {', '.join(facts)}")
+    return lines

@@ -74,7 +74,7 @@ def _world_box(obj: bpy.types.Object) -> np.ndarray:
     return np.r_[world.min(axis=0), world.max(axis=0)]
 
 
-def _remembered(obj: bpy.types.Object, key: str, value: np.ndarray) -> np.ndarray:
+def remembered(obj: bpy.types.Object, key: str, value: np.ndarray) -> np.ndarray:
     """The object's remembered numbers if ``value`` is them to within float32 rounding."""
     stored = obj.get(key)
     if stored is None or len(stored) != len(value):
@@ -85,7 +85,7 @@ def _remembered(obj: bpy.types.Object, key: str, value: np.ndarray) -> np.ndarra
 
 
 def _checked_box(obj: bpy.types.Object) -> np.ndarray:
-    box = _remembered(obj, names.BOX, _world_box(obj))
+    box = remembered(obj, names.BOX, _world_box(obj))
     if np.any(box[3:] - box[:3] <= 0):
         raise SceneMapError(f"{obj.name}: has no size along an axis")
     if np.abs(box).max() > COORDINATE_LIMIT_M:
@@ -129,7 +129,7 @@ def scene_map(settings) -> Map:
     colors = np.array([_color(obj) for obj in blocks]).reshape(-1, 3)
     markers = {name: np.array(obj.location, dtype=float) for name in names.MARKER_POINTS
                if (obj := bpy.data.objects.get(names.marker(name)))}
-    markers = {name: _remembered(boundary, names.remembered_point(name), point)
+    markers = {name: remembered(boundary, names.remembered_point(name), point)
                for name, point in markers.items()}
     margin = (float32(settings.margin) if getattr(settings, "use_margin", False)
               else boundary.get(names.MAP_MARGIN))

@@ -14,6 +14,7 @@ import bpy
 from mathutils import Vector
 
 from . import names
+from .draw.team import drone_roots
 
 FIT_MARGIN = 1.15
 """Room around the map's bounding sphere in a framed view."""
@@ -86,13 +87,17 @@ def _free_size(area: bpy.types.Area) -> tuple[int, int]:
 
 
 def flight_range() -> tuple[int, int] | None:
-    """The first and last frames of the drawn flight (the drone's animation), or None."""
-    drone = bpy.data.objects.get(names.DRONE)
-    anim = drone.animation_data if drone is not None else None
-    if anim is None or anim.action is None:
+    """The first and last frames of the drawn flight (the drone's animation; a team's: from
+    the first drone's first to the last one's last), or None."""
+    ranges = []
+    for drone in drone_roots():
+        anim = drone.animation_data
+        if anim is not None and anim.action is not None:
+            first, last = anim.action.frame_range
+            ranges.append((int(round(first)), int(round(last))))
+    if not ranges:
         return None
-    first, last = anim.action.frame_range
-    return int(round(first)), int(round(last))
+    return min(r[0] for r in ranges), max(r[1] for r in ranges)
 
 
 def fit_timeline(scene: bpy.types.Scene) -> tuple[int, int] | None:

@@ -16,12 +16,14 @@ from qnav_core.base.errors import QnavError
 from qnav_core.base.settings import parameters
 from qnav_core.mission.results import Status
 from qnav_core.mission.run import MissionOptions
+from qnav_core.team.roster import Roster, read_roster
+from qnav_core.team.run import TeamMission
 from qnav_core.vehicles import load_vehicle
 from qnav_core.world.maps import read_map
 from qnav_core.world.margins import resolve_margins
 
 from . import draw as builders
-from . import kept_cameras, layers, names, scene_map, views
+from . import kept_cameras, layers, names, scene_map, scene_team, views
 from . import report as reports
 from .jobs import FlightJob, Progress
 from .options import NOT_REPORTED, options_from_settings
@@ -68,6 +70,7 @@ def load_map(scene, settings) -> dict:
     path = bpy_path(settings.map_path)
     data = map_arrays(path, mission_options(settings))
     start, goal = mission_points(settings, data)
+    pairs = team_file_pairs(settings) if settings.team_path else None  # read before clearing
     with kept_cameras.kept(scene):  # a user looking through qnav's camera stays in it
         builders.clear(scene)
         built = builders.build_map(scene, data, inflated=settings.draw_inflated)
@@ -75,20 +78,36 @@ def load_map(scene, settings) -> dict:
     builders.build_markers(scene, start, goal)
     m = data["map"]
     scene_map.remember_mission(m.start, m.goal, m.margin, path)
+    if pairs is not None:
+        builders.build_team_markers(scene, pairs, bpy_path(settings.team_path))
     layers.apply(settings)
     views.frame_map()
     return built
 
 
+def team_file_pairs(settings) -> list:
+    """The panel's team file as marker pairs (name, start, goal, its drone where the file names
+    another than the panel's); AddonError, one line, if it does not read as a team file."""
+    try:
+        roster = read_roster(bpy_path(settings.team_path), settings.drone)
+    except QnavError as err:
+        raise AddonError(str(err)) from None
+    return [(m.name, m.start, m.goal, m.drone if m.drone != settings.drone else None)
+            for m in roster.members]
+
+
 def unsaved_edits(settings) -> str:
-    """How the scene's map differs from its file ("" if it does not or there is none)."""
+    """How the scene's map (and its team's marker pairs) differ from their files ("" if they
+    do not or there is none)."""
     if not scene_map.has_scene_map():
         return ""
     try:
         edited = scene_map.scene_map(settings)
+        team = scene_team.differences(settings.drone)
     except scene_map.SceneMapError as err:
         return str(err)
-    return scene_map.differences(edited, bpy_path(settings.map_path))
+    found = [scene_map.differences(edited, bpy_path(settings.map_path)), team]
+    return ", ".join(part for part in found if part)
 
 
 def edits_scene(settings) -> bool:
@@ -104,6 +123,9 @@ def prepare(settings) -> FlightJob:
     anything changes."""
     path = bpy_path(settings.map_path)
     options = mission_options(settings)
+    team = team_to_fly(settings, options)
+    if team is not None:
+        return team_job(settings, options, team)
     if edits_scene(settings):
         try:
             edited = scene_map.scene_map(settings)
@@ -121,6 +143,43 @@ def prepare(settings) -> FlightJob:
     return FlightJob(path, options, start, goal)
 
 
+def team_to_fly(settings, options: MissionOptions) -> str | Roster | None:
+    """The team Plan & Fly flies: the scene's marker pairs (unless the panel names another
+    team file than the one they were drawn from), else the panel's team file, else None (one
+    drone). AddonError on pairs that make no team (a marker without its partner)."""
+    path = bpy_path(settings.team_path) if settings.team_path else ""
+    if scene_team.has_team() and (not path or scene_team.team_source() == path):
+        try:
+            return scene_team.scene_roster(options.flight.drone)
+        except QnavError as err:
+            raise AddonError(str(err)) from None
+    return path or None
+
+
+def team_job(settings, options: MissionOptions, team: str | Roster) -> FlightJob:
+    """A team's job: on the scene's map as edited once it is drawn from this map file (else
+    the file), the note saying how the map and the team's pairs differ from their files."""
+    path = bpy_path(settings.map_path)
+    source: str | object = path
+    changes = []
+    if edits_scene(settings):
+        try:
+            source = scene_map.scene_map(settings)
+            changed = scene_map.differences(source, path)
+            team_changed = scene_team.differences(options.flight.drone)
+        except QnavError as err:
+            raise AddonError(str(err)) from None
+        if changed:
+            changes.append(f"{changed} unlike {Path(path).name}")
+        made_from = scene_team.team_source()
+        if isinstance(team, Roster) and not made_from:
+            changes.append(f"the team of its {len(team.members)} marker pairs")
+        elif isinstance(team, Roster) and team_changed:
+            changes.append(f"{team_changed} unlike {Path(made_from).name}")
+    note = f"{SCENE_NOTE}: {'; '.join(changes)} (Save Map keeps the edits)" if changes else ""
+    return FlightJob(source, options, note=note, team=team)
+
+
 def needs_points(settings, start, goal, source: str) -> None:
     """AddonError, with the panel's way out, when the map has no start or goal line to use."""
     missing = [name for name, point in (("start", start), ("goal", goal)) if point is None]
@@ -136,7 +195,10 @@ DRAWN = (Status.SUCCESS, Status.COLLISION, Status.TIMEOUT)
 
 def draw(scene, settings, mission) -> dict:
     """Build the mission's scene (main thread) and show its report in the panel; raises
-    AddonError (after recording the report) if there is nothing to draw."""
+    AddonError (after recording the report) if there is nothing to draw. A team's outcome is
+    ``draw_team``'s."""
+    if isinstance(mission, TeamMission):
+        return draw_team(scene, settings, mission)
     record_report(settings, mission.report)
     if mission.status not in DRAWN:
         raise AddonError(f"{mission.status}: {mission.report.message}")
@@ -176,6 +238,67 @@ def record_report(settings, report) -> None:
     settings.last_made_with = reports.made_with(report.parameters)
     settings.last_fingerprint = reports.fingerprint(report.parameters, settings.map_path)
     settings.last_scene_note = next((n for n in report.notes if n.startswith(SCENE_NOTE)), "")
+    settings.last_team = ""
+
+
+def draw_team(scene, settings, outcome: TeamMission) -> dict:
+    """A team's scene: the map (kept as the user left it when the team flew on it), every
+    drone in its colour and collections, its marker pairs (moved to what flew: the same
+    objects when they flew from the scene); its report in the panel. AddonError (after
+    recording the report) when nothing flew or the team did not succeed."""
+    record_team_report(settings, outcome)
+    report = outcome.report
+    if not outcome.missions:
+        raise AddonError(f"{report.status}: {report.message}")
+    keep = scene_map.is_scene_source(report.map)
+    first = not keep and names.BOUNDARY not in bpy.data.objects
+    drones = [(name, mission.arrays()) for name, mission in outcome.missions.items()]
+    with kept_cameras.kept(scene):
+        built = builders.build_team_scene(scene, drones, tree=settings.draw_tree,
+                                          inflated=settings.draw_inflated, keep_map=keep)
+    if not keep and outcome.map is not None:
+        start, goal = mission_points(settings, {"start": outcome.map.start,
+                                                "goal": outcome.map.goal})
+        builders.build_markers(scene, start, goal)  # the map's own: Save Map keeps them
+        scene_map.remember_mission(outcome.map.start, outcome.map.goal, outcome.map.margin,
+                                   bpy_path(settings.map_path))
+    team_file = bpy_path(settings.team_path) if settings.team_path else ""
+    source = team_file if report.team == team_file else scene_team.team_source()
+    pairs = [(name, m.map.start, m.map.goal,
+              m.report.drone if m.report.drone != settings.drone else None)
+             for name, m in outcome.missions.items()]
+    builders.build_team_markers(scene, pairs, source)
+    layers.apply(settings)
+    if first:
+        views.frame_map()
+    views.fit_timeline(scene)
+    built.update(report=report, mission=outcome)
+    if report.status != Status.SUCCESS:
+        raise AddonError(f"{report.status}: {report.message}")
+    return built
+
+
+def record_team_report(settings, outcome: TeamMission) -> None:
+    """The panel's copy of a team's report: its verdict, a line per drone (``last_team``), the
+    first collision of any drone (Jump to first collision), the first drone's margin; the
+    single mission's numbers say "-" (a team has one per drone)."""
+    report = outcome.report
+    collisions = [m.report.first_collision_s for m in outcome.missions.values()
+                  if m.report.first_collision_s is not None]
+    margins = [m.report.margin_m for m in outcome.missions.values() if m.report.margin_m]
+    settings.last_status = str(report.status)
+    settings.last_message = report.message
+    for prop in ("last_path_length", "last_flight_time", "last_tracking_rms",
+                 "last_min_clearance"):
+        setattr(settings, prop, NOT_REPORTED)
+    settings.last_collision_time = min(collisions) if collisions else NOT_REPORTED
+    settings.last_margin = margins[0] if margins else NOT_REPORTED
+    settings.last_map = Path(settings.map_path).name
+    settings.last_made_with = reports.made_with(report.parameters)
+    settings.last_fingerprint = reports.fingerprint(report.parameters, settings.map_path,
+                                                    settings.team_path)
+    settings.last_scene_note = next((n for n in report.notes if n.startswith(SCENE_NOTE)), "")
+    settings.last_team = "\n".join(reports.team_lines(report.to_dict()))
 
 
 def report_is_current(settings) -> bool:
@@ -184,7 +307,8 @@ def report_is_current(settings) -> bool:
         current = parameters(mission_options(settings))
     except AddonError:
         return False
-    return reports.fingerprint(current, settings.map_path) == settings.last_fingerprint
+    return reports.fingerprint(current, settings.map_path,
+                               settings.team_path) == settings.last_fingerprint
 
 
 def plan_and_fly(scene, settings, progress: Progress | None = None) -> dict:

@@ -6,7 +6,8 @@ Runs the same two ways, with the same arguments:
     python scripts/render_mission.py MAP [options] --out DIR        (the bpy module, 4.5 LTS)
 
 It flies the mission (the options of ``qnav fly``) or loads one that ``qnav fly`` wrote
-(``--from-npz``), builds the scene with the add-on's builders, and writes into DIR:
+(``--from-npz``, or a team's folder that ``qnav fly --team`` wrote: ``--from-team DIR``, every
+drone in its own colour), builds the scene with the add-on's builders, and writes into DIR:
 ``<figure>_<camera>.png`` for each of the four figures and the oblique and top cameras,
 ``flight_<camera>.mp4`` (H.264), and, when it flew the mission, ``report.json`` and
 ``mission.npz``. Exit codes: 0 done, 2 bad input (one line on stderr), 3/4 the mission's own
@@ -74,6 +75,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--force", action="store_true", help="write into a non-empty DIR")
     parser.add_argument("--from-npz", metavar="FILE",
                         help="render the mission.npz that qnav fly wrote instead of flying MAP")
+    parser.add_argument("--from-team", metavar="DIR",
+                        help="render the team folder that qnav fly --team --out DIR wrote (every"
+                             " drone in its own colour) instead of flying MAP")
     add_render_arguments(parser)
     return parser
 
@@ -136,8 +140,10 @@ def render(args: argparse.Namespace) -> int:
         options = render_options.options_from_args(args)
     except QnavError as err:  # OptionsError: --frame-images without --frames
         raise RenderError(str(err)) from None
+    if args.from_npz and args.from_team:
+        raise RenderError("--from-npz and --from-team: render one of them")
     folder = OutputFolder(args.out, output_names(options), force=args.force,
-                          inputs=[args.map, args.from_npz])
+                          inputs=[args.map, args.from_npz, args.from_team])
     try:
         folder.open()  # checked, locked and cleared before any work
     except QnavError as err:
@@ -166,10 +172,11 @@ def output_names(options: RenderOptions) -> set[str]:
 def render_into(args: argparse.Namespace, options: RenderOptions, folder: OutputFolder) -> int:
     """Fly (or load) the mission and render its stills and video into the open ``folder``."""
     from blender_addon.render import scene as render_scene
-    from blender_addon.render import stills
     from qnav_core.base.errors import QnavError
 
     out = folder.path
+    if args.from_team:
+        return render_team_into(args, options, folder)
     if args.from_npz:
         data, code, outcome = load_npz(args.from_npz), 0, f"loaded {args.from_npz}"
     else:
@@ -179,27 +186,84 @@ def render_into(args: argparse.Namespace, options: RenderOptions, folder: Output
         scene = render_scene.prepare(data, options)
     except QnavError as err:  # --frames past the flight's end
         raise RenderError(str(err)) from None
-    written: list[Path] = []
-    if not options.no_stills:
-        clock = render_scene.FrameClock()
-        figures = render_scene.available_figures()
-        skipped = sorted(set(render_scene.FIGURES) - set(figures))
-        if skipped:
-            log(f"no data for figure(s) {', '.join(skipped)}: skipped")
-        written += stills.render_stills(
-            scene, out, figures,
-            progress=lambda i, n, what: log(f"still {clock.line(i, n)}: {what}"),
-            transparent=options.transparent)
+    written = render_the_stills(options, scene, out)
     if not options.no_video and "pos" not in data:
         log("no flight to film: video skipped")
     elif not options.no_video:
         written += render_the_video(args, options, scene, out, data)
+    return wrote(folder, written, code, outcome)
+
+
+def render_the_stills(options: RenderOptions, scene, out: Path) -> list[Path]:
+    """The figures' stills the scene has data for (none with --no-stills)."""
+    from blender_addon.render import scene as render_scene
+    from blender_addon.render import stills
+
+    if options.no_stills:
+        return []
+    clock = render_scene.FrameClock()
+    figures = render_scene.available_figures()
+    skipped = sorted(set(render_scene.FIGURES) - set(figures))
+    if skipped:
+        log(f"no data for figure(s) {', '.join(skipped)}: skipped")
+    return stills.render_stills(
+        scene, out, figures,
+        progress=lambda i, n, what: log(f"still {clock.line(i, n)}: {what}"),
+        transparent=options.transparent)
+
+
+def wrote(folder: OutputFolder, written: list[Path], code: int, outcome: str) -> int:
+    """Record and print what the render wrote; the exit code."""
+    out = folder.path
     for path in written:
         folder.wrote(Path(path).name)
         print(path, flush=True)
     log(f"wrote {len(written)} file(s) to {out}"
         + (f"; the mission ended in {outcome.split(':')[0]} (exit {code})" if code else ""))
     return code
+
+
+def render_team_into(args: argparse.Namespace, options: RenderOptions,
+                     folder: OutputFolder) -> int:
+    """Load a team's folder and render its stills and video (every drone) into ``folder``."""
+    from blender_addon.render import scene as render_scene
+    from qnav_core.base.errors import QnavError
+    from qnav_core.team.folder import read_team_folder
+
+    try:
+        team = read_team_folder(args.from_team)
+        scene = render_scene.prepare_team(list(team.drones), options)
+    except QnavError as err:  # not a team's folder, a broken npz, an option a team lacks
+        raise RenderError(str(err)) from None
+    outcome = f"loaded the team of {len(team.drones)} drones ({', '.join(team.names)})"
+    log(outcome)
+    written = render_the_stills(options, scene, folder.path)
+    if not options.no_video:
+        written += render_team_video(options, scene, folder.path, team)
+    return wrote(folder, written, 0, outcome)
+
+
+def render_team_video(options: RenderOptions, scene, out: Path, team) -> list[Path]:
+    """A team's video: every drone ringed in its colour, the HUD following the drone that
+    flies longest (so that its clock runs to the end), the team's status at the end."""
+    from blender_addon.render.scene import FrameClock
+    from blender_addon.render.video import TeamVideo, render_flight_video
+    from qnav_core.base.errors import QnavError
+    from qnav_core.team.colours import drone_rgb
+
+    clock = FrameClock()
+    longest = max(range(len(team.drones)), key=lambda k: float(team.drones[k][1]["t"][-1]))
+    subject, data = team.drones[longest]
+    colours = [tuple(int(round(255 * c)) for c in drone_rgb(k)) for k in range(len(team.drones))]
+    source = team.report.get("map") or ""
+    try:
+        return render_flight_video(
+            scene, out, data, options, team.path / subject / "mission.npz",
+            progress=lambda i, n, what: log(f"video frame {clock.line(i, n)} ({what})"),
+            log=log, report=team.report, map_name=Path(source).stem if source else team.path.name,
+            team=TeamVideo(subject, colours))
+    except QnavError as err:  # no ffmpeg to encode
+        raise RenderError(str(err)) from None
 
 
 def render_the_video(args: argparse.Namespace, options: RenderOptions, scene, out: Path,

@@ -14,7 +14,7 @@ import bpy
 import numpy as np
 
 from ..compat import material_nodes
-from ..names import COLLECTION, TAG, part_collection
+from ..names import COLLECTION, DRONE_NAME, PART, TAG, part_collection, team_collection
 from ..names import PARTS as PARTS  # here since before names.py: draw re-exports it
 
 
@@ -40,6 +40,34 @@ def collection(scene: bpy.types.Scene, part: str | None = None) -> bpy.types.Col
     if sub.name not in root.children:
         root.children.link(sub)
     return sub
+
+
+def _tagged_child(parent: bpy.types.Collection, name: str, keys: dict) -> bpy.types.Collection:
+    """The child of ``parent`` whose custom properties are ``keys``, made (named ``name``) and
+    linked on first use: found by its keys, since Blender cuts long names."""
+    for sub in parent.children:
+        if all(sub.get(k) == v for k, v in keys.items()):
+            return sub
+    sub = tag(bpy.data.collections.new(name))
+    for k, v in keys.items():
+        sub[k] = v
+    parent.children.link(sub)
+    return sub
+
+
+def team_part(scene: bpy.types.Scene, name: str, part: str) -> bpy.types.Collection:
+    """Drone ``name``'s collection of ``part`` (``qnav > qnav team NAME > qnav team NAME
+    PART``), made on first use: hiding ``qnav team NAME`` hides everything of that drone."""
+    group = _tagged_child(collection(scene), team_collection(name), {DRONE_NAME: name})
+    return _tagged_child(group, team_collection(name, part), {DRONE_NAME: name, PART: part})
+
+
+def part_collections(part: str) -> list[bpy.types.Collection]:
+    """Every collection holding ``part``: the single mission's (``qnav path``) and each team
+    drone's (``qnav team NAME path``)."""
+    own = bpy.data.collections.get(part_collection(part))
+    found = [own] if own is not None else []
+    return found + [c for c in bpy.data.collections if c.get(PART) == part and c.get(TAG)]
 
 
 def clear(scene: bpy.types.Scene, keep: tuple[str, ...] = ()) -> None:

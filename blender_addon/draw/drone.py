@@ -22,6 +22,7 @@ from qnav_core.scene.legibility import (
 
 from .. import names
 from ..compat import new_fcurve
+from ..names import of_drone
 from .bpyutil import (
     animate,
     box_mesh,
@@ -33,6 +34,7 @@ from .bpyutil import (
     ring_mesh,
     tag,
 )
+from .look import DroneLook
 
 ROTOR_VISUAL_SPEED = 25.0
 """rad/s of the drawn rotors: the real 2,000 rad/s would alias to stillness at 30 fps."""
@@ -40,20 +42,24 @@ DRONE_RGBA = (0.15, 0.15, 0.18, 1.0)
 ROTOR_RGBA = (0.85, 0.85, 0.9, 0.6)
 MARKER = "qnav drone marker"
 """The marker ring's object (in the drone's collection: the Drone toggle hides it too)."""
+RING = "ring"
+"""A team drone's ring's role (``names.ROLE``): the renders find every drone's ring by it."""
 
 
 def _drone_parts(parent: bpy.types.Object, part: bpy.types.Collection,
-                 size: float) -> tuple[list, list]:
+                 size: float, look: DroneLook | None = None) -> tuple[list, list]:
     """Body, four arms and four rotors, children of ``parent`` (an X layout, FLU: x forward,
-    y left, z up), ``size`` (m) across."""
-    mat = material("drone", DRONE_RGBA)
+    y left, z up), ``size`` (m) across; a team drone's (``look``) body and arms in its
+    colour."""
+    mat = (material("drone", DRONE_RGBA) if look is None
+           else material(of_drone("drone", look.name), look.rgba))
     rotor_mat = material("rotor", ROTOR_RGBA)
-    cube = box_mesh("qnav drone part")
+    cube = box_mesh(_named("qnav drone part", look))
     cube.materials.append(mat)
     objects = []
 
     def child(name, mesh, location, scale, rotation=(0.0, 0.0, 0.0)) -> bpy.types.Object:
-        obj = bpy.data.objects.new(f"qnav drone {name}", mesh)
+        obj = bpy.data.objects.new(_named(f"qnav drone {name}", look), mesh)
         obj.parent = parent
         obj.location = location
         obj.scale = scale
@@ -62,7 +68,7 @@ def _drone_parts(parent: bpy.types.Object, part: bpy.types.Collection,
         return obj
 
     child("body", cube, (0, 0, 0), (size * 0.35, size * 0.25, size * 0.12))
-    rotor = tag(bpy.data.meshes.new("qnav rotor"))
+    rotor = tag(bpy.data.meshes.new(_named("qnav rotor", look)))
     bm = bmesh.new()
     bmesh.ops.create_cone(bm, cap_ends=True, segments=16, radius1=size * 0.22,
                           radius2=size * 0.22, depth=size * 0.02)
@@ -82,14 +88,15 @@ def _drone_parts(parent: bpy.types.Object, part: bpy.types.Collection,
 
 
 def build_marker(part: bpy.types.Collection, root: bpy.types.Object,
-                 radius: float) -> bpy.types.Object:
-    """A level yellow ring of ``radius`` (m) round the drone: it follows the drone's position
-    (not its attitude, so it stays level) and is drawn in front of every other object, in the
-    viewport and in Workbench renders alike."""
-    mesh = ring_mesh(MARKER, radius, MARKER_TUBE * radius)
-    mesh.materials.append(material("drone marker", MARKER_RGBA))
-    ring = link(bpy.data.objects.new(MARKER, mesh), part)
-    ring.color = MARKER_RGBA
+                 radius: float, look: DroneLook | None = None) -> bpy.types.Object:
+    """A level yellow ring (a team drone's in its colour) of ``radius`` (m) round the drone: it
+    follows the drone's position (not its attitude, so it stays level) and is drawn in front of
+    every other object, in the viewport and in Workbench renders alike."""
+    rgba = MARKER_RGBA if look is None else look.rgba
+    mesh = ring_mesh(_named(MARKER, look), radius, MARKER_TUBE * radius)
+    mesh.materials.append(material(_named("drone marker", look), rgba))
+    ring = link(bpy.data.objects.new(_named(MARKER, look), mesh), part)
+    ring.color = rgba
     ring.show_in_front = True
     ring.hide_select = True  # a click picks the drone, not its halo
     follow = ring.constraints.new("COPY_LOCATION")
@@ -98,12 +105,14 @@ def build_marker(part: bpy.types.Collection, root: bpy.types.Object,
 
 
 def build_drone(scene: bpy.types.Scene, data: Arrays, size: float | None = None, fps: int = FPS,
-                speed: float = 1.0) -> bpy.types.Object:
+                speed: float = 1.0, look: DroneLook | None = None) -> bpy.types.Object:
     """The drone animated along the flown states (bulk keyframes at ``fps``, ``speed`` x real
     pace), rotors spinning, its marker ring, and its flown path as a trail. Sets the scene's
     frame range and fps. ``size`` (m, default ``drone_size``: grown with the map) is the drawn
-    body's size only; the ring and the trail scale with the map's diagonal."""
-    part = collection(scene, "drone")
+    body's size only; the ring and the trail scale with the map's diagonal. A team drone
+    (``look``) is drawn in its colour into its own collection, its root and trail carrying its
+    name (``names.DRONE_NAME``)."""
+    part = collection(scene, "drone") if look is None else look.part("drone")
     size_of_map = diagonal(data["boundary"])
     size = drone_size(data["boundary"]) if size is None else size
     t = np.asarray(data["t"], dtype=float)
@@ -111,26 +120,31 @@ def build_drone(scene: bpy.types.Scene, data: Arrays, size: float | None = None,
     quat = np.asarray(data["quat"], dtype=float)
     duration = float(t[-1])
     frames, sample = flight_frames(t, fps, speed)
-    root = link(bpy.data.objects.new(names.DRONE, None), part)
+    root = link(bpy.data.objects.new(_named(names.DRONE, look), None), part)
     root.empty_display_size = size * 0.3
     root.rotation_mode = "QUATERNION"
-    _, rotors = _drone_parts(root, part, size)
-    build_marker(part, root, marker_radius(data["boundary"], size))
-    action = animate(root, "qnav drone flight")
+    _, rotors = _drone_parts(root, part, size, look)
+    ring = build_marker(part, root, marker_radius(data["boundary"], size), look)
+    action = animate(root, _named("qnav drone flight", look))
     columns = [("location", i, pos[sample, i]) for i in range(3)]
     columns += [("rotation_quaternion", i, quat[sample, i]) for i in range(4)]
     for path, index, values in columns:
         keyframes(new_fcurve(action, root, path, index), frames, values)
     for k, rotor in enumerate(rotors):
-        spin = animate(rotor, f"qnav rotor {k} spin")
+        spin = animate(rotor, _named(f"qnav rotor {k} spin", look))
         direction = 1.0 if k % 2 == 0 else -1.0
         keyframes(new_fcurve(spin, rotor, "rotation_euler", 2),
                   np.array([frames[0], frames[-1]]),
                   np.array([0.0, direction * ROTOR_VISUAL_SPEED * duration / speed]))
-    trail = poly_curve(names.TRAIL, part, [pos[sample]], TRAIL_RADIUS * size_of_map,
-                       [material("trail", TRAIL_RGBA)])
-    trail.color = TRAIL_RGBA
+    trail_rgba = TRAIL_RGBA if look is None else look.rgba
+    trail = poly_curve(_named(names.TRAIL, look), part, [pos[sample]], TRAIL_RADIUS * size_of_map,
+                       [material(_named("trail", look), trail_rgba)])
+    trail.color = trail_rgba
     trail.hide_select = True
+    if look is not None:
+        for obj in (root, trail, ring):
+            obj[names.DRONE_NAME], obj[names.ORDER] = look.name, look.index
+        trail[names.ROLE], ring[names.ROLE] = names.ROLE_TRAIL, RING
     # The trail grows with the drone: its points are one per frame, so the drawn fraction of
     # the spline rises linearly with the frame.
     trail.data.bevel_factor_mapping_end = "SEGMENTS"
@@ -146,3 +160,8 @@ def build_drone(scene: bpy.types.Scene, data: Arrays, size: float | None = None,
 def trail_action(trail: bpy.types.Object) -> bpy.types.Action:
     """The (tagged) action animating the trail curve's data."""
     return animate(trail.data, "qnav trail growth")
+
+
+def _named(base: str, look: DroneLook | None) -> str:
+    """The single drone's name for a thing, or a team drone's own (``qnav drone cf1``)."""
+    return base if look is None else of_drone(base, look.name)

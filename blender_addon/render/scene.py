@@ -83,6 +83,37 @@ def prepare(data: dict, options: RenderOptions) -> bpy.types.Scene:
     return scene
 
 
+TEAM_CAMERAS = ("auto", "oblique", "top")
+"""A team's video is filmed from a whole-map camera (``auto``: the oblique one): the chase and
+following cameras follow one drone."""
+
+
+def prepare_team(drones: list[tuple[str, dict]], options: RenderOptions) -> bpy.types.Scene:
+    """A fresh scene of a team's missions (``(name, arrays)`` in the team file's order), ready
+    to render with ``options`` as ``prepare`` readies one mission's: every drone in its colour
+    (``draw.team``). OptionsError for what a team's render cannot do yet: the chase or
+    following camera, a video split into chunks or frame images, ``--frames`` past the end."""
+    picture = options.picture
+    if picture.camera not in TEAM_CAMERAS:
+        raise OptionsError(f"--camera {picture.camera}: a team's video is filmed from the whole"
+                           f" map ({', '.join(TEAM_CAMERAS)})")
+    if options.video_strategy() in ("chunks", "frames") and not options.no_video:
+        raise OptionsError("a team's video renders in one process: drop --jobs, --scheduler"
+                           " and --frame-images")
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    scene = bpy.context.scene
+    builders.build_team_scene(scene, drones, fps=picture.fps, speed=picture.speed)
+    if not options.legacy:
+        merge_boxes(scene)
+    frames = options.frames
+    if frames is not None and frames[1] > scene.frame_end:
+        raise OptionsError(f"--frames {frames[0]}-{frames[1]}: the flights have frames"
+                           f" 1-{scene.frame_end} at {picture.fps} fps and speed {picture.speed:g}")
+    configure(scene, picture, drones[0][1]["boundary"])
+    scene[VIDEO_CAMERA] = "oblique" if picture.camera == "auto" else picture.camera
+    return scene
+
+
 VIDEO_CAMERA = "qnav video camera"
 """The scene's custom property naming the video's camera (``auto`` resolved by ``prepare``)."""
 
@@ -223,16 +254,15 @@ def _join(sub: bpy.types.Collection, name: str, objects: list[bpy.types.Object])
 
 
 def show_only(scene: bpy.types.Scene, parts) -> None:
-    """Render only these parts of the qnav scene (the others stay, hidden from the render)."""
+    """Render only these parts of the qnav scene, every team drone's too (the others stay,
+    hidden from the render)."""
     for part in builders.PARTS:
-        sub = bpy.data.collections.get(f"{builders.COLLECTION} {part}")
-        if sub is not None:
+        for sub in builders.part_collections(part):
             sub.hide_render = part not in parts and part != "cameras"
 
 
 def _has(part: str) -> bool:
-    sub = bpy.data.collections.get(f"{builders.COLLECTION} {part}")
-    return sub is not None and len(sub.objects) > 0
+    return any(len(sub.objects) > 0 for sub in builders.part_collections(part))
 
 
 def available_figures() -> list[str]:

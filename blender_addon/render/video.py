@@ -6,6 +6,7 @@ rendered only where it changes (``windows``), or every frame whole with Blender'
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 import bpy
@@ -16,8 +17,8 @@ from qnav_core.scene.hud import Overlay, OverlayOptions
 from qnav_core.scene.legibility import marker_reach
 from qnav_core.scene.video import find_ffmpeg
 
-from .. import names
 from ..compat import set_output
+from ..draw.team import drone_roots
 from .options import RenderOptions
 from .scene import VIDEO_AA, VIDEO_PARTS, Progress, camera, frames_as_png, show_only, video_camera
 from .windows import DRONE_REACH, render_video_incremental
@@ -34,13 +35,17 @@ def video_name(camera_name: str) -> str:
 def render_flight_video(scene: bpy.types.Scene, out: Path, data: dict, options: RenderOptions,
                         npz: Path, progress: Progress | None = None,
                         log: Callable[[str], None] = lambda text: None,
-                        report: dict | None = None, map_name: str = "") -> list[Path]:
+                        report: dict | None = None, map_name: str = "",
+                        team: TeamVideo | None = None) -> list[Path]:
     """The video's file (or its frames) in ``out``, the fastest way that gives its picture
     (``options.video_strategy``); ``npz`` is the mission's file, which chunk workers are sent.
     Without ffmpeg, a video rendered where it changes is rendered whole instead. A video qnav
     encodes itself carries the overlay (``qnav_core.scene.hud``: the drone's marker, the HUD,
     the inset, the title card, as the options say), its numbers from ``data`` and ``report``
-    (the mission's report.json, if known), its title naming ``map_name``."""
+    (the mission's report.json, if known), its title naming ``map_name``. A ``team``'s video
+    (``scene.prepare_team``'s scene; ``data`` the drone its HUD follows) rings every drone
+    in its colour; its HUD names the drone it follows, and it has no speed legend (its
+    trajectories are in the drones' colours) nor inset (one drone's trail)."""
     name, frames = video_camera(scene, options.picture.camera), options.frames
     strategy = options.video_strategy()
     if strategy == "frames":
@@ -55,13 +60,16 @@ def render_flight_video(scene: bpy.types.Scene, out: Path, data: dict, options: 
     if (strategy == "windows" or not options.legacy) and _have_ffmpeg(log):
         boundary = data["boundary"]
         # The window takes in the drone as drawn (the overlay draws the ring).
-        span = drone_size(boundary) * bpy.data.objects[names.DRONE].scale[0]
+        span = drone_size(boundary) * drone_roots()[0].scale[0]
         picture = options.picture
         first, last = frames or (scene.frame_start, scene.frame_end)
         overlay = None if options.plain else Overlay(
             data, report, map_name, picture.resolution, picture.fps, picture.speed,
-            (first, last), OverlayOptions(hud=not options.no_hud, inset=not options.no_inset,
-                                          legend=not options.no_hud, title=not options.no_title))
+            (first, last), OverlayOptions(hud=not options.no_hud,
+                                          inset=not options.no_inset and team is None,
+                                          legend=not options.no_hud and team is None,
+                                          title=not options.no_title),
+            subject=team.subject if team is not None else "")
         if overlay is None:  # the 3D ring marks the drone: the window takes it in
             span = max(span, marker_reach(boundary, span) / DRONE_REACH)
         return [render_video_incremental(
@@ -69,8 +77,18 @@ def render_flight_video(scene: bpy.types.Scene, out: Path, data: dict, options: 
             shadow_floor=float(boundary[2]) if picture.engine == "cycles" else None,
             progress=progress, overlay=overlay,
             title=overlay is not None and frames is None and not options.no_title,
-            always_whole=strategy == "whole", drone_span=span)]
+            always_whole=strategy == "whole", drone_span=span,
+            ring_colours=team.ring_colours if team is not None else None)]
     return [render_video(scene, path, name, frames, progress=progress)]
+
+
+@dataclass(frozen=True)
+class TeamVideo:
+    """What a team's video burns in beyond one drone's: the drone its HUD follows and each
+    drone's ring colour (sRGB 0-255, in the team's order)."""
+
+    subject: str
+    ring_colours: list[tuple[int, int, int]]
 
 
 def _have_ffmpeg(log: Callable[[str], None]) -> bool:

@@ -18,11 +18,11 @@ import bpy
 import numpy as np
 from mathutils import Vector
 
-from qnav_core.scene.hud import Marker, Overlay
+from qnav_core.scene.hud import Marker, Overlay, draw_marker
 from qnav_core.scene.video import encode_stream
 
 from .. import names
-from ..draw.drone import MARKER
+from ..draw.team import drone_rings, drone_roots
 from .scene import SUN_DIRECTION, Progress, frames_as_png
 
 WINDOW_PAD_PX = 16
@@ -161,7 +161,8 @@ def render_video_incremental(scene: bpy.types.Scene, path: Path, camera: str, fr
                              reach: float, shadow_floor: float | None = None,
                              progress: Progress | None = None, overlay: Overlay | None = None,
                              title: bool = False, always_whole: bool = False,
-                             drone_span: float = 0.0) -> Path:
+                             drone_span: float = 0.0,
+                             ring_colours: list[tuple[int, int, int]] | None = None) -> Path:
     """The video of a camera, each frame rendered only where it differs from the frame before
     (a window about the drone at both frames; see ``changed_window``) and pasted into it, the
     first frame whole and every frame at which the camera moved (the chase camera, the
@@ -176,18 +177,22 @@ def render_video_incremental(scene: bpy.types.Scene, path: Path, camera: str, fr
     encoding (the clean pixels stay the base the next window is pasted into), the drone's
     marker where the camera sees it (the 3D ring is hidden: the overlay's replaces it), and,
     with ``title``, the title card before the first frame; ``drone_span`` (m) is the drawn
-    drone's, which the marker goes round."""
+    drone's, which the marker goes round.
+
+    A team's drones are all followed: a window about each drone (the frame whole when they
+    would cover more than ``FULL_FRAME_FRACTION`` together), a ring round each in its colour
+    (``ring_colours``, 0-255, in the drones' order)."""
     first, last = frames or (scene.frame_start, scene.frame_end)
     cam = frames_as_png(scene, camera, compression=0)  # read back at once: no squeezing
     scene.render.use_border = False
     width, height = scene.render.resolution_x, scene.render.resolution_y
     sub = SubWindowCamera(scene, cam)
     total = last - first + 1
-    drone = bpy.data.objects["qnav drone"]
-    ring = bpy.data.objects.get(MARKER)
-    ring_hidden = ring.hide_render if ring is not None else True
-    if overlay is not None and overlay.options.marker and ring is not None:
-        ring.hide_render = True
+    drones, rings = drone_roots(), drone_rings()
+    ring_hidden = [ring.hide_render for ring in rings]
+    if overlay is not None and overlay.options.marker:
+        for ring in rings:
+            ring.hide_render = True
     with tempfile.TemporaryDirectory(prefix="qnav-frame-") as temp, \
             encode_stream(path, width, height, scene.render.fps) as stream:
         scratch = Path(temp) / "window.png"
@@ -195,38 +200,53 @@ def render_video_incremental(scene: bpy.types.Scene, path: Path, camera: str, fr
         try:
             for k in range(first, last + 1):
                 scene.frame_set(k)
-                now = tuple(drone.matrix_world.translation)
+                now = [tuple(drone.matrix_world.translation) for drone in drones]
                 moved = view is not None and cam.matrix_world != view
                 view = cam.matrix_world.copy()
-                window = None if frame is None or moved or always_whole else changed_window(
-                    scene, cam, (before, now), reach, width, height, shadow_floor)
+                windows = None if frame is None or moved or always_whole else [
+                    changed_window(scene, cam, (b, n), reach, width, height, shadow_floor)
+                    for b, n in zip(before, now)]
                 before = now
-                if window is None or window.area > FULL_FRAME_FRACTION * width * height:
+                if windows is None or None in windows or sum(
+                        w.area for w in windows) > FULL_FRAME_FRACTION * width * height:
                     frame = render_pixels(scene, scratch)
-                elif window.area > 0:
-                    _paste_window(scene, sub, frame, window, scratch)
+                else:
+                    for window in windows:
+                        if window.area > 0:
+                            _paste_window(scene, sub, frame, window, scratch)
                 if overlay is None:
                     stream.write(frame)
                 else:
                     _write_overlaid(stream, overlay, frame, k, title and k == first,
-                                    drone_marker(scene, cam, drone, drone_span, width, height))
+                                    [drone_marker(scene, cam, drone, drone_span, width, height)
+                                     for drone in drones], ring_colours)
                 if progress is not None:
                     progress(k - first + 1, total, f"frame {k}")
         finally:
             sub.restore()
-            if ring is not None:
-                ring.hide_render = ring_hidden
+            for ring, hidden in zip(rings, ring_hidden):
+                ring.hide_render = hidden
     return path
 
 
 def _write_overlaid(stream, overlay: Overlay, frame: np.ndarray, k: int, title: bool,
-                    marker: Marker | None) -> None:
-    """Frame ``k`` with its overlay burnt in (after the title card, if ``title``)."""
+                    markers: list[Marker | None],
+                    colours: list[tuple[int, int, int]] | None = None) -> None:
+    """Frame ``k`` with its overlay burnt in (after the title card, if ``title``): one
+    drone's marker by the overlay, a team's rings in their ``colours`` under the HUD."""
     if title:
         card = overlay.title(frame)
         for _ in range(overlay.title_frames()):
             stream.write(card)
-    stream.write(overlay.apply(frame, k, marker))
+    if colours is None:
+        stream.write(overlay.apply(frame, k, markers[0]))
+        return
+    ringed = frame.copy()
+    if overlay.options.marker:
+        for marker, rgb in zip(markers, colours):
+            if marker is not None:
+                draw_marker(ringed, marker, overlay.unit, rgb)
+    stream.write(overlay.apply(ringed, k, None))
 
 
 MAX_OCCLUDERS = 8

@@ -174,15 +174,16 @@ class Marker:
     hidden: bool = False
 
 
-def draw_marker(frame: np.ndarray, marker: Marker, unit: float) -> None:
+def draw_marker(frame: np.ndarray, marker: Marker, unit: float,
+                rgb: tuple[int, int, int] | None = None) -> None:
     """The drone's ring, drawn over everything: at least ``MARKER_MIN_RADIUS_PX`` and round the
     drone; filled with a translucent ghost where it is hidden; held at the frame's edge if the
-    drone is out of the picture."""
+    drone is out of the picture. ``rgb`` (0-255): a team drone's own colour, else yellow."""
     h, w = frame.shape[:2]
     radius = max(MARKER_MIN_RADIUS_PX * unit, MARKER_DRONE_SPANS * marker.span_px)
     edge = radius + MARKER_THICKNESS_PX * unit
     x, y = float(np.clip(marker.x, edge, w - edge)), float(np.clip(marker.y, edge, h - edge))
-    rgb = srgb(MARKER_RGBA)
+    rgb = srgb(MARKER_RGBA) if rgb is None else rgb
     if marker.hidden:
         disc(frame, x, y, radius, rgb, HIDDEN_DOT_ALPHA)
     ring(frame, x, y, radius, MARKER_THICKNESS_PX * unit, rgb, MARKER_OUTLINE_PX * unit)
@@ -256,8 +257,11 @@ class Overlay:
 
     def __init__(self, data: Mapping, report: Mapping | None, map_name: str,
                  frame_size: tuple[int, int], fps: int, speed: float, frames: tuple[int, int],
-                 options: OverlayOptions = OverlayOptions()):
+                 options: OverlayOptions = OverlayOptions(), subject: str = ""):
+        """``subject``: the drone the HUD's numbers are of, named on its first line (a team's
+        video; one drone's names none)."""
         self.options, self.size, self.fps = options, frame_size, fps
+        self.subject = subject
         self.unit = frame_size[1] / REFERENCE_HEIGHT_PX
         big, tiny = self.unit >= 1.5, self.unit < 0.75  # 810 px high and up; under 405
         self.font = Font("large" if big else "small", halved=tiny)
@@ -288,8 +292,9 @@ class Overlay:
     def hud_lines(self, frame: int) -> list[tuple[str, str]]:
         """(label, value) lines of the heads-up display at ``frame``."""
         i = self._index(frame)
-        lines = [("time", f"{self.times[i]:6.1f} s"), ("speed", f"{self.speed[i]:6.2f} m/s"),
-                 ("height", f"{self.pos[i, 2]:6.2f} m")]
+        lines = [("drone", self.subject)] if self.subject else []
+        lines += [("time", f"{self.times[i]:6.1f} s"), ("speed", f"{self.speed[i]:6.2f} m/s"),
+                  ("height", f"{self.pos[i, 2]:6.2f} m")]
         if self.to_goal is not None:
             lines.append(("to goal", f"{self.to_goal[i]:6.1f} m"))
         return lines

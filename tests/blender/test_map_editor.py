@@ -267,6 +267,7 @@ def test_every_operator_is_undone_to_a_consistent_scene(editor, tmp_path):
     steps = [("load map", None, lambda: bpy.ops.qnav.load_map()),
              ("add block", None, lambda: bpy.ops.qnav.add_block()),
              ("plan & fly", None, lambda: bpy.ops.qnav.plan_fly()),
+             ("add drone", None, lambda: bpy.ops.qnav.add_drone()),  # after: one drone flies
              ("jump to collision", collided, lambda: bpy.ops.qnav.jump_to_collision()),
              ("save map", None, lambda: bpy.ops.qnav.save_map(filepath=str(tmp_path / "m.txt"))),
              ("clear", None, lambda: bpy.ops.qnav.clear())]

@@ -88,7 +88,7 @@ def test_every_panel_draws_and_each_setting_is_shown_once(scene):
 
 def test_the_map_panel_holds_map_work_and_clear_stands_apart(scene):
     map_ops = [a[0] for n, a, _ in drawn(panels.VIEW3D_PT_qnav_map) if n == "operator"]
-    assert map_ops == ["qnav.load_map", "qnav.save_map", "qnav.add_block"]
+    assert map_ops == ["qnav.load_map", "qnav.save_map", "qnav.add_block", "qnav.add_drone"]
     run_ops = [a[0] for n, a, _ in drawn(panels.VIEW3D_PT_qnav_run) if n == "operator"]
     assert "qnav.clear" not in map_ops + run_ops
     assert bpy.ops.qnav.cancel.poll() is False  # nothing runs: Cancel is greyed
