@@ -101,8 +101,9 @@ VEHICLE = "qnav_vehicle"
 TEAM_SOURCE = "qnav_team_source"
 """On the markers' collection: the team file the scene's marker pairs were drawn from ("" when
 they were made in the scene)."""
-ROLE_TRAIL = "trail"
-"""The role of a team drone's trail (its drone's collection holds it, as the single drone's)."""
+ROLE_TRAIL, ROLE_RING = "trail", "ring"
+"""The roles of a team drone's trail (its drone's collection holds it, as the single drone's)
+and marker ring (the renders find every drone's ring by it)."""
 TEAM_MARKER_POINTS = ("start", "goal")
 
 

@@ -30,7 +30,7 @@ def _content_top() -> float | None:
     root = bpy.data.collections.get(COLLECTION)
     if root is None:
         return None
-    tops = [(obj.matrix_world @ Vector(corner)).z for sub in root.children
+    tops = [(obj.matrix_world @ Vector(corner)).z for sub in root.children_recursive
             if sub.name != names.part_collection("cameras") for obj in sub.objects
             if obj.type in {"MESH", "CURVE"} and not obj.name.startswith(names.BOUNDARY)
             for corner in obj.bound_box]

@@ -42,8 +42,6 @@ DRONE_RGBA = (0.15, 0.15, 0.18, 1.0)
 ROTOR_RGBA = (0.85, 0.85, 0.9, 0.6)
 MARKER = "qnav drone marker"
 """The marker ring's object (in the drone's collection: the Drone toggle hides it too)."""
-RING = "ring"
-"""A team drone's ring's role (``names.ROLE``): the renders find every drone's ring by it."""
 
 
 def _drone_parts(parent: bpy.types.Object, part: bpy.types.Collection,
@@ -144,7 +142,7 @@ def build_drone(scene: bpy.types.Scene, data: Arrays, size: float | None = None,
     if look is not None:
         for obj in (root, trail, ring):
             obj[names.DRONE_NAME], obj[names.ORDER] = look.name, look.index
-        trail[names.ROLE], ring[names.ROLE] = names.ROLE_TRAIL, RING
+        trail[names.ROLE], ring[names.ROLE] = names.ROLE_TRAIL, names.ROLE_RING
     # The trail grows with the drone: its points are one per frame, so the drawn fraction of
     # the spline rises linearly with the frame.
     trail.data.bevel_factor_mapping_end = "SEGMENTS"

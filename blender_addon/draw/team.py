@@ -16,7 +16,7 @@ from qnav_core.scene.drawing import FPS, Arrays
 from .. import names
 from .bpyutil import box_mesh, clear, collection, link, material, sphere_mesh
 from .cameras import build_cameras
-from .drone import MARKER, RING, build_drone
+from .drone import MARKER, build_drone
 from .look import DroneLook
 from .map import build_map, build_shells
 from .path import build_path, build_trajectory
@@ -180,5 +180,5 @@ def drone_rings() -> list[bpy.types.Object]:
     if single is not None:
         return [single]
     rings = [obj for obj in bpy.data.objects
-             if obj.get(names.DRONE_NAME) is not None and obj.get(names.ROLE) == RING]
+             if obj.get(names.DRONE_NAME) is not None and obj.get(names.ROLE) == names.ROLE_RING]
     return sorted(rings, key=lambda obj: obj.get(names.ORDER, 0))

@@ -177,11 +177,8 @@ def render_video_incremental(scene: bpy.types.Scene, path: Path, camera: str, fr
     encoding (the clean pixels stay the base the next window is pasted into), the drone's
     marker where the camera sees it (the 3D ring is hidden: the overlay's replaces it), and,
     with ``title``, the title card before the first frame; ``drone_span`` (m) is the drawn
-    drone's, which the marker goes round.
-
-    A team's drones are all followed: a window about each drone (the frame whole when they
-    would cover more than ``FULL_FRAME_FRACTION`` together), a ring round each in its colour
-    (``ring_colours``, 0-255, in the drones' order)."""
+    drone's, which the marker goes round. A team's drones each get a window and a ring in
+    their ``ring_colours`` (0-255, in ``drone_roots``' order)."""
     first, last = frames or (scene.frame_start, scene.frame_end)
     cam = frames_as_png(scene, camera, compression=0)  # read back at once: no squeezing
     scene.render.use_border = False
@@ -190,9 +187,8 @@ def render_video_incremental(scene: bpy.types.Scene, path: Path, camera: str, fr
     total = last - first + 1
     drones, rings = drone_roots(), drone_rings()
     ring_hidden = [ring.hide_render for ring in rings]
-    if overlay is not None and overlay.options.marker:
-        for ring in rings:
-            ring.hide_render = True
+    for ring in rings if overlay is not None and overlay.options.marker else ():
+        ring.hide_render = True
     with tempfile.TemporaryDirectory(prefix="qnav-frame-") as temp, \
             encode_stream(path, width, height, scene.render.fps) as stream:
         scratch = Path(temp) / "window.png"
@@ -207,13 +203,7 @@ def render_video_incremental(scene: bpy.types.Scene, path: Path, camera: str, fr
                     changed_window(scene, cam, (b, n), reach, width, height, shadow_floor)
                     for b, n in zip(before, now)]
                 before = now
-                if windows is None or None in windows or sum(
-                        w.area for w in windows) > FULL_FRAME_FRACTION * width * height:
-                    frame = render_pixels(scene, scratch)
-                else:
-                    for window in windows:
-                        if window.area > 0:
-                            _paste_window(scene, sub, frame, window, scratch)
+                frame = _next_frame(scene, sub, frame, windows, scratch)
                 if overlay is None:
                     stream.write(frame)
                 else:
@@ -227,6 +217,21 @@ def render_video_incremental(scene: bpy.types.Scene, path: Path, camera: str, fr
             for ring, hidden in zip(rings, ring_hidden):
                 ring.hide_render = hidden
     return path
+
+
+def _next_frame(scene: bpy.types.Scene, sub: SubWindowCamera, frame: np.ndarray | None,
+                windows: list[Window | None] | None, scratch: Path) -> np.ndarray:
+    """The scene's frame: rendered whole without ``windows`` (the first frame, a moved
+    camera), with a drone behind the camera, or where the windows cover more than
+    ``FULL_FRAME_FRACTION`` of it; else the frame before with each window rendered into it."""
+    height, width = (frame.shape[:2] if frame is not None else (0, 0))
+    if windows is None or None in windows or sum(
+            w.area for w in windows) > FULL_FRAME_FRACTION * width * height:
+        return render_pixels(scene, scratch)
+    for window in windows:
+        if window.area > 0:
+            _paste_window(scene, sub, frame, window, scratch)
+    return frame
 
 
 def _write_overlaid(stream, overlay: Overlay, frame: np.ndarray, k: int, title: bool,
