@@ -19,7 +19,7 @@ from qnav_core.mission.run import MissionOptions
 from qnav_core.team.roster import Roster, read_roster
 from qnav_core.team.run import TeamMission
 from qnav_core.vehicles import load_vehicle
-from qnav_core.world.maps import read_map
+from qnav_core.world.maps import Map, read_map
 from qnav_core.world.margins import resolve_margins
 
 from . import draw as builders
@@ -160,7 +160,7 @@ def team_job(settings, options: MissionOptions, team: str | Roster) -> FlightJob
     """A team's job: on the scene's map as edited once it is drawn from this map file (else
     the file), the note saying how the map and the team's pairs differ from their files."""
     path = bpy_path(settings.map_path)
-    source: str | object = path
+    source: str | Map = path
     changes = []
     if edits_scene(settings):
         try:
@@ -210,6 +210,7 @@ def draw(scene, settings, mission) -> dict:
     if not keep and mission.map is not None:
         scene_map.remember_mission(mission.map.start, mission.map.goal, mission.map.margin,
                                    bpy_path(settings.map_path))
+    builders.hide_single_markers(False)  # a team's pairs deleted: the mission's own show again
     layers.apply(settings)
     if first:
         views.frame_map()
