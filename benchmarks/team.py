@@ -9,9 +9,9 @@ Usage: ``.venv/bin/python benchmarks/team.py [--quick] [--before WORKTREE] [--se
   ellipsoid, checked here on the flown states by a brute-force pair loop (not the team code's
   vectorised closest pair).
 - **Scale**: drones crossing the bundled forest (west to east and south to north, in lanes at
-  two heights) and an open 20 x 20 x 5 m map (the same lanes, all at one height: every west
-  drone's lane crosses every south drone's), in teams of growing size: wall time per drone and
-  its growth.
+  two heights) and an open 20 x 20 x 5 m map (the same lanes, all at one height, each west
+  drone and its south partner reaching their crossing at the same moment), in teams of growing
+  size: wall time per drone and its growth.
 - **Single drone**: the bundled forest's default mission (`qnav fly`, as the README's first
   command) in this checkout and in ``--before`` (a worktree of the commit before issue 28),
   side by side in one run: with an iteration budget, the same figures to the last digit; with
@@ -78,9 +78,11 @@ def floor_grid_nine() -> list:
     return rows
 
 
-def crossing(n: int, size: float = 20.0, heights=(1.5, 3.5), edge: float = 0.6) -> list:
+def crossing(n: int, size: float = 20.0, heights=(1.5, 3.5), edge: float = 0.6,
+             offset: float = 0.5) -> list:
     """``n`` drones: half from the west edge to the east, half from the south to the north, in
-    lanes spread over the map, alternating between two heights."""
+    lanes spread over the map, alternating between the ``heights``; a south drone's lane is
+    ``offset`` east of its west partner's (0: each pair reaches its crossing at the same time)."""
     half = n // 2
     lanes = np.linspace(3.0, size - 3.0, max(half, n - half))
     rows = []
@@ -89,7 +91,7 @@ def crossing(n: int, size: float = 20.0, heights=(1.5, 3.5), edge: float = 0.6) 
         if k % 2 == 0:
             rows.append((f"x{k}", (edge, lane, z), (size - edge, lane, z)))
         else:
-            rows.append((f"y{k}", (lane + 0.5, edge, z), (lane + 0.5, size - edge, z)))
+            rows.append((f"y{k}", (lane + offset, edge, z), (lane + offset, size - edge, z)))
     return rows
 
 
@@ -164,6 +166,8 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="targets and the smallest teams")
     parser.add_argument("--before", type=Path, help="worktree of the commit before issue 28")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--cases", help="comma-separated case names (default: all)")
+    parser.add_argument("--no-single", action="store_true", help="leave out the single drone")
     args = parser.parse_args()
     cases = [("swap4", CUBE, swap_four(), None),
              ("headon6", COURSE / "ece276b_flappy_bird.txt", head_on_six(), "crazyflie"),
@@ -172,7 +176,10 @@ def main() -> None:
     sizes = (4, 8) if args.quick else (4, 8, 16)
     cases += [(f"forest{n}", forest, crossing(n), None) for n in sizes]
     sizes = (8,) if args.quick else (8, 16, 32)
-    cases += [(f"open{n}", OPEN, crossing(n, heights=(2.5,)), None) for n in sizes]  # one layer
+    cases += [(f"open{n}", OPEN, crossing(n, heights=(2.5,), offset=0.0), None)  # one layer,
+              for n in sizes]                                     # every pair meeting head-on
+    if args.cases:
+        cases = [case for case in cases if case[0] in args.cases.split(",")]
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
@@ -191,9 +198,13 @@ def main() -> None:
         print("\ngrowth of the wall time per drone (each size against the smallest of its map):")
         for prefix in ("forest", "open"):
             series = [r for r in rows if r["case"].startswith(prefix)]
+            if not series:
+                continue
             base = series[0]["per_drone_s"]
             print(f"  {prefix}: " + ", ".join(f"{r['drones']} drones {r['per_drone_s']:.2f} s"
                                               f" ({r['per_drone_s'] / base:.2f}x)" for r in series))
+        if args.no_single:
+            return
         print("\nsingle drone, the bundled forest's default mission (qnav fly --no-plots):")
         checkouts = [("now", REPO)] + ([("before", args.before)] if args.before else [])
         print(f"  {'code':<7} {'budget':<16} {'status':<8} {'path_m':>9} {'flight_s':>9}"

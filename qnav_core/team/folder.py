@@ -13,9 +13,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, BinaryIO
 
-from ..base.errors import QnavError
+from ..base.errors import QnavError, TeamError
 from ..base.outputs import OutputFolder
 from ..base.status import MISSION_STATUSES, Status
+from ..mission.arrays import MissionArrays
 from ..mission.folder import ARRAYS, REPORT, write_outputs
 from ..mission.results import read_report_json
 from .roster import NAME_PATTERN
@@ -165,3 +166,47 @@ def _separation(value: Any, path: Path) -> Separation:
         raise TeamFolderError(f"{path}: separation: {value!r}, expected rx_m = ry_m and rz_m,"
                               " finite and > 0")
     return Separation(float(radii[0]), float(radii[2]))
+
+
+@dataclass(frozen=True)
+class TeamFiles:
+    """A team folder as a reader takes it: the team's report and each drone's arrays (its
+    ``mission.npz`` as ``MissionArrays.to_dict``), in the team file's order."""
+
+    path: Path
+    report: dict
+    drones: tuple[tuple[str, dict], ...]
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(name for name, _ in self.drones)
+
+
+def read_team_folder(path: str | Path) -> TeamFiles:
+    """Read ``DIR/report.json`` (a team's: it lists its ``drones``) and every drone's
+    ``DIR/NAME/mission.npz``; one line naming the file on anything else (TeamError, the
+    report's own ReportError, or the npz's MissionArraysError). A drone's name must be a plain
+    folder name (``roster.NAME_PATTERN``): a tampered report never leads out of the folder."""
+    path = Path(path)
+    source = path / REPORT
+    if not path.is_dir():
+        raise TeamError(str(path), None, "not a folder: a team's folder (qnav fly --team"
+                        " --out DIR) expected")
+    if not source.is_file():
+        raise TeamError(str(path), None, f"no {REPORT}: not a team's folder (qnav fly --team"
+                        " --out DIR writes one)")
+    report = read_report_json(source)
+    rows = report.get("drones") if isinstance(report, dict) else None
+    if not isinstance(rows, list) or "team" not in report:
+        raise TeamError(str(source), None, "not a team's report (no team and drones): for one"
+                        " mission's folder, render its mission.npz")
+    names = [row.get("name") if isinstance(row, dict) else None for row in rows]
+    if not names or not all(isinstance(n, str) and n for n in names):
+        status = report.get("status", "?")
+        raise TeamError(str(source), None, f"no drone flew ({status}: {report.get('message', '')})"
+                        if not names else "a drone without a name")
+    for name in names:
+        if not NAME_PATTERN.fullmatch(name):
+            raise TeamError(str(source), None, f"drone {name!r}: not a plain folder name")
+    drones = tuple((name, MissionArrays.load(path / name / ARRAYS).to_dict()) for name in names)
+    return TeamFiles(path, report, drones)

@@ -36,9 +36,8 @@ import numpy as np
 
 from ..base.errors import QnavError, TeamPlanningError
 from ..mission.options import MissionOptions
-from ..mission.run import build_flight_trajectory
+from ..mission.run import Progress, build_flight_trajectory
 from ..planning import PlanningProblem, PlanResult, solve
-from ..planning.common import Progress
 from ..trajectory import Trajectory
 from ..world.free_spaces import FreeSpaces, free_spaces
 from ..world.maps import Map
@@ -153,11 +152,12 @@ def plan_team(team: list[TeamMember], map_: Map, separation: Separation,
               progress: Progress | None = None) -> TeamPlan:
     """The joint plan (see the module docstring); TeamPlanningError naming the drones that
     could not be separated (or the drone that has no path at all, or the drones not yet placed
-    when the team's time budget ran out). ``progress(fraction, text)`` after each drone."""
+    when the team's time budget ran out). ``progress`` hears each drone's planning as
+    ``plan: NAME (k of K): ...`` (k its place in the order tried)."""
     options = options or MissionOptions()
     team_options = team_options or TeamPlanOptions()
     budget = team_options.budget_for(len(team))
-    clock = _Budget(time.perf_counter() + budget, budget, progress, len(team))
+    clock = _Budget(time.perf_counter() + budget, budget)
     order = list(range(len(team)))
     tried: set[tuple[int, ...]] = set()
     notes: list[str] = []
@@ -166,7 +166,7 @@ def plan_team(team: list[TeamMember], map_: Map, separation: Separation,
         tried.add(tuple(order))
         try:
             planned = _plan_in_order(team, order, map_, separation, options, team_options,
-                                     clock)
+                                     clock, progress)
             break
         except _Blocked as blocked:
             k = next(i for i in order if team[i].name == blocked.name)
@@ -186,12 +186,12 @@ def plan_team(team: list[TeamMember], map_: Map, separation: Separation,
 
 
 class _Budget:
-    """The joint plan's deadline, checked before each drone, its progress reports, and the
-    drones' plans so far (by drone and planning-only blocks: an order tried after another
-    re-uses them, the seed being the drone's own, not its rank's)."""
+    """The joint plan's deadline, checked before each drone, and the drones' plans so far (by
+    drone and planning-only blocks: an order tried after another re-uses them, the seed being
+    the drone's own, not its rank's)."""
 
-    def __init__(self, deadline: float, budget: float, progress: Progress | None, drones: int):
-        self.deadline, self.budget, self.progress, self.drones = deadline, budget, progress, drones
+    def __init__(self, deadline: float, budget: float):
+        self.deadline, self.budget = deadline, budget
         self.plans: dict[tuple[int, bytes], PlannedDrone] = {}
 
     def check(self, team: list[TeamMember], order: list[int], placed: int) -> None:
@@ -200,10 +200,6 @@ class _Budget:
         names = tuple(team[i].name for i in order[placed:])
         raise TeamPlanningError(names, f"the team's planning budget of {self.budget:g} s ran out"
                                 f" with {', '.join(names)} not yet planned (--team-budget)")
-
-    def placed(self, count: int, name: str) -> None:
-        if self.progress is not None:
-            self.progress(count / self.drones, f"planned {name} ({count}/{self.drones})")
 
 
 def _next_order(order: list[int], k: int, tried: set[tuple[int, ...]],
@@ -230,13 +226,28 @@ def _next_order(order: list[int], k: int, tried: set[tuple[int, ...]],
     return None, ""
 
 
+def drone_progress(progress: Progress | None, stage: str, k: int, count: int,
+                   name: str) -> Progress | None:
+    """Drone ``k`` of ``count``'s share of a stage's progress, its text naming the drone."""
+    if progress is None:
+        return None
+
+    def report(fraction: float, text: str) -> None:
+        share = min(1.0, max(0.0, float(fraction)))
+        progress((k + share) / count, f"{stage}: {name} ({k + 1} of {count}): {text}")
+
+    return report
+
+
 def _plan_in_order(team: list[TeamMember], order: list[int], map_: Map,
                    separation: Separation, options: MissionOptions,
-                   team_options: TeamPlanOptions, clock: _Budget) -> list[PlannedDrone]:
+                   team_options: TeamPlanOptions, clock: _Budget,
+                   progress: Progress | None = None) -> list[PlannedDrone]:
     planned: list[PlannedDrone] = []
     for rank, k in enumerate(order):
         clock.check(team, order, rank)
         member = team[k]
+        told = drone_progress(progress, "plan", rank, len(order), member.name)
         seeded = replace(options.planner, seed=options.planner.seed + k)
         extra = np.zeros((0, 6))
         why = ""
@@ -245,7 +256,7 @@ def _plan_in_order(team: list[TeamMember], order: list[int], map_: Map,
             try:
                 drone = clock.plans.get((k, extra.tobytes()))
                 if drone is None:  # each drone's plan among the same blocks is made once
-                    drone = _plan_alone(member, map_, extra, seeded, options)
+                    drone = _plan_alone(member, map_, extra, seeded, options, told)
                     clock.plans[(k, extra.tobytes())] = drone
             except _Blocked as blocked:
                 if not len(extra):  # no path even alone: no order or delay can help
@@ -254,10 +265,14 @@ def _plan_in_order(team: list[TeamMember], order: list[int], map_: Map,
                 break
             if not planned:
                 planned.append(drone)
+                if told is not None:
+                    told(1.0, "planned")
                 break
             delay, conflict = _smallest_delay(drone, planned, separation, team_options)
             if delay is not None:
                 planned.append(replace(drone, delay_s=delay))
+                if told is not None:
+                    told(1.0, f"planned, start delay {delay:g} s")
                 break
             t_team, others = conflict
             conflicting += [p for p in others if p not in conflicting]
@@ -271,12 +286,11 @@ def _plan_in_order(team: list[TeamMember], order: list[int], map_: Map,
         if len(planned) == rank:  # not placed
             names = tuple(p.name for p in conflicting or planned)
             raise _Blocked(member.name, names, why)
-        clock.placed(len(planned), member.name)
     return planned
 
 
 def _plan_alone(member: TeamMember, map_: Map, extra: np.ndarray, planner_options,
-                options: MissionOptions) -> PlannedDrone:
+                options: MissionOptions, progress: Progress | None = None) -> PlannedDrone:
     """The drone's single-drone plan and trajectory (as ``run_mission``'s stages), among the
     map's blocks and ``extra`` planning-only blocks; _Blocked if it has none."""
     spaces = member.spaces
@@ -284,7 +298,7 @@ def _plan_alone(member: TeamMember, map_: Map, extra: np.ndarray, planner_option
         spaces = free_spaces(Obstacles(_with_blocks(map_, extra)), member.spaces.margins)
     try:
         result = solve(PlanningProblem.of(spaces, member.member.start, member.member.goal),
-                       planner_options)
+                       planner_options, progress)
         if not result.ok:
             raise _Blocked(member.name, (), f"{member.name}: {result.message}")
         limits = options.trajectory.limits.for_vehicle(member.vehicle)

@@ -10,6 +10,7 @@ import numpy as np
 
 from ..base.outputs import OutputFolder
 from ..mission.plots import LAYOUT, OBLIQUE_ZOOM, _block_faces, _save, envelope
+from .colours import drone_rgb
 from .run import TeamMission
 from .separation import Separation
 
@@ -18,15 +19,9 @@ TEAM_PLOTS = ("team_top.png", "team_oblique.png", "separation.png")
 
 
 def drone_colours(n: int) -> np.ndarray:
-    """(n, 3) RGB in 0-1, one per drone in the team file's order: matplotlib's tab10 for up to
-    ten (distinct to most eyes), tab20 to twenty, then evenly spaced hues."""
-    import matplotlib
-
-    if n <= 10:
-        return np.asarray(matplotlib.colormaps["tab10"].colors[:n])
-    if n <= 20:
-        return np.asarray(matplotlib.colormaps["tab20"].colors[:n])
-    return matplotlib.colormaps["hsv"](np.arange(n) / n)[:, :3]
+    """(n, 3) sRGB in 0-1, one per drone in the team file's order: the team's palette
+    (``colours.py``), so that a drone has the same colour here as in Blender and its renders."""
+    return np.array([drone_rgb(k) for k in range(n)]).reshape(n, 3)
 
 
 def write_team_plots(outcome: TeamMission, out: OutputFolder) -> str:

@@ -30,13 +30,12 @@ from ..base.status import Status
 from ..flight.simulate import simulate
 from ..mission.options import MissionOptions
 from ..mission.results import MissionReport
-from ..mission.run import Mission, conclude, flight_figures, judge, point_mass_time
+from ..mission.run import Mission, Progress, conclude, flight_figures, judge, point_mass_time
 from ..planning import path_length
-from ..planning.common import Progress
 from ..trajectory import Trajectory, YawProfile
 from ..world.maps import Map, MapFile, read_map
-from .plan import PlannedDrone, TeamPlan, TeamPlanOptions, plan_team
-from .roster import TeamFile, check_roster, read_roster
+from .plan import PlannedDrone, TeamPlan, TeamPlanOptions, drone_progress, plan_team
+from .roster import Roster, TeamFile, check_roster, read_roster
 from .separation import ClosestPair, Separation, closest_pair, common_clock
 
 
@@ -110,27 +109,30 @@ DRONE_FIGURES = ("status", "message", "drone", "goal_error_m", "tracking_rms_m",
 """What the team report repeats of each drone's own report (the rest is in DIR/NAME/)."""
 
 
-def plan_team_mission(map_source: str | Map | MapFile, team_path: str | Path | TeamFile,
+def plan_team_mission(map_source: str | Map | MapFile,
+                      team_path: str | Path | TeamFile | Roster,
                       options: MissionOptions | None = None, *,
                       separation: tuple[float, float] | None = None,
                       team_options: TeamPlanOptions | None = None,
                       progress: Progress | None = None) -> TeamMission:
     """Read the team and find its joint plan (``qnav plan --team``, and ``run_team``'s first
     half); the report says why where there is none (``plan`` stays None). The map and the team
-    file may come as their bytes (``MapFile``, ``TeamFile``: a bench's worker on a cluster)."""
+    file may come as their bytes (``MapFile``, ``TeamFile``: a bench's worker on a cluster),
+    the team as a roster already read (the add-on's scene markers). ``progress`` hears
+    ``plan: NAME (k of K): ...``."""
     options = options or MissionOptions()
     team_options = team_options or TeamPlanOptions()
-    progress = progress or _silent
+    given = team_path if isinstance(team_path, Roster) else None
     report = TeamReport(map=str(getattr(map_source, "source", map_source)),
-                        team=str(getattr(team_path, "source", team_path)),
-                        parameters=parameters(options),
-                        planning_factor=team_options.factor)
+                        team=given.source if given else str(getattr(team_path, "source",
+                                                                    team_path)),
+                        parameters=parameters(options), planning_factor=team_options.factor)
     outcome = TeamMission(report)
     try:
         outcome.map = map_ = (map_source if isinstance(map_source, Map)
                               else map_source.parse() if isinstance(map_source, MapFile)
                               else read_map(map_source))
-        roster = read_roster(team_path, options.flight.drone)
+        roster = given or read_roster(team_path, options.flight.drone)
         vehicles = roster.vehicles()
         sep = Separation.chosen(separation, vehicles)
         report.separation = sep.to_dict()
@@ -154,14 +156,15 @@ def plan_team_mission(map_source: str | Map | MapFile, team_path: str | Path | T
     return outcome
 
 
-def run_team(map_source: str | Map | MapFile, team_path: str | Path | TeamFile,
+def run_team(map_source: str | Map | MapFile, team_path: str | Path | TeamFile | Roster,
              options: MissionOptions | None = None, *,
              separation: tuple[float, float] | None = None,
              team_options: TeamPlanOptions | None = None,
              progress: Progress | None = None) -> TeamMission:
     """Read, plan, fly and judge a team; never raises for bad input or for a team that cannot
     be planned (the report says why): only qnav's own errors are caught. ``progress(fraction,
-    text)``: the joint plan is the first half, the flights the second."""
+    text)`` hears ``plan: NAME (k of K): ...`` over the first half and ``flight: NAME (k of K):
+    ...`` over the second."""
     options = options or MissionOptions()
     progress = progress or _silent
     outcome = plan_team_mission(map_source, team_path, options, separation=separation,
@@ -169,10 +172,13 @@ def run_team(map_source: str | Map | MapFile, team_path: str | Path | TeamFile,
                                 progress=lambda f, text: progress(0.5 * f, text))
     if outcome.plan is None:
         return outcome
+    count = len(outcome.plan.drones)
+    second_half = lambda f, text: progress(0.5 + 0.5 * f, text)  # noqa: E731
     for k, drone in enumerate(outcome.plan.drones):
-        progress(0.5 + 0.5 * k / len(outcome.plan.drones), f"flying {drone.name}")
-        outcome.missions[drone.name] = _fly_drone(drone, outcome.map, options, k)
-    progress(1.0, "judging the team")
+        flown = drone_progress(second_half, "flight", k, count, drone.name)
+        outcome.missions[drone.name] = mission = _fly_drone(drone, outcome.map, options, k,
+                                                            flown)
+        flown(1.0, f"flown, {mission.status}")
     _judge_team(outcome, outcome.plan.separation)
     return outcome
 
@@ -197,7 +203,8 @@ def _silent(fraction: float, text: str) -> None:
     """No progress shown."""
 
 
-def _fly_drone(drone: PlannedDrone, map_: Map, options: MissionOptions, k: int) -> Mission:
+def _fly_drone(drone: PlannedDrone, map_: Map, options: MissionOptions, k: int,
+               progress: Progress | None = None) -> Mission:
     """One drone's flight and single-drone verdict, reported as its own mission."""
     member = drone.member.member
     trajectory = delayed(drone.trajectory, drone.delay_s)
@@ -223,7 +230,8 @@ def _fly_drone(drone: PlannedDrone, map_: Map, options: MissionOptions, k: int) 
         mission.notes.append(f"planned around {drone.extra_blocks} blocks where other drones"
                              " were (team plan; not judged)")
     mission.flight = flight = simulate(trajectory, drone.member.vehicle,
-                                       wind=options.flight.wind_model(options.seed))
+                                       wind=options.flight.wind_model(options.seed),
+                                       progress=progress)
     mission.notes.extend(flight.notes)
     verdict = judge(drone.spaces, flight)
     report.update(drone=drone.member.vehicle.key, collision=verdict.collision,
