@@ -153,7 +153,7 @@ def test_every_drone_flies_in_its_own_colour_and_collections(team, registered):
         linear = [srgb_to_linear(c) for c in palette_rgb(k)]
         assert trail.data.materials[0].diffuse_color[:3] == pytest.approx(linear, abs=1e-6)
         data = flown(team.out, name)
-        ends.append(1 + round(data["t"][-1] * fps))
+        ends.append(1 + math.ceil(data["t"][-1] * fps))  # the last frame shows the last state
         for t in (0.1, 0.4, 1.5, 3.0, float(data["t"][-1])):  # 0.1 and 0.4: drone3 still waits
             frame = 1 + round(t * fps)
             scene.frame_set(frame)
