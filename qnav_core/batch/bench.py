@@ -303,11 +303,15 @@ def _seed(row: dict) -> int:
         return 0
 
 
+def median(values) -> float:
+    """The median of the numbers among ``values`` (a row's missing or NaN figures left out);
+    NaN when there are none."""
+    values = [v for v in values if isinstance(v, (int, float)) and v == v]
+    return statistics.median(values) if values else float("nan")
+
+
 def bench_summary(rows: list[dict]) -> str:
     """Per map: success rate and medians of the main figures."""
-    def median(values) -> float:
-        values = [v for v in values if isinstance(v, (int, float)) and v == v]
-        return statistics.median(values) if values else float("nan")
 
     header = (f"{'map':<16} {'success':>8} {'plan s':>7} {'traj s':>7} {'sim s':>7} "
               f"{'flight s':>9} {'vs pm':>6} {'rms cm':>7} {'clear m':>8}")

@@ -14,7 +14,6 @@ setting and the separation (``team_options_key``)."""
 from __future__ import annotations
 
 import hashlib
-import statistics
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -28,7 +27,7 @@ from ..team.plan import TeamPlanOptions
 from ..team.roster import TeamFile, read_roster
 from ..team.run import TeamMission, run_team
 from ..world.maps import MapFile
-from .bench import RowKind, bench_jobs, options_key
+from .bench import RowKind, bench_jobs, median, options_key
 
 TEAM_FIELDS = ("map", "team", "seed", "status", "message", "drones", "successes",
                "closest_pair", "closest_d", "min_planned_d", "planning_time_s", "wall_time_s",
@@ -141,9 +140,6 @@ TEAMS = RowKind(TEAM_FIELDS, ("map", "team", "seed", "options"), _NUMBERS, _benc
 
 def team_bench_summary(rows: list[dict]) -> str:
     """Per map: teams that succeeded, drones that did, and medians of the main figures."""
-    def median(values) -> float:
-        values = [v for v in values if isinstance(v, (int, float)) and v == v]
-        return statistics.median(values) if values else float("nan")
 
     header = (f"{'map':<16} {'teams':>8} {'drones':>9} {'plan s':>7} {'wall s':>7}"
               f" {'closest d':>9}")

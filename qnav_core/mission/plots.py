@@ -136,16 +136,21 @@ def _plot_oblique_view(mission: Mission, out: OutputFolder) -> Path:
     ax.scatter(*p.waypoints.T, color="g", s=12, label="waypoints")
     ax.plot(*samples.T, color="C0", lw=1.2, label="trajectory")
     ax.plot(*f.pos[envelope(f.pos)].T, color="k", lw=0.8, ls="--", label="flown")
-    ax.set_xlim(m.boundary[0], m.boundary[3])
-    ax.set_ylim(m.boundary[1], m.boundary[4])
-    ax.set_zlim(m.boundary[2], m.boundary[5])
-    ax.set_box_aspect(m.boundary[3:] - m.boundary[:3], zoom=OBLIQUE_ZOOM)
-    ax.view_init(elev=30, azim=-60)
-    for axis, name in zip((ax.set_xlabel, ax.set_ylabel, ax.set_zlabel), "xyz"):
-        axis(f"{name} (m)")
+    oblique_axes(ax, m.boundary)
     ax.legend(loc="upper left")
     ax.set_title(f"{Path(m.source).name}: oblique view")
     return _save(fig, out, "map_oblique.png")
+
+
+def oblique_axes(ax, boundary: np.ndarray) -> None:
+    """A 3-D axes framed on the map's boundary, to scale, seen from above a corner, labelled."""
+    ax.set_xlim(boundary[0], boundary[3])
+    ax.set_ylim(boundary[1], boundary[4])
+    ax.set_zlim(boundary[2], boundary[5])
+    ax.set_box_aspect(boundary[3:] - boundary[:3], zoom=OBLIQUE_ZOOM)
+    ax.view_init(elev=30, azim=-60)
+    for axis, name in zip((ax.set_xlabel, ax.set_ylabel, ax.set_zlabel), "xyz"):
+        axis(f"{name} (m)")
 
 
 PLOT_BINS = 1500

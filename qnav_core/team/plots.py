@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from ..base.outputs import OutputFolder
-from ..mission.plots import LAYOUT, OBLIQUE_ZOOM, _block_faces, _save, envelope
+from ..mission.plots import LAYOUT, _block_faces, _save, envelope, oblique_axes
 from .colours import drone_rgb
 from .run import TeamMission
 from .separation import Separation
@@ -87,13 +87,7 @@ def _oblique(outcome: TeamMission, colours: np.ndarray, out: OutputFolder) -> Pa
     for colour, (name, mission) in zip(colours, outcome.missions.items()):
         pos = mission.flight.pos
         ax.plot(*pos[envelope(pos)].T, color=colour, lw=1.2, label=name)
-    ax.set_xlim(m.boundary[0], m.boundary[3])
-    ax.set_ylim(m.boundary[1], m.boundary[4])
-    ax.set_zlim(m.boundary[2], m.boundary[5])
-    ax.set_box_aspect(m.boundary[3:] - m.boundary[:3], zoom=OBLIQUE_ZOOM)
-    ax.view_init(elev=30, azim=-60)
-    for axis, name in zip((ax.set_xlabel, ax.set_ylabel, ax.set_zlabel), "xyz"):
-        axis(f"{name} (m)")
+    oblique_axes(ax, m.boundary)
     _legend(ax, len(colours))
     ax.set_title(_title(outcome, "oblique view"))
     return _save(fig, out, "team_oblique.png")
