@@ -458,7 +458,7 @@ def _add_team_arguments(parser: argparse.ArgumentParser,
                         help="the team's downwash ellipsoid, m (default: rx = 2 x the larger"
                              " half-size + 0.03, rz = 2.5 rx)")
     if planned:
-        from ..team.plan import TEAM_BUDGET_S_PER_DRONE
+        from ..team.limits import TEAM_BUDGET_S_PER_DRONE
 
         parser.add_argument("--team-budget", type=positive, metavar="S",
                             help="wall time for the team's joint plan, s (default:"

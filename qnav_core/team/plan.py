@@ -42,6 +42,7 @@ from ..trajectory import Trajectory
 from ..world.free_spaces import FreeSpaces, free_spaces
 from ..world.maps import Map
 from ..world.space import Obstacles
+from .limits import TEAM_BUDGET_S_PER_DRONE
 from .roster import TeamMember
 from .separation import Separation
 
@@ -59,11 +60,6 @@ keep 1): 30 % of the ellipsoid for the tracking error of two drones."""
 
 MAX_DELAY_S = 30.0
 """Longest start delay tried, seconds."""
-
-TEAM_BUDGET_S_PER_DRONE = 20.0
-"""The joint plan's wall-time budget, seconds per drone (``--team-budget`` sets the whole):
-several times a drone's plan, trajectory and delay search on the course maps (1-3 s), so that
-re-plans and re-orderings fit, while a team that cannot be separated still ends."""
 
 BOX_SLACK_M = 0.02
 """Room added to a planning-only block around another drone, metres: the curve, checked at
