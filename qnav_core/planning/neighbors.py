@@ -64,9 +64,7 @@ class NearestNeighbors:
     def _kdtree(self):
         """The tree over the oldest ``_tree_n`` points, built now if the schedule moved on."""
         if self._built_n != self._tree_n:
-            from scipy.spatial import cKDTree
-
-            self._tree = cKDTree(self._points[: self._tree_n])
+            self._tree = kdtree_class()(self._points[: self._tree_n])
             self._built_n = self._tree_n
         return self._tree
 
@@ -111,3 +109,14 @@ class NearestNeighbors:
             extra = np.flatnonzero(d2 <= radius * radius) + self._tree_n
             return np.concatenate([found, extra])
         return found
+
+
+def kdtree_class():
+    """scipy's ``cKDTree``, imported on first use: ``planning.solve`` calls this before its
+    deadline starts, since the import (0.25 s warm, 0.9 s from a fresh install's cold files) is
+    no part of a search and ate most of a 1 s budget (the course room's floor take-off found no
+    path in 1 s, 61 samples)."""
+    from scipy.spatial import cKDTree
+
+    return cKDTree
+

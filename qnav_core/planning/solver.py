@@ -18,6 +18,7 @@ from ..world.endpoints import EndKind, Endpoint, same_point
 from ..world.margins import allowance_ladder
 from ..world.space import World
 from .common import Progress, SearchRecord, Stop, path_length
+from .neighbors import kdtree_class
 from .options import PlannerOptions
 from .problem import PlanningProblem, PlanResult
 from .registry import first_solution_planner, planner_name, search_function
@@ -101,6 +102,7 @@ def solve(problem: PlanningProblem, options: PlannerOptions | None = None,
     The result's ``spaces`` holds the margins it ended with (the verdict uses their judged
     margin) and what its ends rest on."""
     options = options or PlannerOptions()
+    kdtree_class()  # its import before the clock starts: no part of the search's budget
     deadline = Deadline(options)
     margins = problem.spaces.margins
     ladder = allowance_ladder(margins.allowance)
