@@ -114,8 +114,8 @@ class NearestNeighbors:
 def kdtree_class():
     """scipy's ``cKDTree``, imported on first use: ``planning.solve`` calls this before its
     deadline starts, since the import (0.25 s warm, 0.9 s from a fresh install's cold files) is
-    no part of a search and ate most of a 1 s budget (the course room's floor take-off found no
-    path in 1 s, 61 samples)."""
+    no part of a search and ate most of a 1 s budget (a fresh install's first search had 0.1 s
+    of it: 61 samples)."""
     from scipy.spatial import cKDTree
 
     return cKDTree

@@ -1,7 +1,7 @@
 """A planning budget is the search's: the KD-tree's import (scipy.spatial: 0.25 s warm, 0.9 s
 from a fresh install's cold files) happens before the deadline starts. It used to happen in the
-first nearest-neighbour query, inside the budget: a fresh install's course-room take-off found
-no path in 1 s (61 samples). Checked in a fresh interpreter, where nothing has imported it."""
+first nearest-neighbour query, inside the budget: a fresh install's first search had 0.1 s of a
+1 s budget (61 samples). Checked in a fresh interpreter, where nothing has imported it."""
 
 from __future__ import annotations
 
