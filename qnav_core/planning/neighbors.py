@@ -111,7 +111,7 @@ class NearestNeighbors:
         return found
 
 
-def kdtree_class():
+def kdtree_class() -> type:
     """scipy's ``cKDTree``, imported on first use: ``planning.solve`` calls this before its
     deadline starts, since the import (0.25 s warm, 0.9 s from a fresh install's cold files) is
     no part of a search and ate most of a 1 s budget (a fresh install's first search had 0.1 s
