@@ -143,12 +143,7 @@ def _drones(rows: Any, path: Path) -> tuple[tuple[str, ...], tuple[float, ...]]:
         raise TeamFolderError(f"{path}: drones: expected a list of the drones, one or more")
     names, delays = [], []
     for k, row in enumerate(rows):
-        name = row.get("name") if isinstance(row, dict) else None
-        if not isinstance(name, str) or not NAME_PATTERN.fullmatch(name):
-            raise TeamFolderError(f"{path}: drones[{k}].name: {name!r} is not a drone's name"
-                                  " (a plain folder name)")
-        if name in names:
-            raise TeamFolderError(f"{path}: drones[{k}].name: {name!r} appears twice")
+        name = _drone_name(row, k, path, names)
         delay = row.get("start_delay_s")
         if not _number(delay) or delay < 0:
             raise TeamFolderError(f"{path}: drones[{k}].start_delay_s: {delay!r}, expected a"
@@ -156,6 +151,20 @@ def _drones(rows: Any, path: Path) -> tuple[tuple[str, ...], tuple[float, ...]]:
         names.append(name)
         delays.append(float(delay))
     return tuple(names), tuple(delays)
+
+
+def _drone_name(row: Any, k: int, path: Path, before: list[str]) -> str:
+    """Row ``k``'s drone name: a plain folder name (``roster.NAME_PATTERN``), not among the
+    names ``before`` it; TeamFolderError naming the file and the key. Every reader of a team
+    folder checks its names here before it opens ``DIR/NAME/``: a tampered report never leads
+    out of the folder."""
+    name = row.get("name") if isinstance(row, dict) else None
+    if not isinstance(name, str) or not NAME_PATTERN.fullmatch(name):
+        raise TeamFolderError(f"{path}: drones[{k}].name: {name!r} is not a drone's name"
+                              " (a plain folder name)")
+    if name in before:
+        raise TeamFolderError(f"{path}: drones[{k}].name: {name!r} appears twice")
+    return name
 
 
 def _separation(value: Any, path: Path) -> Separation:
@@ -185,8 +194,8 @@ class TeamFiles:
 def read_team_folder(path: str | Path) -> TeamFiles:
     """Read ``DIR/report.json`` (a team's: it lists its ``drones``) and every drone's
     ``DIR/NAME/mission.npz``; one line naming the file on anything else (TeamError, the
-    report's own ReportError, or the npz's MissionArraysError). A drone's name must be a plain
-    folder name (``roster.NAME_PATTERN``): a tampered report never leads out of the folder."""
+    report's own ReportError, a drone's name that ``_drone_name`` refuses, or the npz's
+    MissionArraysError)."""
     path = Path(path)
     source = path / REPORT
     if not path.is_dir():
@@ -200,13 +209,12 @@ def read_team_folder(path: str | Path) -> TeamFiles:
     if not isinstance(rows, list) or "team" not in report:
         raise TeamError(str(source), None, "not a team's report (no team and drones): for one"
                         " mission's folder, render its mission.npz")
-    names = [row.get("name") if isinstance(row, dict) else None for row in rows]
-    if not names or not all(isinstance(n, str) and n for n in names):
+    if not rows:
         status = report.get("status", "?")
-        raise TeamError(str(source), None, f"no drone flew ({status}: {report.get('message', '')})"
-                        if not names else "a drone without a name")
-    for name in names:
-        if not NAME_PATTERN.fullmatch(name):
-            raise TeamError(str(source), None, f"drone {name!r}: not a plain folder name")
+        raise TeamError(str(source), None,
+                        f"no drone flew ({status}: {report.get('message', '')})")
+    names: list[str] = []
+    for k, row in enumerate(rows):
+        names.append(_drone_name(row, k, source, names))
     drones = tuple((name, MissionArrays.load(path / name / ARRAYS).to_dict()) for name in names)
     return TeamFiles(path, report, drones)
