@@ -310,15 +310,21 @@ def median(values) -> float:
     return statistics.median(values) if values else float("nan")
 
 
+def by_map(rows: list[dict]) -> list[tuple[str, list[dict], int]]:
+    """The rows grouped by map, in the maps' order: (map, its rows, how many succeeded)."""
+    groups = []
+    for name in sorted({r.get("map", "") for r in rows}):
+        group = [r for r in rows if r.get("map") == name]
+        groups.append((name, group, sum(r.get("status") == Status.SUCCESS for r in group)))
+    return groups
+
+
 def bench_summary(rows: list[dict]) -> str:
     """Per map: success rate and medians of the main figures."""
-
     header = (f"{'map':<16} {'success':>8} {'plan s':>7} {'traj s':>7} {'sim s':>7} "
               f"{'flight s':>9} {'vs pm':>6} {'rms cm':>7} {'clear m':>8}")
     lines = [header, "-" * len(header)]
-    for name in sorted({r.get("map", "") for r in rows}):
-        group = [r for r in rows if r.get("map") == name]
-        ok = sum(r.get("status") == Status.SUCCESS for r in group)
+    for name, group, ok in by_map(rows):
         lines.append(
             f"{Path(name).stem:<16} {ok:>4}/{len(group):<3} "
             f"{median(r.get('planning_time_s') for r in group):>7.2f} "

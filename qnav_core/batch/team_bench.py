@@ -27,7 +27,7 @@ from ..team.plan import TeamPlanOptions
 from ..team.roster import TeamFile, read_roster
 from ..team.run import TeamMission, run_team
 from ..world.maps import MapFile
-from .bench import RowKind, bench_jobs, median, options_key
+from .bench import RowKind, bench_jobs, by_map, median, options_key
 
 TEAM_FIELDS = ("map", "team", "seed", "status", "message", "drones", "successes",
                "closest_pair", "closest_d", "min_planned_d", "planning_time_s", "wall_time_s",
@@ -140,13 +140,10 @@ TEAMS = RowKind(TEAM_FIELDS, ("map", "team", "seed", "options"), _NUMBERS, _benc
 
 def team_bench_summary(rows: list[dict]) -> str:
     """Per map: teams that succeeded, drones that did, and medians of the main figures."""
-
     header = (f"{'map':<16} {'teams':>8} {'drones':>9} {'plan s':>7} {'wall s':>7}"
               f" {'closest d':>9}")
     lines = [header, "-" * len(header)]
-    for name in sorted({r.get("map", "") for r in rows}):
-        group = [r for r in rows if r.get("map") == name]
-        ok = sum(r.get("status") == Status.SUCCESS for r in group)
+    for name, group, ok in by_map(rows):
         drones = sum(r.get("drones") or 0 for r in group)
         reached = sum(r.get("successes") or 0 for r in group)
         lines.append(
