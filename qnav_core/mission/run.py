@@ -162,14 +162,10 @@ def build_flight_trajectory(waypoints: np.ndarray, spaces: FreeSpaces,
     cuts = [0, *sorted(k for k in set(stops) if 0 < k < len(waypoints) - 1), len(waypoints) - 1]
     pieces = [build_trajectory(waypoints[a:b + 1], world, options, relaxed_legs=relaxed[a:b],
                                relaxed_world=spaces.legs) for a, b in zip(cuts[:-1], cuts[1:])]
-    trajectory = pieces[0]
-    if len(pieces) > 1:
-        yaw = None
-        if options.yaw == "follow":  # one heading rule along the whole path, not per piece
-            knots = np.r_[0.0, np.cumsum(np.concatenate([p.durations for p in pieces]))]
-            every = np.vstack([pieces[0].waypoints[:1]] + [p.waypoints[1:] for p in pieces])
-            yaw = YawProfile.follow(knots, every)
-        trajectory = chain(pieces, yaw)
+    trajectory = chain(pieces)
+    if len(pieces) > 1 and options.yaw == "follow":  # one heading rule along the whole path
+        trajectory = replace(trajectory, yaw_profile=YawProfile.follow(trajectory.knots,
+                                                                       trajectory.waypoints))
     if trajectory.duration > MAX_FLIGHT_S:
         raise TrajectoryError(f"the trajectory would take {trajectory.duration:.0f} s, over the"
                               f" {MAX_FLIGHT_S:.0f} s a flight may last")

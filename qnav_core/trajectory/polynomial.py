@@ -136,23 +136,20 @@ class Trajectory:
         return self.evaluate(float(t)).rotorpy()
 
 
-def chain(pieces: list[Trajectory], yaw: YawProfile | None = None) -> Trajectory:
+def chain(pieces: list[Trajectory]) -> Trajectory:
     """Trajectories flown one after the other, each starting where (and when) the one before
     ends, at rest (``build_trajectory``'s pieces start and end at rest): one Trajectory whose
-    knots, coefficients and waypoints are the pieces' in turn. ``yaw`` (on the chained knots)
-    replaces the pieces' own yaw profiles (a ``follow`` yaw must see the whole path)."""
-    if len(pieces) == 1 and yaw is None:
+    knots, coefficients, waypoints and yaw values are the pieces' in turn."""
+    if len(pieces) == 1:
         return pieces[0]
     offsets = np.cumsum([0.0] + [p.duration for p in pieces[:-1]])
     knots = np.concatenate([pieces[0].knots[:1]]
                            + [p.knots[1:] + t0 for p, t0 in zip(pieces, offsets)])
     waypoints = np.vstack([pieces[0].waypoints[:1]] + [p.waypoints[1:] for p in pieces])
-    if yaw is None:
-        yaw = YawProfile(knots, np.concatenate([pieces[0].yaw_profile.values[:1]]
-                                               + [p.yaw_profile.values[1:] for p in pieces]))
+    yaw = YawProfile(knots, np.concatenate([pieces[0].yaw_profile.values[:1]]
+                                           + [p.yaw_profile.values[1:] for p in pieces]))
     info = {**pieces[0].info, "rest_stops": len(pieces) - 1,
             "repair_rounds": max(p.info.get("repair_rounds", 0) for p in pieces),
             "inserted_waypoints": sum(p.info.get("inserted_waypoints", 0) for p in pieces)}
     return Trajectory(knots, np.vstack([p.coeffs for p in pieces]), waypoints, yaw,
                       float(sum(p.snap_cost for p in pieces)), info)
-
