@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..flight.simulate import FlightLog
+from ..world.endpoints import resting_blocks
 from ..world.free_spaces import FreeSpaces
 from ..world.geometry import points_in_boxes, segments_hit_boxes, signed_distance_to_boxes
 from ..world.maps import Map
@@ -32,8 +33,8 @@ CHUNK = 32
 BOUND_SLACK_M = 1e-9
 """Taken off each Lipschitz lower bound so that rounding can never make it exceed the truth."""
 
-_PAIR_CHUNK = 200_000
-"""State/box pairs evaluated at once (bounds memory)."""
+SCREEN_PAD_M = 1e-6
+"""Padding of the bounding-box screen before an exact segment test (far above float error)."""
 
 
 @dataclass(frozen=True)
@@ -70,13 +71,8 @@ def _distance_to_boxes(points: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np
     """Signed distance from each point to the nearest of a few boxes (+inf for none), by the
     same formula the clearance index uses (so that equal inputs give equal numbers)."""
     best = np.full(len(points), np.inf)
-    if len(lo) == 0:
-        return best
-    step = max(1, _PAIR_CHUNK // len(lo))
-    for start in range(0, len(points), step):
-        chunk = points[start:start + step]
-        d = signed_distance_to_boxes(chunk[:, None, :], lo[None], hi[None])
-        best[start:start + step] = d.min(axis=1)
+    for box_lo, box_hi in zip(lo, hi):
+        np.minimum(best, signed_distance_to_boxes(points, box_lo, box_hi), out=best)
     return best
 
 
@@ -88,11 +84,19 @@ def _in_boxes(points: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     return inside
 
 
-def _segments_hit(a: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """(N,) True where segment a-b meets any of a few closed boxes."""
+def segments_hit_any(a: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray
+                     ) -> np.ndarray:
+    """(N,) True where segment a-b meets any of a few closed boxes: the slab test only on the
+    segments whose bounding box, padded by ``SCREEN_PAD_M``, overlaps the box (the slab test's
+    rounding can call a segment that ends a hair short of a face a hit)."""
     hit = np.zeros(len(a), dtype=bool)
+    if len(lo) == 0 or len(a) == 0:
+        return hit
+    seg_lo, seg_hi = np.minimum(a, b) - SCREEN_PAD_M, np.maximum(a, b) + SCREEN_PAD_M
     for box_lo, box_hi in zip(lo, hi):
-        hit |= segments_hit_boxes(a, b, box_lo, box_hi)
+        near = np.flatnonzero((seg_lo <= box_hi).all(axis=1) & (seg_hi >= box_lo).all(axis=1))
+        if near.size:
+            hit[near[segments_hit_boxes(a[near], b[near], box_lo, box_hi)]] = True
     return hit
 
 
@@ -175,7 +179,7 @@ def _new_segment_ok(cache: VerdictCache, spaces: FreeSpaces, pos: np.ndarray,
     a, b = pos[:-1], pos[1:]
     for in_judged, margin in ((True, spaces.margins.judged), (False, spaces.margins.body)):
         same = np.flatnonzero(ok & (both == old_both) & (both == in_judged))
-        ok[same[_segments_hit(a[same], b[same], added_lo - margin, added_hi + margin)]] = False
+        ok[same[segments_hit_any(a[same], b[same], added_lo - margin, added_hi + margin)]] = False
     again = np.flatnonzero(~cache.segment_ok | (both != old_both))
     if again.size:
         judged_part, legs_part = again[both[again]], again[~both[again]]
@@ -184,26 +188,49 @@ def _new_segment_ok(cache: VerdictCache, spaces: FreeSpaces, pos: np.ndarray,
     return ok
 
 
-def _exact_chunks(spaces: FreeSpaces, pos: np.ndarray, checked: np.ndarray,
-                  chunks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Per chunk in ``chunks``: the exact minimum of the judge's clearance (before the drone's
-    half-size) and of the distance to all raw blocks (the chunk's next lower bound)."""
+def _chunk_states(chunks: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """The state indices of ``chunks`` (concatenated) and where each chunk's run starts."""
     starts = chunks * CHUNK
-    counts = np.minimum(starts + CHUNK, len(pos)) - starts
-    index = np.repeat(starts - np.r_[0, np.cumsum(counts)[:-1]], counts) + np.arange(counts.sum())
+    counts = np.minimum(starts + CHUNK, n) - starts
+    offsets = np.r_[0, np.cumsum(counts)[:-1]]
+    return np.repeat(starts - offsets, counts) + np.arange(counts.sum()), offsets
+
+
+def _exact_chunks(spaces: FreeSpaces, pos: np.ndarray, checked: np.ndarray,
+                  boundary: np.ndarray, chunks: np.ndarray, best: float
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """Per chunk of ``chunks``: min(its judge clearance before the half-size, ``best``) and a
+    lower bound of its states' distance to the raw blocks, exact below ``best``. Only the
+    blocks whose gap to the chunk's bounding box is below ``best`` (or zero) are asked: the
+    others are at least ``best`` away from every state of the chunk, and outside it."""
+    index, offsets = _chunk_states(chunks, len(pos))
     points = pos[index]
-    raw, _ = spaces.judged.nearest_obstacle(points)
-    value = np.empty(len(index))
-    inside = checked[index]
-    value[inside] = np.minimum(raw[inside], spaces.judged.boundary_distance(points[inside]))
-    if (~inside).any():
-        value[~inside] = spaces.legs.clearance(points[~inside])
-    owner_starts = np.r_[0, np.cumsum(counts)[:-1]]
-    return np.minimum.reduceat(value, owner_starts), np.minimum.reduceat(raw, owner_starts)
+    owner = np.repeat(np.arange(len(chunks)), np.diff(np.r_[offsets, len(index)]))
+    box_lo = np.minimum.reduceat(points, offsets)
+    box_hi = np.maximum.reduceat(points, offsets)
+    blocks = spaces.map.blocks
+    lo, hi = blocks[:, :3], blocks[:, 3:]
+    gap = np.maximum(np.maximum(lo[None] - box_hi[:, None], box_lo[:, None] - hi[None]), 0.0)
+    gap = np.sqrt((gap**2).sum(axis=2))
+    pair_chunk, pair_block = np.nonzero((gap < best) | (gap == 0.0))  # 0: a state may be inside
+    raw = np.full(len(index), best)
+    legs = np.full(len(index), best)
+    resting = np.zeros(len(blocks), dtype=bool)
+    resting[list(resting_blocks(spaces.supports))] = True
+    for k in np.unique(pair_block).tolist():
+        states = np.flatnonzero(np.isin(owner, pair_chunk[pair_block == k]))
+        d = signed_distance_to_boxes(points[states], lo[k], hi[k])
+        np.minimum.at(raw, states, d)
+        if not resting[k]:
+            np.minimum.at(legs, states, d)
+    value = np.where(checked[index], np.minimum(raw, boundary[index]), legs)
+    return (np.minimum(np.minimum.reduceat(value, offsets), best),
+            np.minimum(np.minimum.reduceat(raw, offsets), best))
 
 
 def _branch_and_bound(spaces: FreeSpaces, pos: np.ndarray, checked: np.ndarray,
-                      lower: np.ndarray, best: float) -> tuple[float, np.ndarray]:
+                      boundary: np.ndarray, lower: np.ndarray, best: float
+                      ) -> tuple[float, np.ndarray]:
     """The exact minimum clearance: ``best`` is a value some state attains or exceeds (an upper
     bound); chunks whose bound is below it are evaluated, lowest first, in growing batches."""
     lower = lower.copy()
@@ -213,7 +240,7 @@ def _branch_and_bound(spaces: FreeSpaces, pos: np.ndarray, checked: np.ndarray,
     while done < len(order) and lower[order[done]] < best:
         todo = order[done:done + batch]
         todo = todo[lower[todo] < best]
-        value, raw = _exact_chunks(spaces, pos, checked, todo)
+        value, raw = _exact_chunks(spaces, pos, checked, boundary, todo, best)
         best = min(best, float(value.min()))
         lower[todo] = raw
         done += len(todo) if len(todo) == batch else len(order)
@@ -234,7 +261,8 @@ def incremental_verdict(cache: VerdictCache, edit: BlockEdit, spaces: FreeSpaces
     upper = np.where(checked, np.minimum(cache.boundary, to_added), to_added)
     starts = np.arange(0, len(pos), CHUNK)
     lower = np.minimum(cache.lower, np.minimum.reduceat(to_added, starts))
-    best, lower = _branch_and_bound(spaces, pos, checked, lower, float(upper.min()))
+    best, lower = _branch_and_bound(spaces, pos, checked, cache.boundary, lower,
+                                    float(upper.min()))
     clearance = best - spaces.margins.body
     collided = ~segment_ok
     return IncrementalVerdict(

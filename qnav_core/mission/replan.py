@@ -36,9 +36,14 @@ from ..planning.shortcut import shorten
 from ..vehicles import load_vehicle
 from ..world.endpoints import EndKind, Support
 from ..world.free_spaces import FreeSpaces, free_spaces
-from ..world.geometry import segments_hit_boxes
 from ..world.maps import Map
-from .incremental import BlockEdit, VerdictCache, block_edit, incremental_verdict
+from .incremental import (
+    BlockEdit,
+    VerdictCache,
+    block_edit,
+    incremental_verdict,
+    segments_hit_any,
+)
 from .options import MissionOptions
 from .results import Status
 from .run import Mission, Progress, _fly, conclude, read_mission_map, run_mission
@@ -102,13 +107,24 @@ _CACHE_SIZE = 8
 
 def verdict_cache(mission: Mission) -> VerdictCache:
     """The incremental verdict's data for ``mission`` (computed on first use: a full pass, as
-    costly as one ``judge``). Call it after a full run to make the first edit's re-plan fast."""
+    costly as one ``judge``; ``replan`` makes it for the missions it flies, so that the next
+    edit's re-plan is fast)."""
     entry = _CACHES.get(id(mission))
     if entry is not None and entry[0] is mission:
         return entry[1]
     cache = VerdictCache.of(mission.spaces, mission.flight)
     _remember(mission, cache)
+    if mission.trajectory is not None:
+        _curve_steps(mission.trajectory)
     return cache
+
+
+def _warmed(done: Replanned) -> Replanned:
+    """``done`` with its mission's caches made (when it flew), its time counted in."""
+    t0 = time.perf_counter()
+    if done.mission.flight is not None and done.mission.status in FLOWN:
+        verdict_cache(done.mission)
+    return replace(done, seconds=done.seconds + time.perf_counter() - t0)
 
 
 def _remember(mission: Mission, cache: VerdictCache) -> None:
@@ -174,11 +190,7 @@ def _added_boxes(map_: Map, edit: BlockEdit, margin: float) -> tuple[np.ndarray,
 def _hits_added(a: np.ndarray, b: np.ndarray, map_: Map, edit: BlockEdit,
                 margin: float) -> np.ndarray:
     """(N,) True where segment a-b meets an added block inflated by ``margin``."""
-    lo, hi = _added_boxes(map_, edit, margin)
-    hit = np.zeros(len(a), dtype=bool)
-    for box_lo, box_hi in zip(lo, hi):
-        hit |= segments_hit_boxes(a, b, box_lo, box_hi)
-    return hit
+    return segments_hit_any(a, b, *_added_boxes(map_, edit, margin))
 
 
 def path_cuts(previous: Mission, spaces: FreeSpaces, edit: BlockEdit) -> np.ndarray:
@@ -196,12 +208,28 @@ def _trajectory_cut(previous: Mission, spaces: FreeSpaces, edit: BlockEdit) -> b
     """Whether the trajectory's curve, sampled as its check samples it, meets an added block in
     the curve world (its end legs included: conservative, since added blocks are never what an
     end rests on)."""
+    a, b = _curve_steps(previous.trajectory)
+    return bool(_hits_added(a, b, spaces.map, edit, spaces.margins.curve).any())
+
+
+_STEPS: dict[int, tuple[object, tuple[np.ndarray, np.ndarray]]] = {}
+"""Each recent trajectory's sampled curve as steps (a, b), by ``id`` (the object kept)."""
+
+
+def _curve_steps(trajectory) -> tuple[np.ndarray, np.ndarray]:
+    """The trajectory's curve as consecutive sample pairs, as ``colliding_segments`` checks
+    it (sampled once per trajectory: 10 ms on the city's)."""
+    entry = _STEPS.get(id(trajectory))
+    if entry is not None and entry[0] is trajectory:
+        return entry[1]
     from ..trajectory.build import _segment_samples
 
-    samples = [s for s in _segment_samples(previous.trajectory) if s is not None]
-    a = np.concatenate([s[:-1] for s in samples])
-    b = np.concatenate([s[1:] for s in samples])
-    return bool(_hits_added(a, b, spaces.map, edit, spaces.margins.curve).any())
+    samples = [s for s in _segment_samples(trajectory) if s is not None]
+    steps = (np.concatenate([s[:-1] for s in samples]), np.concatenate([s[1:] for s in samples]))
+    _STEPS[id(trajectory)] = (trajectory, steps)
+    while len(_STEPS) > _CACHE_SIZE:
+        _STEPS.pop(next(iter(_STEPS)))
+    return steps
 
 
 # ----------------------------------------------------------------------------- kept
@@ -400,8 +428,8 @@ def replan(previous: Mission | None, map_: Map, options: MissionOptions, *, star
         mission = _flown(previous, map_, spaces, replace(previous.plan, spaces=spaces), options,
                          progress, note)
         if mission is not None:
-            return Replanned(mission, Kind.REPAIRED, time.perf_counter() - t0,
-                             "re-fitted the trajectory: a block cut it, not the path")
+            return _warmed(Replanned(mission, Kind.REPAIRED, time.perf_counter() - t0,
+                                     "re-fitted the trajectory: a block cut it, not the path"))
         return _full(map_, options, None, None, progress, t0,
                      "full plan: the re-fitted trajectory did not fly clear")
     mission = _kept(previous, map_, spaces, edit)
@@ -434,13 +462,13 @@ def _repair_or_full(previous: Mission, map_: Map, spaces: FreeSpaces, edit: Bloc
     if mission is None:
         return _full(map_, options, None, None, progress, t0,
                      "full plan: the repaired path did not fly clear")
-    return Replanned(mission, Kind.REPAIRED, time.perf_counter() - t0, label)
+    return _warmed(Replanned(mission, Kind.REPAIRED, time.perf_counter() - t0, label))
 
 
 def _full(map_, options: MissionOptions, start, goal, progress: Progress | None, t0: float,
           reason: str) -> Replanned:
     mission = run_mission(map_, options, start=start, goal=goal, progress=progress)
-    return Replanned(mission, Kind.FULL, time.perf_counter() - t0, reason)
+    return _warmed(Replanned(mission, Kind.FULL, time.perf_counter() - t0, reason))
 
 
 def preview(previous: Mission, map_: Map, options: MissionOptions, *, budget_s: float = 0.05,
