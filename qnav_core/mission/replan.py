@@ -32,6 +32,7 @@ from ..base.errors import QnavError
 from ..base.settings import parameters
 from ..planning import PlanningProblem, PlanResult, path_length, solve
 from ..planning.options import PlannerOptions
+from ..planning.registry import first_solution_planner
 from ..planning.shortcut import shorten
 from ..vehicles import load_vehicle
 from ..world.endpoints import EndKind, Support
@@ -474,7 +475,10 @@ def _full(map_, options: MissionOptions, start, goal, progress: Progress | None,
 def preview(previous: Mission, map_: Map, options: MissionOptions, *, budget_s: float = 0.05,
             start=None, goal=None) -> Preview:
     """The previous path against the edited map (cut flags), repaired within ``budget_s`` where
-    that succeeds (kind REPAIRED, no cut flags), else as it was with its cut segments flagged."""
+    that succeeds (kind REPAIRED, no cut flags), else as it was with its cut segments flagged.
+    The repair searches with the first-solution planner (RRT-Connect: a path at once, where
+    RRT* would use its whole budget converging) and its shortening stops at the deadline, so
+    a preview takes about ``budget_s`` at most, plus one shortening pass."""
     t0 = time.perf_counter()
     map_ = map_.with_mission(start=start, goal=goal)
     waypoints = previous.plan.waypoints
@@ -483,16 +487,29 @@ def preview(previous: Mission, map_: Map, options: MissionOptions, *, budget_s: 
     cut = path_cuts(previous, spaces, edit)
     if not cut.any():
         return Preview(waypoints, cut, None, Kind.KEPT, time.perf_counter() - t0)
-    repair_budget = budget_s - (time.perf_counter() - t0)
-    if repair_budget > 1e-3 and _near_ends(previous, map_, edit) is None:
-        try:
-            quick = replace(options.planner, time_budget=repair_budget, shortcut_iterations=50)
-            repair = repair_path(previous.plan, spaces, cut, quick, budget_s=repair_budget,
-                                 deadline=t0 + budget_s)
-        except QnavError:
-            repair = None
-        if repair is not None and time.perf_counter() - t0 <= budget_s:
-            path = repair.waypoints
-            return Preview(path, np.zeros(len(path) - 1, dtype=bool), None, Kind.REPAIRED,
-                           time.perf_counter() - t0)
+    repair = _quick_repair(previous, map_, spaces, edit, cut, options, t0 + budget_s)
+    if repair is not None:
+        path = repair.waypoints
+        return Preview(path, np.zeros(len(path) - 1, dtype=bool), None, Kind.REPAIRED,
+                       time.perf_counter() - t0)
     return Preview(waypoints, cut, None, Kind.KEPT, time.perf_counter() - t0)
+
+
+PREVIEW_SEARCH_SHARE = 0.6
+"""Fraction of the preview's time left that its searches may use (the rest: shortening)."""
+
+
+def _quick_repair(previous: Mission, map_: Map, spaces: FreeSpaces, edit: BlockEdit,
+                  cut: np.ndarray, options: MissionOptions, deadline: float) -> _Repair | None:
+    """The path repaired before ``deadline`` by the first-solution planner, or None (no time,
+    no path, a changed block near an end)."""
+    left = deadline - time.perf_counter()
+    if left < 2e-3 or _near_ends(previous, map_, edit) is not None:
+        return None
+    quick = replace(options.planner, planner=first_solution_planner(),
+                    time_budget=PREVIEW_SEARCH_SHARE * left, shortcut_iterations=50)
+    try:
+        return repair_path(previous.plan, spaces, cut, quick, budget_s=quick.time_budget,
+                           deadline=deadline)
+    except QnavError:
+        return None
