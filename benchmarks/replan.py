@@ -34,11 +34,17 @@ from qnav_core.world.maps import Map, read_map
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def far_block(mission) -> int:
-    """The block farthest from the path's waypoints (moving it touches nothing)."""
-    blocks, path = mission.map.blocks, mission.plan.waypoints
-    centres = 0.5 * (blocks[:, :3] + blocks[:, 3:])
-    return int(np.argmax(np.linalg.norm(centres[:, None] - path[None], axis=2).min(axis=1)))
+def path_samples(path: np.ndarray, step: float = 0.1) -> np.ndarray:
+    return np.vstack([a + np.linspace(0.0, 1.0, int(np.linalg.norm(b - a) / step) + 2)[:, None]
+                      * (b - a) for a, b in zip(path[:-1], path[1:])])
+
+
+def far_block(mission) -> tuple[int, float]:
+    """The block farthest from the path (moving it touches nothing), and its distance."""
+    blocks, points = mission.map.blocks, path_samples(mission.plan.waypoints)
+    gap = np.maximum(np.maximum(blocks[:, None, :3] - points, points - blocks[:, None, 3:]), 0)
+    distance = np.sqrt((gap**2).sum(axis=2)).min(axis=1)
+    return int(np.argmax(distance)), float(distance.max())
 
 
 FAR_M = 2.0
@@ -49,15 +55,15 @@ def moved_far(mission) -> Map:
     """The farthest block moved by 0.3 m; on a map with none far from the path (the window's
     walls), a 0.4 m cube added in the boundary's corner farthest from it instead."""
     m, path = mission.map, mission.plan.waypoints
-    k = far_block(mission)
-    centre = 0.5 * (m.blocks[k, :3] + m.blocks[k, 3:])
-    if np.linalg.norm(path - centre, axis=1).min() > FAR_M:
+    k, distance = far_block(mission)
+    if distance > FAR_M:
         blocks = m.blocks.copy()
         blocks[k] += [0.3, 0.0, 0.0, 0.3, 0.0, 0.0]
         return replace(m, blocks=blocks)
     corners = np.array([[m.boundary[i], m.boundary[j + 1], m.boundary[2]]
-                        for i in (0, 3) for j in (0, 3)]) + [0.0, 0.0, 0.0]
-    corner = corners[np.argmax(np.linalg.norm(corners[:, None] - path[None], axis=2).min(axis=1))]
+                        for i in (0, 3) for j in (0, 3)])
+    points = path_samples(path)
+    corner = corners[np.argmax(np.linalg.norm(corners[:, None] - points, axis=2).min(axis=1))]
     inward = np.sign(0.5 * (m.boundary[:3] + m.boundary[3:]) - corner)
     lo = corner + inward * 0.3
     cube = np.r_[np.minimum(lo, lo + inward * 0.4), np.maximum(lo, lo + inward * 0.4)]

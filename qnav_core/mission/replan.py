@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 import time
+import weakref
 from dataclasses import dataclass, replace
 from enum import StrEnum
 
@@ -94,14 +95,16 @@ class Preview:
     trajectory: np.ndarray | None
     """(M, 3) positions of a re-fitted trajectory; None (no re-fit is tried here yet)."""
     kind: Kind
+    """KEPT: the previous path (``cut`` says where the edit blocks it); REPAIRED: a repaired
+    path; FULL: the start or goal moved, only a full plan can say."""
     seconds: float
 
 
 # ----------------------------------------------------------------------------- the caches
 
-_CACHES: dict[int, tuple[Mission, VerdictCache]] = {}
-"""Each flown mission's verdict cache, by ``id`` (the mission kept alongside, so that the id
-is not reused while the entry lives); the last few only."""
+_CACHES: dict[int, tuple[weakref.ref, VerdictCache]] = {}
+"""The last few flown missions' verdict caches, by ``id``, each with a weak reference to its
+mission (an entry whose mission is gone, or whose id now names another, is not used)."""
 
 _CACHE_SIZE = 8
 
@@ -111,7 +114,7 @@ def verdict_cache(mission: Mission) -> VerdictCache:
     costly as one ``judge``; ``replan`` makes it for the missions it flies, so that the next
     edit's re-plan is fast)."""
     entry = _CACHES.get(id(mission))
-    if entry is not None and entry[0] is mission:
+    if entry is not None and entry[0]() is mission:
         return entry[1]
     cache = VerdictCache.of(mission.spaces, mission.flight)
     _remember(mission, cache)
@@ -129,7 +132,7 @@ def _warmed(done: Replanned) -> Replanned:
 
 
 def _remember(mission: Mission, cache: VerdictCache) -> None:
-    _CACHES[id(mission)] = (mission, cache)
+    _CACHES[id(mission)] = (weakref.ref(mission), cache)
     while len(_CACHES) > _CACHE_SIZE:
         _CACHES.pop(next(iter(_CACHES)))
 
@@ -213,21 +216,21 @@ def _trajectory_cut(previous: Mission, spaces: FreeSpaces, edit: BlockEdit) -> b
     return bool(_hits_added(a, b, spaces.map, edit, spaces.margins.curve).any())
 
 
-_STEPS: dict[int, tuple[object, tuple[np.ndarray, np.ndarray]]] = {}
-"""Each recent trajectory's sampled curve as steps (a, b), by ``id`` (the object kept)."""
+_STEPS: dict[int, tuple[weakref.ref, tuple[np.ndarray, np.ndarray]]] = {}
+"""The last few trajectories' sampled curves as steps (a, b), by ``id`` (as ``_CACHES``)."""
 
 
 def _curve_steps(trajectory) -> tuple[np.ndarray, np.ndarray]:
     """The trajectory's curve as consecutive sample pairs, as ``colliding_segments`` checks
     it (sampled once per trajectory: 10 ms on the city's)."""
     entry = _STEPS.get(id(trajectory))
-    if entry is not None and entry[0] is trajectory:
+    if entry is not None and entry[0]() is trajectory:
         return entry[1]
     from ..trajectory.build import _segment_samples
 
     samples = [s for s in _segment_samples(trajectory) if s is not None]
     steps = (np.concatenate([s[:-1] for s in samples]), np.concatenate([s[1:] for s in samples]))
-    _STEPS[id(trajectory)] = (trajectory, steps)
+    _STEPS[id(trajectory)] = (weakref.ref(trajectory), steps)
     while len(_STEPS) > _CACHE_SIZE:
         _STEPS.pop(next(iter(_STEPS)))
     return steps
@@ -478,13 +481,16 @@ def preview(previous: Mission, map_: Map, options: MissionOptions, *, budget_s: 
     that succeeds (kind REPAIRED, no cut flags), else as it was with its cut segments flagged.
     The repair searches with the first-solution planner (RRT-Connect: a path at once, where
     RRT* would use its whole budget converging) and its shortening stops at the deadline, so
-    a preview takes about ``budget_s`` at most, plus one shortening pass."""
+    a preview takes about ``budget_s`` at most, plus one shortening pass. A moved start or goal
+    needs a full plan: the previous path with its cut flags, kind FULL."""
     t0 = time.perf_counter()
     map_ = map_.with_mission(start=start, goal=goal)
     waypoints = previous.plan.waypoints
     edit = block_edit(previous.map, map_)
     spaces = _new_spaces(previous, map_, edit)
     cut = path_cuts(previous, spaces, edit)
+    if not (_same(map_.start, previous.map.start) and _same(map_.goal, previous.map.goal)):
+        return Preview(waypoints, cut, None, Kind.FULL, time.perf_counter() - t0)
     if not cut.any():
         return Preview(waypoints, cut, None, Kind.KEPT, time.perf_counter() - t0)
     repair = _quick_repair(previous, map_, spaces, edit, cut, options, t0 + budget_s)

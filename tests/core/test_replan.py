@@ -198,3 +198,9 @@ def test_preview_repairs_within_a_budget(window):
         assert not shown.cut.any()
     else:
         assert shown.cut.any()
+
+
+def test_preview_of_a_moved_start_asks_for_a_full_plan(window):
+    shown = preview(window, window.map, OPTIONS, start=[1.0, 2.5, 1.0])
+    assert shown.kind == Kind.FULL
+    np.testing.assert_array_equal(shown.path, window.plan.waypoints)
