@@ -1,6 +1,6 @@
 """Re-planning after a map edit against a whole new mission, on the window, forest and city.
 
-    PYTHONPATH=. .venv/bin/python benchmarks/replan.py [--maps window forest city] [--repeats 3]
+    .venv/bin/python benchmarks/replan.py [--maps window forest city] [--repeats 3]
 
 For each map: one full ``run_mission`` (seed 0, a 1 s planning budget, as the add-on plans),
 then, from that mission (its caches made once beforehand, as ``replan`` does after the missions
@@ -106,7 +106,15 @@ def bench_map(name: str, repeats: int) -> dict:
     return dict(map=name, states=len(mission.flight.pos), blocks=mission.map.n_blocks,
                 full=full_s, cache=cache_s, kept=kept_s, kept_kind=kept.kind,
                 repaired=repaired_s, repaired_kind=repaired.kind, reason=repaired.reason,
+                stages=_stages(repaired.mission.report),
                 preview=preview_s, preview_kind=shown.kind, judge=judge_s)
+
+
+def _stages(report) -> str:
+    """Where a repaired mission's time went: the repair's search, the trajectory, the flight."""
+    parts = (("re-plan", report.planning_time_s), ("trajectory", report.trajectory_time_s),
+             ("flight", report.simulation_wall_time_s))
+    return ", ".join(f"{name} {value:.2f} s" for name, value in parts if value is not None)
 
 
 def table(rows: list[dict]) -> str:
@@ -131,7 +139,7 @@ def main() -> None:
     rows = [bench_map(name, args.repeats) for name in args.maps]
     print(table(rows))
     for r in rows:
-        print(f"- {r['map']}: repaired: {r['reason']}")
+        print(f"- {r['map']}: repaired: {r['reason']} ({r['stages']})")
 
 
 if __name__ == "__main__":
