@@ -439,7 +439,7 @@ def replan(previous: Mission | None, map_: Map, options: MissionOptions, *, star
     mission = _kept(previous, map_, spaces, edit)
     if mission is None:
         return _full(map_, options, None, None, progress, t0,
-                     "full plan: the kept flight now collides")
+                     "full plan: the kept flight collides in the new map")
     what = "the edit does not touch the path" if edit.changed else "no block moved"
     return Replanned(mission, Kind.KEPT, time.perf_counter() - t0, what)
 
