@@ -26,8 +26,19 @@ def __getattr__(name: str) -> Any:
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
+BLAS_THREADS = "1"
+"""BLAS threads for the libraries the missions load later (scipy's OpenBLAS): as the CLI asks
+(``qnav_core/cli/commands.py``). A mission's BLAS calls are small, and with two threads on a
+busy two-core machine the trajectory's optimiser waited 0.7 s on them where one thread took
+0.1 s (the window map's re-plan)."""
+
+
 def register() -> None:
+    import os
+
     import bpy
+
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", BLAS_THREADS)
 
     from . import props, replan
 

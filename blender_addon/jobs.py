@@ -12,6 +12,7 @@ import threading
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from qnav_core.mission.replan import Preview, Replanned, preview, replan, verdict_cache
 from qnav_core.mission.run import Mission, MissionOptions, run_mission
 from qnav_core.team.roster import Roster
 from qnav_core.team.run import TeamMission, run_team
@@ -37,6 +38,28 @@ class FlightJob:
     goal: Point | None = None
     note: str = ""
     team: str | Roster | None = None
+    previous: Mission | None = None
+    """The mission drawn before an edit of the scene's map: re-planned from (``replan``: kept,
+    repaired or planned again) rather than from nothing."""
+
+    @property
+    def incremental(self) -> bool:
+        """Whether the job re-plans from the mission before the edit (one drone, the scene's
+        map)."""
+        return self.previous is not None and self.team is None and isinstance(self.source, Map)
+
+    def replan(self, progress: Progress | None = None) -> Replanned:
+        """The edited map's mission from the one before the edit (``qnav_core.mission.replan``)."""
+        replanned = replan(self.previous, self.source, self.options, start=self.start,
+                           goal=self.goal, progress=progress, warm=False)
+        if self.note:
+            replanned.mission.notes.append(self.note)
+        return replanned
+
+    def preview(self, budget_s: float) -> Preview:
+        """A quick look at the edited map's path while the user drags (``preview``)."""
+        return preview(self.previous, self.source, self.options, budget_s=budget_s,
+                       start=self.start, goal=self.goal)
 
     def fly(self, progress: Progress | None = None) -> Mission | TeamMission:
         """The mission itself: no Blender data touched, so it may run in a worker thread."""
@@ -62,10 +85,14 @@ class FlightRun:
     of ``mission``, ``stopped`` (``cancel`` was called and the mission ended at its next report)
     or ``error`` (one line for the UI, never a traceback)."""
 
-    def __init__(self, job: FlightJob) -> None:
+    def __init__(self, job: FlightJob, signature: bytes | None = None) -> None:
         self.job = job
+        self.signature = signature
+        """The scene map's signature the job was read at (``replan``), if any."""
         self._bar = RunProgress()
         self.mission: Mission | TeamMission | None = None
+        self.replanned: Replanned | None = None
+        """What an incremental job's re-plan did (its kind, reason and time), else None."""
         self.stopped = False
         self.error: str | None = None
         self._cancel = threading.Event()
@@ -114,8 +141,49 @@ class FlightRun:
 
     def _run(self) -> None:
         try:
-            self.mission = self.job.fly(progress=self._progress)
+            if self.job.incremental:
+                self.replanned = self.job.replan(progress=self._progress)
+                self.mission = self.replanned.mission
+            else:
+                self.mission = self.job.fly(progress=self._progress)
         except _Stopped:
             self.stopped = True
         except Exception as err:  # noqa: BLE001 - reported in the UI, never a traceback
             self.error = f"{type(err).__name__}: {err}"
+
+
+class PreviewRun:
+    """One preview of an edited map's path in a daemon thread (while a block is dragged): the
+    worker writes ``preview`` or ``error``, the main thread draws it once ``alive`` is False."""
+
+    def __init__(self, job: FlightJob, budget_s: float) -> None:
+        self.job, self.budget_s = job, budget_s
+        self.preview: Preview | None = None
+        self.error: str | None = None
+        self._thread = threading.Thread(target=self._run, daemon=True)
+
+    def start(self) -> PreviewRun:
+        self._thread.start()
+        return self
+
+    @property
+    def alive(self) -> bool:
+        return self._thread.is_alive()
+
+    def wait(self, timeout: float | None = None) -> bool:
+        if self._thread.ident is not None:
+            self._thread.join(timeout)
+        return not self.alive
+
+    def _run(self) -> None:
+        try:
+            self.preview = self.job.preview(self.budget_s)
+        except Exception as err:  # noqa: BLE001 - a preview that fails shows nothing
+            self.error = f"{type(err).__name__}: {err}"
+
+
+def warm_in_background(mission: Mission) -> None:
+    """Make a drawn mission's caches for the next edit's re-plan (``verdict_cache``: 0.2 s on
+    the city) in a daemon thread, after the drawing rather than before it."""
+    if mission.flight is not None and mission.spaces is not None:
+        threading.Thread(target=verdict_cache, args=(mission,), daemon=True).start()

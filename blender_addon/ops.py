@@ -79,13 +79,17 @@ class QNAV_OT_plan_fly(bpy.types.Operator):
         except work.AddonError as err:
             context.scene.qnav.status = str(err)
             self.report({"ERROR"}, str(err))
+            if run.mission is not None and run.mission.flight is not None:
+                replan.remember_drawn(context.scene, run.mission)  # drawn: edits re-plan from it
             return {"FINISHED"} if run.mission is not None else {"CANCELLED"}
         context.scene.qnav.status = built["report"].message
         self.tell(context, built)
         return {"FINISHED"}
 
     def tell(self, context, built: dict) -> None:
-        """The verdict in Blender's status bar, and that the scene was planned as edited."""
+        """The verdict in Blender's status bar, and that the scene was planned as edited; the
+        mission drawn is the one the next edit re-plans from."""
+        replan.remember_drawn(context.scene, built["mission"])
         self.report({"INFO"}, built["report"].message)
         if context.scene.qnav.last_scene_note:
             self.report({"WARNING"}, context.scene.qnav.last_scene_note)

@@ -187,6 +187,8 @@ def draw_report(layout, s, run: FlightRun | None = None) -> None:
         box.label(text=s.last_made_with)
     if s.last_scene_note:
         box.label(text=s.last_scene_note, icon="INFO")
+    if s.last_replan and s.replan_on_change:
+        box.label(text=f"Re-plan: {s.last_replan}", icon="FILE_REFRESH")
     if not math.isnan(s.last_collision_time):
         box.operator("qnav.jump_to_collision", icon="TIME",
                      text=f"Jump to first collision ({s.last_collision_time:.2f} s)")

@@ -89,8 +89,17 @@ def _run_and_report() -> dict[str, Any]:
             name="Status", default="", description="What the last or running mission is doing"),
         replan_on_change=bpy.props.BoolProperty(
             name="Re-plan on change", default=False, update=_watch_from_now,
-            description="Shortly after a block, the boundary or a marker stops moving, plan and "
-                        "fly again (in the background; a newer change cancels the run)"),
+            description="While a block, the boundary or a marker is dragged, preview the path; "
+                        "once it is dropped, re-plan from the drawn mission and fly again (in the "
+                        "background; a newer change cancels the run)"),
+        last_replan=bpy.props.StringProperty(
+            name="Last re-plan", default="",
+            description="What the last re-plan on change did: kept the path, repaired it "
+                        "locally, or planned again, and why"),
+        drawn_key=bpy.props.StringProperty(
+            name="Drawn mission", default="", options={"HIDDEN"},
+            description="Which remembered mission the scene shows (undo and redo move it, "
+                        "and the overlay follows)"),
         last_status=bpy.props.StringProperty(
             name="Last status", default="", description="The last mission's verdict"),
         last_message=bpy.props.StringProperty(

@@ -30,3 +30,15 @@ def sidebars_and_status(text: str | None = None) -> int:
         if workspace is not None and not bpy.app.background:
             workspace.status_text_set(text)  # sets and redraws the window's status bar
     return tagged
+
+
+def views() -> int:
+    """Tag every 3D View's main region for redraw (an overlay changed: Blender draws it only
+    when the region is redrawn); returns how many were tagged (0 without a window)."""
+    tagged = 0
+    for window in getattr(bpy.context.window_manager, "windows", ()):
+        for area in (window.screen.areas if window.screen is not None else ()):
+            if area.type == "VIEW_3D":
+                area.tag_redraw()
+                tagged += 1
+    return tagged

@@ -1,47 +1,102 @@
-"""Re-plan on change: shortly after the user stops moving, scaling, adding or deleting a block
-(or the boundary, or a marker), the mission runs again in a worker thread and the drawing
-updates. A newer change cancels the run under way (a ``FlightRun``: it stops at its next
-progress report), so only the last edit's mission is drawn.
+"""Re-plan on change: while the user drags a block (or the boundary, or a marker) a preview of
+the path follows the drag, drawn as a viewport overlay; once the drag ends the mission is
+re-planned from the one drawn before the edit (``qnav_core.mission.replan``: kept when the
+edit does not touch the path, repaired locally when a block cuts it, else planned again) and
+drawn at once. A newer change cancels the run under way, so only the last edit's mission is
+drawn.
 
 Blender calls ``on_depsgraph_update`` after every change of the scene; it compares a cheap
-signature of the map's objects with the last one and, when it changed, (re)starts a quiet-time
-timer. The timer (``tick``) starts the run once nothing has moved for ``QUIET_S`` and then polls
-it; the drawing happens on the main thread, as Blender requires, and is pushed on the undo
-stack. Without a window timers never fire: tests call ``start`` and ``finish`` themselves.
+signature of the map's objects with the last one and, when it changed, marks the edit pending
+and starts the timer (``tick``, every ``POLL_S``). The timer starts a preview at most
+``PREVIEW_HZ`` times a second while the drag goes on, and the re-plan as soon as it has ended
+(``dragging``); it draws what the workers left on the main thread, as Blender requires. The
+drawn mission is one undo step (the overlay follows the scene's ``drawn_key`` back and forth
+with undo and redo); previews are not (they create no data and leave nothing behind). Without a
+window timers never fire: tests call ``start``, ``finish``, ``start_preview`` and
+``finish_preview`` themselves.
 """
 
 from __future__ import annotations
 
+import functools
+import threading
 import time
-from dataclasses import dataclass
+from collections import OrderedDict
+from dataclasses import dataclass, field, replace
 
 import bpy
 import numpy as np
 
-from . import draw as builders
-from . import names, redraw, scene_map, work
-from .jobs import FlightRun
+from qnav_core.mission.run import Mission
+from qnav_core.team.run import TeamMission
 
-QUIET_S = 0.6
-"""How long nothing must move before the mission runs again (s): longer than the gaps between
-a drag's updates, short enough to feel immediate."""
-POLL_S = 0.1
+from . import draw as builders
+from . import names, overlay, redraw, scene_map, work
+from .jobs import FlightJob, FlightRun, PreviewRun, warm_in_background
+
+POLL_S = 0.05
+"""The timer's period while an edit is pending or a run is under way (s)."""
+PREVIEW_HZ = 10.0
+"""At most this many previews a second while dragging: each reads the scene's map and re-plans
+the cut part of the path in a worker, which must leave the viewport its share of two cores."""
+PREVIEW_BUDGET_S = 0.05
+"""A preview's planning budget (s): short enough for ``PREVIEW_HZ``, long enough to route
+around one moved block on the bundled maps."""
+SETTLE_S = 0.3
+"""Where Blender cannot say whether a transform is under way (before 4.2, no
+``Window.modal_operators``) and no operator was registered since the change began: the edit
+counts as ended once nothing has moved for this long (s)."""
+KEPT_MISSIONS = 8
+"""Missions remembered by their drawn key, so that undo and redo redraw them without planning."""
+
+
+@dataclass(frozen=True)
+class Drawn:
+    """A drawn mission, the signature of the map it was planned on (None: a file's map) and
+    whether it was drawn as the overlay (a re-plan's) or as objects (Plan & Fly's)."""
+
+    mission: Mission
+    signature: bytes | None
+    as_overlay: bool
 
 
 @dataclass
 class _Runs:
-    """The watched state: the map's last signature, when it last changed, and the newest run
-    (the only one that may be drawn: starting another or resetting cancels it)."""
+    """The watched state: the map's last signature and whether an edit of it is pending, the
+    newest run and preview (the only ones that may be drawn: starting another cancels the one
+    under way), the missions drawn by key, and times for the windowed benchmark."""
 
     signature: bytes | None = None
+    pending: bool = False
     changed_at: float | None = None
+    operators: int | None = None
+    """The window manager's last registered operator when the edit began (before 4.2)."""
+    changes: int = 0
+    """Changes of the map seen so far, and at the timer's last tick (before 4.2: a drag goes on
+    while changes keep coming between ticks, however slowly the viewport draws)."""
+    changes_at_tick: int = 0
     run: FlightRun | None = None
+    preview: PreviewRun | None = None
+    preview_started: float = -1e9
+    preview_signature: bytes | None = None
+    drawn: OrderedDict = field(default_factory=OrderedDict)
+    """Drawn key -> ``Drawn`` (most recent last)."""
+    times: dict = field(default_factory=dict)
+    """Monotonic times of the last ``drag_ended``, ``previewed`` and ``drawn`` (the harness)."""
 
     def replace(self, run: FlightRun | None) -> None:
         """Make ``run`` the newest, cancelling the one under way."""
         if self.run is not None:
             self.run.cancel()
         self.run = run
+
+    def remember(self, drawn: Drawn) -> str:
+        """Keep ``drawn`` under a new key (returned) for undo, redo and the next edit."""
+        key = f"{time.monotonic_ns()}"
+        self.drawn[key] = drawn
+        while len(self.drawn) > KEPT_MISSIONS:
+            self.drawn.popitem(last=False)
+        return key
 
 
 RUNS = _Runs()
@@ -67,27 +122,31 @@ def watching(scene: bpy.types.Scene) -> bool:
 
 def touches_map(depsgraph) -> bool:
     """Whether an update concerns the map's objects (a playing animation's do not: the
-    signature, ~15 ms on the city's 1,213 blocks, is then not computed)."""
+    signature, ~15 ms on the city's 1,213 blocks, is then not computed). Objects whose mesh
+    changed (Edit Mode) have their box read afresh."""
     if depsgraph is None:
         return True
+    touched = False
     for update in depsgraph.updates:
         block = getattr(update.id, "original", update.id)
         changed = update.is_updated_transform or update.is_updated_geometry
         if isinstance(block, bpy.types.Collection) and block.name == names.MAP_PART:
-            return True
-        if isinstance(block, bpy.types.Object) and (changed or update.is_updated_shading) and (
+            touched = True
+        elif isinstance(block, bpy.types.Object) and (changed or update.is_updated_shading) and (
                 block.name in (names.BOUNDARY, *names.MARKERS)
                 or names.team_marker_of(block.name) is not None
                 or any(c.name == names.MAP_PART for c in block.users_collection)):
-            return True
-        if isinstance(block, bpy.types.Scene) and changed:  # objects added or deleted
-            return True
-    return False
+            if update.is_updated_geometry:
+                scene_map.forget_box(block.name)
+            touched = True
+        elif isinstance(block, bpy.types.Scene) and changed:  # objects added or deleted
+            touched = True
+    return touched
 
 
 @bpy.app.handlers.persistent
 def on_depsgraph_update(scene: bpy.types.Scene, depsgraph=None) -> None:
-    """Note a change of the map's objects and (re)start the quiet-time timer."""
+    """Note a change of the map's objects: the edit is pending until it is planned."""
     if not watching(scene) or not touches_map(depsgraph):
         return
     now = signature()
@@ -97,49 +156,101 @@ def on_depsgraph_update(scene: bpy.types.Scene, depsgraph=None) -> None:
     RUNS.signature = now
     if first:  # the scene as it was when watching began: nothing to re-plan yet
         return
-    RUNS.changed_at = time.monotonic()
+    if not RUNS.pending:
+        RUNS.operators = _last_operator()
+    RUNS.pending, RUNS.changed_at = True, time.monotonic()
+    RUNS.changes += 1
+    if now == drawn_signature(scene):  # moved back (Esc): what is drawn is right again
+        RUNS.pending = False
+        RUNS.replace(None)
+        overlay.clear_preview()
+        return
     if not bpy.app.timers.is_registered(tick):
-        bpy.app.timers.register(tick, first_interval=QUIET_S)
+        bpy.app.timers.register(tick, first_interval=0.0)
+
+
+def drawn_signature(scene: bpy.types.Scene) -> bytes | None:
+    """The signature of the map the drawn mission was planned on (None: none drawn)."""
+    drawn = RUNS.drawn.get(scene.qnav.drawn_key)
+    return drawn.signature if drawn is not None else None
 
 
 def tick() -> float | None:
-    """The timer: start the run once things are quiet, then poll it and draw its result."""
+    """The timer: draw what the workers finished, preview while the drag goes on, re-plan as
+    soon as it has ended."""
     scene = bpy.context.scene
-    if RUNS.changed_at is not None:
-        waited = time.monotonic() - RUNS.changed_at
-        if waited < QUIET_S:
-            return QUIET_S - waited
-        RUNS.changed_at = None
-        start(scene)
-    if RUNS.run is not None and RUNS.run.alive or dragging():
+    if not watching(scene):
+        return None
+    if RUNS.preview is not None and not RUNS.preview.alive:
+        finish_preview(scene)
+    if RUNS.run is not None and not RUNS.run.alive:
+        finish(scene)
+    moving = RUNS.changes != RUNS.changes_at_tick
+    RUNS.changes_at_tick = RUNS.changes
+    if RUNS.pending:
+        if dragging(moving):
+            if _preview_due():
+                start_preview(scene)
+        else:
+            RUNS.times["drag_ended"] = time.monotonic()
+            RUNS.pending = False
+            start(scene)
+    busy = RUNS.pending or (RUNS.run is not None) or (RUNS.preview is not None)
+    if RUNS.run is not None:
         redraw.sidebars_and_status()  # the Run panel's bar follows the re-plan
-        return POLL_S
-    finish(scene)
-    redraw.sidebars_and_status()
-    return None
+    return POLL_S if busy else None
 
 
-def dragging() -> bool:
-    """Whether the user is still moving something (a transform: grab, scale, rotate): the
-    drawing waits for its end (``Window.modal_operators`` is Blender 4.2+; older ones draw at
-    once)."""
-    return any(op.bl_idname.startswith("TRANSFORM_OT")
-               for window in bpy.context.window_manager.windows
-               for op in getattr(window, "modal_operators", ()))
+def _preview_due() -> bool:
+    return (RUNS.preview is None and RUNS.signature != RUNS.preview_signature
+            and time.monotonic() - RUNS.preview_started >= 1.0 / PREVIEW_HZ)
 
 
-def start(scene: bpy.types.Scene) -> None:
-    """Cancel the run under way and start one on the scene's map as it is now."""
+def dragging(moving: bool = False) -> bool:
+    """Whether the user is still moving something (a transform: grab, scale, rotate). Blender
+    4.2+ says so (``Window.modal_operators``); before, a drag has ended once a new operator was
+    registered (the transform's own, when confirmed), or once nothing moved since the last tick
+    (``moving``) and for ``SETTLE_S``."""
+    manager = bpy.context.window_manager
+    if all(hasattr(window, "modal_operators") for window in manager.windows):
+        return any(op.bl_idname.startswith("TRANSFORM_OT")
+                   for window in manager.windows for op in window.modal_operators)
+    if _last_operator() != RUNS.operators:
+        return False
+    return moving or (RUNS.changed_at is not None
+                      and time.monotonic() - RUNS.changed_at < SETTLE_S)
+
+
+def _last_operator() -> int | None:
+    operators = bpy.context.window_manager.operators
+    return operators[-1].as_pointer() if len(operators) else None
+
+
+def _job(scene: bpy.types.Scene, *, incremental: bool = True) -> FlightJob | None:
+    """The scene's mission as a job, re-planned from the drawn mission where there is one; None
+    (the reason in the status) if the scene makes no mission."""
     settings = scene.qnav
     try:
         job = work.prepare(settings)
     except work.AddonError as err:
-        RUNS.replace(None)
         settings.status = str(err)
+        return None
+    drawn = RUNS.drawn.get(settings.drawn_key) if incremental else None
+    if drawn is not None and job.team is None:
+        job = replace(job, previous=drawn.mission)
+    return job
+
+
+def start(scene: bpy.types.Scene) -> None:
+    """Cancel the run under way and start one on the scene's map as it is now."""
+    job = _job(scene)
+    if job is None:
+        RUNS.replace(None)
         return
-    RUNS.replace(FlightRun(job))
-    settings.status = "re-planning the edited map"
-    RUNS.run.start()
+    run = FlightRun(job, signature=RUNS.signature)
+    RUNS.replace(run)
+    scene.qnav.status = "re-planning the edited map"
+    run.start()
 
 
 def finish(scene: bpy.types.Scene, timeout: float | None = None) -> dict | None:
@@ -154,47 +265,140 @@ def finish(scene: bpy.types.Scene, timeout: float | None = None) -> dict | None:
         if run is not None and run.error:
             settings.status = run.error
         return None
+    overlay.clear_preview()
+    mission = run.mission
     try:
-        built = work.draw(scene, settings, run.mission)
+        built = work.draw(scene, settings, mission, as_overlay=True)
         settings.status = built["report"].message
     except work.AddonError as err:
         settings.status = str(err)
         built = None
-    RUNS.signature = signature()
+    settings.last_replan = replan_line(run)
+    settings.drawn_key = RUNS.remember(Drawn(mission, run.signature, True))
+    warm_in_background(mission)
+    RUNS.times["drawn"] = time.monotonic()
+    redraw.sidebars_and_status()
     if not bpy.app.background:
         bpy.ops.ed.undo_push(message=names.REPLAN_UNDO)
     return built
 
 
+def replan_line(run: FlightRun) -> str:
+    """The panel's line on what the last re-plan did: "kept: the moved block does not touch
+    the path (0.04 s)"."""
+    done = run.replanned
+    if done is None:
+        return "planned again: nothing drawn before to re-plan from"
+    reason = done.reason.removeprefix("full plan: ")
+    return f"{done.kind}: {reason} ({done.seconds:.2f} s)"
+
+
+def start_preview(scene: bpy.types.Scene) -> None:
+    """Start a preview of the scene's map as it is now (while dragging; nothing if no mission
+    is drawn to preview from)."""
+    RUNS.preview_started = time.monotonic()
+    RUNS.preview_signature = RUNS.signature
+    job = _job(scene)
+    if job is None or not job.incremental:
+        return
+    RUNS.preview = PreviewRun(job, PREVIEW_BUDGET_S).start()
+
+
+def finish_preview(scene: bpy.types.Scene, timeout: float | None = None) -> bool:
+    """Draw the finished preview as the overlay (unless the edit has been planned or undone
+    since); whether one was drawn."""
+    run = RUNS.preview
+    if run is None or not run.wait(timeout):
+        return False
+    RUNS.preview = None
+    if run.preview is None or not RUNS.pending:
+        return False
+    shown = run.preview
+    overlay.show_preview(shown.path, shown.cut, shown.trajectory)
+    RUNS.times["previewed"] = time.monotonic()
+    RUNS.times.setdefault("first_previewed", RUNS.times["previewed"])
+    RUNS.times["previews"] = RUNS.times.get("previews", 0) + 1
+    redraw.views()
+    return True
+
+
 def watch_from_now(scene: bpy.types.Scene) -> None:
-    """The scene as it is now counts as planned (after Load Map, or ticking the option)."""
+    """The scene as it is now counts as planned (after Load Map, or ticking the option); the
+    flight kernel is loaded in the background then, so that every re-plan flies compiled."""
     reset()
     if watching(scene):
         RUNS.signature = signature()
+        _preload_kernel()
+
+
+@functools.cache
+def _preload_kernel() -> None:
+    """Import numba and the compiled flight kernel once, in a daemon thread (0.5-0.8 s; short
+    flights would otherwise fly the plain twin: ``qnav_core.flight.jit.pays``)."""
+    from qnav_core.flight.warm import preload
+
+    threading.Thread(target=preload, daemon=True).start()
 
 
 def reset() -> None:
     """Forget the watched state (the add-on disabled, a file loaded)."""
     RUNS.replace(None)
-    RUNS.signature = RUNS.changed_at = None
+    RUNS.preview = None
+    RUNS.signature = RUNS.changed_at = RUNS.preview_signature = None
+    RUNS.pending = False
+    RUNS.times.clear()
+    overlay.clear_preview()
+
+
+def remember_drawn(scene: bpy.types.Scene, mission: Mission | TeamMission) -> None:
+    """A mission drawn by Plan & Fly (as objects): the one the next edit re-plans from (a
+    team's is not: its drones plan again)."""
+    if not isinstance(mission, Mission):
+        scene.qnav.drawn_key = ""
+        return
+    edited = work.edits_scene(scene.qnav)
+    scene.qnav.drawn_key = RUNS.remember(Drawn(mission, signature() if edited else None, False))
+    warm_in_background(mission)
+
+
+@bpy.app.handlers.persistent
+def on_undo_redo(scene: bpy.types.Scene, *_args) -> None:
+    """Undo and redo move the scene's ``drawn_key``: the overlay follows it (a mission no longer
+    remembered leaves the overlay empty); a preview never survives them."""
+    RUNS.replace(None)
+    RUNS.preview = None
+    RUNS.pending = False
+    overlay.clear_preview()
+    drawn = RUNS.drawn.get(scene.qnav.drawn_key)
+    if drawn is None or not drawn.as_overlay:
+        overlay.clear()  # none drawn, or drawn as objects (which undo brought back)
+    else:
+        work.show_overlay(scene.qnav, drawn.mission)
+    if watching(scene):
+        RUNS.signature = signature()
 
 
 @bpy.app.handlers.persistent
 def on_file_loaded(*_args) -> None:
     """Another .blend opened: nothing of the last file's runs applies."""
     reset()
+    RUNS.drawn.clear()
+    overlay.clear()
+
+
+HANDLERS = (("depsgraph_update_post", on_depsgraph_update), ("load_post", on_file_loaded),
+            ("undo_post", on_undo_redo), ("redo_post", on_undo_redo))
 
 
 def register() -> None:
-    bpy.app.handlers.depsgraph_update_post.append(on_depsgraph_update)
-    bpy.app.handlers.load_post.append(on_file_loaded)
+    for name, handler in HANDLERS:
+        getattr(bpy.app.handlers, name).append(handler)
 
 
 def unregister() -> None:
-    if on_depsgraph_update in bpy.app.handlers.depsgraph_update_post:
-        bpy.app.handlers.depsgraph_update_post.remove(on_depsgraph_update)
-    if on_file_loaded in bpy.app.handlers.load_post:
-        bpy.app.handlers.load_post.remove(on_file_loaded)
+    for name, handler in HANDLERS:
+        if handler in getattr(bpy.app.handlers, name):
+            getattr(bpy.app.handlers, name).remove(handler)
     if bpy.app.timers.is_registered(tick):
         bpy.app.timers.unregister(tick)
     reset()

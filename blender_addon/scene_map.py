@@ -84,7 +84,38 @@ def remembered(obj: bpy.types.Object, key: str, value: np.ndarray) -> np.ndarray
     return stored if np.abs(stored - value).max() <= FLOAT32_MATCH * scale else value
 
 
+_BOXES: dict[tuple, np.ndarray] = {}
+"""Boxes already read, by what they follow from (the object's name, transform, mesh and size):
+reading a box from its corners is 0.2 ms, and a re-plan after one block moved would read the
+city's 1,213 (0.25 s) to find one changed. ``forget_box`` drops an object whose mesh changed
+in Edit Mode (its transform and size may stay the same)."""
+_BOXES_MAX = 20_000
+
+
+def _box_key(obj: bpy.types.Object) -> tuple:
+    return (obj.name, np.array(obj.matrix_world, dtype=np.float64).tobytes(),
+            obj.data.as_pointer() if obj.data is not None else 0, tuple(obj.dimensions),
+            tuple(obj.get(names.BOX, ())))
+
+
+def forget_box(name: str) -> None:
+    """Read this object's box afresh next time (its mesh was edited)."""
+    for key in [key for key in _BOXES if key[0] == name]:
+        del _BOXES[key]
+
+
 def _checked_box(obj: bpy.types.Object) -> np.ndarray:
+    key = _box_key(obj)
+    if obj.mode != "EDIT" and (box := _BOXES.get(key)) is not None:
+        return box.copy()
+    box = _read_box(obj)
+    if len(_BOXES) >= _BOXES_MAX:
+        _BOXES.clear()
+    _BOXES[key] = box
+    return box.copy()
+
+
+def _read_box(obj: bpy.types.Object) -> np.ndarray:
     box = remembered(obj, names.BOX, _world_box(obj))
     if np.any(box[3:] - box[:3] <= 0):
         raise SceneMapError(f"{obj.name}: has no size along an axis")

@@ -193,7 +193,14 @@ DRAWN = (Status.SUCCESS, Status.COLLISION, Status.TIMEOUT)
 """Missions that flew, so there is a flight to draw (and a collision to jump to)."""
 
 
-def draw(scene, settings, mission) -> dict:
+def show_overlay(settings, mission) -> None:
+    """STUB: the mission's tree, path and trajectory as the viewport overlay."""
+    from . import overlay
+
+    overlay.show_mission(mission.arrays())
+
+
+def draw(scene, settings, mission, as_overlay: bool = False) -> dict:
     """Build the mission's scene (main thread) and show its report in the panel; raises
     AddonError (after recording the report) if there is nothing to draw. A team's outcome is
     ``draw_team``'s."""
@@ -214,6 +221,8 @@ def draw(scene, settings, mission) -> dict:
     layers.apply(settings)
     if first:
         views.frame_map()
+    if as_overlay:
+        show_overlay(settings, mission)
     views.fit_timeline(scene)
     built.update(report=mission.report, mission=mission)
     if mission.status != Status.SUCCESS:

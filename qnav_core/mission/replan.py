@@ -53,6 +53,9 @@ from .run import Mission, Progress, _fly, conclude, read_mission_map, run_missio
 REPAIR_BUDGET_S = 0.25
 """Longest planning time of one repair (the options' budget if smaller)."""
 
+SUB_SHORTCUTS = 50
+"""Shortcut attempts on a repair's own sub-path (the spliced stretch is shortened after)."""
+
 REPAIR_ITERATIONS = 3000
 """Most iterations of one repair under an iteration budget (the options' if fewer)."""
 
@@ -270,9 +273,12 @@ def _runs(cut: np.ndarray) -> list[tuple[int, int]]:
 
 
 def _repair_options(options: PlannerOptions, budget_s: float) -> PlannerOptions:
-    """A short search: the repair's budget, the options' iterations (capped) for determinism."""
+    """A short search: the first-solution planner (a refining one spends its whole budget on a
+    detour that the shortening of the spliced stretch straightens anyway: 0.25 s against
+    about 0.02 s on the window map), within the repair's budget, the options' iterations
+    (capped) for determinism, and a light shortening of its own (the stretch's follows)."""
     return replace(
-        options,
+        options, planner=first_solution_planner(), shortcut_iterations=SUB_SHORTCUTS,
         time_budget=(min(options.time_budget, budget_s) if options.time_budget is not None
                      else None),
         max_iterations=(min(options.max_iterations, REPAIR_ITERATIONS)
@@ -399,7 +405,7 @@ def _flown(previous: Mission, map_: Map, spaces: FreeSpaces, plan: PlanResult,
             progress(fraction, f"flight: {text}")
 
     vehicle = load_vehicle(options.flight.drone)
-    if not _fly(mission, plan.waypoints, vehicle, options, flight_progress):
+    if not _fly(mission, plan.waypoints, vehicle, options, flight_progress, previous.trajectory):
         return None
     conclude(mission)
     if mission.status == Status.COLLISION:
@@ -410,9 +416,18 @@ def _flown(previous: Mission, map_: Map, spaces: FreeSpaces, plan: PlanResult,
 # ----------------------------------------------------------------------------- the API
 
 def replan(previous: Mission | None, map_: Map, options: MissionOptions, *, start=None,
-           goal=None, progress: Progress | None = None) -> Replanned:
+           goal=None, progress: Progress | None = None, warm: bool = True) -> Replanned:
     """The mission on the edited ``map_``: kept, repaired or planned in full (module
-    docstring); never raises for bad input (a full plan reports it, as ``run_mission``)."""
+    docstring); never raises for bad input (a full plan reports it, as ``run_mission``).
+    ``warm``: make the new mission's caches for the next edit now (False: the caller does,
+    with ``verdict_cache``, once the mission is drawn: 0.2 s on the city)."""
+    done = _replan(previous, map_, options, start, goal, progress)
+    return _warmed(done) if warm else done
+
+
+def _replan(previous: Mission | None, map_: Map, options: MissionOptions, start, goal,
+            progress: Progress | None) -> Replanned:
+    """``replan`` without the caches for the next edit."""
     t0 = time.perf_counter()
     try:
         map_ = read_mission_map(map_, start, goal)
@@ -432,8 +447,8 @@ def replan(previous: Mission | None, map_: Map, options: MissionOptions, *, star
         mission = _flown(previous, map_, spaces, replace(previous.plan, spaces=spaces), options,
                          progress, note)
         if mission is not None:
-            return _warmed(Replanned(mission, Kind.REPAIRED, time.perf_counter() - t0,
-                                     "re-fitted the trajectory: a block cut it, not the path"))
+            return Replanned(mission, Kind.REPAIRED, time.perf_counter() - t0,
+                             "re-fitted the trajectory: a block cut it, not the path")
         return _full(map_, options, None, None, progress, t0,
                      "full plan: the re-fitted trajectory did not fly clear")
     mission = _kept(previous, map_, spaces, edit)
@@ -466,13 +481,13 @@ def _repair_or_full(previous: Mission, map_: Map, spaces: FreeSpaces, edit: Bloc
     if mission is None:
         return _full(map_, options, None, None, progress, t0,
                      "full plan: the repaired path did not fly clear")
-    return _warmed(Replanned(mission, Kind.REPAIRED, time.perf_counter() - t0, label))
+    return Replanned(mission, Kind.REPAIRED, time.perf_counter() - t0, label)
 
 
 def _full(map_, options: MissionOptions, start, goal, progress: Progress | None, t0: float,
           reason: str) -> Replanned:
     mission = run_mission(map_, options, start=start, goal=goal, progress=progress)
-    return _warmed(Replanned(mission, Kind.FULL, time.perf_counter() - t0, reason))
+    return Replanned(mission, Kind.FULL, time.perf_counter() - t0, reason)
 
 
 def preview(previous: Mission, map_: Map, options: MissionOptions, *, budget_s: float = 0.05,

@@ -147,8 +147,8 @@ def read_mission_map(map_source: str | Map | MapFile, start=None, goal=None, *,
 
 
 def build_flight_trajectory(waypoints: np.ndarray, spaces: FreeSpaces,
-                            options: TrajectoryOptions, stops: tuple[int, ...] = ()
-                            ) -> Trajectory:
+                            options: TrajectoryOptions, stops: tuple[int, ...] = (),
+                            warm_from: Trajectory | None = None) -> Trajectory:
     """The waypoints as a trajectory whose curve stays in ``spaces.curve``; the end legs (not
     free there) are checked against ``spaces.legs`` instead. The drone comes to rest at the
     waypoints ``stops`` (``PlanResult.rest_stops``: a take-off's top, a landing's): one
@@ -161,7 +161,8 @@ def build_flight_trajectory(waypoints: np.ndarray, spaces: FreeSpaces,
     relaxed = ~world.segments_free(waypoints[:-1], waypoints[1:])
     cuts = [0, *sorted(k for k in set(stops) if 0 < k < len(waypoints) - 1), len(waypoints) - 1]
     pieces = [build_trajectory(waypoints[a:b + 1], world, options, relaxed_legs=relaxed[a:b],
-                               relaxed_world=spaces.legs) for a, b in zip(cuts[:-1], cuts[1:])]
+                               relaxed_world=spaces.legs, warm_from=warm_from)
+              for a, b in zip(cuts[:-1], cuts[1:])]
     trajectory = chain(pieces)
     if len(pieces) > 1 and options.yaw == "follow":  # one heading rule along the whole path
         trajectory = replace(trajectory, yaw_profile=YawProfile.follow(trajectory.knots,
@@ -261,16 +262,16 @@ def run_mission(
 
 
 def _fly(mission: Mission, waypoints: np.ndarray, vehicle: Vehicle, options: MissionOptions,
-         progress: Progress) -> bool:
-    """Trajectory, flight and verdict stages; False (report filled in) when no trajectory is
-    feasible."""
+         progress: Progress, warm_from: Trajectory | None = None) -> bool:
+    """Trajectory, flight and verdict stages (``warm_from``: see ``build_flight_trajectory``);
+    False (report filled in) when no trajectory is feasible."""
     report, spaces = mission.report, mission.spaces
     t0 = time.perf_counter()
     drone_limits = options.trajectory.limits.for_vehicle(vehicle)
     try:
         trajectory = build_flight_trajectory(waypoints, spaces,
                                              replace(options.trajectory, limits=drone_limits),
-                                             mission.plan.rest_stops)
+                                             mission.plan.rest_stops, warm_from)
     except QnavError as err:
         report.update(status=Status.INFEASIBLE, message=f"no feasible trajectory: {err}",
                       trajectory_time_s=time.perf_counter() - t0)

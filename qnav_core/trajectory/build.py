@@ -148,9 +148,13 @@ def split_long_legs(waypoints: np.ndarray, flags: np.ndarray, max_leg: float,
     return np.vstack(pieces), np.repeat(np.asarray(flags, dtype=bool), counts)
 
 
-def fit(waypoints: np.ndarray, options: TrajectoryOptions) -> Trajectory:
-    """Minimum snap with optimised, limit-scaled times; no collision check."""
-    times, info = allocate_times(waypoints, options.limits, options.k_time, options.time_method)
+def fit(waypoints: np.ndarray, options: TrajectoryOptions,
+        initial: np.ndarray | None = None) -> Trajectory:
+    """Minimum snap with optimised, limit-scaled times (``initial``: a first guess of them, see
+    ``allocate_times``); no collision check."""
+    times, info = allocate_times(waypoints, options.limits, options.k_time, options.time_method,
+                                 initial=initial)
+    allocated = times
     if options.balance:
         times = balance_times(waypoints, times, options.limits)
     times, factor = scale_to_limits(waypoints, times, options.limits)
@@ -160,7 +164,26 @@ def fit(waypoints: np.ndarray, options: TrajectoryOptions) -> Trajectory:
         yaw = YawProfile.follow(knots, waypoints)
     else:
         yaw = YawProfile.constant(knots, options.yaw0)
-    return Trajectory(knots, coeffs, waypoints, yaw, cost, {**info, "time_scale": factor})
+    return Trajectory(knots, coeffs, waypoints, yaw, cost,
+                      {**info, "time_scale": factor, "allocated_s": allocated})
+
+
+def known_durations(trajectory: Trajectory | None, waypoints: np.ndarray) -> np.ndarray | None:
+    """Per segment of ``waypoints``, the allocated duration (before balancing and scaling: the
+    optimiser's own answer) of the same segment (the same two points, to 1 um) in
+    ``trajectory``, NaN where it has none; None without a trajectory."""
+    if trajectory is None:
+        return None
+    def key(a: np.ndarray, b: np.ndarray) -> bytes:
+        return np.round(np.r_[a, b] * 1e6).astype(np.int64).tobytes()
+
+    old = trajectory.waypoints
+    allocated = trajectory.info.get("allocated_s")
+    if allocated is None or len(allocated) != len(old) - 1:
+        return None
+    durations = dict(zip((key(a, b) for a, b in zip(old[:-1], old[1:])), allocated))
+    return np.array([durations.get(key(a, b), np.nan)
+                     for a, b in zip(waypoints[:-1], waypoints[1:])])
 
 
 def colliding_segments(trajectory: Trajectory, world: World, relaxed: np.ndarray | None = None,
@@ -310,9 +333,12 @@ def build_trajectory(
     *,
     relaxed_legs: np.ndarray | None = None,
     relaxed_world: World | None = None,
+    warm_from: Trajectory | None = None,
 ) -> Trajectory:
     """The whole pipeline (see the module docstring). ``relaxed_legs`` marks legs (e.g. the way
-    out of the margin at the start) that are checked against ``relaxed_world`` instead."""
+    out of the margin at the start) that are checked against ``relaxed_world`` instead.
+    ``warm_from``: a trajectory through much the same waypoints (before a map edit): its
+    segments' durations start the time allocation where the segments are the same."""
     options = options or TrajectoryOptions()
     waypoints, relaxed = _checked_input(waypoints, relaxed_legs, relaxed_world)
     if world is not None:
@@ -325,7 +351,7 @@ def build_trajectory(
     inserted = 0
     for round_ in range(options.max_repairs + 1):
         try:
-            trajectory = fit(waypoints, options)
+            trajectory = fit(waypoints, options, known_durations(warm_from, waypoints))
         except np.linalg.LinAlgError as err:  # degenerate segment times
             raise TrajectoryError(f"the minimum-snap system is singular ({err})") from None
         if world is None:

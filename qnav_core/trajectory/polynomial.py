@@ -151,5 +151,7 @@ def chain(pieces: list[Trajectory]) -> Trajectory:
     info = {**pieces[0].info, "rest_stops": len(pieces) - 1,
             "repair_rounds": max(p.info.get("repair_rounds", 0) for p in pieces),
             "inserted_waypoints": sum(p.info.get("inserted_waypoints", 0) for p in pieces)}
+    if all("allocated_s" in p.info for p in pieces):
+        info["allocated_s"] = np.concatenate([p.info["allocated_s"] for p in pieces])
     return Trajectory(knots, np.vstack([p.coeffs for p in pieces]), waypoints, yaw,
                       float(sum(p.snap_cost for p in pieces)), info)

@@ -85,6 +85,11 @@ class Limits:
                        thrust_accel_max=vehicle.limits.trajectory_thrust_accel_max)
 
 
+FREED_NEIGHBOURS = 2
+"""Known segment durations within this many segments of a changed one are optimised again with
+it (``allocate_times``' ``initial``): the junction's neighbours adapt to the new segments."""
+
+
 def minimum_times(waypoints: np.ndarray, v_max: float, floor: float = 1e-3) -> np.ndarray:
     """The original work's bound: each leg at most at v_max (and never below ``floor`` s)."""
     lengths = np.linalg.norm(np.diff(waypoints, axis=0), axis=1)
@@ -97,19 +102,21 @@ def allocate_times(
     k_time: float = 1.0,
     method: str = "lbfgs",
     max_iterations: int | None = None,
+    initial: np.ndarray | None = None,
 ) -> tuple[np.ndarray, dict]:
     """Segment durations minimising snap + k_time * total time, with T_i >= L_i / v_max; at
     most ``max_iterations`` (default: ``MIN_ITERATIONS`` or one per segment if more, as long
-    chains need: a 20 km leg in 447 pieces flew 3 % slow after 200)."""
-    from scipy.optimize import minimize  # on first use: the CLI's parser needs no scipy
-
+    chains need: a 20 km leg in 447 pieces flew 3 % slow after 200). ``initial``: known
+    durations per segment (NaN: none), e.g. those a re-plan keeps from the trajectory before an
+    edit: they are kept, except within ``FREED_NEIGHBOURS`` segments of an unknown one, and
+    only the others are optimised (a local repair's re-fit on the window map: 73 evaluations
+    against 223; a city chain runs to its iteration cap either way)."""
     if method not in TIME_METHODS:
         raise OptionsError(f"unknown time method {method!r} (expected {', '.join(TIME_METHODS)})")
     t_min = minimum_times(waypoints, limits.v_max)
     if max_iterations is None:
         max_iterations = max(MIN_ITERATIONS, len(t_min))
-    # Start from a trapezoid-like guess: legs flown at about half the speed limit.
-    t0 = 2.0 * t_min
+    t0, fixed = _first_guess(t_min, initial)
     evaluations = 0
 
     def objective(times: np.ndarray) -> float:
@@ -132,17 +139,55 @@ def allocate_times(
             grad = (snap_cost_gradient(states, times) + k_time) * times
             return value / scale, grad / scale
 
-        # Upper bounds keep the line search from exp-overflowing into degenerate times.
-        result = minimize(
-            in_logs, np.log(t0), jac=True, method="L-BFGS-B",
-            bounds=[(np.log(lo), np.log(lo * MAX_TIME_STRETCH)) for lo in t_min],
-            options={"maxiter": max_iterations, "ftol": 1e-10, "gtol": 1e-7},
-        )
-        times = np.maximum(np.exp(result.x), t_min)
+        times = _lbfgs(in_logs, t0, t_min, ~fixed, max_iterations)
     else:
         times = _cobyla(objective, t0, t_min, max_iterations * 10)
     return times, {"time_method": method, "k_time": k_time, "evaluations": evaluations,
                    "objective": float(objective(times))}
+
+
+def _first_guess(t_min: np.ndarray, initial: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    """The optimiser's start (a trapezoid-like guess, legs flown at about half the speed limit,
+    or the known durations) and which durations stay fixed (``allocate_times``)."""
+    t0 = 2.0 * t_min
+    fixed = np.zeros(len(t_min), dtype=bool)
+    if initial is not None:
+        guess = np.asarray(initial, dtype=float)
+        known = np.isfinite(guess)
+        t0[known] = np.clip(guess[known], t_min[known], t_min[known] * MAX_TIME_STRETCH)
+        fixed = known & ~_near(~known, FREED_NEIGHBOURS)
+    return t0, fixed
+
+
+def _lbfgs(in_logs: Callable, t0: np.ndarray, t_min: np.ndarray, free: np.ndarray,
+           max_iterations: int) -> np.ndarray:
+    """L-BFGS-B over the log-durations marked ``free`` (the others stay at ``t0``); upper bounds
+    keep the line search from exp-overflowing into degenerate times."""
+    from scipy.optimize import minimize  # on first use: the CLI's parser needs no scipy
+
+    log_t = np.log(t0)
+    if free.any():
+        def free_part(log_free: np.ndarray) -> tuple[float, np.ndarray]:
+            trial = log_t.copy()
+            trial[free] = log_free
+            value, grad = in_logs(trial)
+            return value, grad[free]
+
+        result = minimize(
+            free_part, log_t[free], jac=True, method="L-BFGS-B",
+            bounds=[(np.log(lo), np.log(lo * MAX_TIME_STRETCH)) for lo in t_min[free]],
+            options={"maxiter": max_iterations, "ftol": 1e-10, "gtol": 1e-7})
+        log_t[free] = result.x
+    return np.maximum(np.exp(log_t), t_min)
+
+
+def _near(mask: np.ndarray, reach: int) -> np.ndarray:
+    """Where ``mask`` holds within ``reach`` places either side."""
+    near = mask.copy()
+    for shift in range(1, reach + 1):
+        near[shift:] |= mask[:-shift]
+        near[:-shift] |= mask[shift:]
+    return near
 
 
 def _cobyla(objective: Callable[[np.ndarray], float], t0: np.ndarray, t_min: np.ndarray,

@@ -354,3 +354,60 @@ def test_chained_pieces_are_each_piece_in_turn_and_rest_at_the_joins():
     joined = np.vstack([pieces[0].waypoints] + [p.waypoints[1:] for p in pieces[1:]])
     assert np.array_equal(whole.waypoints, joined)
     assert all(any(np.all(whole.waypoints == leg[-1], axis=1)) for leg in legs)  # joins kept
+
+
+def _zigzag(n: int = 9) -> np.ndarray:
+    rng = np.random.default_rng(4)
+    return np.cumsum(np.r_[np.zeros((1, 3)), rng.uniform(0.5, 2.0, (n - 1, 3))
+                           * rng.choice([-1, 1], (n - 1, 3))], axis=0)
+
+
+def test_known_durations_are_kept_and_the_rest_is_optimal():
+    """A re-fit keeps the durations it is given (away from the changed segments) and optimises
+    the others: the objective's gradient over the free log-durations, by central differences
+    of the snap cost itself (not the analytic gradient the optimiser used), is zero."""
+    from qnav_core.trajectory.timing import FREED_NEIGHBOURS, Limits, allocate_times
+
+    waypoints, limits = _zigzag(), Limits()
+    full, _ = allocate_times(waypoints, limits)
+    initial = full * 1.1  # known, but not the optimum: kept anyway where fixed
+    initial[3] = np.nan
+    times, _ = allocate_times(waypoints, limits, initial=initial)
+    free = np.zeros(len(times), dtype=bool)
+    free[3 - FREED_NEIGHBOURS:3 + FREED_NEIGHBOURS + 1] = True
+    assert np.array_equal(times[~free], initial[~free])
+
+    def cost(log_t: np.ndarray) -> float:
+        t = np.exp(log_t)
+        return snap_cost(solve_end_states(waypoints, t), t) + t.sum()
+
+    log_t, h = np.log(times), 1e-6
+    scale = cost(log_t)
+    for i in np.flatnonzero(free):
+        up, down = log_t.copy(), log_t.copy()
+        up[i] += h
+        down[i] -= h
+        assert abs(cost(up) - cost(down)) / (2 * h) / scale < 1e-4
+
+
+def test_every_duration_known_is_no_optimisation():
+    from qnav_core.trajectory.timing import Limits, allocate_times
+
+    waypoints, limits = _zigzag(), Limits()
+    full, _ = allocate_times(waypoints, limits)
+    times, info = allocate_times(waypoints, limits, initial=full)
+    assert np.array_equal(times, full) and info["evaluations"] == 1  # the objective's scale only
+
+
+def test_known_durations_match_segments_by_their_ends():
+    from qnav_core.trajectory import TrajectoryOptions
+    from qnav_core.trajectory.build import build_trajectory, known_durations
+
+    waypoints = _zigzag(5)
+    before = build_trajectory(waypoints, options=TrajectoryOptions(max_leg=None))
+    assert np.array_equal(before.waypoints, waypoints)
+    moved = waypoints.copy()
+    moved[2] += 0.3  # segments 1 and 2 change, 0 and 3 do not
+    known = known_durations(before, moved)
+    assert np.isnan(known[[1, 2]]).all()
+    assert np.array_equal(known[[0, 3]], before.info["allocated_s"][[0, 3]])

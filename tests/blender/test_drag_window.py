@@ -1,0 +1,75 @@
+"""Live editing as a user's hand does it: a windowed Blender (Debian's binary on a virtual X
+screen, events simulated: G, an axis, mouse moves, the distance typed, Enter) drags a block
+while Re-plan on change is on, once per re-plan kind, and Blender's own event loop previews
+the path during the drag and draws the re-planned mission when it ends; then an Esc in the
+middle of a drag. The times are benchmarks/addon.py's (``--drag``); here, what is drawn."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from tools import needs_tool, run_window_session, subprocess_env
+
+ROOT = Path(__file__).resolve().parents[2]
+SESSION = Path(__file__).with_name("drag_session.py")
+
+
+@pytest.fixture(scope="module")
+def session(tmp_path_factory) -> dict:
+    tmp = tmp_path_factory.mktemp("drag")
+    out = tmp / "drag.json"
+    cmd = [needs_tool("xvfb-run"), "-a", "-s", "-screen 0 1024x768x24", needs_tool("blender"),
+           "--factory-startup", "--enable-event-simulate", "--python", str(SESSION), "--",
+           str(ROOT), str(ROOT / "maps" / "window.txt"), str(out)]
+    done = run_window_session(cmd, 400, subprocess_env(HOME=str(tmp)))
+    assert out.exists(), done.stdout[-2000:] + done.stderr[-2000:]
+    result = json.loads(out.read_text())
+    assert result["outcome"] == "ended", result["outcome"]
+    return result
+
+
+@pytest.mark.parametrize("kind", ["kept", "repaired", "full"])
+def test_a_drag_previews_then_draws_the_replanned_mission(session, kind):
+    drag = next(d for d in session["drags"] if d["kind"] == kind)
+    moved = np.array(drag["from"])
+    moved[drag["axis"]] += drag["value"]
+    assert np.allclose(drag["to"], moved, atol=1e-4)  # the drag went where it was typed
+    assert drag["replan"].startswith(f"{kind}:"), drag["replan"]
+    assert drag["status"] == "success"
+    # the overlay shows the new mission's path, point for point, as the path object would
+    assert np.array_equal(np.array(drag["overlay_path"]), np.array(drag["drawn_waypoints"]))
+    assert np.array_equal(np.array(drag["drawn_waypoints"])[[0, -1]],
+                          np.array(drag["mission_path"])[[0, -1]])
+    # previews were drawn while dragging, and created no data-block at all
+    assert drag["previews"] >= 1 and drag["preview_points"]
+    assert drag["preview_data"] == dict.fromkeys(drag["preview_data"], 0)
+    assert not drag["preview_left"]  # the drawn mission replaced the preview
+
+
+def test_kept_keeps_the_path_and_repaired_goes_round_the_block(session):
+    kept, repaired = (next(d for d in session["drags"] if d["kind"] == k)
+                      for k in ("kept", "repaired"))
+    assert kept["mission_path"] == kept["path_before"]
+    path, box = np.array(repaired["mission_path"]), np.array(repaired["box"])
+    before = np.array(repaired["path_before"])
+    assert inside(before, box, repaired["margin"]).any()  # the drop cut the old path
+    assert not inside(path, box, repaired["margin"]).any()  # the new one goes round it
+    assert np.array_equal(path[0], before[0]) and np.array_equal(path[-1], before[-1])
+
+
+def inside(path: np.ndarray, box: np.ndarray, margin: float) -> np.ndarray:
+    """Dense samples of the path (1 mm apart at most) inside the box grown by ``margin``."""
+    points = [a + np.linspace(0, 1, int(np.linalg.norm(b - a) / 1e-3) + 2)[:, None] * (b - a)
+              for a, b in zip(path[:-1], path[1:])]
+    points = np.vstack(points)
+    return np.all((points > box[:3] - margin) & (points < box[3:] + margin), axis=1)
+
+
+def test_esc_in_a_drag_leaves_no_trace(session):
+    assert session["esc_previewed"]  # a preview was on screen when Esc came
+    esc = session["esc"]
+    assert esc["back"] and not esc["preview_left"] and not esc["pending"]
+    assert esc["data"] == dict.fromkeys(esc["data"], 0)
