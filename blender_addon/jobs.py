@@ -154,12 +154,17 @@ class FlightRun:
 
 class PreviewRun:
     """One preview of an edited map's path in a daemon thread (while a block is dragged): the
-    worker writes ``preview`` or ``error``, the main thread draws it once ``alive`` is False."""
+    worker writes ``preview`` or ``error`` and publishes the preview; the main thread's timer
+    draws it if that has not (``shown``)."""
 
-    def __init__(self, job: FlightJob, budget_s: float) -> None:
-        self.job, self.budget_s = job, budget_s
+    def __init__(self, job: FlightJob, budget_s: float,
+                 publish: Callable[[PreviewRun], None] | None = None) -> None:
+        self.job, self.budget_s, self._publish = job, budget_s, publish
         self.preview: Preview | None = None
         self.error: str | None = None
+        self.shown = False
+        """Whether ``publish`` (called by the worker once the preview is made: it puts it in
+        the viewport's overlay, plain data, without waiting for the main thread's timer) did."""
         self._thread = threading.Thread(target=self._run, daemon=True)
 
     def start(self) -> PreviewRun:
@@ -180,6 +185,9 @@ class PreviewRun:
             self.preview = self.job.preview(self.budget_s)
         except Exception as err:  # noqa: BLE001 - a preview that fails shows nothing
             self.error = f"{type(err).__name__}: {err}"
+            return
+        if self._publish is not None:
+            self._publish(self)
 
 
 def warm_in_background(mission: Mission) -> None:

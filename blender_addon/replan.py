@@ -159,12 +159,15 @@ def on_depsgraph_update(scene: bpy.types.Scene, depsgraph=None) -> None:
     if not RUNS.pending:
         RUNS.operators = _last_operator()
     RUNS.pending, RUNS.changed_at = True, time.monotonic()
+    RUNS.times.setdefault("first_change", RUNS.changed_at)
     RUNS.changes += 1
     if now == drawn_signature(scene):  # moved back (Esc): what is drawn is right again
         RUNS.pending = False
         RUNS.replace(None)
-        overlay.clear_preview()
+        drop_preview()
         return
+    if dragging(True) and _preview_due():  # at once, not at the timer's next tick
+        start_preview(scene)
     if not bpy.app.timers.is_registered(tick):
         bpy.app.timers.register(tick, first_interval=0.0)
 
@@ -265,7 +268,7 @@ def finish(scene: bpy.types.Scene, timeout: float | None = None) -> dict | None:
         if run is not None and run.error:
             settings.status = run.error
         return None
-    overlay.clear_preview()
+    drop_preview()
     mission = run.mission
     try:
         built = work.draw(scene, settings, mission, as_overlay=True)
@@ -301,25 +304,48 @@ def start_preview(scene: bpy.types.Scene) -> None:
     job = _job(scene)
     if job is None or not job.incremental:
         return
-    RUNS.preview = PreviewRun(job, PREVIEW_BUDGET_S).start()
+    RUNS.preview = PreviewRun(job, PREVIEW_BUDGET_S, publish).start()
+
+
+PREVIEW_LOCK = threading.Lock()
+"""Held to put a preview in the overlay (the worker, as soon as it is made) or to take it out
+(the main thread: the drag ended, Esc, undo), so that a late worker never shows a stale one."""
+
+
+def publish(run: PreviewRun) -> None:
+    """Show ``run``'s preview in the overlay if it is still the newest and the edit still
+    pending (called by its worker: the overlay is plain data; the viewport, redrawn at every
+    move of a drag, draws it next)."""
+    with PREVIEW_LOCK:
+        if RUNS.preview is not run or not RUNS.pending or run.preview is None or run.shown:
+            return
+        shown = run.preview
+        overlay.show_preview(shown.path, shown.cut, shown.trajectory)
+        run.shown = True
+        RUNS.times["previewed"] = time.monotonic()
+        RUNS.times.setdefault("first_previewed", RUNS.times["previewed"])
+        RUNS.times["previews"] = RUNS.times.get("previews", 0) + 1
+
+
+def drop_preview() -> None:
+    """No preview under way, none shown."""
+    with PREVIEW_LOCK:
+        RUNS.preview = None
+        overlay.clear_preview()
 
 
 def finish_preview(scene: bpy.types.Scene, timeout: float | None = None) -> bool:
-    """Draw the finished preview as the overlay (unless the edit has been planned or undone
-    since); whether one was drawn."""
+    """Show the finished preview (unless its worker did, or the edit has been planned or undone
+    since) and let the next one start; whether one is shown."""
     run = RUNS.preview
     if run is None or not run.wait(timeout):
         return False
-    RUNS.preview = None
-    if run.preview is None or not RUNS.pending:
-        return False
-    shown = run.preview
-    overlay.show_preview(shown.path, shown.cut, shown.trajectory)
-    RUNS.times["previewed"] = time.monotonic()
-    RUNS.times.setdefault("first_previewed", RUNS.times["previewed"])
-    RUNS.times["previews"] = RUNS.times.get("previews", 0) + 1
+    publish(run)
+    with PREVIEW_LOCK:
+        if RUNS.preview is run:
+            RUNS.preview = None
     redraw.views()
-    return True
+    return run.shown
 
 
 def watch_from_now(scene: bpy.types.Scene) -> None:
@@ -343,11 +369,10 @@ def _preload_kernel() -> None:
 def reset() -> None:
     """Forget the watched state (the add-on disabled, a file loaded)."""
     RUNS.replace(None)
-    RUNS.preview = None
     RUNS.signature = RUNS.changed_at = RUNS.preview_signature = None
     RUNS.pending = False
     RUNS.times.clear()
-    overlay.clear_preview()
+    drop_preview()
 
 
 def remember_drawn(scene: bpy.types.Scene, mission: Mission | TeamMission) -> None:
@@ -366,9 +391,8 @@ def on_undo_redo(scene: bpy.types.Scene, *_args) -> None:
     """Undo and redo move the scene's ``drawn_key``: the overlay follows it (a mission no longer
     remembered leaves the overlay empty); a preview never survives them."""
     RUNS.replace(None)
-    RUNS.preview = None
     RUNS.pending = False
-    overlay.clear_preview()
+    drop_preview()
     drawn = RUNS.drawn.get(scene.qnav.drawn_key)
     if drawn is None or not drawn.as_overlay:
         overlay.clear()  # none drawn, or drawn as objects (which undo brought back)

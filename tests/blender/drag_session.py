@@ -32,7 +32,7 @@ import bpy  # noqa: E402
 import numpy as np  # noqa: E402
 
 import blender_addon  # noqa: E402
-from blender_addon import names, replan, scene_map, work  # noqa: E402
+from blender_addon import replan, scene_map, work  # noqa: E402
 
 try:  # the code before live editing (1242278, benchmarks/addon.py's "before") has no overlay
     from blender_addon import overlay  # noqa: E402
@@ -99,6 +99,8 @@ def path_now() -> np.ndarray:
 def drawn_waypoints() -> np.ndarray:
     """The waypoints the mission's path is drawn through (``mission.npz``'s: the trajectory's
     own, long legs split, where it has one)."""
+    if overlay is None:
+        return np.zeros((0, 3))
     drawn = replan.RUNS.drawn.get(scene.qnav.drawn_key)
     return drawn.mission.arrays()["waypoints"] if drawn is not None else np.zeros((0, 3))
 
@@ -143,7 +145,7 @@ def cuts(box: np.ndarray, waypoints: np.ndarray, margin: float) -> bool:
 def choose(kind: str) -> tuple[str, int, float]:
     """The object, axis and distance of the drag for ``kind``."""
     if kind == "full":
-        return names.marker("start"), 0, 0.3
+        return "qnav start", 0, 0.3
     edited = scene_map.scene_map(scene.qnav)
     blocks = scene_map.block_objects()
     path = path_now()
@@ -219,6 +221,8 @@ def drag_once(kind: str):
     drag["previews"] = times().get("previews", 0)
     drag["first_preview_s"] = (times()["first_previewed"] - drag["started"]
                                if "first_previewed" in times() else None)
+    drag["first_preview_qnav_s"] = (times()["first_previewed"] - times()["first_change"]
+                                    if "first_previewed" in times() else None)
     drag["preview_data"] = {k: v - before_drag[k] for k, v in counts().items()}
     drag["preview_points"] = (overlay_drawn().get("preview", np.zeros((0, 3)))).tolist()
     for char in f"{value:g}":
@@ -272,8 +276,31 @@ def esc_drag():
                     "pending": replan.RUNS.pending}
 
 
+def empty_drag():
+    """Blender's own frame time while dragging: the factory cube, no map, no add-on drawing."""
+    yield 1.0
+    press("ESC")  # the splash
+    yield 0.5
+    bpy.types.SpaceView3D.draw_handler_add(frame_drawn, (), "WINDOW", "POST_PIXEL")
+    select(bpy.data.objects["Cube"])
+    frames_from = len(frames)
+    press("G", "g")
+    press("X", "x")
+    for step in range(1, 9):
+        mouse(12 * step)
+        yield 0.1
+    yield 1.0
+    press("RET")
+    during = np.diff(frames[frames_from:])
+    state["drags"].append({"kind": "empty", "frame_ms": [float(np.median(during) * 1e3),
+                                                         float(during.max() * 1e3)]})
+
+
 def steps():
     """The session as a generator of waits (s) between its steps, driven by a timer."""
+    if MAP == "-":
+        yield from empty_drag()
+        return
     yield from set_up()
     for kind in KINDS:
         yield from drag_once(kind)

@@ -1,0 +1,142 @@
+"""Live editing in the bpy module (no window: the tests call what Blender's timer would):
+re-planning from the drawn mission (kept, repaired, full, said in the panel), previews that
+create no data, the overlay following undo's drawn key. The windowed drags are
+test_drag_window.py's. Expected paths are checked against the moved block by dense sampling,
+not by the code's own collision test."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+
+import blender_addon  # noqa: E402
+from blender_addon import overlay, replan, work  # noqa: E402
+from qnav_core.base.resources import maps_dir  # noqa: E402
+
+DATA = ("objects", "meshes", "curves", "materials", "actions", "collections")
+
+
+@pytest.fixture
+def flown():
+    """The window map loaded, planned and flown (seeded, by iterations), Re-plan on change on."""
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    blender_addon.register()
+    scene = bpy.context.scene
+    s = scene.qnav
+    s.map_path = str(maps_dir() / "window.txt")
+    s.use_iterations, s.iterations, s.seed = True, 1500, 3
+    work.load_map(scene, s)
+    built = work.plan_and_fly(scene, s)
+    replan.remember_drawn(scene, built["mission"])
+    s.replan_on_change = True
+    yield scene, built["mission"]
+    blender_addon.unregister()
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+
+
+def counts() -> dict:
+    return {kind: len(getattr(bpy.data, kind)) for kind in DATA}
+
+
+def block(i: int):
+    return bpy.data.objects[f"qnav block {i}"]
+
+
+def edit(scene) -> None:
+    """What Blender does after a change: evaluate, then call the depsgraph handler."""
+    bpy.context.view_layer.update()
+    replan.on_depsgraph_update(scene)
+
+
+def replanned(scene) -> dict:
+    replan.RUNS.pending = False
+    replan.start(scene)
+    built = replan.finish(scene, timeout=120)
+    assert built is not None, scene.qnav.status
+    return built
+
+
+def inside(path: np.ndarray, box: np.ndarray, margin: float) -> bool:
+    points = np.vstack([a + np.linspace(0, 1, int(np.linalg.norm(b - a) / 1e-3) + 2)[:, None]
+                        * (b - a) for a, b in zip(path[:-1], path[1:])])
+    return bool(np.all((points > box[:3] - margin) & (points < box[3:] + margin), axis=1).any())
+
+
+def test_a_far_edit_keeps_the_flight_and_says_so(flown):
+    scene, before = flown
+    replan.on_depsgraph_update(scene)  # the watched state starts here
+    block(3).location.y += 0.5  # the window map's far wall, away from the path
+    edit(scene)
+    assert replan.RUNS.pending
+    built = replanned(scene)
+    assert scene.qnav.last_replan.startswith("kept:"), scene.qnav.last_replan
+    assert built["mission"].flight is before.flight  # the very same flight, judged again
+    assert built["mission"].map.blocks[3][1] == pytest.approx(before.map.blocks[3][1] + 0.5)
+
+
+def test_a_block_dropped_on_the_path_is_repaired_round_it(flown):
+    scene, before = flown
+    replan.on_depsgraph_update(scene)
+    path = before.plan.waypoints
+    k = int(np.argmax(np.linalg.norm(np.diff(path, axis=0), axis=1)))
+    middle = (path[k] + path[k + 1]) / 2
+    bpy.ops.mesh.primitive_cube_add(size=0.3, location=tuple(middle))
+    cube = bpy.context.active_object
+    for users in list(cube.users_collection):
+        users.objects.unlink(cube)
+    bpy.data.collections["qnav map"].objects.link(cube)
+    edit(scene)
+    built = replanned(scene)
+    line = scene.qnav.last_replan
+    assert line.startswith(("repaired:", "full:")), line
+    new = built["mission"].plan.waypoints
+    box = np.r_[middle - 0.15, middle + 0.15]
+    margin = built["mission"].report.margin_m
+    assert inside(path, box, margin) and not inside(new, box, margin)
+    assert built["mission"].status == "success"
+
+
+def test_a_moved_start_plans_again(flown):
+    scene, _ = flown
+    scene.qnav.use_map_mission = False
+    replan.on_depsgraph_update(scene)
+    bpy.data.objects["qnav start"].location.x += 0.3
+    edit(scene)
+    replanned(scene)
+    assert scene.qnav.last_replan.startswith("full:"), scene.qnav.last_replan
+
+
+def test_previews_create_no_data_and_leave_nothing_once_planned(flown):
+    scene, before = flown
+    replan.on_depsgraph_update(scene)
+    replanned_before = counts()
+    block(3).location.y += 0.2
+    edit(scene)
+    replan.RUNS.preview_started = -1e9
+    replan.start_preview(scene)
+    assert replan.finish_preview(scene, timeout=30)
+    shown = overlay.drawn()
+    assert np.array_equal(shown["preview"], before.plan.waypoints)  # kept: the same path
+    assert not shown["preview_cut"].any()
+    assert counts() == replanned_before  # a preview makes no data-block
+    replanned(scene)
+    assert "preview" not in overlay.drawn()
+
+
+def test_undo_moves_the_overlay_with_the_drawn_key(flown):
+    scene, before = flown
+    replan.on_depsgraph_update(scene)
+    block(3).location.y += 0.5
+    edit(scene)
+    replanned(scene)
+    drawn_key = scene.qnav.drawn_key
+    assert "path" in overlay.drawn()
+    scene.qnav.drawn_key = next(k for k in replan.RUNS.drawn if k != drawn_key)  # as undo does
+    replan.on_undo_redo(scene)
+    assert "path" not in overlay.drawn()  # Plan & Fly's mission: drawn as objects, not overlay
+    scene.qnav.drawn_key = drawn_key  # as redo does
+    replan.on_undo_redo(scene)
+    assert np.array_equal(overlay.drawn()["path"],
+                          replan.RUNS.drawn[drawn_key].mission.arrays()["waypoints"])
