@@ -85,6 +85,12 @@ class Limits:
                        thrust_accel_max=vehicle.limits.trajectory_thrust_accel_max)
 
 
+WARM_MIN_ITERATIONS = 50
+"""Fewest iterations of a re-fit that keeps most durations (at most one per free segment
+beyond this): the city's chain never meets the tolerances within its cap, so the cap is what
+a re-fit costs; after a repair on the city, 102 free segments flew 122.41 s with the whole
+cap (261 evaluations) and 122.42 s with this one (174), against 121.94 s for a full fit."""
+
 FREED_NEIGHBOURS = 2
 """Known segment durations within this many segments of a changed one are optimised again with
 it (``allocate_times``' ``initial``): the junction's neighbours adapt to the new segments."""
@@ -117,6 +123,8 @@ def allocate_times(
     if max_iterations is None:
         max_iterations = max(MIN_ITERATIONS, len(t_min))
     t0, fixed = _first_guess(t_min, initial)
+    if fixed.any():  # started at the known optimum: the free segments' own share of the cap
+        max_iterations = min(max_iterations, max(WARM_MIN_ITERATIONS, int((~fixed).sum())))
     evaluations = 0
 
     def objective(times: np.ndarray) -> float:

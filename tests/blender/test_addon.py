@@ -176,6 +176,8 @@ class GatedJob:
 
         self.job, self.done, self.go = job, threading.Event(), threading.Event()
 
+    incremental = False  # flies from nothing, as Plan & Fly does
+
     def fly(self, progress=None):
         mission = self.job.fly(progress)
         self.done.set()
