@@ -29,19 +29,21 @@ def __getattr__(name: str) -> Any:
 def register() -> None:
     import bpy
 
-    from . import props, replan
+    from . import overlay, props, replan
 
     for cls in classes():
         bpy.utils.register_class(cls)
     props.register()
     replan.register()
+    overlay.register()
 
 
 def unregister() -> None:
     import bpy
 
-    from . import props, replan
+    from . import overlay, props, replan
 
+    overlay.unregister()
     replan.unregister()
     props.unregister()
     for cls in reversed(classes()):

@@ -5,7 +5,10 @@ Blender 4.4 introduced slotted actions (``action.fcurve_ensure_for_datablock``) 
 and again in 5.0. Blender 5 puts video behind ``image_settings.media_type = "VIDEO"`` (the
 ``FFMPEG`` file format appears only then). In Blender 5 materials and worlds always use nodes:
 their ``use_nodes`` raises a DeprecationWarning (removed in 6.0), so it is set only before 5.0.
-Everything version-dependent goes through here.
+The ``gpu`` module's built-in shaders have unprefixed names (``UNIFORM_COLOR``) from 3.4 on
+and lost the ``3D_`` prefixed ones in 4.0 (Debian's 3.4 has both); points have their own
+shader (``POINT_UNIFORM_COLOR``, a ``size`` uniform) in 4.x, which 3.4 lacks. ``FCurveKeyframePoints.clear``
+is 4.0+. Everything version-dependent goes through here.
 """
 
 from __future__ import annotations
@@ -19,6 +22,49 @@ def new_fcurve(action: bpy.types.Action, owner: bpy.types.ID, data_path: str,
     if hasattr(action, "fcurve_ensure_for_datablock"):  # 4.4+: slotted actions
         return action.fcurve_ensure_for_datablock(owner, data_path, index=index)
     return action.fcurves.new(data_path, index=index)
+
+
+def fcurve(action: bpy.types.Action, owner: bpy.types.ID, data_path: str,
+           index: int) -> bpy.types.FCurve:
+    """The F-curve of ``action`` for ``owner.data_path[index]``: the existing one (a drawing
+    updated in place), else a new one."""
+    if hasattr(action, "fcurve_ensure_for_datablock"):  # 4.4+: finds or makes
+        return action.fcurve_ensure_for_datablock(owner, data_path, index=index)
+    found = action.fcurves.find(data_path, index=index)
+    return found if found is not None else action.fcurves.new(data_path, index=index)
+
+
+def clear_keyframes(fcurve: bpy.types.FCurve) -> None:
+    """Remove every keyframe of ``fcurve`` (one call on 4.0+, one per key before)."""
+    points = fcurve.keyframe_points
+    if hasattr(points, "clear"):
+        points.clear()
+        return
+    for point in reversed(list(points)):
+        points.remove(point, fast=True)
+
+
+SHADER_PREFIX = "3D_" if bpy.app.version < (3, 4, 0) else ""
+"""Before 3.4 the 3D built-in shaders were ``3D_UNIFORM_COLOR`` and so on; 4.0 removed those."""
+
+
+def builtin_shader(kind: str):
+    """The ``gpu`` built-in shader ``kind`` (``UNIFORM_COLOR``, ``SMOOTH_COLOR``,
+    ``POLYLINE_UNIFORM_COLOR``, ``POLYLINE_SMOOTH_COLOR``) under this Blender's name for it.
+    Needs a window's GPU context (never call it in background mode)."""
+    import gpu
+
+    return gpu.shader.from_builtin(SHADER_PREFIX + kind)
+
+
+def point_shader():
+    """The shader for round points of one colour, and whether it sizes them itself (a ``size``
+    uniform: ``POINT_UNIFORM_COLOR`` of Blender 4.x on, where core profiles ignore
+    ``gpu.state.point_size_set``); before that ``UNIFORM_COLOR`` with the state's point size."""
+    try:
+        return builtin_shader("POINT_UNIFORM_COLOR"), True
+    except ValueError:
+        return builtin_shader("UNIFORM_COLOR"), False
 
 
 def eevee_engine() -> str:

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import bpy
 
-from . import names
+from . import names, overlay
 from .draw.bpyutil import part_collections
 
 LAYERS: dict[str, tuple[str, str, str]] = {
@@ -54,8 +54,10 @@ def apply(settings) -> None:
 
 
 def on_toggle(settings, _context) -> None:
-    """A toggle's update: the scene's drawing follows at once."""
+    """A toggle's update: the scene's drawing follows at once (the overlay's too: it reads the
+    toggles when it draws)."""
     apply(settings)
+    overlay.tag_redraw()
 
 
 def properties() -> dict:

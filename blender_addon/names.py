@@ -78,6 +78,10 @@ def remembered_point(point: str) -> str:
     return f"qnav_{point}"
 
 
+DRAWN_FOR = "qnav_drawn_for"
+"""On the drone: the boundary (6 doubles) and the drawn size it was built for (a re-plan
+updates its animation in place only while they hold)."""
+
 REPLAN_UNDO = "qnav re-plan"
 """The undo step a re-plan's drawing is pushed as."""
 

@@ -18,7 +18,7 @@ from pathlib import Path
 import bpy
 from bpy_extras.io_utils import ExportHelper
 
-from . import compat, names, redraw, replan, scene_map, scene_team, views, work
+from . import compat, names, overlay, redraw, replan, scene_map, scene_team, views, work
 from . import draw as builders
 from .draw.bpyutil import box_mesh, link, material
 from .jobs import FlightRun
@@ -199,6 +199,27 @@ class QNAV_OT_clear(_GuardsEdits, bpy.types.Operator):
         if self.refused(context):
             return {"CANCELLED"}
         builders.clear(context.scene)
+        overlay.clear()
+        return {"FINISHED"}
+
+
+class QNAV_OT_keep_objects(bpy.types.Operator):
+    bl_idname = "qnav.keep_objects"
+    bl_label = "Keep as Objects"
+    bl_description = ("Turn the re-planned mission drawn over the viewport (tree, path, "
+                      "trajectory, shells) into objects, for a render or the saved file")
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context) -> bool:
+        return overlay.mission() is not None
+
+    def execute(self, context) -> set[str]:
+        try:
+            work.keep_objects(context.scene, context.scene.qnav)
+        except work.AddonError as err:
+            self.report({"ERROR"}, str(err))
+            return {"CANCELLED"}
         return {"FINISHED"}
 
 
@@ -342,6 +363,7 @@ class QNAV_OT_play_flight(bpy.types.Operator):
         return {"FINISHED"}
 
 
-CLASSES = (QNAV_OT_plan_fly, QNAV_OT_cancel, QNAV_OT_load_map, QNAV_OT_clear, QNAV_OT_add_block,
+CLASSES = (QNAV_OT_plan_fly, QNAV_OT_cancel, QNAV_OT_load_map, QNAV_OT_clear, QNAV_OT_keep_objects,
+           QNAV_OT_add_block,
            QNAV_OT_add_drone, QNAV_OT_save_map, QNAV_OT_jump_to_collision, QNAV_OT_frame_map,
            QNAV_OT_play_flight)

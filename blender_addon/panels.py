@@ -146,6 +146,7 @@ def draw_show(layout, s) -> None:
     grid = layout.grid_flow(columns=2, even_columns=True, align=True)
     for prop, _, _ in layers.LAYERS.values():
         grid.prop(s, prop, toggle=True)
+    layout.operator("qnav.keep_objects", icon="OUTLINER_OB_CURVE")  # greyed without an overlay
     layout.separator()
     row = layout.row()
     row.alignment = "RIGHT"

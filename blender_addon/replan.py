@@ -7,7 +7,10 @@ Blender calls ``on_depsgraph_update`` after every change of the scene; it compar
 signature of the map's objects with the last one and, when it changed, (re)starts a quiet-time
 timer. The timer (``tick``) starts the run once nothing has moved for ``QUIET_S`` and then polls
 it; the drawing happens on the main thread, as Blender requires, and is pushed on the undo
-stack. Without a window timers never fire: tests call ``start`` and ``finish`` themselves.
+stack. A re-plan draws the tree, path, trajectory and shells as the viewport overlay
+(``overlay``) and flies the drone's existing objects: no data-blocks per edit (Keep as Objects
+makes them objects for a render or the saved file). Without a window timers never fire: tests
+call ``start`` and ``finish`` themselves.
 """
 
 from __future__ import annotations
@@ -155,7 +158,7 @@ def finish(scene: bpy.types.Scene, timeout: float | None = None) -> dict | None:
             settings.status = run.error
         return None
     try:
-        built = work.draw(scene, settings, run.mission)
+        built = work.draw(scene, settings, run.mission, as_overlay=True)
         settings.status = built["report"].message
     except work.AddonError as err:
         settings.status = str(err)

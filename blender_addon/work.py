@@ -7,6 +7,7 @@ the scene (main thread again)."""
 
 from __future__ import annotations
 
+from contextlib import nullcontext
 from pathlib import Path
 
 import bpy
@@ -23,7 +24,7 @@ from qnav_core.world.maps import Map, read_map
 from qnav_core.world.margins import resolve_margins
 
 from . import draw as builders
-from . import kept_cameras, layers, names, scene_map, scene_team, views
+from . import kept_cameras, layers, names, overlay, scene_map, scene_team, views
 from . import report as reports
 from .jobs import FlightJob, Progress
 from .options import NOT_REPORTED, options_from_settings
@@ -71,6 +72,7 @@ def load_map(scene, settings) -> dict:
     data = map_arrays(path, mission_options(settings))
     start, goal = mission_points(settings, data)
     pairs = team_file_pairs(settings) if settings.team_path else None  # read before clearing
+    overlay.clear()
     with kept_cameras.kept(scene):  # a user looking through qnav's camera stays in it
         builders.clear(scene)
         built = builders.build_map(scene, data, inflated=settings.draw_inflated)
@@ -193,20 +195,26 @@ DRAWN = (Status.SUCCESS, Status.COLLISION, Status.TIMEOUT)
 """Missions that flew, so there is a flight to draw (and a collision to jump to)."""
 
 
-def draw(scene, settings, mission) -> dict:
+def draw(scene, settings, mission, as_overlay: bool = False) -> dict:
     """Build the mission's scene (main thread) and show its report in the panel; raises
-    AddonError (after recording the report) if there is nothing to draw. A team's outcome is
-    ``draw_team``'s."""
+    AddonError (after recording the report) if there is nothing to draw. ``as_overlay`` (a
+    re-plan while editing): the tree, path, trajectory and shells go to the viewport overlay
+    and the drone's objects are updated in place (``builders.overlay_scene``), so that no
+    data-block is made; Keep as Objects makes them objects later. A team's outcome is
+    ``draw_team``'s (always objects)."""
     if isinstance(mission, TeamMission):
+        overlay.clear()
         return draw_team(scene, settings, mission)
     record_report(settings, mission.report)
     if mission.status not in DRAWN:
         raise AddonError(f"{mission.status}: {mission.report.message}")
     keep = scene_map.is_scene_source(mission.report.map)  # planned on the scene's own map
     first = not keep and names.BOUNDARY not in bpy.data.objects  # no map on screen before
-    with kept_cameras.kept(scene):
+    # The overlay's drawing makes no cameras: nothing to keep them from.
+    with nullcontext() if as_overlay else kept_cameras.kept(scene):
         built = builders.build_scene(scene, mission.arrays(), tree=settings.draw_tree,
-                                     inflated=settings.draw_inflated, keep_map=keep)
+                                     inflated=settings.draw_inflated, keep_map=keep,
+                                     as_overlay=as_overlay)
     if not keep and mission.map is not None:
         scene_map.remember_mission(mission.map.start, mission.map.goal, mission.map.margin,
                                    bpy_path(settings.map_path))
@@ -218,6 +226,22 @@ def draw(scene, settings, mission) -> dict:
     built.update(report=mission.report, mission=mission)
     if mission.status != Status.SUCCESS:
         raise AddonError(f"{mission.status}: {mission.report.message}")
+    return built
+
+
+def keep_objects(scene, settings) -> dict:
+    """Keep as Objects: the overlay's mission (the last re-plan's) drawn as objects by the
+    same builders as Plan & Fly's (the tree and shells as their Show toggles say), so that it
+    renders and saves; the overlay then holds no mission. AddonError when it has none."""
+    data = overlay.mission()
+    if data is None:
+        raise AddonError("no mission in the overlay: Re-plan on change draws one there")
+    built: dict = {}
+    if settings.draw_inflated and len(np.asarray(data["blocks"])):
+        built["inflated"] = builders.build_shells(scene, data["blocks"], float(data["margin"]))
+    builders.build_mission_objects(scene, data, built, tree=settings.draw_tree)
+    overlay.clear_mission()
+    layers.apply(settings)
     return built
 
 

@@ -13,9 +13,9 @@ from __future__ import annotations
 from qnav_core.scene.drawing import FPS
 
 from .bpyutil import COLLECTION, PARTS, TAG, clear, collection, keyframes, part_collections, tag
-from .build import build_scene
+from .build import build_mission_objects, build_scene, overlay_scene
 from .cameras import build_cameras, build_chase_camera, build_follow_camera, fit_cameras
-from .drone import build_drone, trail_action
+from .drone import build_drone, trail_action, update_drone
 from .map import build_map, build_shells
 from .markers import MARKERS, build_markers, marker_positions
 from .path import build_path, build_trajectory
@@ -38,5 +38,5 @@ __all__ = [
     "build_trajectory", "build_tree", "clear", "collection", "fit_cameras", "keyframes",
     "marker_positions", "tag", "trail_action", "part_collections", "build_team_markers",
     "build_team_scene", "drone_rings", "drone_roots", "hide_single_markers", "ordered_names",
-    "team_markers", "place_pair",
+    "team_markers", "place_pair", "build_mission_objects", "overlay_scene", "update_drone",
 ]

@@ -21,11 +21,12 @@ from qnav_core.scene.legibility import (
 )
 
 from .. import names
-from ..compat import new_fcurve
+from ..compat import clear_keyframes, fcurve, new_fcurve
 from ..names import of_drone
 from .bpyutil import (
     animate,
     box_mesh,
+    clear,
     collection,
     keyframes,
     link,
@@ -119,6 +120,7 @@ def build_drone(scene: bpy.types.Scene, data: Arrays, size: float | None = None,
     duration = float(t[-1])
     frames, sample = flight_frames(t, fps, speed)
     root = link(bpy.data.objects.new(_named(names.DRONE, look), None), part)
+    root[names.DRAWN_FOR] = [float(v) for v in data["boundary"]] + [float(size)]
     root.empty_display_size = size * 0.3
     root.rotation_mode = "QUATERNION"
     _, rotors = _drone_parts(root, part, size, look)
@@ -153,6 +155,76 @@ def build_drone(scene: bpy.types.Scene, data: Arrays, size: float | None = None,
     scene.frame_start = int(frames[0])
     scene.frame_end = int(frames[-1])
     return root
+
+
+def update_drone(scene: bpy.types.Scene, data: Arrays, fps: int = FPS,
+                 speed: float = 1.0) -> bpy.types.Object:
+    """The single drone flying ``data``'s flight: its objects of the last drawing, their
+    animations replaced in place (the same objects, actions and F-curves, the keyframes
+    rewritten in bulk, the trail's points too), so that a re-plan makes no data-blocks. Drawn
+    anew (``build_drone``) where there is none yet, or it was drawn for another boundary
+    (its size and ring follow the map's)."""
+    root = bpy.data.objects.get(names.DRONE)
+    trail = bpy.data.objects.get(names.TRAIL)
+    if not _reusable(root, trail, data):
+        if root is not None or trail is not None:  # another map's drone: drawn anew
+            clear(scene, keep=tuple(p for p in names.PARTS if p != "drone"))
+        return build_drone(scene, data, fps=fps, speed=speed)
+    t = np.asarray(data["t"], dtype=float)
+    pos = np.asarray(data["pos"], dtype=float)
+    quat = np.asarray(data["quat"], dtype=float)
+    frames, sample = flight_frames(t, fps, speed)
+    action = root.animation_data.action
+    columns = [("location", i, pos[sample, i]) for i in range(3)]
+    columns += [("rotation_quaternion", i, quat[sample, i]) for i in range(4)]
+    for path, index, values in columns:
+        _rekey(fcurve(action, root, path, index), frames, values)
+    ends = np.array([frames[0], frames[-1]])
+    for rotor in root.children:
+        k = int(rotor.name.rsplit(" ", 1)[-1]) if rotor.name.startswith("qnav drone rotor") else -1
+        if k < 0 or rotor.animation_data is None or rotor.animation_data.action is None:
+            continue
+        turn = (1.0 if k % 2 == 0 else -1.0) * ROTOR_VISUAL_SPEED * float(t[-1]) / speed
+        _rekey(fcurve(rotor.animation_data.action, rotor, "rotation_euler", 2), ends,
+               np.array([0.0, turn]))
+    _retrace(trail.data, pos[sample])
+    _rekey(fcurve(trail.data.animation_data.action, trail.data, "bevel_factor_end", 0), ends,
+           np.array([0.0, 1.0]))
+    scene.render.fps, scene.render.fps_base = fps, 1.0
+    scene.frame_start, scene.frame_end = int(frames[0]), int(frames[-1])
+    return root
+
+
+def _reusable(root, trail, data: Arrays) -> bool:
+    """Whether the scene's drone can fly ``data`` in place: all of it there (root and trail
+    animated, a trail curve), drawn for this boundary and size."""
+    if root is None or trail is None or trail.type != "CURVE":
+        return False
+    if any(block.animation_data is None or block.animation_data.action is None
+           for block in (root, trail.data)):
+        return False
+    drawn_for = [float(v) for v in data["boundary"]] + [float(drone_size(data["boundary"]))]
+    return list(root.get(names.DRAWN_FOR, [])) == drawn_for
+
+
+def _rekey(curve: bpy.types.FCurve, frames: np.ndarray, values: np.ndarray) -> None:
+    """Replace every keyframe of ``curve`` by (frames, values), linear."""
+    clear_keyframes(curve)
+    keyframes(curve, frames, values)
+
+
+def _retrace(curve: bpy.types.Curve, points: np.ndarray) -> None:
+    """The trail curve's one spline through ``points``: the same spline where the count is
+    unchanged, else a new spline in the same curve."""
+    spline = curve.splines[0] if len(curve.splines) == 1 else None
+    if spline is None or len(spline.points) != len(points):
+        curve.splines.clear()
+        spline = curve.splines.new("POLY")
+        spline.points.add(len(points) - 1)
+    xyzw = np.ones((len(points), 4), dtype=np.float32)
+    xyzw[:, :3] = points
+    spline.points.foreach_set("co", xyzw.ravel())
+    curve.update_tag()
 
 
 def trail_action(trail: bpy.types.Object) -> bpy.types.Action:

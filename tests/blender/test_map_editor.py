@@ -264,9 +264,14 @@ def test_every_operator_is_undone_to_a_consistent_scene(editor, tmp_path):
         work.record_report(bpy.context.scene.qnav, MissionReport(
             status=Status.COLLISION, first_collision_s=4.5))
 
+    def replanned() -> None:  # a re-plan's drawing: the mission in the overlay
+        s = bpy.context.scene.qnav
+        work.draw(bpy.context.scene, s, work.prepare(s).fly(), as_overlay=True)
+
     steps = [("load map", None, lambda: bpy.ops.qnav.load_map()),
              ("add block", None, lambda: bpy.ops.qnav.add_block()),
              ("plan & fly", None, lambda: bpy.ops.qnav.plan_fly()),
+             ("keep objects", replanned, lambda: bpy.ops.qnav.keep_objects()),
              ("add drone", None, lambda: bpy.ops.qnav.add_drone()),  # after: one drone flies
              ("jump to collision", collided, lambda: bpy.ops.qnav.jump_to_collision()),
              ("save map", None, lambda: bpy.ops.qnav.save_map(filepath=str(tmp_path / "m.txt"))),

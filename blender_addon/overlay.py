@@ -1,0 +1,416 @@
+"""The mission drawn as viewport overlays (issue 26 item 3, "drawing cost"): the search tree, the
+path with its waypoints, the trajectory coloured by speed, the inflated shells and a preview
+path, drawn by a ``SpaceView3D`` draw handler with Blender's ``gpu`` module instead of as
+objects. A re-plan while editing then makes no data-blocks, and the viewport draws a few
+batches instead of thousands of curve and mesh objects.
+
+The state is module-level plain numpy data per layer and a version counter; the GPU batches
+are built lazily by the draw callback and kept until the data changes. In background mode (the
+bpy module, ``blender -b``) no ``gpu`` call is ever made (there is no drawing there), but the
+data API works: tests read what would be drawn (``drawn``). The panel's Show toggles
+(``layers.LAYERS``) decide what is drawn, as they hide the objects.
+
+Nothing here is saved in the .blend or undone: renders and saving need objects, which Keep as
+Objects (``work.keep_objects``) makes from the overlay's mission.
+"""
+
+from __future__ import annotations
+
+import traceback
+from dataclasses import dataclass, field
+from typing import Any
+
+import bpy
+import numpy as np
+
+from qnav_core.scene import legibility
+from qnav_core.scene.drawing import SPEED_BINS, speed_runs, waypoint_corners
+from qnav_core.scene.legibility import PATH_RGBA, TREE_RGBA, WAYPOINT_RGBA
+
+from . import compat
+
+SHELL_RGBA = (0.95, 0.55, 0.15, 0.7)
+"""The shells' wireframe: the objects' translucent orange, more opaque for thin lines."""
+PREVIEW_RGBA = (1.0, 0.6, 0.0, 1.0)
+"""A preview's free segments: orange, apart from the mission's red path."""
+CUT_RGBA = (1.0, 0.0, 1.0, 1.0)
+"""A preview's segments that cut an (inflated) block: magenta, the brightest colour no part
+of the mission uses."""
+PREVIEW_TRAJECTORY_RGBA = (1.0, 0.9, 0.35, 0.9)
+
+
+@dataclass(frozen=True)
+class Layer:
+    """How one layer is drawn: ``LINES`` (pairs of points) or ``POINTS``, its width (px) and
+    the Show toggle (``props``) that hides it (None: always shown)."""
+
+    primitive: str
+    width: float
+    toggle: str | None
+
+
+LAYERS: dict[str, Layer] = {
+    "shells": Layer("LINES", 1.0, "draw_inflated"),
+    "tree": Layer("LINES", 1.0, "draw_tree"),
+    "path": Layer("LINES", 3.0, "show_path"),
+    "trajectory": Layer("LINES", 4.0, "show_trajectory"),
+    "waypoints": Layer("POINTS", 9.0, "show_path"),
+    "preview_trajectory": Layer("LINES", 2.0, None),
+    "preview": Layer("LINES", 4.0, None),
+}
+"""The layers in drawing order: the trajectory (thicker) over the path, so that the path shows
+where the trajectory cuts a corner, as with the objects; the preview over the mission."""
+MISSION_LAYERS = ("shells", "tree", "path", "trajectory", "waypoints")
+PREVIEW_LAYERS = ("preview", "preview_trajectory")
+POLYLINE_WIDER_THAN = 1.0
+"""Lines wider than this (px) use the polyline shaders (core profiles ignore line widths)."""
+
+
+@dataclass
+class _State:
+    """What the overlay holds: per layer its GPU vertices (``vertices``: (V, 3)) and either
+    per-vertex colours ((V, 4)) or one colour (``colors``); ``data`` the arrays ``drawn``
+    reports; ``arrays`` the mission shown (for Keep as Objects). ``version`` counts the
+    changes; the batches are of ``built``'s."""
+
+    vertices: dict[str, np.ndarray] = field(default_factory=dict)
+    colors: dict[str, Any] = field(default_factory=dict)
+    data: dict[str, np.ndarray] = field(default_factory=dict)
+    arrays: dict | None = None
+    version: int = 0
+    built: int = -1
+    batches: dict = field(default_factory=dict)
+    draws: int = 0
+    error: str = ""
+    failures: int = 0
+    handle: Any = None
+
+
+STATE = _State()
+
+
+# --- the data API (works in background mode)
+
+
+def segments(points: np.ndarray) -> np.ndarray:
+    """A polyline (N, 3) as line segments' ends (2 (N - 1), 3)."""
+    points = np.asarray(points, dtype=float).reshape(-1, 3)
+    if len(points) < 2:
+        return np.zeros((0, 3))
+    return np.repeat(points, 2, axis=0)[1:-1]
+
+
+def tree_segments(nodes: np.ndarray, parents: np.ndarray) -> np.ndarray:
+    """The tree's edges as segment ends (2E, 3): each child's parent, then the child."""
+    nodes = np.asarray(nodes, dtype=float).reshape(-1, 3)
+    parents = np.asarray(parents).astype(int)
+    children = np.flatnonzero(parents >= 0)
+    ends = np.empty((2 * len(children), 3))
+    ends[0::2] = nodes[parents[children]]
+    ends[1::2] = nodes[children]
+    return ends
+
+
+BOX_EDGES = np.array([(a, b) for a in range(8) for b in range(a + 1, 8)
+                      if bin(a ^ b).count("1") == 1])
+"""A box's 12 edges between its corners (corner index: 4 x + 2 y + z, each 0 for the min)."""
+
+
+def box_wireframes(boxes: np.ndarray) -> np.ndarray:
+    """Boxes (xmin, ymin, zmin, xmax, ymax, zmax) as their edges' ends (24 B, 3)."""
+    boxes = np.asarray(boxes, dtype=float).reshape(-1, 6)
+    bits = np.array([[(i >> 2) & 1, (i >> 1) & 1, i & 1] for i in range(8)], dtype=float)
+    lo, size = boxes[:, None, :3], boxes[:, None, 3:] - boxes[:, None, :3]
+    corners = lo + bits[None] * size  # (B, 8, 3)
+    return corners[:, BOX_EDGES.ravel()].reshape(-1, 3)
+
+
+def trajectory_colors(pos: np.ndarray, vel: np.ndarray) -> np.ndarray:
+    """Each segment's colour (M - 1, 4): its speed bin's, binned as the objects' splines are
+    (``speed_runs``), so that the overlay and the objects agree."""
+    runs, bins = speed_runs(pos, vel)
+    if not runs:
+        return np.zeros((0, 4))
+    return np.concatenate([np.tile(legibility.speed_rgba(k, SPEED_BINS), (len(run) - 1, 1))
+                           for run, k in zip(runs, bins)])
+
+
+def _set(layer: str, vertices: np.ndarray, colors: Any) -> None:
+    STATE.vertices[layer] = np.ascontiguousarray(vertices, dtype=np.float32).reshape(-1, 3)
+    STATE.colors[layer] = colors
+
+
+def _drop(layers: tuple[str, ...], keys: tuple[str, ...]) -> None:
+    for layer in layers:
+        STATE.vertices.pop(layer, None)
+        STATE.colors.pop(layer, None)
+    for key in keys:
+        STATE.data.pop(key, None)
+
+
+def _changed() -> None:
+    STATE.version += 1
+    tag_redraw()
+
+
+def show_mission(arrays: dict, *, tree: bool = True, path: bool = True, trajectory: bool = True,
+                 shells: bool = True) -> dict[str, int]:
+    """Show a mission's arrays (``Mission.arrays()``) as the overlay's mission layers, replacing
+    the last mission's (the preview stays): the tree's edges, the path with its corners as
+    points, the trajectory coloured by speed, the blocks' shells grown by the margin. Returns
+    the counts the object builders report (tree edges, waypoints, shells)."""
+    _drop(MISSION_LAYERS, ("tree", "path", "waypoints", "trajectory", "trajectory_rgba",
+                           "shells"))
+    STATE.arrays = arrays
+    counts: dict[str, int] = {}
+    if tree and "tree_nodes" in arrays:
+        ends = tree_segments(arrays["tree_nodes"], arrays["tree_parents"])
+        STATE.data["tree"] = ends
+        _set("tree", ends, TREE_RGBA)
+        counts["tree_edges"] = len(ends) // 2
+    waypoints = arrays.get("waypoints")
+    if path and waypoints is not None and len(waypoints) >= 2:
+        waypoints = np.asarray(waypoints, dtype=float).reshape(-1, 3)
+        corners = waypoint_corners(waypoints)
+        STATE.data["path"], STATE.data["waypoints"] = waypoints.copy(), corners
+        _set("path", segments(waypoints), PATH_RGBA)
+        _set("waypoints", corners, WAYPOINT_RGBA)
+        counts["waypoints"] = len(corners)
+    if trajectory and "pos_des" in arrays:
+        _show_trajectory(arrays)
+    if shells and len(np.asarray(arrays.get("blocks", ()))):
+        margin = float(arrays.get("margin", 0.0))
+        margin = 0.0 if np.isnan(margin) else margin
+        blocks = np.asarray(arrays["blocks"], dtype=float).reshape(-1, 6)
+        ends = box_wireframes(np.c_[blocks[:, :3] - margin, blocks[:, 3:] + margin])
+        STATE.data["shells"] = ends
+        _set("shells", ends, SHELL_RGBA)
+        counts["inflated"] = len(blocks)
+    _changed()
+    return counts
+
+
+def _show_trajectory(arrays: dict) -> None:
+    pos = np.asarray(arrays["pos_des"], dtype=float).reshape(-1, 3)
+    if len(pos) < 2:
+        return
+    vel = arrays.get("vel_des")
+    if vel is None:
+        rgba = np.tile(legibility.speed_rgba(0, SPEED_BINS), (len(pos) - 1, 1))
+    else:
+        rgba = trajectory_colors(pos, np.asarray(vel, dtype=float).reshape(-1, 3))
+    STATE.data["trajectory"], STATE.data["trajectory_rgba"] = pos.copy(), rgba
+    _set("trajectory", segments(pos), np.repeat(rgba, 2, axis=0))
+
+
+def show_preview(path: np.ndarray, cut: np.ndarray, trajectory: np.ndarray | None = None) -> None:
+    """A preview path (K, 3) while dragging, drawn over the mission: segment i in the preview
+    colour, or the colliding colour where ``cut[i]`` (K - 1 verdicts); optionally a preview
+    trajectory (T, 3) as a thin line."""
+    path = np.asarray(path, dtype=float).reshape(-1, 3)
+    cut = np.asarray(cut, dtype=bool).reshape(-1)
+    if len(cut) != max(len(path) - 1, 0):
+        raise ValueError(f"cut: {len(cut)} verdicts for a path of {len(path)} points"
+                         f" (expected {max(len(path) - 1, 0)})")
+    _drop(PREVIEW_LAYERS, ("preview", "preview_cut", "preview_trajectory"))
+    STATE.data["preview"], STATE.data["preview_cut"] = path.copy(), cut.copy()
+    rgba = np.where(cut[:, None], CUT_RGBA, PREVIEW_RGBA)
+    _set("preview", segments(path), np.repeat(rgba, 2, axis=0))
+    if trajectory is not None and len(trajectory) >= 2:
+        trajectory = np.asarray(trajectory, dtype=float).reshape(-1, 3)
+        STATE.data["preview_trajectory"] = trajectory.copy()
+        _set("preview_trajectory", segments(trajectory), PREVIEW_TRAJECTORY_RGBA)
+    _changed()
+
+
+def clear_preview() -> None:
+    """Remove the preview (the mission layers stay)."""
+    _drop(PREVIEW_LAYERS, ("preview", "preview_cut", "preview_trajectory"))
+    _changed()
+
+
+def clear_mission() -> None:
+    """Remove the mission layers (objects replace them; the preview stays)."""
+    _drop(MISSION_LAYERS, ("tree", "path", "waypoints", "trajectory", "trajectory_rgba",
+                           "shells"))
+    STATE.arrays = None
+    _changed()
+
+
+def clear() -> None:
+    """Remove everything the overlay holds."""
+    STATE.vertices.clear()
+    STATE.colors.clear()
+    STATE.data.clear()
+    STATE.arrays = None
+    _changed()
+
+
+def drawn(visible: bool = False) -> dict[str, np.ndarray]:
+    """What the overlay holds now (copies): ``tree`` (2E, 3) segment ends, ``path`` (N, 3) the
+    waypoints, ``waypoints`` (C, 3) its corners (the points), ``trajectory`` (M, 3) and
+    ``trajectory_rgba`` (M - 1, 4), ``shells`` (24 B, 3) edge ends, ``preview`` (K, 3),
+    ``preview_cut`` (K - 1,), ``preview_trajectory`` (T, 3). ``visible``: only what the
+    scene's Show toggles let the viewport draw."""
+    shown = visible_layers(bpy.context.scene) if visible else None
+    owner = {"trajectory_rgba": "trajectory", "preview_cut": "preview"}
+    return {key: value.copy() for key, value in STATE.data.items()
+            if shown is None or owner.get(key, key) in shown}
+
+
+def mission() -> dict | None:
+    """The arrays of the mission the overlay shows (None: none)."""
+    return STATE.arrays
+
+
+def draws() -> int:
+    """How many times the draw callback drew something."""
+    return STATE.draws
+
+
+def error() -> str:
+    """The first error the draw callback met ("" if none); ``failures`` counts them all."""
+    return STATE.error
+
+
+def failures() -> int:
+    return STATE.failures
+
+
+def visible_layers(scene) -> set[str]:
+    """The layers held that the scene's Show toggles let the viewport draw."""
+    settings = getattr(scene, "qnav", None)
+    return {name for name in STATE.vertices
+            if LAYERS[name].toggle is None or settings is None
+            or getattr(settings, LAYERS[name].toggle, True)}
+
+
+def tag_redraw() -> int:
+    """Ask every 3D View to draw again (the overlay changed); returns how many were tagged."""
+    tagged = 0
+    for window in getattr(bpy.context.window_manager, "windows", ()):
+        for area in window.screen.areas if window.screen is not None else ():
+            if area.type == "VIEW_3D":
+                area.tag_redraw()
+                tagged += 1
+    return tagged
+
+
+# --- drawing (a window's GPU context only)
+
+
+def _batches() -> dict[str, tuple]:
+    """Per layer: (shader, batch, uniform colour or None, whether the shader sizes points),
+    built once per version."""
+    if STATE.built == STATE.version:
+        return STATE.batches
+    from gpu_extras.batch import batch_for_shader
+
+    batches = {}
+    for name in LAYERS:
+        vertices = STATE.vertices.get(name)
+        if vertices is None or not len(vertices):
+            continue
+        layer, colors = LAYERS[name], STATE.colors[name]
+        uniform = not isinstance(colors, np.ndarray)
+        sized = False
+        if layer.primitive == "POINTS":
+            shader, sized = compat.point_shader()
+        else:
+            shader = compat.builtin_shader(_shader_kind(layer, uniform))
+        content: dict[str, Any] = {"pos": vertices}
+        if not uniform:
+            content["color"] = np.ascontiguousarray(colors, dtype=np.float32)
+        batches[name] = (shader, batch_for_shader(shader, layer.primitive, content),
+                         tuple(colors) if uniform else None, sized)
+    STATE.batches, STATE.built = batches, STATE.version
+    return batches
+
+
+def _shader_kind(layer: Layer, uniform: bool) -> str:
+    colour = "UNIFORM_COLOR" if uniform else "SMOOTH_COLOR"
+    return ("POLYLINE_" if layer.width > POLYLINE_WIDER_THAN else "") + colour
+
+
+def _draw() -> bool:
+    """Draw the visible layers into the current 3D View; whether anything was drawn."""
+    if bpy.app.background or not STATE.vertices:
+        return False
+    shown = visible_layers(bpy.context.scene)
+    batches = {name: b for name, b in _batches().items() if name in shown}
+    if not batches:
+        return False
+    import gpu
+
+    region = bpy.context.region
+    viewport = (float(region.width), float(region.height)) if region is not None else (1.0, 1.0)
+    gpu.state.blend_set("ALPHA")
+    gpu.state.depth_test_set("LESS_EQUAL")
+    gpu.state.depth_mask_set(False)
+    try:
+        for name, (shader, batch, rgba, sized) in batches.items():
+            layer = LAYERS[name]
+            shader.bind()
+            if rgba is not None:
+                shader.uniform_float("color", rgba)
+            if layer.primitive == "POINTS":
+                gpu.state.point_size_set(layer.width)
+                if sized:
+                    shader.uniform_float("size", layer.width)
+            elif layer.width > POLYLINE_WIDER_THAN:
+                shader.uniform_float("viewportSize", viewport)
+                shader.uniform_float("lineWidth", layer.width)
+            batch.draw(shader)
+    finally:
+        gpu.state.point_size_set(1.0)
+        gpu.state.depth_test_set("NONE")
+        gpu.state.blend_set("NONE")
+    return True
+
+
+def draw_callback() -> None:
+    """The draw handler: draws, counts, and records (and prints once) an error instead of
+    raising it into Blender's drawing every frame."""
+    try:
+        if _draw():
+            STATE.draws += 1
+    except Exception:  # noqa: BLE001 - a draw handler must never raise
+        STATE.failures += 1
+        if not STATE.error:
+            STATE.error = traceback.format_exc()
+            print(f"qnav overlay: drawing failed (reported once):\n{STATE.error}")
+
+
+@bpy.app.handlers.persistent
+def on_file_loaded(*_args) -> None:
+    """Another .blend opened: the overlay's mission was the last file's."""
+    clear()
+
+
+@bpy.app.handlers.persistent
+def on_undo(*_args) -> None:
+    """Undo or redo: the overlay is not in Blender's undo steps, so its mission (a re-plan's,
+    of the scene before) goes; the next re-plan draws the scene as it now is."""
+    clear_mission()
+
+
+HANDLERS = (("load_post", on_file_loaded), ("undo_post", on_undo), ("redo_post", on_undo))
+
+
+def register() -> None:
+    if STATE.handle is None:
+        STATE.handle = bpy.types.SpaceView3D.draw_handler_add(draw_callback, (), "WINDOW",
+                                                              "POST_VIEW")
+    for kind, handler in HANDLERS:
+        getattr(bpy.app.handlers, kind).append(handler)
+
+
+def unregister() -> None:
+    if STATE.handle is not None:
+        bpy.types.SpaceView3D.draw_handler_remove(STATE.handle, "WINDOW")
+        STATE.handle = None
+    for kind, handler in HANDLERS:
+        if handler in getattr(bpy.app.handlers, kind):
+            getattr(bpy.app.handlers, kind).remove(handler)
+    clear()
+    STATE.batches, STATE.built = {}, -1
