@@ -1,12 +1,16 @@
 """The add-on's scene on a big map: how long it takes to build, and how fast the 3D View plays
 it, before and after, side by side in one run.
 
-    .venv/bin/python benchmarks/addon.py [--maps city] [--before REF] [--seconds 12]
-                                         [--blender blender]
+    .venv/bin/python benchmarks/addon.py [--maps city] [--before REF | --before-root DIR]
+                                         [--seconds 12] [--blender blender]
 
 "Before" is the add-on of git ref ``--before`` (default: the commit before the add-on's scene
-was made lighter), checked out in a temporary worktree; "after" is this checkout. Both draw
-the very same mission.npz (``qnav fly``, seed 0). Rows per map and version:
+was made lighter), checked out in a temporary worktree, or of an existing checkout
+(``--before-root``, used as it is); "after" is this checkout, drawing objects as Plan & Fly
+does, and "overlay" this checkout drawing as a re-plan does (the tree, path, trajectory and
+shells by the viewport overlay's draw handler, the drone an object; its build s is a re-plan's
+in-place update, the first build aside). All draw the very same mission.npz (``qnav fly``,
+seed 0). Rows per map and version:
 
 - build s: ``build_scene`` plus the first evaluation of the scene, median of 3, in the bpy
   module (this interpreter's) and in the windowed Blender;
@@ -43,11 +47,13 @@ def fly(map_name: str, out: Path) -> Path:
     return out / "mission.npz"
 
 
-def session(root: Path, npz: str, seconds: float, blender: str | None) -> dict:
-    """One build (bpy module when ``blender`` is None, else a windowed Blender) as JSON."""
+def session(root: Path, npz: str, seconds: float, blender: str | None,
+            mode: str = "objects") -> dict:
+    """One build (bpy module when ``blender`` is None, else a windowed Blender) as JSON;
+    ``mode`` ``objects`` or ``overlay`` (``addon_session``)."""
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "result.json"
-        args = [str(root), npz, str(out), str(seconds)]
+        args = [str(root), npz, str(out), str(seconds), mode]
         if blender is None:
             cmd = [sys.executable, str(SESSION), *args]
         else:
@@ -60,40 +66,32 @@ def session(root: Path, npz: str, seconds: float, blender: str | None) -> dict:
         return json.loads(out.read_text())
 
 
+VERSIONS = (("before", "objects"), ("after", "objects"), ("overlay", "overlay"))
+"""The rows of a map: label and ``addon_session`` mode ("before" and "after" draw objects)."""
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--maps", default="city", help="bundled maps (default city)")
     parser.add_argument("--before", default=LIGHTER_SCENE_PARENT, help="git ref of 'before'")
+    parser.add_argument("--before-root", type=Path, default=None,
+                        help="an existing checkout as 'before' (no worktree is made)")
     parser.add_argument("--seconds", type=float, default=12.0, help="playback per row")
     parser.add_argument("--blender", default=shutil.which("blender"))
     args = parser.parse_args()
     if not args.blender or not shutil.which("xvfb-run"):
         raise SystemExit("needs a Blender binary (--blender) and xvfb-run for the viewport rows")
     with tempfile.TemporaryDirectory() as tmp:
-        before = Path(tmp) / "before"
-        subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(before),
-                        args.before], check=True, capture_output=True)
+        before = args.before_root or Path(tmp) / "before"
+        if args.before_root is None:
+            subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(before),
+                            args.before], check=True, capture_output=True)
         try:
-            rows = []
-            empty = session(ROOT, "-", args.seconds, args.blender)
-            rows.append(("-", "empty scene", "", "", f"{empty['fps']:.2f}",
-                         f"{1e3 / empty['fps']:.0f}", ""))
-            for name in args.maps.split(","):
-                npz = str(fly(name, Path(tmp) / name))
-                share = {}
-                for label, root in (("before", before), ("after", ROOT)):
-                    module = session(root, npz, args.seconds, None)
-                    window = session(root, npz, args.seconds, args.blender)
-                    frame_ms = 1e3 / window["fps"]
-                    share[label] = frame_ms - 1e3 / empty["fps"]
-                    rows.append((name, label, f"{module['build_s']:.3f}",
-                                 f"{window['build_s']:.3f}", f"{window['fps']:.2f}",
-                                 f"{frame_ms:.0f}", f"{share[label]:.0f}"))
-                rows.append((name, "after/before", "", "", "", "",
-                             f"{share['after'] / share['before']:.2f}x"))
+            rows = measure(args, before, Path(tmp))
         finally:
-            subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(before)],
-                           capture_output=True)
+            if args.before_root is None:
+                subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force",
+                                str(before)], capture_output=True)
     header = ("map", "add-on", "build s (bpy 4.5)", "build s (window)", "viewport fps",
               "ms/frame", "add-on ms/frame")
     print("| " + " | ".join(header) + " |")
@@ -101,6 +99,32 @@ def main() -> int:
     for row in rows:
         print("| " + " | ".join(row) + " |")
     return 0
+
+
+def measure(args, before: Path, tmp: Path) -> list[tuple[str, ...]]:
+    """The table's rows: the empty scene, then per map each of ``VERSIONS`` and the ratios of
+    the add-on's share of a frame to before's."""
+    rows = []
+    empty = session(ROOT, "-", args.seconds, args.blender)
+    rows.append(("-", "empty scene", "", "", f"{empty['fps']:.2f}",
+                 f"{1e3 / empty['fps']:.0f}", ""))
+    for name in args.maps.split(","):
+        npz = str(fly(name, tmp / name))
+        share = {}
+        for label, mode in VERSIONS:
+            root = before if label == "before" else ROOT
+            module = session(root, npz, args.seconds, None, mode)
+            window = session(root, npz, args.seconds, args.blender, mode)
+            if mode == "overlay" and (window.get("overlay_error") or not window.get("overlay_draws")):
+                raise SystemExit(f"the overlay did not draw: {window.get('overlay_error')}")
+            frame_ms = 1e3 / window["fps"]
+            share[label] = frame_ms - 1e3 / empty["fps"]
+            rows.append((name, label, f"{module['build_s']:.3f}", f"{window['build_s']:.3f}",
+                         f"{window['fps']:.2f}", f"{frame_ms:.0f}", f"{share[label]:.0f}"))
+        for label in ("after", "overlay"):
+            rows.append((name, f"{label}/before", "", "", "", "",
+                         f"{share[label] / share['before']:.2f}x"))
+    return rows
 
 
 if __name__ == "__main__":

@@ -2,7 +2,12 @@
 module): build a mission's scene with the add-on's builders of the checkout given, then play it
 in the 3D View with sync off (every frame drawn, as fast as Blender can) and write JSON.
 
-    blender --factory-startup --python addon_session.py -- ROOT NPZ OUT SECONDS
+    blender --factory-startup --python addon_session.py -- ROOT NPZ OUT SECONDS [MODE]
+
+MODE ``objects`` (the default: every part an object, as Plan & Fly draws) or ``overlay`` (the
+tree, path, trajectory and shells drawn by the add-on's viewport overlay, as a re-plan draws:
+its draw handler registered; the second and third builds fly the first one's drone in place,
+as a re-plan does).
 """
 
 import json
@@ -12,6 +17,7 @@ from pathlib import Path
 
 argv = sys.argv[sys.argv.index("--") + 1 :] if "--" in sys.argv else sys.argv[1:]
 ROOT, NPZ, OUT, SECONDS = Path(argv[0]), argv[1], Path(argv[2]), float(argv[3])
+OVERLAY = len(argv) > 4 and argv[4] == "overlay"
 sys.path.insert(0, str(ROOT))
 
 import bpy  # noqa: E402
@@ -34,10 +40,16 @@ def build() -> None:
         result["build_s"] = 0.0
         return
     data = MissionArrays.load(NPZ).to_dict()
+    kind = {}
+    if OVERLAY:
+        from blender_addon import overlay
+
+        overlay.register()  # the draw handler (no gpu call without a window)
+        kind = {"as_overlay": True}
     times = []
     for _ in range(3):
         t = time.perf_counter()
-        builders.build_scene(scene, data)
+        builders.build_scene(scene, data, **kind)
         bpy.context.view_layer.update()  # what the first draw would evaluate
         times.append(time.perf_counter() - t)
     result["build_s"] = sorted(times)[1]
@@ -64,6 +76,10 @@ def play() -> None:
 
 def stop() -> None:
     stamps = result.pop("stamps")[3:]  # the first frames build the draw caches
+    if OVERLAY:
+        from blender_addon import overlay
+
+        result["overlay_draws"], result["overlay_error"] = overlay.draws(), overlay.error()
     result["fps"] = (len(stamps) - 1) / (stamps[-1] - stamps[0]) if len(stamps) > 2 else 0.0
     result["frames"] = len(stamps)
     OUT.write_text(json.dumps(result))
