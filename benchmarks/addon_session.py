@@ -22,7 +22,10 @@ sys.path.insert(0, str(ROOT))
 
 import bpy  # noqa: E402
 
-from qnav_core.mission.arrays import MissionArrays  # noqa: E402
+try:
+    from qnav_core.mission.arrays import MissionArrays
+except ImportError:  # a "before" checkout from before qnav_core had its packages
+    from qnav_core.arrays import MissionArrays
 
 result: dict = {"stamps": []}
 
@@ -80,6 +83,7 @@ def stop() -> None:
         from blender_addon import overlay
 
         result["overlay_draws"], result["overlay_error"] = overlay.draws(), overlay.error()
+        result["overlay_ms"] = 1e3 * overlay.draw_seconds() / max(overlay.draws(), 1)
     result["fps"] = (len(stamps) - 1) / (stamps[-1] - stamps[0]) if len(stamps) > 2 else 0.0
     result["frames"] = len(stamps)
     OUT.write_text(json.dumps(result))

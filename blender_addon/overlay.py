@@ -16,6 +16,7 @@ Objects (``work.keep_objects``) makes from the overlay's mission.
 
 from __future__ import annotations
 
+import time
 import traceback
 from dataclasses import dataclass, field
 from typing import Any
@@ -81,6 +82,7 @@ class _State:
     built: int = -1
     batches: dict = field(default_factory=dict)
     draws: int = 0
+    seconds: float = 0.0
     error: str = ""
     failures: int = 0
     handle: Any = None
@@ -268,6 +270,12 @@ def draws() -> int:
     return STATE.draws
 
 
+def draw_seconds() -> float:
+    """The draw callback's time (s) over the ``draws`` that drew (its CPU side: issuing the
+    batches, building them after a change)."""
+    return STATE.seconds
+
+
 def error() -> str:
     """The first error the draw callback met ("" if none); ``failures`` counts them all."""
     return STATE.error
@@ -371,9 +379,11 @@ def _draw() -> bool:
 def draw_callback() -> None:
     """The draw handler: draws, counts, and records (and prints once) an error instead of
     raising it into Blender's drawing every frame."""
+    start = time.perf_counter()
     try:
         if _draw():
             STATE.draws += 1
+            STATE.seconds += time.perf_counter() - start
     except Exception:  # noqa: BLE001 - a draw handler must never raise
         STATE.failures += 1
         if not STATE.error:

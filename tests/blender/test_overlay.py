@@ -186,3 +186,16 @@ def test_clear_and_load_map_empty_the_overlay(editor):
     overlay.show_preview(np.zeros((2, 3)), np.array([False]))
     work.load_map(editor, editor.qnav)
     assert not overlay.drawn()
+
+
+def test_a_failing_draw_is_recorded_and_told_once(editor, monkeypatch, capsys):
+    def broken() -> bool:
+        raise RuntimeError("no such shader")
+
+    monkeypatch.setattr(overlay, "_draw", broken)
+    monkeypatch.setattr(overlay.STATE, "error", "")
+    monkeypatch.setattr(overlay.STATE, "failures", 0)
+    for _ in range(3):
+        overlay.draw_callback()  # never raises into Blender's drawing
+    assert "no such shader" in overlay.error() and overlay.failures() == 3
+    assert capsys.readouterr().out.count("qnav overlay: drawing failed") == 1
