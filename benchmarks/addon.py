@@ -119,7 +119,9 @@ def measure(args, before: Path, tmp: Path) -> list[tuple[str, ...]]:
                 raise SystemExit(f"the overlay did not draw: {window.get('overlay_error')}")
             if mode == "overlay":
                 print(f"{name}: the overlay's draw callback took {window['overlay_ms']:.2f} ms"
-                      f" a draw over {window['overlay_draws']} draws", file=sys.stderr)
+                      f" a draw over {window['overlay_draws']} draws, its batches"
+                      f" {window['overlay_build_ms']:.0f} ms once; vertices"
+                      f" {window['overlay_vertices']}", file=sys.stderr)
             frame_ms = 1e3 / window["fps"]
             share[label] = frame_ms - 1e3 / empty["fps"]
             rows.append((name, label, f"{module['build_s']:.3f}", f"{window['build_s']:.3f}",

@@ -83,7 +83,10 @@ def stop() -> None:
         from blender_addon import overlay
 
         result["overlay_draws"], result["overlay_error"] = overlay.draws(), overlay.error()
-        result["overlay_ms"] = 1e3 * overlay.draw_seconds() / max(overlay.draws(), 1)
+        drawing, building = overlay.draw_seconds()
+        result["overlay_ms"] = 1e3 * (drawing - building) / max(overlay.draws(), 1)
+        result["overlay_build_ms"] = 1e3 * building
+        result["overlay_vertices"] = {k: len(v) for k, v in overlay.STATE.vertices.items()}
     result["fps"] = (len(stamps) - 1) / (stamps[-1] - stamps[0]) if len(stamps) > 2 else 0.0
     result["frames"] = len(stamps)
     OUT.write_text(json.dumps(result))

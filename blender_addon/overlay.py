@@ -25,8 +25,20 @@ import bpy
 import numpy as np
 
 from qnav_core.scene import legibility
-from qnav_core.scene.drawing import SPEED_BINS, speed_runs, waypoint_corners
-from qnav_core.scene.legibility import PATH_RGBA, TREE_RGBA, WAYPOINT_RGBA
+from qnav_core.scene.drawing import (
+    SPEED_BINS,
+    TRAJECTORY_SIMPLIFY,
+    simplify_polyline,
+    speed_runs,
+    waypoint_corners,
+)
+from qnav_core.scene.legibility import (
+    PATH_RGBA,
+    TRAJECTORY_RADIUS,
+    TREE_RGBA,
+    WAYPOINT_RGBA,
+    diagonal,
+)
 
 from . import compat
 
@@ -83,6 +95,7 @@ class _State:
     batches: dict = field(default_factory=dict)
     draws: int = 0
     seconds: float = 0.0
+    build_seconds: float = 0.0
     error: str = ""
     failures: int = 0
     handle: Any = None
@@ -193,16 +206,21 @@ def show_mission(arrays: dict, *, tree: bool = True, path: bool = True, trajecto
 
 
 def _show_trajectory(arrays: dict) -> None:
+    """The trajectory's samples and segment colours (``drawn``); drawn as the objects' curve
+    is, each speed run without the samples within ``TRAJECTORY_SIMPLIFY`` of the tube's radius
+    of a straighter line (the city's 12,000 samples are a few hundred vertices)."""
     pos = np.asarray(arrays["pos_des"], dtype=float).reshape(-1, 3)
     if len(pos) < 2:
         return
     vel = arrays.get("vel_des")
-    if vel is None:
-        rgba = np.tile(legibility.speed_rgba(0, SPEED_BINS), (len(pos) - 1, 1))
-    else:
-        rgba = trajectory_colors(pos, np.asarray(vel, dtype=float).reshape(-1, 3))
-    STATE.data["trajectory"], STATE.data["trajectory_rgba"] = pos.copy(), rgba
-    _set("trajectory", segments(pos), np.repeat(rgba, 2, axis=0))
+    vel = np.zeros_like(pos) if vel is None else np.asarray(vel, dtype=float).reshape(-1, 3)
+    STATE.data["trajectory"] = pos.copy()
+    STATE.data["trajectory_rgba"] = trajectory_colors(pos, vel)
+    tolerance = TRAJECTORY_SIMPLIFY * TRAJECTORY_RADIUS * diagonal(arrays["boundary"])
+    runs, bins = speed_runs(pos, vel)
+    ends = [segments(run[simplify_polyline(run, tolerance)]) for run in runs]
+    rgba = [np.tile(legibility.speed_rgba(k, SPEED_BINS), (len(e), 1)) for e, k in zip(ends, bins)]
+    _set("trajectory", np.concatenate(ends), np.concatenate(rgba))
 
 
 def show_preview(path: np.ndarray, cut: np.ndarray, trajectory: np.ndarray | None = None) -> None:
@@ -270,10 +288,10 @@ def draws() -> int:
     return STATE.draws
 
 
-def draw_seconds() -> float:
+def draw_seconds() -> tuple[float, float]:
     """The draw callback's time (s) over the ``draws`` that drew (its CPU side: issuing the
-    batches, building them after a change)."""
-    return STATE.seconds
+    batches, building them after a change), and the part of it spent building batches."""
+    return STATE.seconds, STATE.build_seconds
 
 
 def error() -> str:
@@ -314,6 +332,7 @@ def _batches() -> dict[str, tuple]:
         return STATE.batches
     from gpu_extras.batch import batch_for_shader
 
+    start = time.perf_counter()
     batches = {}
     for name in LAYERS:
         vertices = STATE.vertices.get(name)
@@ -332,6 +351,7 @@ def _batches() -> dict[str, tuple]:
         batches[name] = (shader, batch_for_shader(shader, layer.primitive, content),
                          tuple(colors) if uniform else None, sized)
     STATE.batches, STATE.built = batches, STATE.version
+    STATE.build_seconds += time.perf_counter() - start
     return batches
 
 

@@ -73,6 +73,13 @@ def test_show_mission_holds_the_missions_own_arrays(editor):
     run_of = np.searchsorted(starts, np.arange(len(bins) - 1), side="right") - 1
     want = np.array([speed_rgba(int(bins[starts[r]]), SPEED_BINS) for r in run_of])
     assert np.allclose(held["trajectory_rgba"], want)
+    # Drawn as the objects' curve is: fewer vertices, each one of the samples, in its colours.
+    vertices = overlay.STATE.vertices["trajectory"]
+    assert 2 <= len(vertices) <= 2 * (len(data["pos_des"]) - 1)
+    assert np.allclose(vertices[0], data["pos_des"][0]) and np.allclose(vertices[-1],
+                                                                         data["pos_des"][-1])
+    colours = {tuple(np.round(c, 6)) for c in overlay.STATE.colors["trajectory"]}
+    assert colours <= {tuple(np.round(speed_rgba(k, SPEED_BINS), 6)) for k in range(SPEED_BINS)}
     blocks = np.asarray(data["blocks"]).reshape(-1, 6)
     margin = float(data["margin"])
     assert held["shells"].shape == (24 * len(blocks), 3) and counts["inflated"] == len(blocks)
