@@ -16,7 +16,10 @@ seed 0). Rows per map and version:
   module (this interpreter's) and in the windowed Blender;
 - viewport fps: the 3D View (1280x800 window, Workbench solid, material colours) playing the
   animation with sync off, so every frame is evaluated and drawn, for ``--seconds``, in a
-  Blender binary with a window on a virtual X screen (``xvfb-run``; software OpenGL here).
+  Blender binary with a window on a virtual X screen (``xvfb-run``; software OpenGL here);
+- CPU ms/frame: the Blender process's CPU time (all its threads, software OpenGL's included)
+  per played frame: on a machine shared with other work it moves far less than the wall
+  clock's fps.
 
 An "empty scene" row gives Blender's own cost of playing in that window, which no add-on can
 remove: the add-on's share of a frame is its frame time minus that.
@@ -93,7 +96,7 @@ def main() -> int:
                 subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force",
                                 str(before)], capture_output=True)
     header = ("map", "add-on", "build s (bpy 4.5)", "build s (window)", "viewport fps",
-              "ms/frame", "add-on ms/frame")
+              "ms/frame", "add-on ms/frame", "CPU ms/frame")
     print("| " + " | ".join(header) + " |")
     print("|" + " --- |" * len(header))
     for row in rows:
@@ -107,10 +110,10 @@ def measure(args, before: Path, tmp: Path) -> list[tuple[str, ...]]:
     rows = []
     empty = session(ROOT, "-", args.seconds, args.blender)
     rows.append(("-", "empty scene", "", "", f"{empty['fps']:.2f}",
-                 f"{1e3 / empty['fps']:.0f}", ""))
+                 f"{1e3 / empty['fps']:.0f}", "", f"{empty['cpu_ms']:.0f}"))
     for name in args.maps.split(","):
         npz = str(fly(name, tmp / name))
-        share = {}
+        share, cpu = {}, {}
         for label, mode in VERSIONS:
             root = before if label == "before" else ROOT
             module = session(root, npz, args.seconds, None, mode)
@@ -124,11 +127,14 @@ def measure(args, before: Path, tmp: Path) -> list[tuple[str, ...]]:
                       f" {window['overlay_vertices']}", file=sys.stderr)
             frame_ms = 1e3 / window["fps"]
             share[label] = frame_ms - 1e3 / empty["fps"]
+            cpu[label] = window["cpu_ms"] - empty["cpu_ms"]
             rows.append((name, label, f"{module['build_s']:.3f}", f"{window['build_s']:.3f}",
-                         f"{window['fps']:.2f}", f"{frame_ms:.0f}", f"{share[label]:.0f}"))
+                         f"{window['fps']:.2f}", f"{frame_ms:.0f}", f"{share[label]:.0f}",
+                         f"{window['cpu_ms']:.0f}"))
         for label in ("after", "overlay"):
             rows.append((name, f"{label}/before", "", "", "", "",
-                         f"{share[label] / share['before']:.2f}x"))
+                         f"{share[label] / share['before']:.2f}x",
+                         f"{cpu[label] / cpu['before']:.2f}x (add-on's CPU)"))
     return rows
 
 

@@ -27,7 +27,7 @@ try:
 except ImportError:  # a "before" checkout from before qnav_core had its packages
     from qnav_core.arrays import MissionArrays
 
-result: dict = {"stamps": []}
+result: dict = {"stamps": [], "cpu": []}
 
 
 def build() -> None:
@@ -61,6 +61,7 @@ def build() -> None:
 
 def frame_drawn(*_args) -> None:
     result["stamps"].append(time.perf_counter())
+    result["cpu"].append(time.process_time())  # every thread's: software GL's drawing too
 
 
 def play() -> None:
@@ -79,6 +80,8 @@ def play() -> None:
 
 def stop() -> None:
     stamps = result.pop("stamps")[3:]  # the first frames build the draw caches
+    cpu = result.pop("cpu")[3:]
+    result["cpu_ms"] = 1e3 * (cpu[-1] - cpu[0]) / (len(cpu) - 1) if len(cpu) > 2 else 0.0
     if OVERLAY:
         from blender_addon import overlay
 
@@ -95,6 +98,6 @@ def stop() -> None:
 
 if bpy.app.background:  # the bpy module or blender -b: the build time only
     build()
-    OUT.write_text(json.dumps({k: v for k, v in result.items() if k != "stamps"}))
+    OUT.write_text(json.dumps({k: v for k, v in result.items() if k not in ("stamps", "cpu")}))
 else:
     bpy.app.timers.register(play, first_interval=0.5)

@@ -372,9 +372,10 @@ def _draw() -> bool:
 
     region = bpy.context.region
     viewport = (float(region.width), float(region.height)) if region is not None else (1.0, 1.0)
+    was = _gpu_state(gpu)
     gpu.state.blend_set("ALPHA")
     gpu.state.depth_test_set("LESS_EQUAL")
-    gpu.state.depth_mask_set(False)
+    gpu.state.depth_mask_set(False)  # the layers never hide one another: drawing order does
     try:
         for name, (shader, batch, rgba, sized) in batches.items():
             layer = LAYERS[name]
@@ -391,9 +392,16 @@ def _draw() -> bool:
             batch.draw(shader)
     finally:
         gpu.state.point_size_set(1.0)
-        gpu.state.depth_test_set("NONE")
-        gpu.state.blend_set("NONE")
+        gpu.state.blend_set(was.get("blend", "NONE"))
+        gpu.state.depth_test_set(was.get("depth_test", "NONE"))
+        gpu.state.depth_mask_set(was.get("depth_mask", True))
     return True
+
+
+def _gpu_state(gpu) -> dict:
+    """The state the overlay changes, as Blender left it (where this Blender can say)."""
+    return {key: getattr(gpu.state, f"{key}_get")() for key in ("blend", "depth_test", "depth_mask")
+            if hasattr(gpu.state, f"{key}_get")}
 
 
 def draw_callback() -> None:

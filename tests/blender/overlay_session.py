@@ -42,10 +42,14 @@ def finish(outcome: str) -> None:
 
 def setup() -> None:
     work.load_map(scene, settings)
+    drones = []
     for _ in range(2):  # the second drawing flies the first one's drone objects
         built = work.draw(scene, settings, work.prepare(settings).fly(), as_overlay=True)
+        root = bpy.data.objects[names.DRONE]
+        drones.append((root.as_pointer(), root.animation_data.action.as_pointer(),
+                       len(bpy.data.objects), len(bpy.data.actions)))
     state["status"] = built["report"].message
-    state["drone_reused"] = bpy.data.objects[names.DRONE].get(names.DRAWN_FOR) is not None
+    state["drone_reused"] = drones[0] == drones[1]
     settings.draw_tree = True
     path = np.asarray(built["mission"].arrays()["waypoints"])[:3] + [0.0, 0.5, 0.0]
     overlay.show_preview(path, np.array([False, True]))
