@@ -2,7 +2,12 @@
 module): build a mission's scene with the add-on's builders of the checkout given, then play it
 in the 3D View with sync off (every frame drawn, as fast as Blender can) and write JSON.
 
-    blender --factory-startup --python addon_session.py -- ROOT NPZ OUT SECONDS
+    blender --factory-startup --python addon_session.py -- ROOT NPZ OUT SECONDS [MODE]
+
+MODE ``objects`` (the default: every part an object, as Plan & Fly draws) or ``overlay`` (the
+tree, path, trajectory and shells drawn by the add-on's viewport overlay, as a re-plan draws:
+its draw handler registered; the second and third builds fly the first one's drone in place,
+as a re-plan does).
 """
 
 import json
@@ -12,13 +17,17 @@ from pathlib import Path
 
 argv = sys.argv[sys.argv.index("--") + 1 :] if "--" in sys.argv else sys.argv[1:]
 ROOT, NPZ, OUT, SECONDS = Path(argv[0]), argv[1], Path(argv[2]), float(argv[3])
+OVERLAY = len(argv) > 4 and argv[4] == "overlay"
 sys.path.insert(0, str(ROOT))
 
 import bpy  # noqa: E402
 
-from qnav_core.mission.arrays import MissionArrays  # noqa: E402
+try:
+    from qnav_core.mission.arrays import MissionArrays
+except ImportError:  # a "before" checkout from before qnav_core had its packages
+    from qnav_core.arrays import MissionArrays
 
-result: dict = {"stamps": []}
+result: dict = {"stamps": [], "cpu": []}
 
 
 def build() -> None:
@@ -34,10 +43,16 @@ def build() -> None:
         result["build_s"] = 0.0
         return
     data = MissionArrays.load(NPZ).to_dict()
+    kind = {}
+    if OVERLAY:
+        from blender_addon import overlay
+
+        overlay.register()  # the draw handler (no gpu call without a window)
+        kind = {"as_overlay": True}
     times = []
     for _ in range(3):
         t = time.perf_counter()
-        builders.build_scene(scene, data)
+        builders.build_scene(scene, data, **kind)
         bpy.context.view_layer.update()  # what the first draw would evaluate
         times.append(time.perf_counter() - t)
     result["build_s"] = sorted(times)[1]
@@ -46,6 +61,7 @@ def build() -> None:
 
 def frame_drawn(*_args) -> None:
     result["stamps"].append(time.perf_counter())
+    result["cpu"].append(time.process_time())  # every thread's: software GL's drawing too
 
 
 def play() -> None:
@@ -64,6 +80,16 @@ def play() -> None:
 
 def stop() -> None:
     stamps = result.pop("stamps")[3:]  # the first frames build the draw caches
+    cpu = result.pop("cpu")[3:]
+    result["cpu_ms"] = 1e3 * (cpu[-1] - cpu[0]) / (len(cpu) - 1) if len(cpu) > 2 else 0.0
+    if OVERLAY:
+        from blender_addon import overlay
+
+        result["overlay_draws"], result["overlay_error"] = overlay.draws(), overlay.error()
+        drawing, building = overlay.draw_seconds()
+        result["overlay_ms"] = 1e3 * (drawing - building) / max(overlay.draws(), 1)
+        result["overlay_build_ms"] = 1e3 * building
+        result["overlay_vertices"] = {k: len(v) for k, v in overlay.STATE.vertices.items()}
     result["fps"] = (len(stamps) - 1) / (stamps[-1] - stamps[0]) if len(stamps) > 2 else 0.0
     result["frames"] = len(stamps)
     OUT.write_text(json.dumps(result))
@@ -72,6 +98,6 @@ def stop() -> None:
 
 if bpy.app.background:  # the bpy module or blender -b: the build time only
     build()
-    OUT.write_text(json.dumps({k: v for k, v in result.items() if k != "stamps"}))
+    OUT.write_text(json.dumps({k: v for k, v in result.items() if k not in ("stamps", "cpu")}))
 else:
     bpy.app.timers.register(play, first_interval=0.5)

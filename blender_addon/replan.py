@@ -18,7 +18,6 @@ window timers never fire: tests call ``start``, ``finish``, ``start_preview`` an
 
 from __future__ import annotations
 
-import functools
 import threading
 import time
 from collections import OrderedDict
@@ -320,7 +319,8 @@ def publish(run: PreviewRun) -> None:
         if RUNS.preview is not run or not RUNS.pending or run.preview is None or run.shown:
             return
         shown = run.preview
-        overlay.show_preview(shown.path, shown.cut, shown.trajectory)
+        overlay.show_preview(shown.path, shown.cut, shown.trajectory,
+                             redraw=threading.current_thread() is threading.main_thread())
         run.shown = True
         RUNS.times["previewed"] = time.monotonic()
         RUNS.times.setdefault("first_previewed", RUNS.times["previewed"])
@@ -357,13 +357,19 @@ def watch_from_now(scene: bpy.types.Scene) -> None:
         _preload_kernel()
 
 
-@functools.cache
 def _preload_kernel() -> None:
-    """Import numba and the compiled flight kernel once, in a daemon thread (0.5-0.8 s; short
-    flights would otherwise fly the plain twin: ``qnav_core.flight.jit.pays``)."""
+    """Import numba and the compiled flight kernel once, on the main thread at the next turn of
+    Blender's loop (0.5-0.8 s, once: short flights would otherwise fly the plain twin,
+    ``qnav_core.flight.jit.pays``). Not in a thread: Debian's Blender 3.4 crashed when a thread
+    imported beside a running transform."""
+    if not bpy.app.background and not bpy.app.timers.is_registered(_load_kernel):
+        bpy.app.timers.register(_load_kernel, first_interval=0.0)
+
+
+def _load_kernel() -> None:
     from qnav_core.flight.warm import preload
 
-    threading.Thread(target=preload, daemon=True).start()
+    preload()
 
 
 def reset() -> None:
@@ -373,6 +379,14 @@ def reset() -> None:
     RUNS.pending = False
     RUNS.times.clear()
     drop_preview()
+
+
+def kept_as_objects(scene: bpy.types.Scene) -> None:
+    """Keep as Objects turned the overlay's mission into objects: the same mission, drawn as
+    objects from now on (undo brings back the overlay's key, redo this one)."""
+    drawn = RUNS.drawn.get(scene.qnav.drawn_key)
+    if drawn is not None:
+        scene.qnav.drawn_key = RUNS.remember(replace(drawn, as_overlay=False))
 
 
 def remember_drawn(scene: bpy.types.Scene, mission: Mission | TeamMission) -> None:
