@@ -45,6 +45,14 @@ SETTLE_S = 0.3
 """Where Blender cannot say whether a transform is under way (before 4.2, no
 ``Window.modal_operators``) and no operator was registered since the change began: the edit
 counts as ended once nothing has moved for this long (s)."""
+WAIT_AT_DROP_S = 0.1
+"""How long the timer waits for the re-plan it starts when a drag ends before it lets Blender
+go on (s): a kept re-plan (tens of ms) is then drawn in the same turn of Blender's loop instead
+of the next, which in a software-GL window is 0.3 s later."""
+QUIET_BAR_S = 0.3
+"""A re-plan shows its progress (redrawing the sidebars and status bar at every tick) only once
+it has run this long (s): each redraw slows Blender's loop, and with it the tick that finds a
+short re-plan done (a software-GL window redraws in about 0.3 s)."""
 KEPT_MISSIONS = 8
 """Missions remembered by their drawn key, so that undo and redo redraw them without planning."""
 
@@ -126,6 +134,9 @@ def touches_map(depsgraph) -> bool:
     if depsgraph is None:
         return True
     touched = False
+    part = bpy.data.collections.get(names.MAP_PART)
+    in_map = set(part.objects.keys()) if part is not None else set()  # not users_collection:
+    # 0.1 s for the city's 1,213 blocks when an update lists them all
     for update in depsgraph.updates:
         block = getattr(update.id, "original", update.id)
         changed = update.is_updated_transform or update.is_updated_geometry
@@ -133,8 +144,7 @@ def touches_map(depsgraph) -> bool:
             touched = True
         elif isinstance(block, bpy.types.Object) and (changed or update.is_updated_shading) and (
                 block.name in (names.BOUNDARY, *names.MARKERS)
-                or names.team_marker_of(block.name) is not None
-                or any(c.name == names.MAP_PART for c in block.users_collection)):
+                or names.team_marker_of(block.name) is not None or block.name in in_map):
             if update.is_updated_geometry:
                 scene_map.forget_box(block.name)
             touched = True
@@ -197,9 +207,11 @@ def tick() -> float | None:
             RUNS.times["drag_ended"] = time.monotonic()
             RUNS.pending = False
             start(scene)
+            if RUNS.run is not None and RUNS.run.wait(WAIT_AT_DROP_S):
+                finish(scene)  # a kept (or quick) re-plan: drawn in this very tick
     busy = RUNS.pending or (RUNS.run is not None) or (RUNS.preview is not None)
-    if RUNS.run is not None:
-        redraw.sidebars_and_status()  # the Run panel's bar follows the re-plan
+    if RUNS.run is not None and time.monotonic() - RUNS.times.get("started", 0.0) > QUIET_BAR_S:
+        redraw.sidebars_and_status()  # the Run panel's bar follows a longer re-plan
     return POLL_S if busy else None
 
 
@@ -251,6 +263,7 @@ def start(scene: bpy.types.Scene) -> None:
         return
     run = FlightRun(job, signature=RUNS.signature)
     RUNS.replace(run)
+    RUNS.times["started"] = time.monotonic()
     scene.qnav.status = "re-planning the edited map"
     run.start()
 

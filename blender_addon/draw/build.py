@@ -79,7 +79,7 @@ def overlay_scene(scene: bpy.types.Scene, data: Arrays, *, drone: bool = True, f
     if drone and "pos" in data:
         update_drone(scene, data, fps=fps, speed=speed)
     if all(names.camera(view) in bpy.data.objects for view in ("oblique", "top")):
-        fit_cameras(scene, data["boundary"])
+        fit_cameras(scene, data["boundary"], unless_fitted=True)
     else:
         build_cameras(scene, data)
     _markers_and_shading(scene, data, keep_map)

@@ -37,15 +37,26 @@ def _content_top() -> float | None:
     return max(tops) if tops else None
 
 
-def fit_cameras(scene: bpy.types.Scene, boundary) -> None:
+FITTED = "qnav_fitted"
+"""Custom property of a fitted camera: the corners and resolution it was fitted to."""
+
+
+def fit_cameras(scene: bpy.types.Scene, boundary, *, unless_fitted: bool = False) -> None:
     """Frame the boundary in the oblique and top cameras for the scene's current resolution
-    (call again after changing it)."""
+    (call again after changing it). ``unless_fitted``: leave a camera alone that was fitted to
+    the same corners and resolution (a re-plan after each edit: a fit evaluates the whole
+    scene, 0.25 s on the city, and would move the camera for nothing)."""
     coords = framing_corners(boundary, _content_top()).ravel().tolist()
-    depsgraph = bpy.context.evaluated_depsgraph_get()
+    stamp = [*coords, scene.render.resolution_x, scene.render.resolution_y]
+    depsgraph = None
     for name in ("oblique", "top"):
         obj = bpy.data.objects.get(names.camera(name))
         if obj is None:
             continue
+        if unless_fitted and list(obj.get(FITTED, ())) == stamp:
+            continue
+        obj[FITTED] = stamp
+        depsgraph = depsgraph or bpy.context.evaluated_depsgraph_get()
         location, ortho_scale = obj.camera_fit_coords(depsgraph, coords)
         if obj.data.type == "ORTHO":
             obj.data.ortho_scale = ortho_scale

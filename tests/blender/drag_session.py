@@ -167,7 +167,9 @@ def choose(kind: str) -> tuple[str, int, float]:
         for axis in (0, 1, 2):
             value = round(float(middle[axis] - centres[i, axis]), 2)
             box = moved_box(edited.blocks[i], axis, value)
-            if (cuts(box, path, 0.0) and not cuts(box, ends, margin + 0.3)
+            near_end = np.all((ends > box[:3] - margin - 0.5) & (ends < box[3:] + margin + 0.5),
+                              axis=1).any()
+            if (cuts(box, path, 0.0) and not near_end
                     and np.all(box[:3] >= edited.boundary[:3]) and np.all(box[3:] <= edited.boundary[3:])):
                 return blocks[i].name, axis, value
     raise RuntimeError("no block to move onto the path")
