@@ -87,6 +87,8 @@ def main() -> int:
     parser.add_argument("--blender", default=shutil.which("blender"))
     parser.add_argument("--drag", action="store_true", help="live editing in a window")
     parser.add_argument("--plan-fly", action="store_true", help="Plan & Fly in the bpy module")
+    parser.add_argument("--numba-path", default=None,
+                        help="--drag: numba for the Blender binary's Python (live_editing.py)")
     args = parser.parse_args()
     if args.drag or args.plan_fly:
         import live_editing

@@ -11,6 +11,9 @@ and, of that, the part after Blender handed the end to qnav (the rest is the win
 and frame latency). Kinds: ``kept`` (a block far from the path moved further away),
 ``repaired`` (a block dropped onto the path's longest segment), ``full`` (the start marker
 moved). An "empty scene" row gives Blender's own frame time dragging the factory cube.
+``--numba-path DIR`` puts numba (unpacked wheels for the Blender binary's Python) on the windowed
+Blender's path, as the extension's bundled wheels would; its kernel must be in numba's cache
+for that Python (a flight of ``qnav_core.flight.jit.load_kernel`` with it, once).
 """
 
 from __future__ import annotations
@@ -29,16 +32,24 @@ DRAG = ROOT / "tests" / "blender" / "drag_session.py"
 KINDS = ("kept", "repaired", "full")
 
 
+NUMBA_PATH: list[str] = []
+"""``--numba-path DIR``: a folder with numba and llvmlite for the Blender binary's own Python
+(Debian's Blender has none; the extension bundles them), put on its path."""
+
+
 def drag_session(root: Path, map_name: str, kind: str, blender: str) -> dict:
     """One windowed Blender dragging once (``kind``) on ``map_name`` with the add-on of ``root``."""
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "drag.json"
         map_file = "-" if map_name == "-" else str(root / "maps" / f"{map_name}.txt")
+        env = {"HOME": tmp, "PATH": "/usr/bin:/bin"}
+        system_env = []
+        if NUMBA_PATH:
+            env["PYTHONPATH"], system_env = NUMBA_PATH[0], ["--python-use-system-env"]
         cmd = ["xvfb-run", "-a", "-s", "-screen 0 1024x768x24", blender, "--factory-startup",
-               "--enable-event-simulate", "--python", str(DRAG), "--", str(root), map_file,
-               str(out), kind, "no-esc"]
-        subprocess.run(cmd, capture_output=True, text=True, timeout=900,
-                       env={"HOME": tmp, "PATH": "/usr/bin:/bin"})
+               "--enable-event-simulate", *system_env, "--python", str(DRAG), "--", str(root),
+               map_file, str(out), kind, "no-esc"]
+        subprocess.run(cmd, capture_output=True, text=True, timeout=900, env=env)
         if not out.exists():
             return {"outcome": "no result"}
         return json.loads(out.read_text())
@@ -119,6 +130,7 @@ def run(args) -> int:
             plan_fly_rows(maps, before)))
         return 0
     maps = (args.maps or "window,forest,city").split(",")
+    NUMBA_PATH[:] = [args.numba_path] if args.numba_path else []
     with_before(args.before or LIVE_EDITING_PARENT, lambda before: print_table(
         ("map", "kind", "add-on", "first preview s (qnav's)", "previews",
          "frame ms (median / worst)", "drag end to drawn s", "of which qnav s", "re-plan"),

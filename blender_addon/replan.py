@@ -45,10 +45,11 @@ SETTLE_S = 0.3
 """Where Blender cannot say whether a transform is under way (before 4.2, no
 ``Window.modal_operators``) and no operator was registered since the change began: the edit
 counts as ended once nothing has moved for this long (s)."""
-WAIT_AT_DROP_S = 0.1
+WAIT_AT_DROP_S = 0.5
 """How long the timer waits for the re-plan it starts when a drag ends before it lets Blender
-go on (s): a kept re-plan (tens of ms) is then drawn in the same turn of Blender's loop instead
-of the next, which in a software-GL window is 0.3 s later."""
+go on (s): a kept re-plan (tens of ms) or a repair on a small map (0.2 s) is then drawn in the
+same turn of Blender's loop instead of the next, which in a software-GL window is 0.3 s later;
+a longer one shows its progress after."""
 QUIET_BAR_S = 0.3
 """A re-plan shows its progress (redrawing the sidebars and status bar at every tick) only once
 it has run this long (s): each redraw slows Blender's loop, and with it the tick that finds a
@@ -380,9 +381,15 @@ def _preload_kernel() -> None:
 
 
 def _load_kernel() -> None:
+    """numba, the kernel module, and its machine code from numba's cache (loaded at the first
+    compiled flight: 0.7 s of a re-plan's otherwise; a 20 ms hover flies it here instead)."""
+    from qnav_core.flight.simulate import simulate
     from qnav_core.flight.warm import preload
+    from qnav_core.mission.run import hover
+    from qnav_core.vehicles import load_vehicle
 
     preload()
+    simulate(hover(np.zeros(3), 0.02), load_vehicle())
 
 
 def reset() -> None:

@@ -246,6 +246,10 @@ def drag_once(kind: str):
                 margin=float(getattr(scene.qnav, "last_margin", np.nan)),
                 box=(scene_map._world_box(obj).tolist() if name.startswith("qnav block")
                      else None))
+    if overlay is not None and scene.qnav.drawn_key in replan.RUNS.drawn:
+        report = replan.RUNS.drawn[scene.qnav.drawn_key].mission.report
+        drag["stages"] = {key: getattr(report, key) for key in (
+            "planning_time_s", "trajectory_time_s", "simulation_wall_time_s")}
     during = np.diff(frames[frames_from:])
     drag["frame_ms"] = ([float(np.median(during) * 1e3), float(during.max() * 1e3)]
                         if len(during) else None)
