@@ -65,6 +65,7 @@ ONCE = {
     "tests/blender/test_addon_window.py": "Debian's Blender binary in a window",
     "tests/blender/test_editor_window.py": "Debian's Blender binary in a window",
     "tests/blender/test_drag_window.py": "Debian's Blender binary in a window",
+    "tests/blender/test_overlay_window.py": "Debian's Blender binary in a window",
     "tests/blender/test_render.py::test_short_render_writes_stills_and_a_playable_video[blender]":
         "Debian's Blender binary",
     "tests/blender/test_render.py::test_bad_input_is_one_line_and_exit_2[blender-":
