@@ -241,12 +241,13 @@ def _last_operator() -> int | None:
     return operators[-1].as_pointer() if len(operators) else None
 
 
-def _job(scene: bpy.types.Scene, *, incremental: bool = True) -> FlightJob | None:
+def _job(scene: bpy.types.Scene, *, incremental: bool = True,
+         noted: bool = True) -> FlightJob | None:
     """The scene's mission as a job, re-planned from the drawn mission where there is one; None
-    (the reason in the status) if the scene makes no mission."""
+    (the reason in the status) if the scene makes no mission (``noted``: ``work.prepare``)."""
     settings = scene.qnav
     try:
-        job = work.prepare(settings)
+        job = work.prepare(settings, noted=noted)
     except work.AddonError as err:
         settings.status = str(err)
         return None
@@ -314,7 +315,7 @@ def start_preview(scene: bpy.types.Scene) -> None:
     is drawn to preview from)."""
     RUNS.preview_started = time.monotonic()
     RUNS.preview_signature = RUNS.signature
-    job = _job(scene)
+    job = _job(scene, noted=False)
     if job is None or not job.incremental:
         return
     RUNS.preview = PreviewRun(job, PREVIEW_BUDGET_S, publish).start()

@@ -118,11 +118,12 @@ def edits_scene(settings) -> bool:
     return boundary is not None and boundary.get(names.SOURCE) == bpy_path(settings.map_path)
 
 
-def prepare(settings) -> FlightJob:
+def prepare(settings, *, noted: bool = True) -> FlightJob:
     """Read everything the mission needs from Blender (main thread only) as a job. The map is
     the scene's as edited once it is drawn from this file (the job's note then says how it
-    differs from the file), else the file. Raises AddonError on a bad map or scene, before
-    anything changes."""
+    differs from the file; ``noted`` False: no note, as a drag's preview needs none and the
+    comparison reads the file), else the file. Raises AddonError on a bad map or scene,
+    before anything changes."""
     path = bpy_path(settings.map_path)
     options = mission_options(settings)
     team = team_to_fly(settings, options)
@@ -133,7 +134,7 @@ def prepare(settings) -> FlightJob:
             edited = scene_map.scene_map(settings)
         except QnavError as err:
             raise AddonError(str(err)) from None
-        changed = scene_map.differences(edited, path)
+        changed = scene_map.differences(edited, path) if noted else ""
         note = (f"{SCENE_NOTE}: {changed} unlike {Path(path).name} (Save Map keeps the edits)"
                 if changed else "")
         start, goal = (None, None) if settings.use_map_mission else mission_points(settings, {})
