@@ -13,7 +13,12 @@ is 4.0+. Everything version-dependent goes through here.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import bpy
+
+if TYPE_CHECKING:  # the gpu module loads only where a window draws
+    from gpu import types as gpu_types
 
 
 def new_fcurve(action: bpy.types.Action, owner: bpy.types.ID, data_path: str,
@@ -48,7 +53,7 @@ SHADER_PREFIX = "3D_" if bpy.app.version < (3, 4, 0) else ""
 """Before 3.4 the 3D built-in shaders were ``3D_UNIFORM_COLOR`` and so on; 4.0 removed those."""
 
 
-def builtin_shader(kind: str):
+def builtin_shader(kind: str) -> gpu_types.GPUShader:
     """The ``gpu`` built-in shader ``kind`` (``UNIFORM_COLOR``, ``SMOOTH_COLOR``,
     ``POLYLINE_UNIFORM_COLOR``, ``POLYLINE_SMOOTH_COLOR``) under this Blender's name for it.
     Needs a window's GPU context (never call it in background mode)."""
@@ -57,7 +62,7 @@ def builtin_shader(kind: str):
     return gpu.shader.from_builtin(SHADER_PREFIX + kind)
 
 
-def point_shader():
+def point_shader() -> tuple[gpu_types.GPUShader, bool]:
     """The shader for round points of one colour, and whether it sizes them itself (a ``size``
     uniform: ``POINT_UNIFORM_COLOR`` of Blender 4.x on, where core profiles ignore
     ``gpu.state.point_size_set``); before that ``UNIFORM_COLOR`` with the state's point size."""
