@@ -55,7 +55,11 @@ class CountingController:
         return self.inner.update(t, state, reference)
 
 
-def test_a_controller_passed_in_flies_exactly_as_the_default():
+def test_a_controller_passed_in_flies_exactly_as_the_default(monkeypatch):
+    # The plain loop for both: a worker that imported numba before (another test's flight)
+    # would fly the default compiled, equal to the plain twin to 1e-9 but not bit for bit
+    # (tests/core/test_kernel.py holds the twins equal).
+    monkeypatch.setenv("QNAV_JIT", "0")
     vehicle = load_vehicle("crazyflie")
     helix = Helix(radius=0.5, turns=0.5)
     default = simulate(helix, vehicle, hold_s=0.2)
