@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import bpy
 
-from . import names, overlay
+from . import names, redraw
 from .draw.bpyutil import part_collections
 
 LAYERS: dict[str, tuple[str, str, str]] = {
@@ -57,7 +57,7 @@ def on_toggle(settings, _context) -> None:
     """A toggle's update: the scene's drawing follows at once (the overlay's too: it reads the
     toggles when it draws)."""
     apply(settings)
-    overlay.tag_redraw()
+    redraw.views()
 
 
 def properties() -> dict:

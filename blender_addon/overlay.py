@@ -41,6 +41,7 @@ from qnav_core.scene.legibility import (
 )
 
 from . import compat
+from .redraw import views as redraw_views
 
 SHELL_RGBA = (0.95, 0.55, 0.15, 0.7)
 """The shells' wireframe: the objects' translucent orange, more opaque for thin lines."""
@@ -166,7 +167,7 @@ def _drop(layers: tuple[str, ...], keys: tuple[str, ...]) -> None:
 def _changed(redraw: bool = True) -> None:
     STATE.version += 1
     if redraw:
-        tag_redraw()
+        redraw_views()
 
 
 def show_mission(arrays: dict, *, tree: bool = True, path: bool = True, trajectory: bool = True,
@@ -312,17 +313,6 @@ def visible_layers(scene) -> set[str]:
     return {name for name in STATE.vertices
             if LAYERS[name].toggle is None or settings is None
             or getattr(settings, LAYERS[name].toggle, True)}
-
-
-def tag_redraw() -> int:
-    """Ask every 3D View to draw again (the overlay changed); returns how many were tagged."""
-    tagged = 0
-    for window in getattr(bpy.context.window_manager, "windows", ()):
-        for area in window.screen.areas if window.screen is not None else ():
-            if area.type == "VIEW_3D":
-                area.tag_redraw()
-                tagged += 1
-    return tagged
 
 
 # --- drawing (a window's GPU context only)

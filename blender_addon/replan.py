@@ -84,6 +84,8 @@ class _Runs:
     while changes keep coming between ticks, however slowly the viewport draws)."""
     changes_at_tick: int = 0
     run: FlightRun | None = None
+    run_started: float = 0.0
+    """When the newest run started (``time.monotonic``): its progress shows after ``QUIET_BAR_S``."""
     preview: PreviewRun | None = None
     preview_started: float = -1e9
     preview_signature: bytes | None = None
@@ -211,7 +213,7 @@ def tick() -> float | None:
             if RUNS.run is not None and RUNS.run.wait(WAIT_AT_DROP_S):
                 finish(scene)  # a kept (or quick) re-plan: drawn in this very tick
     busy = RUNS.pending or (RUNS.run is not None) or (RUNS.preview is not None)
-    if RUNS.run is not None and time.monotonic() - RUNS.times.get("started", 0.0) > QUIET_BAR_S:
+    if RUNS.run is not None and time.monotonic() - RUNS.run_started > QUIET_BAR_S:
         redraw.sidebars_and_status()  # the Run panel's bar follows a longer re-plan
     return POLL_S if busy else None
 
@@ -241,8 +243,7 @@ def _last_operator() -> int | None:
     return operators[-1].as_pointer() if len(operators) else None
 
 
-def _job(scene: bpy.types.Scene, *, incremental: bool = True,
-         noted: bool = True) -> FlightJob | None:
+def _job(scene: bpy.types.Scene, *, noted: bool = True) -> FlightJob | None:
     """The scene's mission as a job, re-planned from the drawn mission where there is one; None
     (the reason in the status) if the scene makes no mission (``noted``: ``work.prepare``)."""
     settings = scene.qnav
@@ -251,7 +252,7 @@ def _job(scene: bpy.types.Scene, *, incremental: bool = True,
     except work.AddonError as err:
         settings.status = str(err)
         return None
-    drawn = RUNS.drawn.get(settings.drawn_key) if incremental else None
+    drawn = RUNS.drawn.get(settings.drawn_key)
     if drawn is not None and job.team is None:
         job = replace(job, previous=drawn.mission)
     return job
@@ -265,7 +266,7 @@ def start(scene: bpy.types.Scene) -> None:
         return
     run = FlightRun(job, signature=RUNS.signature)
     RUNS.replace(run)
-    RUNS.times["started"] = time.monotonic()
+    RUNS.run_started = time.monotonic()
     scene.qnav.status = "re-planning the edited map"
     run.start()
 
@@ -365,7 +366,8 @@ def finish_preview(scene: bpy.types.Scene, timeout: float | None = None) -> bool
 
 def watch_from_now(scene: bpy.types.Scene) -> None:
     """The scene as it is now counts as planned (after Load Map, or ticking the option); the
-    flight kernel is loaded in the background then, so that every re-plan flies compiled."""
+    flight kernel is loaded at the next turn of Blender's loop, so that every re-plan flies
+    compiled."""
     reset()
     if watching(scene):
         RUNS.signature = signature()
@@ -432,17 +434,17 @@ def on_undo_redo(scene: bpy.types.Scene, *_args) -> None:
     if drawn is None or not drawn.as_overlay:
         overlay.clear()  # none drawn, or drawn as objects (which undo brought back)
     else:
-        work.show_overlay(scene.qnav, drawn.mission)
+        overlay.show_mission(drawn.mission.arrays())
     if watching(scene):
         RUNS.signature = signature()
 
 
 @bpy.app.handlers.persistent
 def on_file_loaded(*_args) -> None:
-    """Another .blend opened: nothing of the last file's runs applies."""
+    """Another .blend opened: nothing of the last file's runs applies (the overlay empties
+    itself: ``overlay.on_file_loaded``)."""
     reset()
     RUNS.drawn.clear()
-    overlay.clear()
 
 
 HANDLERS = (("depsgraph_update_post", on_depsgraph_update), ("load_post", on_file_loaded),

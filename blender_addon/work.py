@@ -196,12 +196,6 @@ DRAWN = (Status.SUCCESS, Status.COLLISION, Status.TIMEOUT)
 """Missions that flew, so there is a flight to draw (and a collision to jump to)."""
 
 
-def show_overlay(settings, mission) -> None:
-    """The mission's tree, path, trajectory and shells as the viewport overlay (undo and redo
-    bring a re-plan's drawing back this way; the Show toggles decide what the overlay draws)."""
-    overlay.show_mission(mission.arrays())
-
-
 def draw(scene, settings, mission, as_overlay: bool = False) -> dict:
     """Build the mission's scene (main thread) and show its report in the panel; raises
     AddonError (after recording the report) if there is nothing to draw. ``as_overlay`` (a
@@ -229,8 +223,6 @@ def draw(scene, settings, mission, as_overlay: bool = False) -> dict:
     layers.apply(settings)
     if first:
         views.frame_map()
-    if as_overlay:
-        show_overlay(settings, mission)
     views.fit_timeline(scene)
     built.update(report=mission.report, mission=mission)
     if mission.status != Status.SUCCESS:

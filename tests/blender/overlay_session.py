@@ -16,7 +16,7 @@ import bpy  # noqa: E402
 import numpy as np  # noqa: E402
 
 import blender_addon  # noqa: E402
-from blender_addon import names, overlay, work  # noqa: E402
+from blender_addon import names, overlay, redraw, work  # noqa: E402
 
 blender_addon.register()
 scene = bpy.context.scene
@@ -60,7 +60,7 @@ def tick():
         if state["ticks"] == 0:
             setup()
         state["ticks"] += 1
-        overlay.tag_redraw()
+        redraw.views()
         if overlay.draws() >= 5 and state["ticks"] >= 5:
             finish("drawn")
             return None
