@@ -28,6 +28,7 @@ from qnav_core.scene import legibility
 from qnav_core.scene.drawing import (
     SPEED_BINS,
     TRAJECTORY_SIMPLIFY,
+    box_edge_ends,
     simplify_polyline,
     speed_runs,
     waypoint_corners,
@@ -127,20 +128,6 @@ def tree_segments(nodes: np.ndarray, parents: np.ndarray) -> np.ndarray:
     return ends
 
 
-BOX_EDGES = np.array([(a, b) for a in range(8) for b in range(a + 1, 8)
-                      if bin(a ^ b).count("1") == 1])
-"""A box's 12 edges between its corners (corner index: 4 x + 2 y + z, each 0 for the min)."""
-
-
-def box_wireframes(boxes: np.ndarray) -> np.ndarray:
-    """Boxes (xmin, ymin, zmin, xmax, ymax, zmax) as their edges' ends (24 B, 3)."""
-    boxes = np.asarray(boxes, dtype=float).reshape(-1, 6)
-    bits = np.array([[(i >> 2) & 1, (i >> 1) & 1, i & 1] for i in range(8)], dtype=float)
-    lo, size = boxes[:, None, :3], boxes[:, None, 3:] - boxes[:, None, :3]
-    corners = lo + bits[None] * size  # (B, 8, 3)
-    return corners[:, BOX_EDGES.ravel()].reshape(-1, 3)
-
-
 def trajectory_colors(pos: np.ndarray, vel: np.ndarray) -> np.ndarray:
     """Each segment's colour (M - 1, 4): its speed bin's, binned as the objects' splines are
     (``speed_runs``), so that the overlay and the objects agree."""
@@ -199,7 +186,7 @@ def show_mission(arrays: dict, *, tree: bool = True, path: bool = True, trajecto
         margin = float(arrays.get("margin", 0.0))
         margin = 0.0 if np.isnan(margin) else margin
         blocks = np.asarray(arrays["blocks"], dtype=float).reshape(-1, 6)
-        ends = box_wireframes(np.c_[blocks[:, :3] - margin, blocks[:, 3:] + margin])
+        ends = box_edge_ends(np.c_[blocks[:, :3] - margin, blocks[:, 3:] + margin])
         STATE.data["shells"] = ends
         _set("shells", ends, SHELL_RGBA)
         counts["inflated"] = len(blocks)

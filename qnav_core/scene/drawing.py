@@ -108,6 +108,22 @@ def simplify_polyline(points: ArrayLike, tolerance: float) -> np.ndarray:
     return np.flatnonzero(keep)
 
 
+BOX_CORNER_BITS = np.array([[(c >> axis) & 1 for axis in range(3)] for c in range(8)])
+"""A box's 8 corners: corner c takes the max along axis k where bit k of c is set."""
+BOX_EDGES = np.array([(a, b) for a in range(8) for b in range(a + 1, 8)
+                      if bin(a ^ b).count("1") == 1])
+"""A box's 12 edges as pairs of corner indices (``BOX_CORNER_BITS``' order)."""
+
+
+def box_edge_ends(boxes: ArrayLike) -> np.ndarray:
+    """Boxes (B, 6: xmin, ymin, zmin, xmax, ymax, zmax) as their 12 edges' two ends each,
+    edge by edge (24 B, 3): the viewer's boundary and the viewport overlay's shells."""
+    boxes = np.asarray(boxes, dtype=float).reshape(-1, 6)
+    corners = np.where(BOX_CORNER_BITS[None].astype(bool), boxes[:, None, 3:],
+                       boxes[:, None, :3])  # (B, 8, 3)
+    return corners[:, BOX_EDGES.ravel()].reshape(-1, 3)
+
+
 def waypoint_corners(waypoints: np.ndarray) -> np.ndarray:
     """The waypoints that get a sphere: the path's corners and ends only, since the
     trajectory's extra waypoints on straight legs (split long legs, repairs) would bead the

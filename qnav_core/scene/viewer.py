@@ -37,7 +37,7 @@ import numpy as np
 from ..base.outputs import OutputFolder
 from ..mission.folder import VIEW
 from ..mission.results import MissionReport
-from .drawing import simplify_polyline, tree_chains
+from .drawing import BOX_CORNER_BITS, box_edge_ends, simplify_polyline, tree_chains
 
 Arrays = Mapping[str, np.ndarray]
 """A mission's arrays by ``mission.npz`` key (``MissionArrays.to_dict()``, an npz, a dict)."""
@@ -82,8 +82,6 @@ _BOX_TRIANGLES = np.array([
     (0, 4, 2), (2, 4, 6),  # x min
     (1, 3, 5), (3, 7, 5),  # x max
 ])
-_CORNER_BITS = np.array([[(c >> axis) & 1 for axis in range(3)] for c in range(8)])
-_BOX_EDGES = [(a, b) for a in range(8) for b in range(a + 1, 8) if bin(a ^ b).count("1") == 1]
 
 
 class ViewerUnavailable(ImportError):
@@ -120,7 +118,7 @@ def box_mesh(boxes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     corners at 8b..8b+7, and triangles (12B, 3) indexing them."""
     boxes = np.asarray(boxes, dtype=float).reshape(-1, 6)
     lo, hi = boxes[:, None, :3], boxes[:, None, 3:]
-    vertices = np.where(_CORNER_BITS[None].astype(bool), hi, lo).reshape(-1, 3)
+    vertices = np.where(BOX_CORNER_BITS[None].astype(bool), hi, lo).reshape(-1, 3)
     triangles = (_BOX_TRIANGLES[None] + 8 * np.arange(len(boxes))[:, None, None]).reshape(-1, 3)
     return vertices, triangles
 
@@ -167,10 +165,9 @@ def _polylines(chains: list[np.ndarray]) -> np.ndarray:
 
 def boundary_trace(boundary: np.ndarray) -> dict[str, Any]:
     """The world's box as its twelve edges."""
-    corners = np.where(_CORNER_BITS.astype(bool), boundary[3:], boundary[:3])
-    a, b = zip(*_BOX_EDGES)
+    ends = box_edge_ends(boundary)
     return {"type": "scatter3d", "mode": "lines", "name": "boundary", "meta": "boundary",
-            **_xyz(_segments(corners[list(a)], corners[list(b)])),
+            **_xyz(_segments(ends[0::2], ends[1::2])),
             "line": {"color": "rgb(120,120,120)", "width": 2}, "hoverinfo": "skip",
             "connectgaps": False}
 

@@ -239,3 +239,24 @@ def test_legible_sizes_follow_the_diagonal_and_clear_the_drone(sides):
     assert radius >= 0.015 * diagonal and radius >= 0.8 * span
     assert radius == pytest.approx(max(0.015 * diagonal, 0.8 * span))
     assert legibility.marker_reach(boundary, span) == pytest.approx(1.3 * radius)
+
+
+def test_box_edge_ends_are_the_twelve_edges():
+    """Against the definition: each edge joins two corners that differ along one axis only, by
+    that axis' size; every axis has four; no edge twice."""
+    from qnav_core.scene.drawing import box_edge_ends
+
+    box = np.array([1.0, -2.0, 0.5, 4.0, 3.0, 2.5])
+    ends = box_edge_ends(np.vstack([box, box + 10.0]))
+    assert ends.shape == (48, 3)
+    a, b = ends[0:24:2], ends[1:24:2]
+    differs = a != b
+    assert (differs.sum(axis=1) == 1).all()
+    axis = differs.argmax(axis=1)
+    assert np.bincount(axis, minlength=3).tolist() == [4, 4, 4]
+    size = box[3:] - box[:3]
+    assert np.allclose(np.abs(b - a)[np.arange(12), axis], size[axis])
+    corners = {tuple(p) for p in ends[:24]}
+    assert corners == {(x, y, z) for x in box[[0, 3]] for y in box[[1, 4]] for z in box[[2, 5]]}
+    assert len({tuple(sorted((tuple(p), tuple(q)))) for p, q in zip(a, b)}) == 12
+    assert np.array_equal(ends[24:], ends[:24] + 10.0)
