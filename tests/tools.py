@@ -82,6 +82,26 @@ def run_window_session(cmd: list[str], timeout: float, env: dict[str, str]):
     return subprocess.CompletedProcess(cmd, process.returncode, out, err)
 
 
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def window_session(session: Path, map_path: Path, out: Path, home: Path, *extra: str,
+                   screen: str = "1024x768", events: bool = False,
+                   timeout: float = 300) -> dict:
+    """Run a session script in a windowed Blender on a virtual X screen (``blender
+    --factory-startup [--enable-event-simulate] --python SESSION -- ROOT MAP OUT EXTRA...``,
+    HOME at ``home``) and return the JSON it wrote to ``out``; fails the test with Blender's
+    output when it wrote none."""
+    import json
+
+    cmd = [needs_tool("xvfb-run"), "-a", "-s", f"-screen 0 {screen}x24", needs_tool("blender"),
+           "--factory-startup", *(["--enable-event-simulate"] if events else []),
+           "--python", str(session), "--", str(ROOT), str(map_path), str(out), *extra]
+    done = run_window_session(cmd, timeout, subprocess_env(HOME=str(home)))
+    assert out.exists(), done.stdout[-2000:] + done.stderr[-2000:]
+    return json.loads(out.read_text())
+
+
 def run_memory_limited(code: str, megabytes: int, timeout: float = 120.0):
     """Run ``code`` in a fresh Python whose address space is capped at ``megabytes`` MB
     (``resource.setrlimit(RLIMIT_AS)``), so that a memory regression fails (MemoryError, a

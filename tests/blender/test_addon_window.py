@@ -5,23 +5,17 @@ this: it has no event loop, so there the operator runs synchronously (test_addon
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
-from tools import needs_tool, run_window_session, subprocess_env
+from tools import window_session
 
 ROOT = Path(__file__).resolve().parents[2]
 SESSION = Path(__file__).with_name("window_session.py")
 
 
 def session(tmp_path: Path, mode: str) -> dict:
-    out = tmp_path / f"{mode}.json"
-    cmd = [needs_tool("xvfb-run"), "-a", "-s", "-screen 0 1024x768x24", needs_tool("blender"),
-           "--factory-startup", "--enable-event-simulate", "--python", str(SESSION), "--",
-           str(ROOT), str(ROOT / "maps" / "window.txt"), str(out), mode]
-    done = run_window_session(cmd, 300, subprocess_env(HOME=str(tmp_path)))
-    assert out.exists(), done.stdout[-2000:] + done.stderr[-2000:]
-    return json.loads(out.read_text())
+    return window_session(SESSION, ROOT / "maps" / "window.txt", tmp_path / f"{mode}.json",
+                          tmp_path, mode, events=True)
 
 
 def test_plan_and_fly_runs_modal_to_the_end(tmp_path):

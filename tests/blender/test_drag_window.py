@@ -6,12 +6,11 @@ middle of a drag. The times are benchmarks/addon.py's (``--drag``); here, what i
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 import pytest
-from tools import needs_tool, run_window_session, subprocess_env
+from tools import window_session
 
 ROOT = Path(__file__).resolve().parents[2]
 SESSION = Path(__file__).with_name("drag_session.py")
@@ -20,13 +19,8 @@ SESSION = Path(__file__).with_name("drag_session.py")
 @pytest.fixture(scope="module")
 def session(tmp_path_factory) -> dict:
     tmp = tmp_path_factory.mktemp("drag")
-    out = tmp / "drag.json"
-    cmd = [needs_tool("xvfb-run"), "-a", "-s", "-screen 0 1024x768x24", needs_tool("blender"),
-           "--factory-startup", "--enable-event-simulate", "--python", str(SESSION), "--",
-           str(ROOT), str(ROOT / "maps" / "window.txt"), str(out)]
-    done = run_window_session(cmd, 400, subprocess_env(HOME=str(tmp)))
-    assert out.exists(), done.stdout[-2000:] + done.stderr[-2000:]
-    result = json.loads(out.read_text())
+    result = window_session(SESSION, ROOT / "maps" / "window.txt", tmp / "drag.json", tmp,
+                            events=True, timeout=400)
     assert result["outcome"] == "ended", result["outcome"]
     return result
 

@@ -5,24 +5,17 @@ re-plan and the move."""
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import pytest
-from tools import needs_tool, run_window_session, subprocess_env
+from tools import window_session
 
 ROOT = Path(__file__).resolve().parents[2]
 SESSION = Path(__file__).with_name("editor_session.py")
 
 
 def test_moving_a_block_replans_and_undo_steps_back(tmp_path):
-    out = tmp_path / "editor.json"
-    cmd = [needs_tool("xvfb-run"), "-a", "-s", "-screen 0 1024x768x24", needs_tool("blender"),
-           "--factory-startup", "--python", str(SESSION), "--", str(ROOT),
-           str(ROOT / "maps" / "window.txt"), str(out)]
-    done = run_window_session(cmd, 300, subprocess_env(HOME=str(tmp_path)))
-    assert out.exists(), done.stdout[-2000:] + done.stderr[-2000:]
-    r = json.loads(out.read_text())
+    r = window_session(SESSION, ROOT / "maps" / "window.txt", tmp_path / "editor.json", tmp_path)
     assert r["outcome"] == "ended", r
     assert r["load"] == ["FINISHED"] and r["translate"] == ["FINISHED"]
     assert r["last_status"] == "success" and r["drone"]

@@ -5,23 +5,17 @@ module cannot draw (test_overlay.py checks the data there)."""
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
-from tools import needs_tool, run_window_session, subprocess_env
+from tools import window_session
 
 ROOT = Path(__file__).resolve().parents[2]
 SESSION = Path(__file__).with_name("overlay_session.py")
 
 
 def test_the_overlay_draws_in_a_window(tmp_path):
-    out = tmp_path / "overlay.json"
-    cmd = [needs_tool("xvfb-run"), "-a", "-s", "-screen 0 1280x800x24", needs_tool("blender"),
-           "--factory-startup", "--python", str(SESSION), "--", str(ROOT),
-           str(ROOT / "maps" / "window.txt"), str(out)]
-    done = run_window_session(cmd, 300, subprocess_env(HOME=str(tmp_path)))
-    assert out.exists(), done.stdout[-2000:] + done.stderr[-2000:]
-    r = json.loads(out.read_text())
+    r = window_session(SESSION, ROOT / "maps" / "window.txt", tmp_path / "overlay.json",
+                       tmp_path, screen="1280x800")
     assert r["outcome"] == "drawn", r
     assert r["draws"] > 0 and r["error"] == "" and r["failures"] == 0
     assert r["status"].startswith("reached the goal")

@@ -7,12 +7,11 @@ timeline showing the flight's frames."""
 
 from __future__ import annotations
 
-import json
 import os
 from pathlib import Path
 
 import numpy as np
-from tools import needs_tool, run_window_session, subprocess_env
+from tools import window_session
 
 ROOT = Path(__file__).resolve().parents[2]
 SESSION = Path(__file__).with_name("tour_session.py")
@@ -21,13 +20,8 @@ STEPS = ("start", "loaded", "running", "flown", "mid-flight", "top camera")
 
 def test_the_tour_frames_the_map_shows_progress_keeps_cameras_and_fits_the_timeline(tmp_path):
     shots = Path(os.environ.get("QNAV_ARTIFACTS", tmp_path)) / "window_tour"
-    out = tmp_path / "tour.json"
-    cmd = [needs_tool("xvfb-run"), "-a", "-s", "-screen 0 1600x900x24", needs_tool("blender"),
-           "--factory-startup", "--enable-event-simulate", "--python", str(SESSION), "--",
-           str(ROOT), str(ROOT / "maps" / "forest.txt"), str(out), str(shots)]
-    done = run_window_session(cmd, 400, subprocess_env(HOME=str(tmp_path)))
-    assert out.exists(), done.stdout[-2000:] + done.stderr[-2000:]
-    tour = json.loads(out.read_text())
+    tour = window_session(SESSION, ROOT / "maps" / "forest.txt", tmp_path / "tour.json",
+                          tmp_path, str(shots), screen="1600x900", events=True, timeout=400)
     assert tour["outcome"] == "ended", tour
     assert tour["load"] == ["FINISHED"] and tour["plan"] == ["RUNNING_MODAL"]
 
