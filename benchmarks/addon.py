@@ -90,30 +90,19 @@ def main() -> int:
     parser.add_argument("--numba-path", default=None,
                         help="--drag: numba for the Blender binary's Python (live_editing.py)")
     args = parser.parse_args()
-    if args.drag or args.plan_fly:
-        import live_editing
+    import live_editing
 
+    if args.drag or args.plan_fly:
         return live_editing.run(args)
     args.maps, args.before = args.maps or "city", args.before or LIGHTER_SCENE_PARENT
     if not args.blender or not shutil.which("xvfb-run"):
         raise SystemExit("needs a Blender binary (--blender) and xvfb-run for the viewport rows")
-    with tempfile.TemporaryDirectory() as tmp:
-        before = args.before_root or Path(tmp) / "before"
-        if args.before_root is None:
-            subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(before),
-                            args.before], check=True, capture_output=True)
-        try:
-            rows = measure(args, before, Path(tmp))
-        finally:
-            if args.before_root is None:
-                subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force",
-                                str(before)], capture_output=True)
-    header = ("map", "add-on", "build s (bpy 4.5)", "build s (window)", "viewport fps",
-              "ms/frame", "add-on ms/frame", "CPU ms/frame")
-    print("| " + " | ".join(header) + " |")
-    print("|" + " --- |" * len(header))
-    for row in rows:
-        print("| " + " | ".join(row) + " |")
+    with tempfile.TemporaryDirectory() as tmp, \
+            live_editing.before_checkout(args.before, args.before_root) as before:
+        rows = measure(args, before, Path(tmp))
+    live_editing.print_table(("map", "add-on", "build s (bpy 4.5)", "build s (window)",
+                              "viewport fps", "ms/frame", "add-on ms/frame", "CPU ms/frame"),
+                             rows)
     return 0
 
 

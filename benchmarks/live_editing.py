@@ -18,10 +18,12 @@ for that Python (a flight of ``qnav_core.flight.jit.load_kernel`` with it, once)
 
 from __future__ import annotations
 
+import contextlib
 import json
 import subprocess
 import sys
 import tempfile
+from collections.abc import Iterator
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -101,38 +103,42 @@ def plan_fly_rows(maps: list[str], before: Path) -> list[tuple]:
 
 
 def print_table(header: tuple, rows: list[tuple]) -> None:
+    """A markdown table of ``rows`` under ``header``."""
     print("| " + " | ".join(header) + " |")
     print("|" + " --- |" * len(header))
     for row in rows:
         print("| " + " | ".join(row) + " |")
 
 
-def with_before(ref: str, work) -> None:
-    """Run ``work(before_root)`` with ``ref`` checked out in a temporary worktree."""
+@contextlib.contextmanager
+def before_checkout(ref: str, existing: Path | None = None) -> Iterator[Path]:
+    """The 'before' code: ``existing`` as it is, or ``ref`` checked out in a temporary
+    worktree for the ``with`` block (removed after, whatever happens)."""
+    if existing is not None:
+        yield existing
+        return
     with tempfile.TemporaryDirectory() as tmp:
         before = Path(tmp) / "before"
         subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(before), ref],
                        check=True, capture_output=True)
         try:
-            work(before)
+            yield before
         finally:
             subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(before)],
                            capture_output=True)
 
 
-
 def run(args) -> int:
     """``addon.py --drag`` / ``--plan-fly``: the table, before and after in one run."""
-    if args.plan_fly:
-        maps = (args.maps or "window,city").split(",")
-        with_before(args.before or LIVE_EDITING_PARENT, lambda before: print_table(
-            ("map", "add-on", "Plan & Fly s (3 runs after a warm-up)"),
-            plan_fly_rows(maps, before)))
-        return 0
-    maps = (args.maps or "window,forest,city").split(",")
-    NUMBA_PATH[:] = [args.numba_path] if args.numba_path else []
-    with_before(args.before or LIVE_EDITING_PARENT, lambda before: print_table(
-        ("map", "kind", "add-on", "first preview s (qnav's)", "previews",
-         "frame ms (median / worst)", "drag end to drawn s", "of which qnav s", "re-plan"),
-        drag_rows(maps, before, args.blender)))
+    with before_checkout(args.before or LIVE_EDITING_PARENT, args.before_root) as before:
+        if args.plan_fly:
+            maps = (args.maps or "window,city").split(",")
+            print_table(("map", "add-on", "Plan & Fly s (3 runs after a warm-up)"),
+                        plan_fly_rows(maps, before))
+            return 0
+        maps = (args.maps or "window,forest,city").split(",")
+        NUMBA_PATH[:] = [args.numba_path] if args.numba_path else []
+        print_table(("map", "kind", "add-on", "first preview s (qnav's)", "previews",
+                     "frame ms (median / worst)", "drag end to drawn s", "of which qnav s",
+                     "re-plan"), drag_rows(maps, before, args.blender))
     return 0
