@@ -116,15 +116,14 @@ def allocate_times(
     durations per segment (NaN: none), e.g. those a re-plan keeps from the trajectory before an
     edit: they are kept, except within ``FREED_NEIGHBOURS`` segments of an unknown one, and
     only the others are optimised (a local repair's re-fit on the window map: 73 evaluations
-    against 223; a city chain runs to its iteration cap either way)."""
+    against 223; a city chain runs to its iteration cap either way). COBYLA (the original
+    work's method) only starts from them and optimises every duration, with its full cap."""
     if method not in TIME_METHODS:
         raise OptionsError(f"unknown time method {method!r} (expected {', '.join(TIME_METHODS)})")
     t_min = minimum_times(waypoints, limits.v_max)
     if max_iterations is None:
         max_iterations = max(MIN_ITERATIONS, len(t_min))
     t0, fixed = _first_guess(t_min, initial)
-    if fixed.any():  # started at the known optimum: the free segments' own share of the cap
-        max_iterations = min(max_iterations, max(WARM_MIN_ITERATIONS, int((~fixed).sum())))
     evaluations = 0
 
     def objective(times: np.ndarray) -> float:
@@ -147,6 +146,8 @@ def allocate_times(
             grad = (snap_cost_gradient(states, times) + k_time) * times
             return value / scale, grad / scale
 
+        if fixed.any():  # started at the known optimum: the free segments' share of the cap
+            max_iterations = min(max_iterations, max(WARM_MIN_ITERATIONS, int((~fixed).sum())))
         times = _lbfgs(in_logs, t0, t_min, ~fixed, max_iterations)
     else:
         times = _cobyla(objective, t0, t_min, max_iterations * 10)
