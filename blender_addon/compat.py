@@ -21,18 +21,10 @@ if TYPE_CHECKING:  # the gpu module loads only where a window draws
     from gpu import types as gpu_types
 
 
-def new_fcurve(action: bpy.types.Action, owner: bpy.types.ID, data_path: str,
-               index: int) -> bpy.types.FCurve:
-    """An F-curve of ``action`` for ``owner.data_path[index]``, on any supported Blender."""
-    if hasattr(action, "fcurve_ensure_for_datablock"):  # 4.4+: slotted actions
-        return action.fcurve_ensure_for_datablock(owner, data_path, index=index)
-    return action.fcurves.new(data_path, index=index)
-
-
 def fcurve(action: bpy.types.Action, owner: bpy.types.ID, data_path: str,
            index: int) -> bpy.types.FCurve:
-    """The F-curve of ``action`` for ``owner.data_path[index]``: the existing one (a drawing
-    updated in place), else a new one."""
+    """The F-curve of ``action`` for ``owner.data_path[index]`` on any supported Blender: the
+    existing one (a drawing updated in place), else a new one (a new action's)."""
     if hasattr(action, "fcurve_ensure_for_datablock"):  # 4.4+: finds or makes
         return action.fcurve_ensure_for_datablock(owner, data_path, index=index)
     found = action.fcurves.find(data_path, index=index)

@@ -11,7 +11,7 @@ from qnav_core.scene.drawing import FPS, Arrays, chase_camera_path, drawing_scal
 from qnav_core.scene.follow import FOLLOW_LENS_MM, SENSOR_MM, follow_shots
 
 from .. import names
-from ..compat import new_fcurve
+from ..compat import fcurve
 from .bpyutil import COLLECTION, animate, collection, keyframes, link, tag
 
 OBLIQUE_DIRECTION = (-0.55, -0.85, 0.75)
@@ -108,7 +108,7 @@ def build_chase_camera(scene: bpy.types.Scene, data: Arrays, fps: int = FPS,
     obj = link(bpy.data.objects.new(names.camera("chase"), camera), part)
     action = animate(obj, "qnav chase camera")
     for i in range(3):
-        keyframes(new_fcurve(action, obj, "location", i), frames, cam_pos[:, i])
+        keyframes(fcurve(action, obj, "location", i), frames, cam_pos[:, i])
     track = obj.constraints.new("TRACK_TO")
     track.target = bpy.data.objects.get(names.DRONE)
     track.track_axis = "TRACK_NEGATIVE_Z"
@@ -137,8 +137,8 @@ def build_follow_camera(scene: bpy.types.Scene, data: Arrays, size: tuple[int, i
         rotations.append(tuple(obj.rotation_euler))
     action = animate(obj, "qnav follow camera")
     for i in range(3):
-        keyframes(new_fcurve(action, obj, "location", i), frames,
+        keyframes(fcurve(action, obj, "location", i), frames,
                   np.array([shot.location[i] for shot in shots]), "CONSTANT")
-        keyframes(new_fcurve(action, obj, "rotation_euler", i), frames,
+        keyframes(fcurve(action, obj, "rotation_euler", i), frames,
                   np.array([r[i] for r in rotations]), "CONSTANT")
     return obj

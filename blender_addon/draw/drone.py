@@ -21,7 +21,7 @@ from qnav_core.scene.legibility import (
 )
 
 from .. import names
-from ..compat import clear_keyframes, fcurve, new_fcurve
+from ..compat import clear_keyframes, fcurve
 from ..names import of_drone
 from .bpyutil import (
     animate,
@@ -129,11 +129,11 @@ def build_drone(scene: bpy.types.Scene, data: Arrays, size: float | None = None,
     columns = [("location", i, pos[sample, i]) for i in range(3)]
     columns += [("rotation_quaternion", i, quat[sample, i]) for i in range(4)]
     for path, index, values in columns:
-        keyframes(new_fcurve(action, root, path, index), frames, values)
+        keyframes(fcurve(action, root, path, index), frames, values)
     for k, rotor in enumerate(rotors):
         spin = animate(rotor, _named(f"qnav rotor {k} spin", look))
         direction = 1.0 if k % 2 == 0 else -1.0
-        keyframes(new_fcurve(spin, rotor, "rotation_euler", 2),
+        keyframes(fcurve(spin, rotor, "rotation_euler", 2),
                   np.array([frames[0], frames[-1]]),
                   np.array([0.0, direction * ROTOR_VISUAL_SPEED * duration / speed]))
     trail_rgba = TRAIL_RGBA if look is None else look.rgba
@@ -148,7 +148,7 @@ def build_drone(scene: bpy.types.Scene, data: Arrays, size: float | None = None,
     # The trail grows with the drone: its points are one per frame, so the drawn fraction of
     # the spline rises linearly with the frame.
     trail.data.bevel_factor_mapping_end = "SEGMENTS"
-    keyframes(new_fcurve(trail_action(trail), trail.data, "bevel_factor_end", 0),
+    keyframes(fcurve(trail_action(trail), trail.data, "bevel_factor_end", 0),
               np.array([frames[0], frames[-1]]), np.array([0.0, 1.0]))
     scene.render.fps = fps
     scene.render.fps_base = 1.0
