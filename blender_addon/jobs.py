@@ -11,6 +11,7 @@ from __future__ import annotations
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Self
 
 from qnav_core.mission.replan import Preview, Replanned, preview, replan, verdict_cache
 from qnav_core.mission.run import Mission, MissionOptions, run_mission
@@ -79,7 +80,34 @@ class _Stopped(Exception):
     """Raised from the progress callback once the run is cancelled: ends the mission there."""
 
 
-class FlightRun:
+class _Worker:
+    """Work in a daemon thread (``_run``): started, polled and waited for by the main thread."""
+
+    def __init__(self) -> None:
+        self._thread = threading.Thread(target=self._run, daemon=True)
+
+    def start(self) -> Self:
+        """Start the work in the background; returns the run itself."""
+        self._thread.start()
+        return self
+
+    @property
+    def alive(self) -> bool:
+        """Whether the worker is still at it (so nothing of the outcome is final yet)."""
+        return self._thread.is_alive()
+
+    def wait(self, timeout: float | None = None) -> bool:
+        """Wait for the worker (up to ``timeout`` s); whether it has ended (a run never
+        started counts as ended: there is nothing to wait for)."""
+        if self._thread.ident is not None:
+            self._thread.join(timeout)
+        return not self.alive
+
+    def _run(self) -> None:
+        raise NotImplementedError
+
+
+class FlightRun(_Worker):
     """One flight of a job in a daemon thread. The worker writes, the main thread reads:
     ``fraction`` (over the whole run) and ``text`` at each progress report, then exactly one
     of ``mission``, ``stopped`` (``cancel`` was called and the mission ended at its next report)
@@ -96,12 +124,7 @@ class FlightRun:
         self.stopped = False
         self.error: str | None = None
         self._cancel = threading.Event()
-        self._thread = threading.Thread(target=self._run, daemon=True)
-
-    def start(self) -> FlightRun:
-        """Start flying in the background; returns the run itself."""
-        self._thread.start()
-        return self
+        super().__init__()
 
     def cancel(self) -> None:
         """Ask the mission to stop at its next progress report (a newer run, Esc)."""
@@ -111,18 +134,6 @@ class FlightRun:
     def cancelled(self) -> bool:
         """Whether ``cancel`` was called (the run may still have finished its mission)."""
         return self._cancel.is_set()
-
-    @property
-    def alive(self) -> bool:
-        """Whether the worker is still flying (so nothing of the outcome is final yet)."""
-        return self._thread.is_alive()
-
-    def wait(self, timeout: float | None = None) -> bool:
-        """Wait for the worker (up to ``timeout`` s); whether it has ended (a run never
-        started counts as ended: there is nothing to wait for)."""
-        if self._thread.ident is not None:
-            self._thread.join(timeout)
-        return not self.alive
 
     @property
     def fraction(self) -> float:
@@ -152,7 +163,7 @@ class FlightRun:
             self.error = f"{type(err).__name__}: {err}"
 
 
-class PreviewRun:
+class PreviewRun(_Worker):
     """One preview of an edited map's path in a daemon thread (while a block is dragged): the
     worker writes ``preview`` or ``error`` and publishes the preview; the main thread's timer
     draws it if that has not (``shown``)."""
@@ -165,20 +176,7 @@ class PreviewRun:
         self.shown = False
         """Whether ``publish`` (called by the worker once the preview is made: it puts it in
         the viewport's overlay, plain data, without waiting for the main thread's timer) did."""
-        self._thread = threading.Thread(target=self._run, daemon=True)
-
-    def start(self) -> PreviewRun:
-        self._thread.start()
-        return self
-
-    @property
-    def alive(self) -> bool:
-        return self._thread.is_alive()
-
-    def wait(self, timeout: float | None = None) -> bool:
-        if self._thread.ident is not None:
-            self._thread.join(timeout)
-        return not self.alive
+        super().__init__()
 
     def _run(self) -> None:
         try:
