@@ -27,6 +27,14 @@ def dense_samples(a: np.ndarray, b: np.ndarray, step: float = 1e-3) -> np.ndarra
     return a + np.linspace(0.0, 1.0, n)[:, None] * (b - a)
 
 
+def polyline_enters_box(path: np.ndarray, box: np.ndarray, margin: float = 0.0,
+                        step: float = 1e-3) -> bool:
+    """Whether a sample of the polyline (``step`` apart at most) lies inside the open box
+    (xmin, ymin, zmin, xmax, ymax, zmax) grown by ``margin``."""
+    samples = np.vstack([dense_samples(a, b, step) for a, b in zip(path[:-1], path[1:])])
+    return bool(np.all((samples > box[:3] - margin) & (samples < box[3:] + margin), axis=1).any())
+
+
 def polyline_collides(world, path: np.ndarray, step: float = 2e-3) -> bool:
     """Dense check of a polyline against the inflated boxes and the shrunk boundary."""
     for a, b in zip(path[:-1], path[1:]):

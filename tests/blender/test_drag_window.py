@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from brute import polyline_enters_box
 from tools import window_session
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -49,17 +50,9 @@ def test_kept_keeps_the_path_and_repaired_goes_round_the_block(session):
     assert kept["mission_path"] == kept["path_before"]
     path, box = np.array(repaired["mission_path"]), np.array(repaired["box"])
     before = np.array(repaired["path_before"])
-    assert inside(before, box, repaired["margin"]).any()  # the drop cut the old path
-    assert not inside(path, box, repaired["margin"]).any()  # the new one goes round it
+    assert polyline_enters_box(before, box, repaired["margin"])  # the drop cut the old path
+    assert not polyline_enters_box(path, box, repaired["margin"])  # the new one goes round it
     assert np.array_equal(path[0], before[0]) and np.array_equal(path[-1], before[-1])
-
-
-def inside(path: np.ndarray, box: np.ndarray, margin: float) -> np.ndarray:
-    """Dense samples of the path (1 mm apart at most) inside the box grown by ``margin``."""
-    points = [a + np.linspace(0, 1, int(np.linalg.norm(b - a) / 1e-3) + 2)[:, None] * (b - a)
-              for a, b in zip(path[:-1], path[1:])]
-    points = np.vstack(points)
-    return np.all((points > box[:3] - margin) & (points < box[3:] + margin), axis=1)
 
 
 def test_esc_in_a_drag_leaves_no_trace(session):

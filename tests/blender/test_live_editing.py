@@ -11,6 +11,8 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
+from brute import polyline_enters_box  # noqa: E402
+
 import blender_addon  # noqa: E402
 from blender_addon import overlay, replan, work  # noqa: E402
 from qnav_core.base.resources import maps_dir  # noqa: E402
@@ -58,12 +60,6 @@ def replanned(scene) -> dict:
     return built
 
 
-def inside(path: np.ndarray, box: np.ndarray, margin: float) -> bool:
-    points = np.vstack([a + np.linspace(0, 1, int(np.linalg.norm(b - a) / 1e-3) + 2)[:, None]
-                        * (b - a) for a, b in zip(path[:-1], path[1:])])
-    return bool(np.all((points > box[:3] - margin) & (points < box[3:] + margin), axis=1).any())
-
-
 def test_a_far_edit_keeps_the_flight_and_says_so(flown):
     scene, before = flown
     replan.on_depsgraph_update(scene)  # the watched state starts here
@@ -94,7 +90,7 @@ def test_a_block_dropped_on_the_path_is_repaired_round_it(flown):
     new = built["mission"].plan.waypoints
     box = np.r_[middle - 0.15, middle + 0.15]
     margin = built["mission"].report.margin_m
-    assert inside(path, box, margin) and not inside(new, box, margin)
+    assert polyline_enters_box(path, box, margin) and not polyline_enters_box(new, box, margin)
     assert built["mission"].status == "success"
 
 
