@@ -117,8 +117,17 @@ def run_qnav(world: World, start, goal, planner: str, seed: int, budget: float, 
     """One run of a qnav planner (``informed``, ``rrtstar`` or ``rrtconnect``). The modules a
     search may import on first use (scipy.spatial, for a tree past a thousand nodes: 0.3-0.5 s
     in a fresh process here) are imported first, as OMPL's are before its run: a process's
-    one-time imports are not a plan's time to its first solution."""
+    one-time imports are not a plan's time to its first solution. The compiled RRT-Connect
+    (numba, a kernel in numba's cache) is loaded the same way, where this checkout has it: qnav
+    searches on it where numba is loaded (the add-on, bench workers), on its plain twin else."""
     import scipy.spatial  # noqa: F401
+
+    try:
+        from qnav_core.flight.warm import load_planner_kernel
+    except ImportError:  # a checkout from before the compiled RRT-Connect
+        load_planner_kernel = None
+    if load_planner_kernel is not None and os.environ.get("QNAV_JIT", "") != "0":
+        load_planner_kernel()
 
     r = solve(PlanningProblem.in_world(world, start, goal),
               PlannerOptions(planner=planner, time_budget=budget, seed=seed))

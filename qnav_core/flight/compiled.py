@@ -246,7 +246,7 @@ def _load(kernel: ModuleType, args: tuple, progress: Callable | None,
     """Make the kernel ready for ``args``, outside the flight's timing: in memory already, from
     numba's cache, or compiled here (the notes say so) or in the background (KernelUnavailable)."""
     here = warm.folder(kernel)
-    if warm.cached(kernel.fly, args):
+    if warm.cached(kernel.fly, (*args, 0, 0)):
         warm.mark_ready(here)
         return ()
     if not compile_here:
@@ -290,7 +290,24 @@ def compile_kernel() -> None:
         _guarded(kernel.fly, *example_args(kernel), 0, 0)
     except KernelUnavailable as err:
         failure = str(err)
+    compile_planner_kernel()
     warm.finish(warm.folder(kernel), failure)
+
+
+def compile_planner_kernel() -> None:
+    """Compile the compiled RRT-Connect into numba's cache (a search in a one-block room);
+    whatever stops it leaves the searches on their plain twin, and the flight kernel ready."""
+    from ..planning import compiled as planner
+
+    module = planner.kernel("on")
+    if module is None:
+        return
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            module.search(*planner.example_arguments(module))
+    except Exception:  # noqa: BLE001 - the twin searches instead
+        pass
 
 
 class _Hold(NamedTuple):

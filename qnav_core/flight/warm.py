@@ -1,4 +1,7 @@
-"""Whether the compiled kernel is ready, and its compilation in the background when it is not.
+"""Whether the compiled kernels are ready, and their compilation in the background when they are not.
+
+The flight kernel and the compiled RRT-Connect (``planning/connect_kernel.py``) are compiled
+and loaded together, under one ready marker whose stamp covers both sources.
 
 Compiling the kernel takes numba 13-25 s of one core (measured on the project's machine), longer
 than the plain twin flies most missions. So a flight that finds numba's cache cold flies on the
@@ -28,6 +31,8 @@ from types import ModuleType
 from .jit import load_kernel, mode, one_line, plain_note
 
 KERNEL_FILE = Path(__file__).with_name("kernel.py")
+PLANNER_KERNEL_FILE = Path(__file__).parents[1] / "planning" / "connect_kernel.py"
+"""The compiled RRT-Connect: compiled and loaded with the flight kernel, under one marker."""
 TAG = f"py{sys.version_info[0]}{sys.version_info[1]}"
 """numba's caches are per Python (``kernel.fly-LINE.py311.nbi``): so are qnav's files beside them."""
 READY, LOCK, FAILED = (f"qnav-flight-kernel.{TAG}.{end}" for end in ("ready", "compiling", "failed"))
@@ -37,7 +42,7 @@ LOCK_TTL_S = 600.0
 
 def cached(dispatcher, args: tuple) -> bool:
     """Whether ``dispatcher`` (a numba ``@njit(cache=True)`` function) has machine code for
-    ``args`` (and two ints) without compiling: in memory, or loaded now from numba's cache.
+    ``args`` without compiling: in memory, or loaded now from numba's cache.
 
     This is numba's own ``Dispatcher.compile`` up to its cache miss; if numba's internals have
     moved, True: the call then loads or compiles as numba does (``tests/core/test_kernel.py``
@@ -45,7 +50,7 @@ def cached(dispatcher, args: tuple) -> bool:
     try:
         from numba.core.compiler_lock import global_compiler_lock
 
-        types = tuple(dispatcher.typeof_pyval(a) for a in (*args, 0, 0))
+        types = tuple(dispatcher.typeof_pyval(a) for a in args)
         if types in dispatcher.overloads:
             return True
         with global_compiler_lock:
@@ -84,7 +89,8 @@ def stamp() -> str:
         numba = importlib.metadata.version("numba")
     except importlib.metadata.PackageNotFoundError:
         numba = "none"
-    return hashlib.sha256(KERNEL_FILE.read_bytes() + f"{numba} {sys.version}".encode()).hexdigest()
+    sources = KERNEL_FILE.read_bytes() + PLANNER_KERNEL_FILE.read_bytes()
+    return hashlib.sha256(sources + f"{numba} {sys.version}".encode()).hexdigest()
 
 
 def cold_cache() -> Path | None:
@@ -103,6 +109,16 @@ def preload() -> None:
     as in any process (and a long one starts the compiler)."""
     if mode() != "off" and cold_cache() is None:
         load_kernel()
+        load_planner_kernel()
+
+
+def load_planner_kernel() -> bool:
+    """Load the compiled RRT-Connect from numba's cache (never compiling it here): True when
+    it is ready, so that searches in this process run on it (``planning/compiled.py``)."""
+    from ..planning import compiled
+
+    module = compiled.kernel("on")
+    return module is not None and cached(module.search, compiled.example_arguments(module))
 
 
 def mark_ready(here: Path) -> None:

@@ -35,10 +35,6 @@ class NearestNeighbors:
         """How many of the oldest points the tree covers (its schedule: ``add``)."""
         self._built_n = 0
         """How many points ``_tree`` was built over (it lags ``_tree_n`` until a query needs it)."""
-        self._seen: set[tuple[float, float, float]] = set()
-        self._repeats = False
-        """True once a point was stored twice (passages that meet lay one): only then can two
-        points tie for nearest, and a tie is broken by the tree (``nearest``)."""
 
     @property
     def points(self) -> np.ndarray:
@@ -52,10 +48,6 @@ class NearestNeighbors:
             grown[: self.n] = self._points[: self.n]
             self._points = grown
         self._points[self.n] = point
-        if self.n < BRUTE_NEAREST and not self._repeats:  # only brute-force scans need it
-            key = tuple(self._points[self.n].tolist())
-            self._repeats = key in self._seen
-            self._seen.add(key)
         self.n += 1
         if self.n - self._tree_n > max(self.MIN_BUFFER, self.BUFFER_FACTOR * self._tree_n**0.5):
             self._tree_n = self.n
@@ -69,17 +61,11 @@ class NearestNeighbors:
         return self._tree
 
     def nearest(self, query) -> int:
-        """Index of the stored point nearest to ``query`` (ties: as the tree breaks them,
-        else the older point)."""
+        """Index of the stored point nearest to ``query``: the first of the smallest squared
+        distances summed x, y, z in that order (``_squares``), as the compiled RRT-Connect
+        scans them, so that both grow the same trees; a tie goes to the older point."""
         if self.n <= BRUTE_NEAREST:
-            d = self._points[: self.n] - query
-            d2 = np.einsum("ij,ij->i", d, d)
-            k = int(d2.argmin())
-            # Two stored points tie only where one was stored twice (distinct points at exactly
-            # equal distances do not occur with real coordinates): then a tie goes to the tree,
-            # broken as the tree breaks it, so that the answers are the eager structure's.
-            if not self._repeats or np.count_nonzero(d2 == d2[k]) == 1:
-                return k
+            return int(_squares(self._points[: self.n], query).argmin())
         best, best_d2 = -1, np.inf
         tree = self._kdtree()
         if tree is not None:
@@ -91,7 +77,12 @@ class NearestNeighbors:
             k = int(np.argmin(d2))
             if d2[k] < best_d2:
                 best = self._tree_n + k
-        return int(best)
+        # The tree measures in its own arithmetic: settle the answer as the scan would, among
+        # the points within a hair of the best one (a point stored twice, or a rounding apart).
+        q = np.asarray(query, dtype=float)
+        reach = float(np.sqrt(_squares(self._points[best : best + 1], q)[0]))
+        near = self.within(q, reach * (1.0 + 1e-9) + 1e-300)
+        return int(near[_squares(self._points[near], q).argmin()]) if len(near) > 1 else int(best)
 
     def within(self, query, radius: float) -> np.ndarray:
         """Indices of the stored points within ``radius`` of ``query`` (closed ball), ascending.
@@ -109,6 +100,14 @@ class NearestNeighbors:
             extra = np.flatnonzero(d2 <= radius * radius) + self._tree_n
             return np.concatenate([found, extra])
         return found
+
+
+def _squares(points: np.ndarray, query) -> np.ndarray:
+    """Squared distances from ``query``, summed x, y, z in that order (einsum's order depends
+    on numpy's build: one numpy sums (x + z) + y)."""
+    d = points - query
+    x, y, z = d[:, 0], d[:, 1], d[:, 2]
+    return x * x + y * y + z * z
 
 
 def kdtree_class() -> type:

@@ -25,6 +25,7 @@ from .common import (
     grown,
     path_length,
 )
+from .compiled import search_compiled
 from .sampling import FreeSampler
 from .tree import Tree
 
@@ -53,8 +54,12 @@ def rrt_connect(
 
     Time to a solution through a narrow gap is heavy-tailed: trees that grew into dead ends stay
     there. So the trees restart from scratch after ``RESTART_AFTER`` iterations, doubling each
-    time."""
+    time. Searches on the compiled kernel where it runs (``compiled.py``: the same trees for
+    the same generator state), else here on the plain twin."""
     budget = budget or Budget(options, progress)
+    record = search_compiled(world, start, goal, options, rng, budget, RESTART_AFTER, MAX_PASSAGES)
+    if record is not None:
+        return record
     search = _TwoTrees(world, start, goal, options, rng)
     iteration = 0
     path = search.straight()
@@ -155,13 +160,13 @@ def _extend_once(world: World, tree: Tree, target, reach: float) -> Grown:
     free."""
     node = tree.nn.nearest(target)
     origin = tree.pos[node]
-    delta = np.subtract(target, origin)
-    distance = math.sqrt(delta.dot(delta))  # np.linalg.norm's own arithmetic, without its overhead
+    o = origin.tolist()
+    d = [target[0] - o[0], target[1] - o[1], target[2] - o[2]]
+    distance = math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])  # summed as the kernel sums
     if distance == 0.0:
         return TRAPPED
-    o = origin.tolist()
     if distance > reach:
-        d, f = delta.tolist(), reach / distance
+        f = reach / distance
         point = [o[0] + d[0] * f, o[1] + d[1] * f, o[2] + d[2] * f]
     else:
         point = list(target)

@@ -270,7 +270,9 @@ class _EagerNeighbors:
 
 
 def test_nearest_neighbours_answer_as_the_eager_structure_did_repeats_included():
-    from qnav_core.planning.neighbors import NearestNeighbors
+    """The same nearest point as the eager structure; where a point stored twice ties, the
+    older of the two up to ``BRUTE_NEAREST`` points (the compiled RRT-Connect's rule)."""
+    from qnav_core.planning.neighbors import BRUTE_NEAREST, NearestNeighbors
 
     rng = np.random.default_rng(2)
     fast, eager = NearestNeighbors(capacity=8), _EagerNeighbors()
@@ -282,7 +284,11 @@ def test_nearest_neighbours_answer_as_the_eager_structure_did_repeats_included()
         eager.add(p)
         if i % 13 == 0:
             for q in (rng.uniform(0, 10, size=3), p + 1e-3):
-                assert fast.nearest(q) == eager.nearest(q)
+                got, want = fast.nearest(q), eager.nearest(q)
+                stored = np.array(eager.points)
+                assert (stored[got] == stored[want]).all()
+                if len(stored) <= BRUTE_NEAREST:
+                    assert got == int(np.flatnonzero((stored == stored[want]).all(axis=1))[0])
                 assert fast.within(q, 1.2).tolist() == sorted(eager.within(q, 1.2))
 
 

@@ -1,0 +1,179 @@
+"""RRT-Connect on its compiled kernel (``connect_kernel.py``), where that kernel can run and pays.
+
+``QNAV_JIT`` chooses, as for the flight (``flight/jit.py``): ``0`` the plain twin always; ``1``
+the kernel, compiled in this process if numba's cache does not hold it; unset (``auto``), the
+kernel where numba is imported already (the add-on after its preload, ``qnav bench``'s workers,
+a process that flew a long flight) and numba's cache holds it: importing numba only for a search
+would cost 0.5-1.5 s, longer than most first solutions take on the twin. The flight's background
+compiler (``flight/compiled.compile_kernel``) compiles this kernel too, and its ready marker
+covers both kernels' sources. Anything that keeps the kernel from running here means the twin
+searches, never an error.
+"""
+
+from __future__ import annotations
+
+import functools
+import sys
+import threading
+import warnings
+import weakref
+from types import ModuleType
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from ..flight.jit import mode
+from ..world.space import World
+from .common import MAX_CONNECT_POINTS, Budget, SearchRecord, Stop, path_length
+from .sampling import PASSAGE_REACH
+
+if TYPE_CHECKING:
+    from .options import PlannerOptions
+
+MAX_KERNEL_BLOCKS = 20_000
+"""Most blocks the kernel searches among: it screens every block on every query (1.3 us for
+the city's 1,213), where the twin's grid touches only nearby ones."""
+
+CAPACITY = 1024
+"""Nodes per tree the kernel allocates at first (it doubles them as needed)."""
+
+NO_ITERATION_BUDGET = 2**62
+"""The kernel's iteration cap where the options give none (its loop ends by the clock)."""
+
+_THREAD = threading.local()
+
+
+@functools.cache
+def _import_kernel() -> ModuleType | None:
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            from . import connect_kernel
+    except Exception:  # noqa: BLE001 - whatever stops numba here, the twin searches
+        return None
+    return connect_kernel
+
+
+def kernel(chosen: str | None = None) -> ModuleType | None:
+    """The kernel module where ``QNAV_JIT`` (or ``chosen``: ``jit.mode()``'s answer) allows it
+    and numba loads (``auto``: only where numba is imported already), else None."""
+    chosen = chosen or mode()
+    if chosen == "off" or (chosen == "auto" and "numba" not in sys.modules):
+        return None
+    return _import_kernel()
+
+
+def search_compiled(world: World, start, goal, options: PlannerOptions, rng: np.random.Generator,
+                    budget: Budget, restart_after: int, max_passages: int) -> SearchRecord | None:
+    """``rrt_connect``'s search on the kernel (the same trees as the twin for the same
+    generator state), or None where the twin must search (nothing drawn then)."""
+    chosen = mode()
+    module = kernel(chosen)
+    if module is None or world.n_blocks > MAX_KERNEL_BLOCKS or not isinstance(rng, np.random.Generator):
+        return None
+    if world.segment_free(start, goal):
+        return None  # the twin's answer costs less than the kernel's call: no draw, no tree
+    args = _arguments(world, start, goal, options, rng, restart_after, max_passages)
+    if chosen == "auto" and not _cached(module.search, args):
+        return None
+    _THREAD.budget = budget
+    module.HOOK[0] = _hook
+    try:
+        ended, iterations, path, pos, parent, n = module.search(*args)
+    except Exception:  # noqa: BLE001 - a typing or loading failure happens before any draw
+        if chosen == "on":
+            raise
+        return None
+    finally:
+        _THREAD.budget = None
+    elapsed = budget.elapsed()
+    n0, n1 = int(n[0]), int(n[1])
+    second = parent[1, :n1]
+    found = path if ended == module.SOLVED else None
+    return SearchRecord(
+        path=found,
+        tree_nodes=np.vstack([pos[0, :n0], pos[1, :n1]]),
+        tree_parents=np.concatenate([parent[0, :n0], np.where(second >= 0, second + n0, -1)]),
+        iterations=int(iterations),
+        time_s=elapsed,
+        time_to_first_s=elapsed if found is not None else None,
+        cost_history=[(elapsed, int(iterations), path_length(found))] if found is not None else [],
+        stop=Stop.SOLVED if found is not None else budget.stop(int(iterations)),
+    )
+
+
+def _hook(iteration: int, nodes: int) -> bool:
+    """The kernel's budget check, for the search of the calling thread (the add-on plans in
+    threads: each kernel call's ``tick`` runs in the thread that made it)."""
+    budget = getattr(_THREAD, "budget", None)
+    if budget is None:
+        return False
+    return budget.exhausted(iteration, lambda: f"rrtconnect: {nodes:,} nodes, no path yet")
+
+
+def _arguments(world: World, start, goal, options: PlannerOptions, rng: np.random.Generator,
+               restart_after: int, max_passages: int) -> tuple:
+    """``connect_kernel.search``'s arguments: the twin's numbers in the kernel's arrays."""
+    bounds, lo, hi, pad, clo, chi, cdf = _world_arrays(world)
+    step = max(0.02, 0.25 * world.margin)  # sampling.FreeSampler.passages
+    bridge_fraction = options.bridge_fraction if world.n_blocks else 0.0
+    max_iterations = options.max_iterations or NO_ITERATION_BUDGET
+    return (_floats(start), _floats(goal), bounds, lo, hi, pad, rng,
+            float(options.connect_reach(world)), float(bridge_fraction),
+            float(max(2.0 * world.margin, 0.2)), clo, chi, cdf, float(step),
+            int(PASSAGE_REACH / step), int(max_passages), int(restart_after),
+            int(MAX_CONNECT_POINTS), int(max_iterations), CAPACITY)
+
+
+_WORLD_ARRAYS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _world_arrays(world: World) -> tuple:
+    """A world's free space in the kernel's arrays, made once per world (a search of the
+    single-cube map costs less than making them: 80 us)."""
+    arrays = _WORLD_ARRAYS.get(world)
+    if arrays is None:
+        bounds = _floats(np.concatenate([world.bound_lo, world.bound_hi]))
+        pad = float(world.grid.pad) if world.grid is not None else np.inf
+        arrays = (bounds, _floats(world.lo).reshape(-1, 3), _floats(world.hi).reshape(-1, 3), pad,
+                  *_bridge_boxes(world))
+        _WORLD_ARRAYS[world] = arrays
+    return arrays
+
+
+def _bridge_boxes(world: World) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``FreeSampler._boxes``: the inflated blocks clipped to the boundary and their volumes'
+    cumulative shares (empty arrays: no volume)."""
+    lo = np.maximum(world.lo, world.map.boundary[:3])
+    hi = np.minimum(world.hi, world.map.boundary[3:])
+    volume = np.prod(np.maximum(hi - lo, 0.0), axis=1)
+    if not len(volume) or volume.sum() <= 0:
+        return np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0)
+    cdf = (volume / volume.sum()).cumsum()
+    return _floats(lo), _floats(hi), _floats(cdf / cdf[-1])
+
+
+def _floats(values) -> np.ndarray:
+    """A C-contiguous float64 copy: one array type for numba, so one compiled kernel."""
+    return np.array(values, dtype=np.float64, order="C")
+
+
+def _cached(dispatcher, args: tuple) -> bool:
+    from ..flight.warm import cached  # numba's own cache lookup, without compiling
+
+    return cached(dispatcher, args)
+
+
+def example_arguments(module: ModuleType) -> tuple:
+    """Arguments of a search in a one-block room: the types of every search's (compiling for
+    them compiles for all)."""
+    from ..world.maps import Map
+
+    room = Map(boundary=np.array([0.0, 0, 0, 4, 4, 4]), blocks=np.array([[1.5, 1.5, 0, 2.5, 2.5, 4]]),
+               colors=np.zeros((1, 3)), source="example", block_lines=(1,))
+    from .options import PlannerOptions
+
+    options = PlannerOptions(planner="rrtconnect", time_budget=None, max_iterations=10)
+    return _arguments(World(room, 0.1), [0.5, 0.5, 2.0], [3.5, 3.5, 2.0], options,
+                      np.random.default_rng(0), 2000, 64)
+

@@ -1,0 +1,137 @@
+"""The compiled RRT-Connect against its plain twin: the same trees, node for node, for the same
+seed (``planning/connect_kernel.py``), and the twin wherever the kernel cannot or should not run.
+
+Each comparison runs the twin (``QNAV_JIT=0``) and the kernel (``QNAV_JIT=1``, compiled in this
+process the first time: 20-30 s) from generators of the same seed, and also checks that both
+leave the generator in the same state, so that the informed planner's refinement, which draws
+next, is unchanged too."""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+if importlib.util.find_spec("numba") is None:  # never under CI, which installs the fast extra
+    if os.environ.get("CI"):
+        raise RuntimeError("CI installs the fast extra (numba)")
+    pytest.skip("numba is not installed", allow_module_level=True)
+
+from qnav_core.planning import (  # noqa: E402
+    PlannerOptions,
+    PlanningProblem,
+    compiled,
+    sampling,  # noqa: E402
+)
+from qnav_core.planning import connect_kernel as kernel  # noqa: E402
+from qnav_core.planning.rrt_connect import RESTART_AFTER, rrt_connect  # noqa: E402
+from qnav_core.world.maps import Map, read_map  # noqa: E402
+from qnav_core.world.space import World  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[2]
+MAPS = ROOT / "maps"
+REAL = ROOT / "tests" / "data" / "real_maps"
+
+
+def _search(monkeypatch, jit: str, world, a, b, options, seed: int):
+    monkeypatch.setenv("QNAV_JIT", jit)
+    rng = np.random.default_rng(seed)
+    record = rrt_connect(world, a, b, options, rng)
+    return record, rng.random(4)
+
+
+def _problem(path: Path, start=None, goal=None):
+    m = read_map(path)
+    start = m.start if start is None else np.asarray(start, dtype=float)
+    goal = m.goal if goal is None else np.asarray(goal, dtype=float)
+    problem = PlanningProblem.in_world(World(m), start, goal)
+    return problem.world, problem.endpoints[0].plan_point, problem.endpoints[1].plan_point
+
+
+def assert_same_search(monkeypatch, world, a, b, options, seed):
+    plain, after_plain = _search(monkeypatch, "0", world, a, b, options, seed)
+    fast, after_fast = _search(monkeypatch, "1", world, a, b, options, seed)
+    assert fast.iterations == plain.iterations
+    assert fast.stop == plain.stop
+    np.testing.assert_array_equal(fast.tree_nodes, plain.tree_nodes)
+    np.testing.assert_array_equal(fast.tree_parents, plain.tree_parents)
+    assert (fast.path is None) == (plain.path is None)
+    if plain.path is not None:
+        np.testing.assert_array_equal(fast.path, plain.path)
+    np.testing.assert_array_equal(after_fast, after_plain)
+    return plain
+
+
+ITERATIONS = PlannerOptions(planner="rrtconnect", time_budget=None, max_iterations=20_000)
+
+
+@pytest.mark.parametrize("name", ["forest", "window", "slalom", "city", "building"])
+def test_the_kernel_grows_the_twins_trees_on_the_bundled_maps(monkeypatch, name):
+    world, a, b = _problem(MAPS / f"{name}.txt")
+    for seed in range(3):
+        plain = assert_same_search(monkeypatch, world, a, b, ITERATIONS, seed)
+        assert plain.path is not None
+
+
+def test_the_kernel_grows_the_twins_trees_past_a_thousand_nodes(monkeypatch):
+    """The course's maze: trees of 2,000-3,600 nodes with restarts, where the twin's nearest
+    neighbours come from a KD-tree (and passages lay points twice: ties)."""
+    world, a, b = _problem(REAL / "ece276b_maze.txt", [0.0, 0.0, 1.0], [12.0, 12.0, 5.0])
+    plain = assert_same_search(monkeypatch, world, a, b, ITERATIONS, 0)
+    assert len(plain.tree_nodes) > 1024 and plain.iterations > RESTART_AFTER
+
+
+def test_the_kernel_stops_at_the_iteration_budget_as_the_twin(monkeypatch):
+    world, a, b = _problem(REAL / "ece276b_maze.txt", [0.0, 0.0, 1.0], [12.0, 12.0, 5.0])
+    options = PlannerOptions(planner="rrtconnect", time_budget=None, max_iterations=300)
+    plain = assert_same_search(monkeypatch, world, a, b, options, 1)
+    assert plain.path is None and plain.iterations == 300
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_the_kernel_grows_the_twins_trees_among_random_blocks(monkeypatch, seed):
+    """Random rooms: blocks that cross the boundary, that have no volume inside it (no
+    bridges), that touch; a margin of 0 and one of 0.3."""
+    rng = np.random.default_rng(100 + seed)
+    lo = rng.uniform(-1.0, 9.0, size=(12, 3))
+    blocks = np.c_[lo, lo + rng.uniform(0.2, 3.0, size=(12, 3))]
+    m = Map(np.array([0, 0, 0, 10.0, 10, 6]), blocks, np.full((12, 3), 100.0))
+    world = World(m, [0.0, 0.3][seed % 2])
+    candidates = rng.uniform([0, 0, 0], [10, 10, 6], size=(400, 3))
+    points = candidates[world.points_free(candidates)]
+    assert len(points) >= 2
+    options = PlannerOptions(planner="rrtconnect", time_budget=None, max_iterations=3000)
+    assert_same_search(monkeypatch, world, points[0], points[-1], options, seed)
+
+
+def test_the_twin_searches_where_numba_is_not_imported_yet(monkeypatch):
+    """``auto``: importing numba for one search would cost more than the search."""
+    monkeypatch.delenv("QNAV_JIT", raising=False)
+    monkeypatch.delitem(sys.modules, "numba", raising=False)
+    assert compiled.kernel() is None
+    monkeypatch.setenv("QNAV_JIT", "0")
+    assert compiled.kernel() is None
+
+
+def test_the_kernel_repeats_the_samplers_constants():
+    assert kernel.BATCH == sampling.BATCH
+    assert kernel.SOLVED != kernel.BUDGET_STOP != kernel.ITERATIONS_STOP
+
+
+def test_a_time_budget_ends_the_kernels_search(monkeypatch):
+    """The kernel asks the caller's budget between iterations: a search for a goal behind a
+    wall across the whole room stops at its time budget."""
+    m = Map(np.array([0, 0, 0, 10.0, 10, 4]), np.array([[4.0, -1, -1, 5, 11, 5]]),
+            np.full((1, 3), 100.0))
+    world = World(m, 0.1)
+    monkeypatch.setenv("QNAV_JIT", "1")
+    warm_up = PlannerOptions(planner="rrtconnect", time_budget=None, max_iterations=10)
+    rrt_connect(world, [1.0, 1, 1], [9.0, 9, 3], warm_up, np.random.default_rng(0))
+    options = PlannerOptions(planner="rrtconnect", time_budget=0.05)
+    record = rrt_connect(world, [1.0, 1, 1], [9.0, 9, 3], options, np.random.default_rng(3))
+    assert record.path is None and record.stop == "budget"
+    assert 0.05 <= record.time_s < 0.5 and record.iterations > 100
