@@ -39,6 +39,7 @@ class QNAV_OT_plan_fly(bpy.types.Operator):
         return running() is None  # one run at a time: Cancel ends the one under way
 
     def execute(self, context) -> set[str]:
+        replan.preload_kernels()  # once: the compiled planners and flight (in a window: next)
         try:
             job = work.prepare(context.scene.qnav)
             if bpy.app.background or context.window is None:  # headless: no timers fire

@@ -366,31 +366,44 @@ def finish_preview(scene: bpy.types.Scene, timeout: float | None = None) -> bool
 
 def watch_from_now(scene: bpy.types.Scene) -> None:
     """The scene as it is now counts as planned (after Load Map, or ticking the option); the
-    flight kernel is loaded at the next turn of Blender's loop, so that every re-plan flies
-    compiled."""
+    compiled kernels are loaded at the next turn of Blender's loop, so that every Plan & Fly
+    and re-plan plans and flies compiled."""
     reset()
     if watching(scene):
         RUNS.signature = signature()
-        _preload_kernel()
+    preload_kernels()
 
 
-def _preload_kernel() -> None:
-    """Import numba and the compiled flight kernel once, on the main thread at the next turn of
-    Blender's loop (0.5-0.8 s, once: short flights would otherwise fly the plain twin,
-    ``qnav_core.flight.jit.pays``). Not in a thread: Debian's Blender 3.4 crashed when a thread
-    imported beside a running transform."""
-    if not bpy.app.background and not bpy.app.timers.is_registered(_load_kernel):
-        bpy.app.timers.register(_load_kernel, first_interval=0.0)
+def preload_kernels() -> None:
+    """Import numba with the compiled flight kernel and planners once (1-1.5 s, once: planning
+    would otherwise run on the plain twins, ``qnav_core.planning.compiled``, and short flights
+    too, ``qnav_core.flight.jit.pays``). In a window on the main thread at the next turn of
+    Blender's loop, not in a thread: Debian's Blender 3.4 crashed when a thread imported beside
+    a running transform; without a window (the bpy module, ``blender -b``) at once."""
+    if _KERNELS["loaded"]:
+        return
+    if bpy.app.background:
+        _load_kernels()
+    elif not bpy.app.timers.is_registered(_load_kernels):
+        bpy.app.timers.register(_load_kernels, first_interval=0.0)
 
 
-def _load_kernel() -> None:
-    """numba, the kernel module, and its machine code from numba's cache (loaded at the first
-    compiled flight: 0.7 s of a re-plan's otherwise; a 20 ms hover flies it here instead)."""
+_KERNELS = {"loaded": False}
+
+
+def _load_kernels() -> None:
+    """numba, the kernel modules, and their machine code from numba's cache (nothing where the
+    cache is cold or ``QNAV_JIT`` is off: ``warm.preload``); a 20 ms hover then flies the flight
+    kernel here, not in a re-plan's first compiled flight (0.7 s of it otherwise)."""
+    from qnav_core.flight.jit import mode
     from qnav_core.flight.simulate import simulate
     from qnav_core.flight.warm import preload
     from qnav_core.mission.run import hover
     from qnav_core.vehicles import load_vehicle
 
+    _KERNELS["loaded"] = True
+    if mode() == "off":
+        return
     preload()
     simulate(hover(np.zeros(3), 0.02), load_vehicle())
 

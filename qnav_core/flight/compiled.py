@@ -295,19 +295,11 @@ def compile_kernel() -> None:
 
 
 def compile_planner_kernel() -> None:
-    """Compile the compiled RRT-Connect into numba's cache (a search in a one-block room);
-    whatever stops it leaves the searches on their plain twin, and the flight kernel ready."""
+    """Compile the compiled planners into numba's cache (searches in a one-block room);
+    whatever stops it leaves the searches on their plain twins, and the flight kernel ready."""
     from ..planning import compiled as planner
 
-    module = planner.kernel("on")
-    if module is None:
-        return
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            module.search(*planner.example_arguments(module))
-    except Exception:  # noqa: BLE001 - the twin searches instead
-        pass
+    planner.warm_up(compile_here=True)
 
 
 class _Hold(NamedTuple):

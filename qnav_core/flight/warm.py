@@ -1,6 +1,6 @@
 """Whether the compiled kernels are ready, and their compilation in the background when they are not.
 
-The flight kernel and the compiled RRT-Connect (``planning/connect_kernel.py``) are compiled
+The flight kernel and the compiled RRT-Connect (``planning/kernel.py``) are compiled
 and loaded together, under one ready marker whose stamp covers both sources.
 
 Compiling the kernel takes numba 13-25 s of one core (measured on the project's machine), longer
@@ -31,7 +31,7 @@ from types import ModuleType
 from .jit import load_kernel, mode, one_line, plain_note
 
 KERNEL_FILE = Path(__file__).with_name("kernel.py")
-PLANNER_KERNEL_FILE = Path(__file__).parents[1] / "planning" / "connect_kernel.py"
+PLANNER_KERNEL_FILE = Path(__file__).parents[1] / "planning" / "kernel.py"
 """The compiled RRT-Connect: compiled and loaded with the flight kernel, under one marker."""
 TAG = f"py{sys.version_info[0]}{sys.version_info[1]}"
 """numba's caches are per Python (``kernel.fly-LINE.py311.nbi``): so are qnav's files beside them."""
@@ -113,12 +113,12 @@ def preload() -> None:
 
 
 def load_planner_kernel() -> bool:
-    """Load the compiled RRT-Connect from numba's cache (never compiling it here): True when
-    it is ready, so that searches in this process run on it (``planning/compiled.py``)."""
+    """Load the compiled planners from numba's cache and run them once (never compiling them
+    here): True when they are ready, so that searches in this process run on them
+    (``planning/compiled.py``)."""
     from ..planning import compiled
 
-    module = compiled.kernel("on")
-    return module is not None and cached(module.search, compiled.example_arguments(module))
+    return compiled.warm_up(compile_here=False)
 
 
 def mark_ready(here: Path) -> None:

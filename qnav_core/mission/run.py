@@ -20,6 +20,7 @@ Statuses, in the order they are decided: see ``results.Status``.
 from __future__ import annotations
 
 import math
+import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
@@ -29,6 +30,8 @@ import numpy as np
 from .. import __version__
 from ..base.errors import MapError, QnavError, TrajectoryError
 from ..base.settings import parameters
+from ..flight import jit, warm
+from ..flight.control.cascade import Gains
 from ..flight.simulate import FlightLog, Wind, simulate
 from ..planning import PlanningProblem, PlanResult, path_length, solve
 from ..trajectory import Trajectory, TrajectoryOptions, YawProfile, build_trajectory, chain
@@ -206,6 +209,22 @@ def flight_figures(flight: FlightLog, trajectory: Trajectory, goal: np.ndarray) 
     )
 
 
+def load_kernels_for_a_long_flight(start: np.ndarray, goal: np.ndarray,
+                                   options: MissionOptions) -> None:
+    """Where the flight will surely load numba (even a straight flight at full speed would
+    outlast its import on the plain loop: ``jit.pays``), load it before planning, and the
+    compiled planners with it (``flight.warm.preload``): the search then runs compiled too,
+    and its stop rules end it in a fraction of the time. Elsewhere nothing: importing numba
+    for a short mission would cost more than it saves."""
+    if jit.mode() != "auto" or "numba" in sys.modules:
+        return
+    limits = options.trajectory.limits
+    seconds = point_mass_time(math.dist(start.tolist(), goal.tolist()), limits.v_max,
+                              limits.a_max)
+    if jit.pays(seconds * Gains().inner_rate_hz):
+        warm.preload()
+
+
 def run_mission(
     map_source: str | Map | MapFile,
     options: MissionOptions | None = None,
@@ -238,6 +257,7 @@ def run_mission(
         if margins.note():
             mission.notes.append(margins.note())
         problem = PlanningProblem.of(free_spaces(map_, margins), map_.start, map_.goal)
+        load_kernels_for_a_long_flight(map_.start, map_.goal, options)
         result = solve(problem, options.planner, stage("plan"))
     except QnavError as err:
         report.message = str(err)

@@ -1,4 +1,4 @@
-"""RRT-Connect on its compiled kernel (``connect_kernel.py``), where that kernel can run and pays.
+"""RRT-Connect on its compiled kernel (``kernel.py``), where that kernel can run and pays.
 
 ``QNAV_JIT`` chooses, as for the flight (``flight/jit.py``): ``0`` the plain twin always; ``1``
 the kernel, compiled in this process if numba's cache does not hold it; unset (``auto``), the
@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import functools
 import sys
-import threading
 import warnings
 import weakref
 from types import ModuleType
@@ -40,18 +39,15 @@ CAPACITY = 1024
 NO_ITERATION_BUDGET = 2**62
 """The kernel's iteration cap where the options give none (its loop ends by the clock)."""
 
-_THREAD = threading.local()
-
-
 @functools.cache
 def _import_kernel() -> ModuleType | None:
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            from . import connect_kernel
+            from . import kernel as module
     except Exception:  # noqa: BLE001 - whatever stops numba here, the twin searches
         return None
-    return connect_kernel
+    return module
 
 
 def kernel(chosen: str | None = None) -> ModuleType | None:
@@ -74,18 +70,17 @@ def search_compiled(world: World, start, goal, options: PlannerOptions, rng: np.
     if world.segment_free(start, goal):
         return None  # the twin's answer costs less than the kernel's call: no draw, no tree
     args = _arguments(world, start, goal, options, rng, restart_after, max_passages)
-    if chosen == "auto" and not _cached(module.search, args):
+    if chosen == "auto" and not _cached(module.rrt_connect, args):
         return None
-    _THREAD.budget = budget
-    module.HOOK[0] = _hook
+    module.SEARCH.budget, module.SEARCH.label = budget, "rrtconnect"
     try:
-        ended, iterations, path, pos, parent, n = module.search(*args)
+        ended, iterations, path, pos, parent, n = module.rrt_connect(*args)
     except Exception:  # noqa: BLE001 - a typing or loading failure happens before any draw
         if chosen == "on":
             raise
         return None
     finally:
-        _THREAD.budget = None
+        module.SEARCH.budget = None
     elapsed = budget.elapsed()
     n0, n1 = int(n[0]), int(n[1])
     second = parent[1, :n1]
@@ -102,18 +97,9 @@ def search_compiled(world: World, start, goal, options: PlannerOptions, rng: np.
     )
 
 
-def _hook(iteration: int, nodes: int) -> bool:
-    """The kernel's budget check, for the search of the calling thread (the add-on plans in
-    threads: each kernel call's ``tick`` runs in the thread that made it)."""
-    budget = getattr(_THREAD, "budget", None)
-    if budget is None:
-        return False
-    return budget.exhausted(iteration, lambda: f"rrtconnect: {nodes:,} nodes, no path yet")
-
-
 def _arguments(world: World, start, goal, options: PlannerOptions, rng: np.random.Generator,
                restart_after: int, max_passages: int) -> tuple:
-    """``connect_kernel.search``'s arguments: the twin's numbers in the kernel's arrays."""
+    """``kernel.rrt_connect``'s arguments: the twin's numbers in the kernel's arrays."""
     bounds, lo, hi, pad, clo, chi, cdf = _world_arrays(world)
     step = max(0.02, 0.25 * world.margin)  # sampling.FreeSampler.passages
     bridge_fraction = options.bridge_fraction if world.n_blocks else 0.0
@@ -164,16 +150,88 @@ def _cached(dispatcher, args: tuple) -> bool:
     return cached(dispatcher, args)
 
 
-def example_arguments(module: ModuleType) -> tuple:
-    """Arguments of a search in a one-block room: the types of every search's (compiling for
-    them compiles for all)."""
+def _refine_arguments(world: World, root, goal, options: PlannerOptions, rng, gamma: float,
+                      spheroid, done, chain: np.ndarray | None, iteration: int,
+                      chain_seconds: float) -> tuple:
+    """``kernel.rrt_star_refine``'s arguments: the twin's numbers in the kernel's arrays."""
+    from .rrt_star import CONVERGED_FRACTION, STALL_ITERATIONS
+
+    bounds, lo, hi, pad, clo, chi, cdf = _world_arrays(world)
+    informed = spheroid is not None
+    ellipse = np.r_[spheroid.center, spheroid.c_min, 1.0] if informed else np.zeros(5)
+    rotation = _floats(spheroid.rotation) if informed else np.eye(3)
+    rules = (np.array([done.c_min, done.anchor_cost, done.anchor_iteration, CONVERGED_FRACTION,
+                       STALL_ITERATIONS], dtype=np.float64) if done is not None else np.zeros(5))
+    return (_floats(root), _floats(goal), _floats(chain if chain is not None else np.zeros((0, 3))),
+            bounds, lo, hi, pad, rng, float(options.step), float(options.eta(world)), float(gamma),
+            float(options.goal_bias), float(options.bridge_fraction if world.n_blocks else 0.0),
+            float(max(2.0 * world.margin, 0.2)), clo, chi, cdf, _floats(ellipse), rotation,
+            rules, int(iteration), int(options.max_iterations or NO_ITERATION_BUDGET),
+            int(MAX_CONNECT_POINTS), CAPACITY, float(chain_seconds))
+
+
+def warm_up(compile_here: bool) -> bool:
+    """Run both kernels once on a small example (a one-block room), so that a process's first
+    search pays neither numba's cache lookup nor a first call's set-up (about 55 ms); compile
+    them first where ``compile_here`` (the background compiler), else only where numba's cache
+    holds them. True when both are ready in this process."""
+    module = kernel("on")
+    if module is None:
+        return False
     from ..world.maps import Map
+    from .options import PlannerOptions
+    from .sampling import InformedSampler
 
     room = Map(boundary=np.array([0.0, 0, 0, 4, 4, 4]), blocks=np.array([[1.5, 1.5, 0, 2.5, 2.5, 4]]),
                colors=np.zeros((1, 3)), source="example", block_lines=(1,))
-    from .options import PlannerOptions
+    world, a, b = World(room, 0.1), np.array([0.5, 0.5, 2.0]), np.array([3.5, 3.5, 2.0])
+    options = PlannerOptions(planner="informed", time_budget=None, max_iterations=10)
+    rng = np.random.default_rng(0)
+    calls = ((module.rrt_connect, _arguments(world, a, b, options, rng, 2000, 64)),
+             (module.rrt_star_refine, _refine_arguments(
+                 world, a, b, options, rng, 2.0, InformedSampler(world, rng, a, b), None,
+                 np.array([[2.0, 0.5, 2.0], [3.5, 0.5, 2.0], b]), 0, 0.0)))
+    ready = True
+    for entry, args in calls:
+        if not compile_here and not _cached(entry, args):
+            ready = False
+            continue
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                entry(*args)
+        except Exception:  # noqa: BLE001 - the twins search instead
+            ready = False
+    return ready
 
-    options = PlannerOptions(planner="rrtconnect", time_budget=None, max_iterations=10)
-    return _arguments(World(room, 0.1), [0.5, 0.5, 2.0], [3.5, 3.5, 2.0], options,
-                      np.random.default_rng(0), 2000, 64)
 
+
+def refine_compiled(world: World, root, goal, options: PlannerOptions, rng: np.random.Generator,
+                    gamma: float, spheroid, done, chain: np.ndarray | None, budget: Budget,
+                    iteration: int, label: str) -> tuple | None:
+    """``rrt_star``'s refinement on the kernel (the same tree as the twin's for the same
+    generator state): (stop, iterations, nodes, parents, costs, goal's node or None, cost
+    history), or None where the twin must refine (nothing drawn then). ``spheroid``: the
+    informed sampler (None: plain RRT*); ``done``: the informed stop rules (``rrt_star.Done``)."""
+    chosen = mode()
+    module = kernel(chosen)
+    if module is None or world.n_blocks > MAX_KERNEL_BLOCKS or not isinstance(rng, np.random.Generator):
+        return None
+    args = _refine_arguments(world, root, goal, options, rng, gamma, spheroid, done, chain,
+                             iteration, budget.elapsed())
+    if chosen == "auto" and not _cached(module.rrt_star_refine, args):
+        return None
+    module.SEARCH.budget, module.SEARCH.label = budget, label
+    try:
+        ended, iterations, nodes, parents, goal_node, history = module.rrt_star_refine(*args)
+    except Exception:  # noqa: BLE001 - a typing or loading failure happens before any draw
+        if chosen == "on":
+            raise
+        return None
+    finally:
+        module.SEARCH.budget = None
+    stop = {module.CONVERGED: Stop.CONVERGED, module.STALLED: Stop.STALLED,
+            module.ITERATIONS_STOP: Stop.ITERATIONS, module.BUDGET_STOP: Stop.BUDGET}[int(ended)]
+    return (stop, int(iterations), nodes[:, :3].copy(), parents, nodes[:, 3].copy(),
+            int(goal_node) if goal_node >= 0 else None,
+            [(float(t), int(i), float(c)) for t, i, c in history])

@@ -72,8 +72,7 @@ class NearestNeighbors:
             d, best = tree.query(query)
             best_d2 = d * d
         if self.n > self._tree_n:
-            buffer = self._points[self._tree_n : self.n] - query
-            d2 = np.einsum("ij,ij->i", buffer, buffer)
+            d2 = _squares(self._points[self._tree_n : self.n], query)
             k = int(np.argmin(d2))
             if d2[k] < best_d2:
                 best = self._tree_n + k
@@ -89,16 +88,18 @@ class NearestNeighbors:
         Up to ``BRUTE_NEAREST`` points one scan answers without a tree (so that a plan whose
         tree stays small never imports scipy.spatial: 0.4 s of a 0.3 s budget); beyond, the
         tree's answer (sorted) and then the buffer's, which are all newer."""
+        r2 = radius * radius
         if self.n <= BRUTE_NEAREST:
-            d = self._points[: self.n] - query
-            return np.flatnonzero(np.einsum("ij,ij->i", d, d) <= radius * radius)
-        found = self._kdtree().query_ball_point(query, radius, return_sorted=True)
+            return np.flatnonzero(_squares(self._points[: self.n], query) <= r2)
+        # The tree measures in its own arithmetic: ask it a hair wider, then keep what the scan
+        # keeps (``_squares``), so that the answer is the scan's, as the compiled RRT* takes it.
+        found = self._kdtree().query_ball_point(query, radius * (1.0 + 1e-9) + 1e-300,
+                                                return_sorted=True)
         found = np.asarray(found, dtype=np.int64)
+        found = found[_squares(self._points[found], query) <= r2]
         if self.n > self._tree_n:
-            buffer = self._points[self._tree_n : self.n] - query
-            d2 = np.einsum("ij,ij->i", buffer, buffer)
-            extra = np.flatnonzero(d2 <= radius * radius) + self._tree_n
-            return np.concatenate([found, extra])
+            buffer = _squares(self._points[self._tree_n : self.n], query)
+            return np.concatenate([found, np.flatnonzero(buffer <= r2) + self._tree_n])
         return found
 
 

@@ -29,6 +29,7 @@ from .common import (
     connect,
     path_length,
 )
+from .compiled import refine_compiled
 from .rrt_connect import rrt_connect
 from .sampling import FreeSampler, InformedSampler
 from .shortcut import resample
@@ -86,10 +87,32 @@ def rrt_star(
             return replace(seed, stop=Stop.CONVERGED)  # nothing left to refine
     search = _Refinement(world, Tree(start), goal, options, rng, gamma, informed)
     iteration = seed.iterations if seed is not None else 0
-    if seed is not None and seed.path is not None:
-        search.enter(seed.path, budget.elapsed(), iteration)
+    seed_first = seed.time_to_first_s if seed is not None else None
+    chain = _chain_points(seed.path, options.step) if seed is not None and seed.path is not None else None
+    refined = refine_compiled(world, search.tree.pos[0], goal, options, rng, gamma(),
+                              search.spheroid, done, chain, budget, iteration, search.label)
+    if refined is not None:  # the compiled refinement (``compiled.py``): the same tree
+        return _compiled_record(refined, budget, seed_first)
+    if chain is not None:
+        search.enter(chain, budget.elapsed(), iteration)
     stop = search.run(budget, iteration, done)
-    return search.record(budget, stop, seed.time_to_first_s if seed is not None else None)
+    return search.record(budget, stop, seed_first)
+
+
+def _compiled_record(refined: tuple, budget: Budget, seed_first: float | None) -> SearchRecord:
+    """The compiled refinement's outcome as the twin's ``_Refinement.record`` gives it."""
+    stop, iterations, nodes, parents, _, goal_node, history = refined
+    path = None
+    if goal_node is not None:
+        chain, node = [], goal_node
+        while node >= 0:
+            chain.append(node)
+            node = int(parents[node])
+        path = nodes[chain[::-1]].copy()
+    first = seed_first if seed_first is not None else (history[0][0] if history else None)
+    return SearchRecord(path=path, tree_nodes=nodes, tree_parents=parents, iterations=iterations,
+                        time_s=budget.elapsed(), time_to_first_s=first,
+                        cost_history=history, stop=stop)
 
 
 class _Refinement:
@@ -112,10 +135,10 @@ class _Refinement:
         cost = f"best {self.best:.2f} m" if self.goal_node is not None else "no path yet"
         return f"{self.label}: {self.tree.n:,} nodes, {cost}"
 
-    def enter(self, path: np.ndarray, elapsed: float, iteration: int) -> None:
-        """Take a first solution (RRT-Connect's) into the tree as a chain of RRT* inserts."""
-        self.goal_node = _insert_chain(self.world, self.tree, path, self.step, self.gamma(),
-                                       self.eta)
+    def enter(self, chain: np.ndarray, elapsed: float, iteration: int) -> None:
+        """Take a first solution (RRT-Connect's, as ``_chain_points``) into the tree as a chain
+        of RRT* inserts."""
+        self.goal_node = _insert_chain(self.world, self.tree, chain, self.gamma(), self.eta)
         self.best = float(self.tree.cost[self.goal_node])
         self.history.append((elapsed, iteration, self.best))
 
@@ -181,13 +204,18 @@ class Done:
         return None
 
 
-def _insert_chain(world: World, tree: Tree, path, step: float, gamma: float, eta: float) -> int:
-    """Enter a first solution (from the root) into the tree, resampled every ``step`` (at most
-    ``MAX_CHAIN_POINTS``), each point RRT*-inserted after the previous; returns the node of its
-    last point (the goal)."""
-    previous = 0
+def _chain_points(path: np.ndarray, step: float) -> np.ndarray:
+    """A first solution's points as the tree takes them: resampled every ``step`` (at most
+    ``MAX_CHAIN_POINTS``), without the root."""
     spacing = max(step, path_length(path) / MAX_CHAIN_POINTS)
-    for point in resample(path, spacing)[1:].tolist():
+    return resample(path, spacing)[1:]
+
+
+def _insert_chain(world: World, tree: Tree, chain: np.ndarray, gamma: float, eta: float) -> int:
+    """Enter a first solution's points (``_chain_points``) into the tree, each RRT*-inserted
+    after the previous; returns the node of its last point (the goal)."""
+    previous = 0
+    for point in chain.tolist():
         previous = _insert(world, tree, point, previous, gamma, eta)
     return previous
 
@@ -233,7 +261,10 @@ def _reach_goal(world: World, tree: Tree, point, node: int, goal: list[float], s
 
 
 def _distance(a, b) -> float:
-    return math.sqrt((a[0] - b[0]) ** 2 + (a[1] - b[1]) ** 2 + (a[2] - b[2]) ** 2)
+    # Products, not ** 2: libm's pow (Python's float **) can be an ulp off the product, and
+    # the compiled refinement multiplies.
+    d0, d1, d2 = float(a[0] - b[0]), float(a[1] - b[1]), float(a[2] - b[2])
+    return math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
 
 
 def _insert(world: World, tree: Tree, point, via: int, gamma: float, eta: float) -> int:
@@ -242,14 +273,16 @@ def _insert(world: World, tree: Tree, point, via: int, gamma: float, eta: float)
     n = tree.n
     radius = min(gamma * (math.log(n + 1) / (n + 1)) ** (1 / 3), eta)
     near = tree.nn.within(point, radius)
-    p = np.asarray(point)
     pos, cost = tree.pos, tree.cost
-    dist = np.sqrt(((pos[near] - p) ** 2).sum(axis=1)) if near.size else np.zeros(0)
+    d = pos[near] - np.asarray(point)
+    x, y, z = d[:, 0], d[:, 1], d[:, 2]
+    dist = np.sqrt(x * x + y * y + z * z)  # summed x, y, z, as the compiled refinement sums
     through = cost[near] + dist
     via_cost = cost[via] + _distance(tree.pos[via], point)
     parent, parent_cost = via, via_cost
-    # Cheapest first; the first visible candidate cheaper than ``via`` wins (``via`` is known free).
-    for k in np.argsort(through):
+    # Cheapest first (ties: the older neighbour); the first visible candidate cheaper than
+    # ``via`` wins (``via`` is known free).
+    for k in np.argsort(through, kind="stable"):
         if through[k] >= via_cost - _EPS:
             break
         candidate = int(near[k])

@@ -252,13 +252,22 @@ class InformedSampler:
     def _refill(self, cost: float) -> None:
         w = self.world
         cost = max(cost, self.c_min * (1 + 1e-9))
-        radii = np.array([cost, np.sqrt(cost**2 - self.c_min**2), np.sqrt(cost**2 - self.c_min**2)])
+        r = np.sqrt(cost * cost - self.c_min * self.c_min)  # products: libm's pow can be an ulp off
+        radii = np.array([cost, r, r])
         radii *= 0.5
         self._batch_cost = cost
+        rotation = self.rotation
         for _ in range(8):
             ball = self.rng.normal(size=(BATCH, 3))
-            ball *= (self.rng.random(BATCH) ** (1 / 3) / np.linalg.norm(ball, axis=1))[:, None]
-            p = self.center + (ball * radii) @ self.rotation.T
+            # Each sum in a stated order and each cube root by libm's pow (numpy's own loops
+            # and BLAS order them as their build chooses), as the compiled refinement does.
+            b0, b1, b2 = ball[:, 0], ball[:, 1], ball[:, 2]
+            roots = np.array([u ** (1 / 3) for u in self.rng.random(BATCH).tolist()])
+            ball *= (roots / np.sqrt(b0 * b0 + b1 * b1 + b2 * b2))[:, None]
+            q = ball * radii
+            q0, q1, q2 = q[:, 0], q[:, 1], q[:, 2]
+            p = np.column_stack([c + (q0 * rotation[i, 0] + q1 * rotation[i, 1] + q2 * rotation[i, 2])
+                                 for i, c in enumerate(self.center.tolist())])
             p = p[w.points_free(p)]
             if len(p):
                 self._batch = p.tolist()

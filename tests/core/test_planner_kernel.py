@@ -1,5 +1,6 @@
-"""The compiled RRT-Connect against its plain twin: the same trees, node for node, for the same
-seed (``planning/connect_kernel.py``), and the twin wherever the kernel cannot or should not run.
+"""The compiled planners against their plain twins: RRT-Connect's two trees and RRT*'s refined
+tree, node for node, for the same seed (``planning/kernel.py``), and the twins wherever the
+kernel cannot or should not run.
 
 Each comparison runs the twin (``QNAV_JIT=0``) and the kernel (``QNAV_JIT=1``, compiled in this
 process the first time: 20-30 s) from generators of the same seed, and also checks that both
@@ -21,13 +22,8 @@ if importlib.util.find_spec("numba") is None:  # never under CI, which installs 
         raise RuntimeError("CI installs the fast extra (numba)")
     pytest.skip("numba is not installed", allow_module_level=True)
 
-from qnav_core.planning import (  # noqa: E402
-    PlannerOptions,
-    PlanningProblem,
-    compiled,
-    sampling,  # noqa: E402
-)
-from qnav_core.planning import connect_kernel as kernel  # noqa: E402
+from qnav_core.planning import PlannerOptions, PlanningProblem, compiled, kernel, sampling  # noqa: E402, I001
+from qnav_core.planning import rrt_star as refinement  # noqa: E402
 from qnav_core.planning.rrt_connect import RESTART_AFTER, rrt_connect  # noqa: E402
 from qnav_core.world.maps import Map, read_map  # noqa: E402
 from qnav_core.world.space import World  # noqa: E402
@@ -135,3 +131,69 @@ def test_a_time_budget_ends_the_kernels_search(monkeypatch):
     record = rrt_connect(world, [1.0, 1, 1], [9.0, 9, 3], options, np.random.default_rng(3))
     assert record.path is None and record.stop == "budget"
     assert 0.05 <= record.time_s < 0.5 and record.iterations > 100
+
+
+def _refine(monkeypatch, jit: str, world, a, b, options, seed: int, informed: bool):
+    monkeypatch.setenv("QNAV_JIT", jit)
+    rng = np.random.default_rng(seed)
+    record = refinement.rrt_star(world, a, b, options, rng, informed=informed)
+    return record, rng.random(4)
+
+
+def assert_same_refinement(monkeypatch, world, a, b, options, seed, informed=True):
+    """The same tree, path, iterations, stop rule and cost history (but its clock times)."""
+    plain, after_plain = _refine(monkeypatch, "0", world, a, b, options, seed, informed)
+    fast, after_fast = _refine(monkeypatch, "1", world, a, b, options, seed, informed)
+    assert (fast.iterations, fast.stop) == (plain.iterations, plain.stop)
+    np.testing.assert_array_equal(fast.tree_nodes, plain.tree_nodes)
+    np.testing.assert_array_equal(fast.tree_parents, plain.tree_parents)
+    np.testing.assert_array_equal(fast.path, plain.path)
+    assert [h[1:] for h in fast.cost_history] == [h[1:] for h in plain.cost_history]
+    assert (fast.time_to_first_s is None) == (plain.time_to_first_s is None)
+    np.testing.assert_array_equal(after_fast, after_plain)
+    return plain
+
+
+@pytest.mark.parametrize("name", ["forest", "window", "city", "building"])
+def test_the_compiled_refinement_grows_the_twins_tree(monkeypatch, name):
+    """Informed RRT* for 3,000 iterations: RRT-Connect's first solution entered node by node,
+    rewiring, the informed spheroid's batches, and (on the building) a stall of the cost."""
+    world, a, b = _problem(MAPS / f"{name}.txt")
+    options = PlannerOptions(time_budget=None, max_iterations=3000)
+    for seed in range(2):
+        plain = assert_same_refinement(monkeypatch, world, a, b, options, seed)
+        assert plain.path is not None and len(plain.cost_history) > 1
+
+
+def test_the_compiled_refinement_stops_where_the_twin_stalls(monkeypatch):
+    """The course's single cube: the stall rule ends the search before its 20,000 iterations."""
+    world, a, b = _problem(REAL / "ece276b_single_cube.txt")
+    options = PlannerOptions(time_budget=None, max_iterations=20_000)
+    plain = assert_same_refinement(monkeypatch, world, a, b, options, 0)
+    assert plain.stop in ("stalled", "converged") and plain.iterations < 20_000
+
+
+def test_plain_rrt_star_compiled_grows_the_twins_tree(monkeypatch):
+    """RRT* without the informed sampler or a first solution: the goal bias, bridges."""
+    world, a, b = _problem(MAPS / "forest.txt")
+    options = PlannerOptions(planner="rrtstar", time_budget=None, max_iterations=2500)
+    plain = assert_same_refinement(monkeypatch, world, a, b, options, 3, informed=False)
+    assert plain.path is not None
+
+
+def test_radius_queries_past_the_scan_are_the_scans_answer():
+    """Past ``BRUTE_NEAREST`` points the KD-tree's ball is filtered by the scan's own sums, so
+    that a point on the sphere is in or out as the compiled refinement decides."""
+    from qnav_core.planning.neighbors import NearestNeighbors
+
+    rng = np.random.default_rng(5)
+    neighbours = NearestNeighbors()
+    points = np.round(rng.uniform(0, 4, size=(3000, 3)), 1)  # a grid: many exact distances
+    for p in points:
+        neighbours.add(p)
+    for q in np.round(rng.uniform(0, 4, size=(200, 3)), 1):
+        r = float(rng.choice([0.1, 0.2, 0.3, 0.5]))
+        d = points - q
+        scan = (d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]) + d[:, 2] * d[:, 2]
+        assert neighbours.within(q, r).tolist() == np.flatnonzero(scan <= r * r).tolist()
+        assert neighbours.nearest(q) == int(np.argmin(scan))
