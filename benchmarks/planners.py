@@ -123,11 +123,11 @@ def run_qnav(world: World, start, goal, planner: str, seed: int, budget: float, 
     import scipy.spatial  # noqa: F401
 
     try:
-        from qnav_core.flight.warm import load_planner_kernel
-    except ImportError:  # a checkout from before the compiled RRT-Connect
-        load_planner_kernel = None
-    if load_planner_kernel is not None and os.environ.get("QNAV_JIT", "") != "0":
-        load_planner_kernel()
+        from qnav_core.mission.kernels import preload_kernels
+    except ImportError:  # a checkout from before the compiled planners
+        preload_kernels = None
+    if preload_kernels is not None:
+        preload_kernels()
 
     r = solve(PlanningProblem.in_world(world, start, goal),
               PlannerOptions(planner=planner, time_budget=budget, seed=seed))

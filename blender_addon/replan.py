@@ -393,19 +393,16 @@ _KERNELS = {"loaded": False}
 
 def _load_kernels() -> None:
     """numba, the kernel modules, and their machine code from numba's cache (nothing where the
-    cache is cold or ``QNAV_JIT`` is off: ``warm.preload``); a 20 ms hover then flies the flight
+    cache is cold or ``QNAV_JIT`` is off: ``preload_kernels``); a 20 ms hover then flies the flight
     kernel here, not in a re-plan's first compiled flight (0.7 s of it otherwise)."""
-    from qnav_core.flight.jit import mode
     from qnav_core.flight.simulate import simulate
-    from qnav_core.flight.warm import preload
+    from qnav_core.mission.kernels import preload_kernels
     from qnav_core.mission.run import hover
     from qnav_core.vehicles import load_vehicle
 
     _KERNELS["loaded"] = True
-    if mode() == "off":
-        return
-    preload()
-    simulate(hover(np.zeros(3), 0.02), load_vehicle())
+    if preload_kernels():
+        simulate(hover(np.zeros(3), 0.02), load_vehicle())
 
 
 def reset() -> None:

@@ -4,7 +4,7 @@ Each row is appended to the CSV (and flushed to the disk) as its mission ends, s
 interrupted (Ctrl-C, SIGTERM) or killed keeps every finished mission; ``resume=True`` then runs
 only the missions the file does not have yet. The missions stream to warm worker processes
 (``executor.ProcessExecutor``), each of which loads the compiled flight kernel once where numba's
-cache holds it (``flight.warm.preload``). A worker that dies makes its mission a ``crashed`` row
+cache holds it (``mission.kernels.preload_kernels``). A worker that dies makes its mission a ``crashed`` row
 (rerun by the next resume), a fresh worker takes its place and the others go on. A row's
 identity is its map (the path as given), its seed and ``options``, a key of every other setting
 it was flown with (``options_key``).
@@ -36,7 +36,7 @@ from ..base.interrupts import interrupting_signal, sigterm_interrupts
 from ..base.outputs import check_output_file
 from ..base.settings import parameters, replace_setting
 from ..base.status import EXIT_FAILED, Status, signal_exit_code
-from ..flight.warm import preload
+from ..mission.kernels import preload_kernels
 from ..mission.results import MissionReport
 from ..mission.run import MissionOptions, run_mission
 from ..world.maps import MapFile
@@ -157,7 +157,7 @@ def _bench_one(task: Task) -> dict:
     if os.environ.get("QNAV_BENCH_TEST_KILL_SEED") == str(options.seed):
         os.kill(os.getpid(), signal.SIGKILL)
     try:
-        preload()  # once a process: a worker flies mission after mission on the compiled kernel
+        preload_kernels()  # once a process: a worker flies mission after mission on the compiled kernel
         return run_mission(map_file or path, options).report.to_dict()
     except Exception as err:  # noqa: BLE001 - one failing mission must not stop the others
         return {"map": str(path), "seed": options.seed, "status": Status.ERROR,

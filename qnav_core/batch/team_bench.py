@@ -21,7 +21,7 @@ from pathlib import Path
 
 from ..base.errors import QnavError
 from ..base.status import Status
-from ..flight.warm import preload
+from ..mission.kernels import preload_kernels
 from ..mission.options import MissionOptions
 from ..team.plan import TeamPlanOptions
 from ..team.roster import TeamFile, read_roster
@@ -96,7 +96,7 @@ def _bench_team_one(task: TeamTask) -> dict:
     """One team of ``qnav bench --team``, in a worker: never raises (a crash becomes a row)."""
     job, map_file, team_file = task
     try:
-        preload()  # once a process, as a mission's bench does
+        preload_kernels()  # once a process, as a mission's bench does
         started = time.perf_counter()
         outcome = run_team(map_file or job.map, team_file or job.team, job.options,
                            separation=job.separation,

@@ -23,6 +23,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..base.jit import cached
 from ..vehicles import load_vehicle
 from . import warm
 from .control import CascadedPID
@@ -246,7 +247,7 @@ def _load(kernel: ModuleType, args: tuple, progress: Callable | None,
     """Make the kernel ready for ``args``, outside the flight's timing: in memory already, from
     numba's cache, or compiled here (the notes say so) or in the background (KernelUnavailable)."""
     here = warm.folder(kernel)
-    if warm.cached(kernel.fly, (*args, 0, 0)):
+    if cached(kernel.fly, (*args, 0, 0)):
         warm.mark_ready(here)
         return ()
     if not compile_here:
@@ -290,16 +291,7 @@ def compile_kernel() -> None:
         _guarded(kernel.fly, *example_args(kernel), 0, 0)
     except KernelUnavailable as err:
         failure = str(err)
-    compile_planner_kernel()
     warm.finish(warm.folder(kernel), failure)
-
-
-def compile_planner_kernel() -> None:
-    """Compile the compiled planners into numba's cache (searches in a one-block room);
-    whatever stops it leaves the searches on their plain twins, and the flight kernel ready."""
-    from ..planning import compiled as planner
-
-    planner.warm_up(compile_here=True)
 
 
 class _Hold(NamedTuple):

@@ -17,18 +17,12 @@ is writable, compiling again on every run would cost more than the plain flight:
 from __future__ import annotations
 
 import functools
-import os
 import sys
 import warnings
 from collections.abc import Callable
 from types import ModuleType
 
-ENV = "QNAV_JIT"
-"""The environment variable: ``0`` (or ``off``, ``false``, ``no``) the plain twin, ``1`` (or
-``on``, ``true``, ``yes``) the kernel always, anything else ``auto``."""
-
-OFF = frozenset({"0", "off", "false", "no"})
-ON = frozenset({"1", "on", "true", "yes"})
+from ..base.jit import ENV, OFF, ON, mode  # noqa: F401 - the flight's switch, re-exported
 
 PLAIN_STEP_S = 45e-6
 """Wall time of one plain step (controller and RK4), s: 43 us measured on the project's
@@ -44,12 +38,6 @@ class KernelUnavailable(Exception):
     def __init__(self, note: str, then: Callable[[], None] | None = None):
         super().__init__(note)
         self.then = then
-
-
-def mode() -> str:
-    """``off``, ``on`` or ``auto``, from ``QNAV_JIT`` (read at every flight: a test may set it)."""
-    value = os.environ.get(ENV, "").strip().lower()
-    return "off" if value in OFF else ("on" if value in ON else "auto")
 
 
 def pays(steps: float) -> bool:

@@ -28,7 +28,8 @@ from collections.abc import Callable
 from pathlib import Path
 from types import ModuleType
 
-from .jit import load_kernel, mode, one_line, plain_note
+from ..base.jit import mode
+from .jit import load_kernel, one_line, plain_note
 
 KERNEL_FILE = Path(__file__).with_name("kernel.py")
 PLANNER_KERNEL_FILE = Path(__file__).parents[1] / "planning" / "kernel.py"
@@ -38,31 +39,6 @@ TAG = f"py{sys.version_info[0]}{sys.version_info[1]}"
 READY, LOCK, FAILED = (f"qnav-flight-kernel.{TAG}.{end}" for end in ("ready", "compiling", "failed"))
 LOCK_TTL_S = 600.0
 """A lock older than this is a compiler that died: another may start."""
-
-
-def cached(dispatcher, args: tuple) -> bool:
-    """Whether ``dispatcher`` (a numba ``@njit(cache=True)`` function) has machine code for
-    ``args`` without compiling: in memory, or loaded now from numba's cache.
-
-    This is numba's own ``Dispatcher.compile`` up to its cache miss; if numba's internals have
-    moved, True: the call then loads or compiles as numba does (``tests/core/test_kernel.py``
-    holds that they have not)."""
-    try:
-        from numba.core.compiler_lock import global_compiler_lock
-
-        types = tuple(dispatcher.typeof_pyval(a) for a in args)
-        if types in dispatcher.overloads:
-            return True
-        with global_compiler_lock:
-            cres = dispatcher._cache.load_overload(types, dispatcher.targetctx)
-            if cres is None:
-                return False
-            dispatcher.targetctx.insert_user_function(cres.entry_point, cres.fndesc, [cres.library])
-            dispatcher.add_overload(cres)
-            dispatcher._cache_hits[types] += 1
-        return True
-    except Exception:  # noqa: BLE001 - numba's internals changed: let numba decide
-        return True
 
 
 def folder(kernel: ModuleType) -> Path:
@@ -109,16 +85,6 @@ def preload() -> None:
     as in any process (and a long one starts the compiler)."""
     if mode() != "off" and cold_cache() is None:
         load_kernel()
-        load_planner_kernel()
-
-
-def load_planner_kernel() -> bool:
-    """Load the compiled planners from numba's cache and run them once (never compiling them
-    here): True when they are ready, so that searches in this process run on them
-    (``planning/compiled.py``)."""
-    from ..planning import compiled
-
-    return compiled.warm_up(compile_here=False)
 
 
 def mark_ready(here: Path) -> None:
@@ -160,8 +126,12 @@ def _spawn(lock: Path) -> None:
 
     package = __name__.rsplit(".", 1)[0]
     root = Path(__file__).resolve().parents[package.count(".") + 1]
+    top = package.rsplit(".", 1)[0]
+    # The planners' kernel too (its source is in the stamp): named here, not imported, as the
+    # flight layer does not import the planning layer.
     code = (f"import sys; sys.path.insert(0, {str(root)!r}); "
-            f"from {package}.compiled import compile_kernel; compile_kernel()")
+            f"from {package}.compiled import compile_kernel; compile_kernel(); "
+            f"from {top}.planning.compiled import warm_up; warm_up(compile_here=True)")
     try:
         subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.DEVNULL,
                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,

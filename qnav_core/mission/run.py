@@ -30,7 +30,7 @@ import numpy as np
 from .. import __version__
 from ..base.errors import MapError, QnavError, TrajectoryError
 from ..base.settings import parameters
-from ..flight import jit, warm
+from ..flight import jit
 from ..flight.control.cascade import Gains
 from ..flight.simulate import FlightLog, Wind, simulate
 from ..planning import PlanningProblem, PlanResult, path_length, solve
@@ -39,6 +39,7 @@ from ..vehicles import Vehicle, load_vehicle
 from ..world.free_spaces import FreeSpaces, free_spaces
 from ..world.maps import Map, MapFile, read_map
 from ..world.margins import Margins, resolve_margins
+from .kernels import preload_kernels
 from .options import MissionOptions
 from .results import MissionReport, Status
 
@@ -213,7 +214,7 @@ def load_kernels_for_a_long_flight(start: np.ndarray, goal: np.ndarray,
                                    options: MissionOptions) -> None:
     """Where the flight will surely load numba (even a straight flight at full speed would
     outlast its import on the plain loop: ``jit.pays``), load it before planning, and the
-    compiled planners with it (``flight.warm.preload``): the search then runs compiled too,
+    compiled planners with it (``kernels.preload_kernels``): the search then runs compiled too,
     and its stop rules end it in a fraction of the time. Elsewhere nothing: importing numba
     for a short mission would cost more than it saves."""
     if jit.mode() != "auto" or "numba" in sys.modules:
@@ -222,7 +223,7 @@ def load_kernels_for_a_long_flight(start: np.ndarray, goal: np.ndarray,
     seconds = point_mass_time(math.dist(start.tolist(), goal.tolist()), limits.v_max,
                               limits.a_max)
     if jit.pays(seconds * Gains().inner_rate_hz):
-        warm.preload()
+        preload_kernels()
 
 
 def run_mission(

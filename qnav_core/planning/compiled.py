@@ -1,13 +1,13 @@
 """RRT-Connect on its compiled kernel (``kernel.py``), where that kernel can run and pays.
 
-``QNAV_JIT`` chooses, as for the flight (``flight/jit.py``): ``0`` the plain twin always; ``1``
+``QNAV_JIT`` chooses, as for the flight (``base/jit.py``): ``0`` the plain twin always; ``1``
 the kernel, compiled in this process if numba's cache does not hold it; unset (``auto``), the
 kernel where numba is imported already (the add-on after its preload, ``qnav bench``'s workers,
 a process that flew a long flight) and numba's cache holds it: importing numba only for a search
 would cost 0.5-1.5 s, longer than most first solutions take on the twin. The flight's background
-compiler (``flight/compiled.compile_kernel``) compiles this kernel too, and its ready marker
-covers both kernels' sources. Anything that keeps the kernel from running here means the twin
-searches, never an error.
+compiler (``flight/warm.py``'s) compiles this kernel too (``warm_up``), and its ready marker
+covers both kernels' sources; ``mission/kernels.py`` loads both. Anything that keeps the kernel
+from running here means the twin searches, never an error.
 """
 
 from __future__ import annotations
@@ -16,12 +16,12 @@ import functools
 import sys
 import warnings
 import weakref
-from types import ModuleType
+from types import ModuleType, SimpleNamespace
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..flight.jit import mode
+from ..base.jit import cached, mode
 from ..world.space import World
 from .common import MAX_CONNECT_POINTS, Budget, SearchRecord, Stop, path_length
 from .sampling import PASSAGE_REACH
@@ -70,7 +70,7 @@ def search_compiled(world: World, start, goal, options: PlannerOptions, rng: np.
     if world.segment_free(start, goal):
         return None  # the twin's answer costs less than the kernel's call: no draw, no tree
     args = _arguments(world, start, goal, options, rng, restart_after, max_passages)
-    if chosen == "auto" and not _cached(module.rrt_connect, args):
+    if chosen == "auto" and not cached(module.rrt_connect, args):
         return None
     module.SEARCH.budget, module.SEARCH.label = budget, "rrtconnect"
     try:
@@ -144,29 +144,21 @@ def _floats(values) -> np.ndarray:
     return np.array(values, dtype=np.float64, order="C")
 
 
-def _cached(dispatcher, args: tuple) -> bool:
-    from ..flight.warm import cached  # numba's own cache lookup, without compiling
-
-    return cached(dispatcher, args)
-
-
 def _refine_arguments(world: World, root, goal, options: PlannerOptions, rng, gamma: float,
-                      spheroid, done, chain: np.ndarray | None, iteration: int,
-                      chain_seconds: float) -> tuple:
+                      spheroid, done, rules: tuple[float, int], chain: np.ndarray | None,
+                      iteration: int, chain_seconds: float) -> tuple:
     """``kernel.rrt_star_refine``'s arguments: the twin's numbers in the kernel's arrays."""
-    from .rrt_star import CONVERGED_FRACTION, STALL_ITERATIONS
-
     bounds, lo, hi, pad, clo, chi, cdf = _world_arrays(world)
     informed = spheroid is not None
     ellipse = np.r_[spheroid.center, spheroid.c_min, 1.0] if informed else np.zeros(5)
     rotation = _floats(spheroid.rotation) if informed else np.eye(3)
-    rules = (np.array([done.c_min, done.anchor_cost, done.anchor_iteration, CONVERGED_FRACTION,
-                       STALL_ITERATIONS], dtype=np.float64) if done is not None else np.zeros(5))
+    stop = (np.array([done.c_min, done.anchor_cost, done.anchor_iteration, *rules], dtype=np.float64)
+            if done is not None else np.zeros(5))
     return (_floats(root), _floats(goal), _floats(chain if chain is not None else np.zeros((0, 3))),
             bounds, lo, hi, pad, rng, float(options.step), float(options.eta(world)), float(gamma),
             float(options.goal_bias), float(options.bridge_fraction if world.n_blocks else 0.0),
             float(max(2.0 * world.margin, 0.2)), clo, chi, cdf, _floats(ellipse), rotation,
-            rules, int(iteration), int(options.max_iterations or NO_ITERATION_BUDGET),
+            stop, int(iteration), int(options.max_iterations or NO_ITERATION_BUDGET),
             int(MAX_CONNECT_POINTS), CAPACITY, float(chain_seconds))
 
 
@@ -179,21 +171,23 @@ def warm_up(compile_here: bool) -> bool:
     if module is None:
         return False
     from ..world.maps import Map
-    from .options import PlannerOptions
-    from .sampling import InformedSampler
 
     room = Map(boundary=np.array([0.0, 0, 0, 4, 4, 4]), blocks=np.array([[1.5, 1.5, 0, 2.5, 2.5, 4]]),
                colors=np.zeros((1, 3)), source="example", block_lines=(1,))
     world, a, b = World(room, 0.1), np.array([0.5, 0.5, 2.0]), np.array([3.5, 3.5, 2.0])
-    options = PlannerOptions(planner="informed", time_budget=None, max_iterations=10)
+    # The options a search reads, without the options module (which imports the searches).
+    options = SimpleNamespace(step=0.6, goal_bias=0.05, bridge_fraction=0.1, max_iterations=10,
+                              connect_reach=lambda _: 1.0, eta=lambda _: 1.5)
+    spheroid = SimpleNamespace(center=0.5 * (a + b), c_min=float(np.linalg.norm(b - a)),
+                               rotation=np.eye(3))
     rng = np.random.default_rng(0)
     calls = ((module.rrt_connect, _arguments(world, a, b, options, rng, 2000, 64)),
              (module.rrt_star_refine, _refine_arguments(
-                 world, a, b, options, rng, 2.0, InformedSampler(world, rng, a, b), None,
+                 world, a, b, options, rng, 2.0, spheroid, None, (0.01, 2000),
                  np.array([[2.0, 0.5, 2.0], [3.5, 0.5, 2.0], b]), 0, 0.0)))
     ready = True
     for entry, args in calls:
-        if not compile_here and not _cached(entry, args):
+        if not compile_here and not cached(entry, args):
             ready = False
             continue
         try:
@@ -207,19 +201,20 @@ def warm_up(compile_here: bool) -> bool:
 
 
 def refine_compiled(world: World, root, goal, options: PlannerOptions, rng: np.random.Generator,
-                    gamma: float, spheroid, done, chain: np.ndarray | None, budget: Budget,
-                    iteration: int, label: str) -> tuple | None:
+                    gamma: float, spheroid, done, rules: tuple[float, int], chain: np.ndarray | None,
+                    budget: Budget, iteration: int, label: str) -> tuple | None:
     """``rrt_star``'s refinement on the kernel (the same tree as the twin's for the same
     generator state): (stop, iterations, nodes, parents, costs, goal's node or None, cost
     history), or None where the twin must refine (nothing drawn then). ``spheroid``: the
-    informed sampler (None: plain RRT*); ``done``: the informed stop rules (``rrt_star.Done``)."""
+    informed sampler (None: plain RRT*); ``done``: the informed stop rules (``rrt_star.Done``)
+    with ``rules`` (its converged fraction and stall iterations)."""
     chosen = mode()
     module = kernel(chosen)
     if module is None or world.n_blocks > MAX_KERNEL_BLOCKS or not isinstance(rng, np.random.Generator):
         return None
-    args = _refine_arguments(world, root, goal, options, rng, gamma, spheroid, done, chain,
+    args = _refine_arguments(world, root, goal, options, rng, gamma, spheroid, done, rules, chain,
                              iteration, budget.elapsed())
-    if chosen == "auto" and not _cached(module.rrt_star_refine, args):
+    if chosen == "auto" and not cached(module.rrt_star_refine, args):
         return None
     module.SEARCH.budget, module.SEARCH.label = budget, label
     try:

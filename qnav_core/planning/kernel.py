@@ -471,11 +471,10 @@ def rrt_connect(start, goal, bounds, lo, hi, pad, rng, reach, bridge_fraction, s
         path = np.empty((2, 3))
         path[0], path[1] = start, goal
         return SOLVED, 0, path, pos, parent, n
-    box_lo, width = bounds[:3].copy(), bounds[3:] - bounds[:3]
     passages = np.empty((max_passages + 2, 3, 3))
     n_passages = 0
-    u, u_next = np.empty((0, 3)), -1  # the uniform batch and its next candidate (counting down)
-    bridge_a, bridge_b, bridge_mid, bridge_next = np.empty((0, 3)), np.empty((0, 3)), np.empty((0, 3)), -1
+    sampler = (bridge_fraction, np.empty((0, 3)), -1, np.empty((0, 3)), np.empty((0, 3)),
+               np.empty((0, 3)), -1)
     target, gap = np.empty(3), np.empty(3)
     grow, iteration = 0, 0
     span = restart_at = restart_after
@@ -484,18 +483,9 @@ def rrt_connect(start, goal, bounds, lo, hi, pad, rng, reach, bridge_fraction, s
         if ended >= 0:
             return ended, iteration, np.empty((0, 3)), pos, parent, n
         iteration += 1
-        found = -1  # FreeSampler.sample: a bridge with the bridge fraction, else uniform
-        if bridge_fraction and rng.random() < bridge_fraction:
-            found, bridge_a, bridge_b, bridge_mid, bridge_next = _next_bridge(
-                rng, bridge_a, bridge_b, bridge_mid, bridge_next, clo, chi, cdf, sigma, bounds,
-                lo, hi)
-            bridge_fraction = bridge_fraction if found >= 0 else 0.0
-        if found < 0:
-            u, u_next = _next_uniform(rng, u, u_next, box_lo, width, target, bounds, lo, hi)
-        else:
-            target[:] = bridge_mid[found]
-            gap[:] = bridge_b[found] - bridge_a[found]
-        if found >= 0 and n_passages < max_passages:
+        sampler, bridged = _free_sample(rng, sampler, target, gap, bounds, lo, hi, clo, chi, cdf,
+                                        sigma)
+        if bridged and n_passages < max_passages:
             n_passages = _add_passages(target, gap, ray_step, ray_count, passages, n_passages,
                                        bounds, lo, hi, pad)
         # EXTEND, then CONNECT the other tree (or take a passage)
@@ -868,10 +858,10 @@ def _refine_budget(iteration, max_iterations, nodes, best):
 
 
 @njit(cache=False)
-def _free_sample(rng, sampler, target, bounds, lo, hi, clo, chi, cdf, sigma):
-    """``FreeSampler.sample`` into ``target`` (no passages: the refinement takes none).
-    ``sampler``: (bridge fraction, uniform batch, its next, bridge a, b, mid, next); returns it
-    updated."""
+def _free_sample(rng, sampler, target, gap, bounds, lo, hi, clo, chi, cdf, sigma):
+    """``FreeSampler.sample`` into ``target`` (and a bridge's direction across its gap into
+    ``gap``). ``sampler``: (bridge fraction, uniform batch, its next, bridge a, b, mid, next).
+    Returns it updated, and whether the sample is a bridge's."""
     bridge_fraction, u, u_next, a, b, mid, k = sampler
     found = -1
     if bridge_fraction and rng.random() < bridge_fraction:
@@ -879,10 +869,11 @@ def _free_sample(rng, sampler, target, bounds, lo, hi, clo, chi, cdf, sigma):
         bridge_fraction = bridge_fraction if found >= 0 else 0.0
     if found >= 0:
         target[:] = mid[found]
+        gap[:] = b[found] - a[found]
     else:
         u, u_next = _next_uniform(rng, u, u_next, bounds[:3].copy(), bounds[3:] - bounds[:3],
                                   target, bounds, lo, hi)
-    return bridge_fraction, u, u_next, a, b, mid, k
+    return (bridge_fraction, u, u_next, a, b, mid, k), found >= 0
 
 
 @njit(cache=False)
@@ -925,7 +916,7 @@ def rrt_star_refine(root, goal, chain, bounds, lo, hi, pad, rng, step, eta, gamm
     sampler = (bridge_fraction, np.empty((0, 3)), -1, np.empty((0, 3)), np.empty((0, 3)),
                np.empty((0, 3)), -1)
     batch, batch_left, batch_cost = np.empty((0, 3)), 0, np.inf
-    target = np.empty(3)
+    target, gap = np.empty(3), np.empty(3)
     while True:
         ended = _refine_budget(iteration, max_iterations, n[0], best)
         if ended >= 0:
@@ -940,7 +931,8 @@ def rrt_star_refine(root, goal, chain, bounds, lo, hi, pad, rng, step, eta, gamm
             chosen, batch, batch_left, batch_cost = _informed_target(
                 rng, target, best, batch, batch_left, batch_cost, spheroid, rotation, bounds, lo, hi)
         if not chosen:
-            sampler = _free_sample(rng, sampler, target, bounds, lo, hi, clo, chi, cdf, sigma)
+            sampler, _ = _free_sample(rng, sampler, target, gap, bounds, lo, hi, clo, chi, cdf,
+                                      sigma)
         fs, ints, scratch, goal_node = _refine_grow(fs, ints, n, grid, heads, target, goal,
                                                     goal_node, step,
                                                     gamma, eta, max_points, scratch, bounds, lo,

@@ -90,7 +90,8 @@ def rrt_star(
     seed_first = seed.time_to_first_s if seed is not None else None
     chain = _chain_points(seed.path, options.step) if seed is not None and seed.path is not None else None
     refined = refine_compiled(world, search.tree.pos[0], goal, options, rng, gamma(),
-                              search.spheroid, done, chain, budget, iteration, search.label)
+                              search.spheroid, done, (CONVERGED_FRACTION, STALL_ITERATIONS),
+                              chain, budget, iteration, search.label)
     if refined is not None:  # the compiled refinement (``compiled.py``): the same tree
         return _compiled_record(refined, budget, seed_first)
     if chain is not None:

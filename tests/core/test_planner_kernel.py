@@ -167,7 +167,7 @@ def test_the_compiled_refinement_grows_the_twins_tree(monkeypatch, name):
 
 def test_the_compiled_refinement_stops_where_the_twin_stalls(monkeypatch):
     """The course's single cube: the stall rule ends the search before its 20,000 iterations."""
-    world, a, b = _problem(REAL / "ece276b_single_cube.txt")
+    world, a, b = _problem(REAL / "ece276b_single_cube.txt", [2.3, 2.3, 1.3], [7.0, 7.0, 5.5])
     options = PlannerOptions(time_budget=None, max_iterations=20_000)
     plain = assert_same_refinement(monkeypatch, world, a, b, options, 0)
     assert plain.stop in ("stalled", "converged") and plain.iterations < 20_000
