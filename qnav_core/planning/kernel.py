@@ -454,7 +454,7 @@ def _budget_ended(iteration, max_iterations, n):
 @njit(cache=True)
 def rrt_connect(start, goal, bounds, lo, hi, pad, rng, reach, bridge_fraction, sigma, clo, chi, cdf,
            ray_step, ray_count, max_passages, restart_after, max_points, max_iterations,
-           capacity):
+           capacity) -> tuple:
     """RRT-Connect between ``start`` and ``goal`` (``rrt_connect.rrt_connect``'s loop).
 
     ``bounds``: the shrunk boundary (lo, hi); ``lo``, ``hi``: the inflated blocks; ``pad``: the
@@ -889,7 +889,7 @@ def _history_add(history, count, seconds, iteration, best):
 @njit(cache=True)
 def rrt_star_refine(root, goal, chain, bounds, lo, hi, pad, rng, step, eta, gamma, goal_bias,
                     bridge_fraction, sigma, clo, chi, cdf, spheroid, rotation, done, iteration,
-                    max_iterations, max_points, capacity, chain_seconds):
+                    max_iterations, max_points, capacity, chain_seconds) -> tuple:
     """``rrt_star._Refinement``: ``chain`` (a first solution's points, or none) entered node by
     node, then RRT* iterations from ``iteration`` until the budget or, with ``spheroid`` (its
     centre, c_min and a flag: informed), the stop rules ``done`` (c_min, anchor cost, anchor

@@ -11,13 +11,13 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[2]
 ALLOWED = {"numpy", "scipy", "qnav_core"}
 OPTIONAL = {"plots.py": {"matplotlib", "mpl_toolkits"}, "cluster.py": {"distributed"},
-            "video.py": {"imageio_ffmpeg"}, "kernel.py": {"numba"}, "warm.py": {"numba"},
+            "video.py": {"imageio_ffmpeg"}, "kernel.py": {"numba"}, "jit.py": {"numba"},
             "viewer.py": {"plotly"}}
 """Optional dependencies, imported lazily by one module each: the plots' (the ``plot`` extra),
 the browser page's (plotly: the ``view`` extra, and ``plot``),
 the cluster's (the ``cluster`` extra: Dask, and ffmpeg from imageio-ffmpeg if not on the
-PATH) and the compiled flight kernel's (the ``fast`` extra: numba, which ``warm.py`` asks
-whether the kernel's cache is warm)."""
+PATH) and the compiled kernels' (the ``fast`` extra: numba, which ``base/jit.py`` asks
+whether a kernel's cache is warm)."""
 
 
 def core_modules():
