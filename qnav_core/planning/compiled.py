@@ -100,11 +100,11 @@ def search_compiled(world: World, start, goal, options: PlannerOptions, rng: np.
 def _arguments(world: World, start, goal, options: PlannerOptions, rng: np.random.Generator,
                restart_after: int, max_passages: int) -> tuple:
     """``kernel.rrt_connect``'s arguments: the twin's numbers in the kernel's arrays."""
-    bounds, lo, hi, pad, clo, chi, cdf = _world_arrays(world)
+    bounds, lo, hi, index, clo, chi, cdf = _world_arrays(world)
     step = max(0.02, 0.25 * world.margin)  # sampling.FreeSampler.passages
     bridge_fraction = options.bridge_fraction if world.n_blocks else 0.0
     max_iterations = options.max_iterations or NO_ITERATION_BUDGET
-    return (_floats(start), _floats(goal), bounds, lo, hi, pad, rng,
+    return (_floats(start), _floats(goal), bounds, lo, hi, index, rng,
             float(options.connect_reach(world)), float(bridge_fraction),
             float(max(2.0 * world.margin, 0.2)), clo, chi, cdf, float(step),
             int(PASSAGE_REACH / step), int(max_passages), int(restart_after),
@@ -119,10 +119,16 @@ def _world_arrays(world: World) -> tuple:
     single-cube map costs less than making them: 80 us)."""
     arrays = _WORLD_ARRAYS.get(world)
     if arrays is None:
-        bounds = _floats(np.concatenate([world.bound_lo, world.bound_hi]))
-        pad = float(world.grid.pad) if world.grid is not None else np.inf
-        arrays = (bounds, _floats(world.lo).reshape(-1, 3), _floats(world.hi).reshape(-1, 3), pad,
-                  *_bridge_boxes(world))
+        grid = world.grid
+        if grid is None:  # every block on every query, none screened out (kernel.ORIGIN)
+            where, index = np.array([0.0, 0, 0, 1, np.inf]), np.zeros(5, dtype=np.int64)
+        else:
+            where = np.r_[grid.origin, grid.cell_size, grid.pad]
+            index = np.concatenate([grid.shape, [len(grid.everywhere), len(grid.cell_boxes)],
+                                    grid.cell_start, grid.cell_boxes, grid.everywhere])
+        bounds = _floats(np.concatenate([world.bound_lo, world.bound_hi, where]))
+        arrays = (bounds, _floats(world.lo).reshape(-1, 3), _floats(world.hi).reshape(-1, 3),
+                  np.ascontiguousarray(index, dtype=np.int64), *_bridge_boxes(world))
         _WORLD_ARRAYS[world] = arrays
     return arrays
 
@@ -145,17 +151,17 @@ def _floats(values) -> np.ndarray:
 
 
 def _refine_arguments(world: World, root, goal, options: PlannerOptions, rng, gamma: float,
-                      spheroid, done, rules: tuple[float, int], chain: np.ndarray | None,
+                      spheroid, done, rules: tuple, chain: np.ndarray | None,
                       iteration: int, chain_seconds: float) -> tuple:
     """``kernel.rrt_star_refine``'s arguments: the twin's numbers in the kernel's arrays."""
-    bounds, lo, hi, pad, clo, chi, cdf = _world_arrays(world)
+    bounds, lo, hi, index, clo, chi, cdf = _world_arrays(world)
     informed = spheroid is not None
     ellipse = np.r_[spheroid.center, spheroid.c_min, 1.0] if informed else np.zeros(5)
     rotation = _floats(spheroid.rotation) if informed else np.eye(3)
     stop = (np.array([done.c_min, done.anchor_cost, done.anchor_iteration, *rules], dtype=np.float64)
-            if done is not None else np.zeros(5))
+            if done is not None else np.zeros(6))
     return (_floats(root), _floats(goal), _floats(chain if chain is not None else np.zeros((0, 3))),
-            bounds, lo, hi, pad, rng, float(options.step), float(options.eta(world)), float(gamma),
+            bounds, lo, hi, index, rng, float(options.step), float(options.eta(world)), float(gamma),
             float(options.goal_bias), float(options.bridge_fraction if world.n_blocks else 0.0),
             float(max(2.0 * world.margin, 0.2)), clo, chi, cdf, _floats(ellipse), rotation,
             stop, int(iteration), int(options.max_iterations or NO_ITERATION_BUDGET),
@@ -183,7 +189,7 @@ def warm_up(compile_here: bool) -> bool:
     rng = np.random.default_rng(0)
     calls = ((module.rrt_connect, _arguments(world, a, b, options, rng, 2000, 64)),
              (module.rrt_star_refine, _refine_arguments(
-                 world, a, b, options, rng, 2.0, spheroid, None, (0.01, 2000),
+                 world, a, b, options, rng, 2.0, spheroid, None, (0.01, 2000, 6000),
                  np.array([[2.0, 0.5, 2.0], [3.5, 0.5, 2.0], b]), 0, 0.0)))
     ready = True
     for entry, args in calls:
@@ -201,13 +207,13 @@ def warm_up(compile_here: bool) -> bool:
 
 
 def refine_compiled(world: World, root, goal, options: PlannerOptions, rng: np.random.Generator,
-                    gamma: float, spheroid, done, rules: tuple[float, int], chain: np.ndarray | None,
+                    gamma: float, spheroid, done, rules: tuple, chain: np.ndarray | None,
                     budget: Budget, iteration: int, label: str) -> tuple | None:
     """``rrt_star``'s refinement on the kernel (the same tree as the twin's for the same
     generator state): (stop, iterations, nodes, parents, costs, goal's node or None, cost
     history), or None where the twin must refine (nothing drawn then). ``spheroid``: the
     informed sampler (None: plain RRT*); ``done``: the informed stop rules (``rrt_star.Done``)
-    with ``rules`` (its converged fraction and stall iterations)."""
+    with ``rules`` (its converged fraction, stall iterations and stall cap)."""
     chosen = mode()
     module = kernel(chosen)
     if module is None or world.n_blocks > MAX_KERNEL_BLOCKS or not isinstance(rng, np.random.Generator):

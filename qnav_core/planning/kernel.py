@@ -72,14 +72,57 @@ def clock() -> float:
 # ------------------------------------------------------------------------------ free space
 
 
+SCREEN_ALL_BLOCKS = 32
+"""``space._SCALAR_ALL_BOXES``: with this few blocks every one is screened by its box."""
+GRID_MAX_CELLS = 64
+"""``space._SCALAR_MAX_CELLS``: a segment over more grid cells screens every block instead."""
+# The world's grid (``broadphase.UniformGrid``) in two arrays: ``bounds`` holds the shrunk
+# boundary (6), the grid's origin (3), cell size and rounding allowance; ``index`` its shape (3),
+# the everywhere list's and the entries' counts, then cell_start, cell_boxes and everywhere.
+ORIGIN, CELL, PAD = 6, 9, 10
+
+
 @njit(cache=False)
-def _point_free(x, y, z, bounds, lo, hi):
-    """``World.point_free``: strictly inside the shrunk boundary, in no closed box."""
+def _grid_cell(bounds, index, value, axis):
+    """``UniformGrid``'s cell along ``axis`` of a coordinate (its floor), clipped to the grid."""
+    k = math.floor((value - bounds[ORIGIN + axis]) / bounds[CELL])
+    top = index[axis] - 1
+    return 0 if k < 0 else (top if k > top else int(k))
+
+
+@njit(cache=False)
+def _box_contains(lo, hi, k, x, y, z):
+    return lo[k, 0] <= x <= hi[k, 0] and lo[k, 1] <= y <= hi[k, 1] and lo[k, 2] <= z <= hi[k, 2]
+
+
+@njit(cache=False)
+def _point_free(x, y, z, bounds, lo, hi, index):
+    """``World.point_free``: strictly inside the shrunk boundary, in no closed box (the blocks
+    of the grid cells within the rounding allowance of the point, as ``UniformGrid.boxes_near``
+    hands them; every block where there are few or no grid)."""
     if not (bounds[0] < x < bounds[3] and bounds[1] < y < bounds[4] and bounds[2] < z < bounds[5]):
         return False
-    for k in range(lo.shape[0]):
-        if lo[k, 0] <= x <= hi[k, 0] and lo[k, 1] <= y <= hi[k, 1] and lo[k, 2] <= z <= hi[k, 2]:
+    if lo.shape[0] <= SCREEN_ALL_BLOCKS or index[0] == 0:
+        for k in range(lo.shape[0]):
+            if _box_contains(lo, hi, k, x, y, z):
+                return False
+        return True
+    pad = bounds[PAD]
+    ny, nz, n_every, entries = index[1], index[2], index[3], index[4]
+    cells = index[0] * ny * nz
+    starts, boxes = 5, 5 + cells + 1
+    every = boxes + entries
+    for e in range(n_every):
+        if _box_contains(lo, hi, index[every + e], x, y, z):
             return False
+    for i in range(_grid_cell(bounds, index, x - pad, 0), _grid_cell(bounds, index, x + pad, 0) + 1):
+        for j in range(_grid_cell(bounds, index, y - pad, 1), _grid_cell(bounds, index, y + pad, 1) + 1):
+            for m in range(_grid_cell(bounds, index, z - pad, 2),
+                           _grid_cell(bounds, index, z + pad, 2) + 1):
+                c = (i * ny + j) * nz + m
+                for q in range(index[starts + c], index[starts + c + 1]):
+                    if _box_contains(lo, hi, index[boxes + q], x, y, z):
+                        return False
     return True
 
 
@@ -109,28 +152,69 @@ def _hits_box(a0, a1, a2, b0, b1, b2, lo, hi, k):
 
 
 @njit(cache=False)
-def _segment_free(a0, a1, a2, b0, b1, b2, bounds, lo, hi, pad):
-    """``World.segment_free``: both ends strictly inside the boundary, then every block whose
-    box meets the segment's box (padded by the grid's rounding allowance) by the slab method."""
+def _screened_hit(a0, a1, a2, b0, b1, b2, x0, y0, z0, x1, y1, z1, lo, hi, k):
+    """Block ``k`` meets the segment: its box meets the segment's padded box, and the slab test."""
+    if (lo[k, 0] > x1 or hi[k, 0] < x0 or lo[k, 1] > y1 or hi[k, 1] < y0
+            or lo[k, 2] > z1 or hi[k, 2] < z0):
+        return False
+    return _hits_box(a0, a1, a2, b0, b1, b2, lo, hi, k)
+
+
+@njit(cache=False)
+def _segment_free(a0, a1, a2, b0, b1, b2, bounds, lo, hi, index):
+    """``World.segment_free``: both ends strictly inside the boundary, then by the slab method
+    every block that the grid's cells under the segment's padded box hold (as
+    ``UniformGrid.boxes_near`` hands them), or every block where there are few, no grid, or
+    more than ``GRID_MAX_CELLS`` cells to visit; each screened by its box first."""
     x0, x1 = (a0, b0) if a0 < b0 else (b0, a0)
     y0, y1 = (a1, b1) if a1 < b1 else (b1, a1)
     z0, z1 = (a2, b2) if a2 < b2 else (b2, a2)
     if not (bounds[0] < x0 and x1 < bounds[3] and bounds[1] < y0 and y1 < bounds[4]
             and bounds[2] < z0 and z1 < bounds[5]):
         return False
+    pad = bounds[PAD]
     x0, y0, z0, x1, y1, z1 = x0 - pad, y0 - pad, z0 - pad, x1 + pad, y1 + pad, z1 + pad
+    if lo.shape[0] > SCREEN_ALL_BLOCKS and index[0] > 0:
+        hit = _grid_hit(a0, a1, a2, b0, b1, b2, x0, y0, z0, x1, y1, z1, bounds, lo, hi, index)
+        if hit >= 0:
+            return hit == 0
     for k in range(lo.shape[0]):
-        if (lo[k, 0] > x1 or hi[k, 0] < x0 or lo[k, 1] > y1 or hi[k, 1] < y0
-                or lo[k, 2] > z1 or hi[k, 2] < z0):
-            continue
-        if _hits_box(a0, a1, a2, b0, b1, b2, lo, hi, k):
+        if _screened_hit(a0, a1, a2, b0, b1, b2, x0, y0, z0, x1, y1, z1, lo, hi, k):
             return False
     return True
 
 
 @njit(cache=False)
-def _free_between(p, q, bounds, lo, hi, pad):
-    return _segment_free(p[0], p[1], p[2], q[0], q[1], q[2], bounds, lo, hi, pad)
+def _grid_hit(a0, a1, a2, b0, b1, b2, x0, y0, z0, x1, y1, z1, bounds, lo, hi, index):
+    """Whether a block of the grid's cells under the padded box [x0, x1] x ... meets the
+    segment: 1 or 0, or -1 where that is more than ``GRID_MAX_CELLS`` cells (then every block
+    is screened instead, as ``World._long_segment_free`` does)."""
+    pad = bounds[PAD]
+    first_i, last_i = _grid_cell(bounds, index, x0 - pad, 0), _grid_cell(bounds, index, x1 + pad, 0)
+    first_j, last_j = _grid_cell(bounds, index, y0 - pad, 1), _grid_cell(bounds, index, y1 + pad, 1)
+    first_m, last_m = _grid_cell(bounds, index, z0 - pad, 2), _grid_cell(bounds, index, z1 + pad, 2)
+    if (last_i - first_i + 1) * (last_j - first_j + 1) * (last_m - first_m + 1) > GRID_MAX_CELLS:
+        return -1
+    ny, nz, n_every, entries = index[1], index[2], index[3], index[4]
+    starts, boxes = 5, 5 + index[0] * ny * nz + 1
+    every = boxes + entries
+    for e in range(n_every):
+        if _screened_hit(a0, a1, a2, b0, b1, b2, x0, y0, z0, x1, y1, z1, lo, hi, index[every + e]):
+            return 1
+    for i in range(first_i, last_i + 1):
+        for j in range(first_j, last_j + 1):
+            for m in range(first_m, last_m + 1):
+                c = (i * ny + j) * nz + m
+                for q in range(index[starts + c], index[starts + c + 1]):
+                    if _screened_hit(a0, a1, a2, b0, b1, b2, x0, y0, z0, x1, y1, z1, lo, hi,
+                                     index[boxes + q]):
+                        return 1
+    return 0
+
+
+@njit(cache=False)
+def _free_between(p, q, bounds, lo, hi, index):
+    return _segment_free(p[0], p[1], p[2], q[0], q[1], q[2], bounds, lo, hi, index)
 
 
 # ------------------------------------------------------------------------------- the trees
@@ -177,7 +261,7 @@ def _nearest(pos, n, t, x, y, z):
 
 
 @njit(cache=False)
-def _connect_points(a0, a1, a2, tx, ty, tz, step, max_points, bounds, lo, hi, pad):
+def _connect_points(a0, a1, a2, tx, ty, tz, step, max_points, bounds, lo, hi, index):
     """``common.connect``: points every ``step`` from (a0, a1, a2) toward the target (the last
     one the target itself when reached), stopping before the first step that collides and
     after ``max_points``. Returns the points (an (m, 3) array, m >= 0)."""
@@ -199,13 +283,13 @@ def _connect_points(a0, a1, a2, tx, ty, tz, step, max_points, bounds, lo, hi, pa
     if not capped:  # the last point is the target itself
         points[count - 1, 0], points[count - 1, 1], points[count - 1, 2] = tx, ty, tz
     if _segment_free(a0, a1, a2, points[count - 1, 0], points[count - 1, 1],
-                     points[count - 1, 2], bounds, lo, hi, pad):
+                     points[count - 1, 2], bounds, lo, hi, index):
         return points
     keep = 0
     p0, p1, p2 = a0, a1, a2
     for k in range(count):
         if not _segment_free(p0, p1, p2, points[k, 0], points[k, 1], points[k, 2],
-                             bounds, lo, hi, pad):
+                             bounds, lo, hi, index):
             break
         keep = k + 1
         p0, p1, p2 = points[k, 0], points[k, 1], points[k, 2]
@@ -213,12 +297,12 @@ def _connect_points(a0, a1, a2, tx, ty, tz, step, max_points, bounds, lo, hi, pa
 
 
 @njit(cache=False)
-def _grow(pos, parent, n, t, tx, ty, tz, step, max_points, bounds, lo, hi, pad):
+def _grow(pos, parent, n, t, tx, ty, tz, step, max_points, bounds, lo, hi, index):
     """``rrt_connect._extend``: CONNECT tree ``t``'s nearest node toward the target. Returns
     (arrays, last node added or -1, reached)."""
     node = _nearest(pos, n, t, tx, ty, tz)
     points = _connect_points(pos[t, node, 0], pos[t, node, 1], pos[t, node, 2], tx, ty, tz, step,
-                             max_points, bounds, lo, hi, pad)
+                             max_points, bounds, lo, hi, index)
     if len(points) == 0:
         return pos, parent, -1, False
     pos, parent = _room(pos, parent, n, len(points))
@@ -230,7 +314,7 @@ def _grow(pos, parent, n, t, tx, ty, tz, step, max_points, bounds, lo, hi, pad):
 
 
 @njit(cache=False)
-def _extend_once(pos, parent, n, t, tx, ty, tz, reach, bounds, lo, hi, pad):
+def _extend_once(pos, parent, n, t, tx, ty, tz, reach, bounds, lo, hi, index):
     """``rrt_connect._extend_once``: one step of at most ``reach`` toward the target. Returns
     (arrays, node added or -1)."""
     node = _nearest(pos, n, t, tx, ty, tz)
@@ -244,7 +328,7 @@ def _extend_once(pos, parent, n, t, tx, ty, tz, reach, bounds, lo, hi, pad):
         p0, p1, p2 = o0 + d0 * f, o1 + d1 * f, o2 + d2 * f
     else:
         p0, p1, p2 = tx, ty, tz
-    if not _segment_free(o0, o1, o2, p0, p1, p2, bounds, lo, hi, pad):
+    if not _segment_free(o0, o1, o2, p0, p1, p2, bounds, lo, hi, index):
         return pos, parent, -1
     pos, parent = _room(pos, parent, n, 1)
     return pos, parent, _add(pos, parent, n, t, p0, p1, p2, node)
@@ -266,12 +350,12 @@ def _chain(pos, parent, t, node):
 
 
 @njit(cache=False)
-def _meet(pos, parent, n, a, node, reach, max_points, bounds, lo, hi, pad):
+def _meet(pos, parent, n, a, node, reach, max_points, bounds, lo, hi, index):
     """``_TwoTrees.meet``: CONNECT the other tree toward node ``node`` of tree ``a``. Returns
     (arrays, path or an empty array)."""
     b = 1 - a
     pos, parent, joined, reached = _grow(pos, parent, n, b, pos[a, node, 0], pos[a, node, 1],
-                                         pos[a, node, 2], reach, max_points, bounds, lo, hi, pad)
+                                         pos[a, node, 2], reach, max_points, bounds, lo, hi, index)
     if not reached:
         return pos, parent, np.empty((0, 3))
     end0, end1 = (node, joined) if a == 0 else (joined, node)
@@ -288,11 +372,11 @@ def _meet(pos, parent, n, a, node, reach, max_points, bounds, lo, hi, pad):
 
 
 @njit(cache=False)
-def _bridged(a, b, mid, k, bounds, lo, hi):
+def _bridged(a, b, mid, k, bounds, lo, hi, index):
     """``sampling._bridged_one``: the midpoint free, both ends in collision."""
-    return (_point_free(mid[k, 0], mid[k, 1], mid[k, 2], bounds, lo, hi)
-            and not _point_free(a[k, 0], a[k, 1], a[k, 2], bounds, lo, hi)
-            and not _point_free(b[k, 0], b[k, 1], b[k, 2], bounds, lo, hi))
+    return (_point_free(mid[k, 0], mid[k, 1], mid[k, 2], bounds, lo, hi, index)
+            and not _point_free(a[k, 0], a[k, 1], a[k, 2], bounds, lo, hi, index)
+            and not _point_free(b[k, 0], b[k, 1], b[k, 2], bounds, lo, hi, index))
 
 
 @njit(cache=False)
@@ -321,7 +405,7 @@ def _bridge_batch(rng, clo, chi, cdf, sigma):
 
 
 @njit(cache=False)
-def _ray_end(p, axis, sign, step, count, out, bounds, lo, hi):
+def _ray_end(p, axis, sign, step, count, out, bounds, lo, hi, index):
     """``FreeSampler._ray_end`` into ``out``: the last free point p + sign k step e_axis before
     the ray's first blocked one; False when that is the first."""
     run = 0
@@ -330,7 +414,7 @@ def _ray_end(p, axis, sign, step, count, out, bounds, lo, hi):
         x = p[0] + d * (1.0 if axis == 0 else 0.0)
         y = p[1] + d * (1.0 if axis == 1 else 0.0)
         z = p[2] + d * (1.0 if axis == 2 else 0.0)
-        if not _point_free(x, y, z, bounds, lo, hi):
+        if not _point_free(x, y, z, bounds, lo, hi, index):
             break
         run = k
     if run == 0:
@@ -342,7 +426,7 @@ def _ray_end(p, axis, sign, step, count, out, bounds, lo, hi):
 
 
 @njit(cache=False)
-def _add_passages(p, gap, step, count, passages, n_passages, bounds, lo, hi, pad):
+def _add_passages(p, gap, step, count, passages, n_passages, bounds, lo, hi, index):
     """``FreeSampler.passages`` appended to ``passages`` (rows [end, point, end]); the new count.
     The two axes across which the gap is least, in a stable ascending order of |gap|."""
     order = np.array([0, 1, 2])
@@ -354,9 +438,9 @@ def _add_passages(p, gap, step, count, passages, n_passages, bounds, lo, hi, pad
             j -= 1
     plus, minus = np.empty(3), np.empty(3)
     for axis in order[:2]:
-        up = _ray_end(p, axis, 1.0, step, count, plus, bounds, lo, hi)
-        down = _ray_end(p, axis, -1.0, step, count, minus, bounds, lo, hi)
-        if not up or not down or not _free_between(plus, minus, bounds, lo, hi, pad):
+        up = _ray_end(p, axis, 1.0, step, count, plus, bounds, lo, hi, index)
+        down = _ray_end(p, axis, -1.0, step, count, minus, bounds, lo, hi, index)
+        if not up or not down or not _free_between(plus, minus, bounds, lo, hi, index):
             continue
         passages[n_passages, 0] = plus
         passages[n_passages, 1] = p
@@ -376,47 +460,47 @@ def _uniform_point(u, k, box_lo, width, out):
 
 
 @njit(cache=False)
-def _next_uniform(rng, u, u_next, box_lo, width, target, bounds, lo, hi):
+def _next_uniform(rng, u, u_next, box_lo, width, target, bounds, lo, hi, index):
     """``FreeSampler._next_uniform`` into ``target``: the batch's next free candidate (from the
     last), a new batch when none is left. Returns the batch and its next candidate."""
     while True:
         while u_next >= 0:
             _uniform_point(u, u_next, box_lo, width, target)
             u_next -= 1
-            if _point_free(target[0], target[1], target[2], bounds, lo, hi):
+            if _point_free(target[0], target[1], target[2], bounds, lo, hi, index):
                 return u, u_next
         u = rng.random((BATCH, 3))
         u_next = BATCH - 1
 
 
 @njit(cache=False)
-def _pop_bridge(a, b, mid, k, bounds, lo, hi):
+def _pop_bridge(a, b, mid, k, bounds, lo, hi, index):
     """The batch's next bridge at or below candidate ``k`` (-1: none), and the next candidate."""
     while k >= 0:
-        if _bridged(a, b, mid, k, bounds, lo, hi):
+        if _bridged(a, b, mid, k, bounds, lo, hi, index):
             return k, k - 1
         k -= 1
     return -1, -1
 
 
 @njit(cache=False)
-def _next_bridge(rng, a, b, mid, k, clo, chi, cdf, sigma, bounds, lo, hi):
+def _next_bridge(rng, a, b, mid, k, clo, chi, cdf, sigma, bounds, lo, hi, index):
     """``FreeSampler._next_bridge``: the batch's next bridge, else up to ``BRIDGE_TRIES`` new
     batches'. Returns (the bridge's index or -1: no more bridges, batch a, b, mid, next)."""
     if len(cdf) == 0:  # FreeSampler._boxes: no volume to draw bridges in
         return -1, a, b, mid, -1
-    found, k = _pop_bridge(a, b, mid, k, bounds, lo, hi)
+    found, k = _pop_bridge(a, b, mid, k, bounds, lo, hi, index)
     tries = 0
     while found < 0 and tries < BRIDGE_TRIES:
         tries += 1
         a, b, mid = _bridge_batch(rng, clo, chi, cdf, sigma)
-        found, k = _pop_bridge(a, b, mid, len(mid) - 1, bounds, lo, hi)
+        found, k = _pop_bridge(a, b, mid, len(mid) - 1, bounds, lo, hi, index)
     return found, a, b, mid, k
 
 
 @njit(cache=False)
 def _take_passage(pos, parent, n, grow, passages, n_passages, rng, reach, max_points, bounds,
-                  lo, hi, pad):
+                  lo, hi, index):
     """``_TwoTrees._take_passage``: a random passage, grafted whole onto tree ``grow`` where it
     reaches one of its ends, then the other tree connected to it. Returns (arrays, path or an
     empty array, passages left)."""
@@ -424,7 +508,7 @@ def _take_passage(pos, parent, n, grow, passages, n_passages, rng, reach, max_po
     for reverse in (False, True):
         first = passages[k, 2] if reverse else passages[k, 0]
         pos, parent, last, reached = _grow(pos, parent, n, grow, first[0], first[1], first[2],
-                                           reach, max_points, bounds, lo, hi, pad)
+                                           reach, max_points, bounds, lo, hi, index)
         if reached:
             pos, parent = _room(pos, parent, n, 2)
             for m in (1, 2):
@@ -432,7 +516,7 @@ def _take_passage(pos, parent, n, grow, passages, n_passages, rng, reach, max_po
                 last = _add(pos, parent, n, grow, q[0], q[1], q[2], last)
             passages[k:n_passages - 1] = passages[k + 1:n_passages].copy()
             pos, parent, path = _meet(pos, parent, n, grow, last, reach, max_points, bounds, lo,
-                                      hi, pad)
+                                      hi, index)
             return pos, parent, path, n_passages - 1
     return pos, parent, np.empty((0, 3)), n_passages
 
@@ -452,13 +536,13 @@ def _budget_ended(iteration, max_iterations, n):
 
 
 @njit(cache=True)
-def rrt_connect(start, goal, bounds, lo, hi, pad, rng, reach, bridge_fraction, sigma, clo, chi, cdf,
+def rrt_connect(start, goal, bounds, lo, hi, index, rng, reach, bridge_fraction, sigma, clo, chi, cdf,
            ray_step, ray_count, max_passages, restart_after, max_points, max_iterations,
            capacity):
     """RRT-Connect between ``start`` and ``goal`` (``rrt_connect.rrt_connect``'s loop).
 
-    ``bounds``: the shrunk boundary (lo, hi); ``lo``, ``hi``: the inflated blocks; ``pad``: the
-    screen's rounding allowance. ``clo``, ``chi``, ``cdf``: the blocks clipped to the map's
+    ``bounds`` and ``index``: the shrunk boundary and the world's grid (``ORIGIN``); ``lo``,
+    ``hi``: the inflated blocks. ``clo``, ``chi``, ``cdf``: the blocks clipped to the map's
     boundary and their volumes' cumulative shares (empty: no volume, no bridges). Returns
     (how it ended, iterations, path (empty if none), positions (2, cap, 3), parents (2, cap),
     node counts (2,))."""
@@ -467,7 +551,7 @@ def rrt_connect(start, goal, bounds, lo, hi, pad, rng, reach, bridge_fraction, s
     n = np.zeros(2, dtype=np.int64)
     _add(pos, parent, n, 0, start[0], start[1], start[2], -1)
     _add(pos, parent, n, 1, goal[0], goal[1], goal[2], -1)
-    if _free_between(start, goal, bounds, lo, hi, pad):
+    if _free_between(start, goal, bounds, lo, hi, index):
         path = np.empty((2, 3))
         path[0], path[1] = start, goal
         return SOLVED, 0, path, pos, parent, n
@@ -483,22 +567,22 @@ def rrt_connect(start, goal, bounds, lo, hi, pad, rng, reach, bridge_fraction, s
         if ended >= 0:
             return ended, iteration, np.empty((0, 3)), pos, parent, n
         iteration += 1
-        sampler, bridged = _free_sample(rng, sampler, target, gap, bounds, lo, hi, clo, chi, cdf,
+        sampler, bridged = _free_sample(rng, sampler, target, gap, bounds, lo, hi, index, clo, chi, cdf,
                                         sigma)
         if bridged and n_passages < max_passages:
             n_passages = _add_passages(target, gap, ray_step, ray_count, passages, n_passages,
-                                       bounds, lo, hi, pad)
+                                       bounds, lo, hi, index)
         # EXTEND, then CONNECT the other tree (or take a passage)
         pos, parent, node = _extend_once(pos, parent, n, grow, target[0], target[1], target[2],
-                                         reach, bounds, lo, hi, pad)
+                                         reach, bounds, lo, hi, index)
         path = np.empty((0, 3))
         if node >= 0:
             pos, parent, path = _meet(pos, parent, n, grow, node, reach, max_points, bounds, lo,
-                                      hi, pad)
+                                      hi, index)
         if len(path) == 0 and n_passages > 0:
             pos, parent, path, n_passages = _take_passage(pos, parent, n, grow, passages,
                                                           n_passages, rng, reach, max_points,
-                                                          bounds, lo, hi, pad)
+                                                          bounds, lo, hi, index)
         grow = 1 - grow
         if len(path):
             return SOLVED, iteration, path, pos, parent, n
@@ -536,7 +620,7 @@ def _grid(bounds, cell):
     """A uniform grid over the free box for the tree's neighbour queries: (origin x, y, z,
     cell size, cells along x, y, z) and each cell's first node (-1: none). Only the kernel's
     speed depends on it: its answers are the scans' (``_tree_nearest``, ``_within``)."""
-    span = bounds[3:] - bounds[:3]
+    span = bounds[3:6] - bounds[:3]
     cell = max(cell, 1e-6)
     while math.ceil(span[0] / cell) * math.ceil(span[1] / cell) * math.ceil(span[2] / cell) > MAX_GRID_CELLS:
         cell *= 2.0
@@ -698,7 +782,7 @@ def _distance(a0, a1, a2, b0, b1, b2):
 
 
 @njit(cache=False)
-def _parent_for(fs, near, dist, count, via, x, y, z, bounds, lo, hi, pad):
+def _parent_for(fs, near, dist, count, via, x, y, z, bounds, lo, hi, index):
     """``rrt_star._insert``'s parent: the cheapest visible neighbour cheaper than ``via`` (known
     free), tried in a stable order of cost through it. Returns (parent, its cost through)."""
     via_cost = fs[via, COST] + _distance(fs[via, X], fs[via, Y], fs[via, Z], x, y, z)
@@ -709,13 +793,13 @@ def _parent_for(fs, near, dist, count, via, x, y, z, bounds, lo, hi, pad):
         if through[k] >= via_cost - EPS:
             break
         c = near[k]
-        if _segment_free(fs[c, X], fs[c, Y], fs[c, Z], x, y, z, bounds, lo, hi, pad):
+        if _segment_free(fs[c, X], fs[c, Y], fs[c, Z], x, y, z, bounds, lo, hi, index):
             return c, through[k]
     return via, via_cost
 
 
 @njit(cache=False)
-def _insert(fs, ints, n, grid, heads, x, y, z, via, gamma, eta, scratch, bounds, lo, hi, pad):
+def _insert(fs, ints, n, grid, heads, x, y, z, via, gamma, eta, scratch, bounds, lo, hi, index):
     """``rrt_star._insert``: (x, y, z) under its cheapest visible neighbour, then the
     neighbours rewired through it. Returns (arrays, scratch, the new node)."""
     fs, ints = _tree_room(fs, ints, n, 1)
@@ -729,7 +813,7 @@ def _insert(fs, ints, n, grid, heads, x, y, z, via, gamma, eta, scratch, bounds,
     for k in range(count):
         dx, dy, dz = fs[near[k], X] - x, fs[near[k], Y] - y, fs[near[k], Z] - z
         dist[k] = math.sqrt(dx * dx + dy * dy + dz * dz)
-    up, up_cost = _parent_for(fs, near, dist, count, via, x, y, z, bounds, lo, hi, pad)
+    up, up_cost = _parent_for(fs, near, dist, count, via, x, y, z, bounds, lo, hi, index)
     gain = np.empty(count)
     for k in range(count):
         gain[k] = fs[near[k], COST] - (up_cost + dist[k])
@@ -741,20 +825,20 @@ def _insert(fs, ints, n, grid, heads, x, y, z, via, gamma, eta, scratch, bounds,
         new_cost = up_cost + dist[k]
         if j == up or fs[j, COST] - new_cost <= EPS:
             continue
-        if _segment_free(x, y, z, fs[j, X], fs[j, Y], fs[j, Z], bounds, lo, hi, pad):
+        if _segment_free(x, y, z, fs[j, X], fs[j, Y], fs[j, Z], bounds, lo, hi, index):
             _rewire(fs, ints, j, node, new_cost, scratch)
     return fs, ints, scratch, node
 
 
 @njit(cache=False)
-def _reach_goal(fs, ints, n, grid, heads, node, goal, step, bounds, lo, hi, pad):
+def _reach_goal(fs, ints, n, grid, heads, node, goal, step, bounds, lo, hi, index):
     """``rrt_star._reach_goal``: the goal's node if node ``node`` is the goal or sees it within
     a step (then the goal is added under it), else -1."""
     x, y, z = fs[node, X], fs[node, Y], fs[node, Z]
     if x == goal[0] and y == goal[1] and z == goal[2]:
         return fs, ints, node
     d = _distance(x, y, z, goal[0], goal[1], goal[2])
-    if d <= step and _segment_free(x, y, z, goal[0], goal[1], goal[2], bounds, lo, hi, pad):
+    if d <= step and _segment_free(x, y, z, goal[0], goal[1], goal[2], bounds, lo, hi, index):
         fs, ints = _tree_room(fs, ints, n, 1)
         return fs, ints, _tree_add(fs, ints, n, grid, heads, goal[0], goal[1], goal[2], node,
                                    fs[node, COST] + d)
@@ -770,26 +854,28 @@ def _out_of_time():
 
 @njit(cache=False)
 def _refine_grow(fs, ints, n, grid, heads, target, goal, goal_node, step, gamma, eta, max_points, scratch,
-                 bounds, lo, hi, pad):
+                 bounds, lo, hi, index):
     """``rrt_star._grow``: CONNECT from the nearest node toward ``target``, each new node
-    RRT*-inserted, stopping early once out of time. Returns (arrays, scratch, goal's node)."""
+    RRT*-inserted, stopping early once out of time (asked every ``CHECK_EVERY`` nodes, where
+    the twin asks at every node: a time budget's plan is not reproducible anyway). Returns
+    (arrays, scratch, goal's node)."""
     previous = _tree_nearest(fs, ints, grid, heads, target[0], target[1], target[2])
     points = _connect_points(fs[previous, X], fs[previous, Y], fs[previous, Z], target[0],
-                             target[1], target[2], step, max_points, bounds, lo, hi, pad)
+                             target[1], target[2], step, max_points, bounds, lo, hi, index)
     for k in range(len(points)):
         fs, ints, scratch, node = _insert(fs, ints, n, grid, heads, points[k, 0], points[k, 1], points[k, 2],
-                                          previous, gamma, eta, scratch, bounds, lo, hi, pad)
+                                          previous, gamma, eta, scratch, bounds, lo, hi, index)
         previous = node
         if goal_node < 0:
             fs, ints, goal_node = _reach_goal(fs, ints, n, grid, heads, node, goal, step, bounds, lo,
-                                              hi, pad)
-        if _out_of_time():
+                                              hi, index)
+        if k % CHECK_EVERY == CHECK_EVERY - 1 and _out_of_time():  # the clock, now and then
             break
     return fs, ints, scratch, goal_node
 
 
 @njit(cache=False)
-def _spheroid_batch(rng, cost, c_min, center, rotation, bounds, lo, hi):
+def _spheroid_batch(rng, cost, c_min, center, rotation, bounds, lo, hi, index):
     """``InformedSampler._refill``: free samples of the spheroid of transverse diameter
     ``cost`` (up to 8 batches drawn; empty: none found). Returns (points, the batch's cost)."""
     cost = max(cost, c_min * (1 + 1e-9))
@@ -807,7 +893,7 @@ def _spheroid_batch(rng, cost, c_min, center, rotation, bounds, lo, hi):
             x = center[0] + (q0 * rotation[0, 0] + q1 * rotation[0, 1] + q2 * rotation[0, 2])
             y = center[1] + (q0 * rotation[1, 0] + q1 * rotation[1, 1] + q2 * rotation[1, 2])
             z = center[2] + (q0 * rotation[2, 0] + q1 * rotation[2, 1] + q2 * rotation[2, 2])
-            if _point_free(x, y, z, bounds, lo, hi):
+            if _point_free(x, y, z, bounds, lo, hi, index):
                 points[keep, 0], points[keep, 1], points[keep, 2] = x, y, z
                 keep += 1
         if keep:
@@ -817,13 +903,13 @@ def _spheroid_batch(rng, cost, c_min, center, rotation, bounds, lo, hi):
 
 @njit(cache=False)
 def _informed_target(rng, target, best, batch, left, batch_cost, spheroid, rotation, bounds, lo,
-                     hi):
+                     hi, index):
     """``InformedSampler.sample`` into ``target``: the batch's next point, a new batch first
     when it is empty or the best cost fell 1 % under the batch's. Returns (a point was found,
     the batch, points left in it, its cost)."""
     if left == 0 or best < 0.99 * batch_cost:
         batch, batch_cost = _spheroid_batch(rng, best, spheroid[3], spheroid[:3], rotation,
-                                            bounds, lo, hi)
+                                            bounds, lo, hi, index)
         left = len(batch)
     if left == 0:
         return False, batch, left, batch_cost
@@ -832,14 +918,14 @@ def _informed_target(rng, target, best, batch, left, batch_cost, spheroid, rotat
 
 
 @njit(cache=False)
-def _done(iteration, best, c_min, anchor, converged_fraction, stall_iterations):
+def _done(iteration, best, c_min, anchor, converged_fraction, stall_iterations, stall_cap):
     """``rrt_star.Done.stop`` (``anchor``: its cost and iteration, updated here): the rule that
     ends the search, or -1."""
     if best <= (1.0 + converged_fraction) * c_min:
         return CONVERGED
     if best < (1.0 - converged_fraction) * anchor[0]:
         anchor[0], anchor[1] = best, iteration
-    if iteration - anchor[1] >= max(stall_iterations, anchor[1]):
+    if iteration - anchor[1] >= min(max(stall_iterations, anchor[1]), stall_cap):
         return STALLED
     return -1
 
@@ -858,21 +944,21 @@ def _refine_budget(iteration, max_iterations, nodes, best):
 
 
 @njit(cache=False)
-def _free_sample(rng, sampler, target, gap, bounds, lo, hi, clo, chi, cdf, sigma):
+def _free_sample(rng, sampler, target, gap, bounds, lo, hi, index, clo, chi, cdf, sigma):
     """``FreeSampler.sample`` into ``target`` (and a bridge's direction across its gap into
     ``gap``). ``sampler``: (bridge fraction, uniform batch, its next, bridge a, b, mid, next).
     Returns it updated, and whether the sample is a bridge's."""
     bridge_fraction, u, u_next, a, b, mid, k = sampler
     found = -1
     if bridge_fraction and rng.random() < bridge_fraction:
-        found, a, b, mid, k = _next_bridge(rng, a, b, mid, k, clo, chi, cdf, sigma, bounds, lo, hi)
+        found, a, b, mid, k = _next_bridge(rng, a, b, mid, k, clo, chi, cdf, sigma, bounds, lo, hi, index)
         bridge_fraction = bridge_fraction if found >= 0 else 0.0
     if found >= 0:
         target[:] = mid[found]
         gap[:] = b[found] - a[found]
     else:
-        u, u_next = _next_uniform(rng, u, u_next, bounds[:3].copy(), bounds[3:] - bounds[:3],
-                                  target, bounds, lo, hi)
+        u, u_next = _next_uniform(rng, u, u_next, bounds[:3].copy(), bounds[3:6] - bounds[:3],
+                                  target, bounds, lo, hi, index)
     return (bridge_fraction, u, u_next, a, b, mid, k), found >= 0
 
 
@@ -887,7 +973,7 @@ def _history_add(history, count, seconds, iteration, best):
 
 
 @njit(cache=True)
-def rrt_star_refine(root, goal, chain, bounds, lo, hi, pad, rng, step, eta, gamma, goal_bias,
+def rrt_star_refine(root, goal, chain, bounds, lo, hi, index, rng, step, eta, gamma, goal_bias,
                     bridge_fraction, sigma, clo, chi, cdf, spheroid, rotation, done, iteration,
                     max_iterations, max_points, capacity, chain_seconds):
     """``rrt_star._Refinement``: ``chain`` (a first solution's points, or none) entered node by
@@ -907,7 +993,7 @@ def rrt_star_refine(root, goal, chain, bounds, lo, hi, pad, rng, step, eta, gamm
     for k in range(len(chain)):  # Refinement.enter / _insert_chain
         fs, ints, scratch, previous = _insert(fs, ints, n, grid, heads, chain[k, 0], chain[k, 1],
                                               chain[k, 2],
-                                              previous, gamma, eta, scratch, bounds, lo, hi, pad)
+                                              previous, gamma, eta, scratch, bounds, lo, hi, index)
     if len(chain):
         goal_node, best = previous, fs[previous, COST]
         history, n_history = _history_add(history, n_history, chain_seconds, iteration, best)
@@ -929,19 +1015,19 @@ def rrt_star_refine(root, goal, chain, bounds, lo, hi, pad, rng, step, eta, gamm
             chosen = True
         if not chosen and informed and solved:
             chosen, batch, batch_left, batch_cost = _informed_target(
-                rng, target, best, batch, batch_left, batch_cost, spheroid, rotation, bounds, lo, hi)
+                rng, target, best, batch, batch_left, batch_cost, spheroid, rotation, bounds, lo, hi, index)
         if not chosen:
-            sampler, _ = _free_sample(rng, sampler, target, gap, bounds, lo, hi, clo, chi, cdf,
+            sampler, _ = _free_sample(rng, sampler, target, gap, bounds, lo, hi, index, clo, chi, cdf,
                                       sigma)
         fs, ints, scratch, goal_node = _refine_grow(fs, ints, n, grid, heads, target, goal,
                                                     goal_node, step,
                                                     gamma, eta, max_points, scratch, bounds, lo,
-                                                    hi, pad)
+                                                    hi, index)
         if goal_node >= 0 and fs[goal_node, COST] < best - EPS:
             best = fs[goal_node, COST]
             history, n_history = _history_add(history, n_history, _elapsed(), iteration, best)
         if informed and goal_node >= 0:
-            ended = _done(iteration, best, done[0], anchor, done[3], done[4])
+            ended = _done(iteration, best, done[0], anchor, done[3], done[4], done[5])
             if ended >= 0:
                 break
     size = n[0]

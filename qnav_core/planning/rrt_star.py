@@ -56,6 +56,16 @@ searches the rules stopped early (19 stalled, 6 converged, at 4,200 iterations o
 ended with shortened paths within 0.32 % of the full budget's (median 0.000 %, worst: window,
 seed 3); K = 1000 stopped forest's seed 0 at 1,058 iterations, 6 % longer."""
 
+STALL_CAP_ITERATIONS = 4000
+"""The longest wait of the stall rule (``Done``): min(max(``STALL_ITERATIONS``, a), this).
+With the compiled refinement a second is 10,000-40,000 iterations, and "as long again as it
+had run" let a search that improved at iteration 15,000 wait 15,000 more. Measured on 14 maps
+x 4 seeds (the bundled maps and the course's; 40,000-iteration budgets, compiled): against the
+same searches run to 40,000 iterations without the stall rule, the shortened paths were
++0.008 % (median; mean 0.12 %, worst 1.47 %) without the cap, +0.08 % (mean 0.20 %, worst
+1.45 %) with a cap of 4,000, +0.25 % (worst 1.77 %) with 2,000; the cap of 4,000 planned in
+0.52 s (median; mean 0.76 s) against 0.80 s (mean 2.0 s) without it."""
+
 MAX_CHAIN_POINTS = 1000
 """Most points of the first solution entered into the tree (``_insert_chain``, which no budget
 interrupts): every ``step`` along the path, or every 1/1000 of it where that is longer. The
@@ -90,7 +100,8 @@ def rrt_star(
     seed_first = seed.time_to_first_s if seed is not None else None
     chain = _chain_points(seed.path, options.step) if seed is not None and seed.path is not None else None
     refined = refine_compiled(world, search.tree.pos[0], goal, options, rng, gamma(),
-                              search.spheroid, done, (CONVERGED_FRACTION, STALL_ITERATIONS),
+                              search.spheroid, done,
+                              (CONVERGED_FRACTION, STALL_ITERATIONS, STALL_CAP_ITERATIONS),
                               chain, budget, iteration, search.label)
     if refined is not None:  # the compiled refinement (``compiled.py``): the same tree
         return _compiled_record(refined, budget, seed_first)
@@ -185,9 +196,10 @@ class Done:
     by more than ``CONVERGED_FRACTION`` of itself, because it is within that fraction of the
     straight line between the ends (``converged``: no path is shorter than that line, the
     informed set's own bound), or because it has not dropped by that fraction since it last
-    did, at iteration a, for max(``STALL_ITERATIONS``, a) iterations (``stalled``). Counted in
-    iterations, never seconds, so that an iteration budget gives the same plan on any machine
-    (and a time budget stops at the same iteration on any machine fast enough to reach it)."""
+    did, at iteration a, for min(max(``STALL_ITERATIONS``, a), ``STALL_CAP_ITERATIONS``)
+    iterations (``stalled``). Counted in iterations, never seconds, so that an iteration budget
+    gives the same plan on any machine (and a time budget stops at the same iteration on any
+    machine fast enough to reach it)."""
 
     def __init__(self, start, goal):
         self.c_min = math.dist([float(v) for v in start], [float(v) for v in goal])
@@ -200,7 +212,8 @@ class Done:
             return Stop.CONVERGED
         if best < (1.0 - CONVERGED_FRACTION) * self.anchor_cost:
             self.anchor_cost, self.anchor_iteration = best, iteration
-        if iteration - self.anchor_iteration >= max(STALL_ITERATIONS, self.anchor_iteration):
+        wait = min(max(STALL_ITERATIONS, self.anchor_iteration), STALL_CAP_ITERATIONS)
+        if iteration - self.anchor_iteration >= wait:
             return Stop.STALLED
         return None
 

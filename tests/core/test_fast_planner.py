@@ -18,7 +18,12 @@ import pytest
 from qnav_core.base.resources import maps_dir
 from qnav_core.planning import PlannerOptions, PlanningProblem, solve
 from qnav_core.planning.common import DeferredGamma, Stop, rrt_star_gamma
-from qnav_core.planning.rrt_star import CONVERGED_FRACTION, STALL_ITERATIONS, Done
+from qnav_core.planning.rrt_star import (
+    CONVERGED_FRACTION,
+    STALL_CAP_ITERATIONS,
+    STALL_ITERATIONS,
+    Done,
+)
 from qnav_core.world.maps import Map, parse_text, read_map
 from qnav_core.world.references import reference_length
 from qnav_core.world.space import World
@@ -89,12 +94,18 @@ def test_the_stop_rules_by_hand():
     assert done.stop(800, 20.0 * (1 - 1.2 * CONVERGED_FRACTION)) is None  # reset at 800
     assert done.stop(800 + STALL_ITERATIONS - 1, 19.7) is None
     assert done.stop(800 + STALL_ITERATIONS, 19.7) == Stop.STALLED
-    # A late drop waits as long again as the search had run before it.
+    # A late drop waits as long again as the search had run before it...
     late = Done([0, 0, 0], [c_min, 0, 0])
     late.stop(10, 20.0)
-    late.stop(5000, 15.0)
-    assert late.stop(5000 + STALL_ITERATIONS, 15.0) is None
-    assert late.stop(9999, 15.0) is None and late.stop(10_000, 15.0) == Stop.STALLED
+    late.stop(3000, 15.0)
+    assert late.stop(3000 + STALL_ITERATIONS, 15.0) is None
+    assert late.stop(5999, 15.0) is None and late.stop(6000, 15.0) == Stop.STALLED
+    # ... but never longer than the cap.
+    capped = Done([0, 0, 0], [c_min, 0, 0])
+    capped.stop(10, 20.0)
+    capped.stop(10_000, 15.0)
+    assert capped.stop(10_000 + STALL_CAP_ITERATIONS - 1, 15.0) is None
+    assert capped.stop(10_000 + STALL_CAP_ITERATIONS, 15.0) == Stop.STALLED
 
 
 def test_the_stall_rule_counts_iterations_so_time_budgets_stop_where_iteration_budgets_do():
