@@ -18,7 +18,7 @@ from pathlib import Path
 import bpy
 from bpy_extras.io_utils import ExportHelper
 
-from . import compat, names, overlay, redraw, replan, scene_map, scene_team, views, work
+from . import compat, kernels, names, overlay, redraw, replan, scene_map, scene_team, views, work
 from . import draw as builders
 from .draw.bpyutil import box_mesh, link, material
 from .jobs import FlightRun
@@ -39,7 +39,7 @@ class QNAV_OT_plan_fly(bpy.types.Operator):
         return running() is None  # one run at a time: Cancel ends the one under way
 
     def execute(self, context) -> set[str]:
-        replan.preload_kernels()  # once: the compiled planners and flight (in a window: next)
+        kernels.preload()  # once: the compiled planners and flight (in a window: at the next turn)
         try:
             job = work.prepare(context.scene.qnav)
             if bpy.app.background or context.window is None:  # headless: no timers fire

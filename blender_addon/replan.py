@@ -30,7 +30,7 @@ from qnav_core.mission.run import Mission
 from qnav_core.team.run import TeamMission
 
 from . import draw as builders
-from . import names, overlay, redraw, scene_map, work
+from . import kernels, names, overlay, redraw, scene_map, work
 from .jobs import FlightJob, FlightRun, PreviewRun, warm_in_background
 
 POLL_S = 0.05
@@ -371,38 +371,7 @@ def watch_from_now(scene: bpy.types.Scene) -> None:
     reset()
     if watching(scene):
         RUNS.signature = signature()
-    preload_kernels()
-
-
-def preload_kernels() -> None:
-    """Import numba with the compiled flight kernel and planners once (1-1.5 s, once: planning
-    would otherwise run on the plain twins, ``qnav_core.planning.compiled``, and short flights
-    too, ``qnav_core.flight.jit.pays``). In a window on the main thread at the next turn of
-    Blender's loop, not in a thread: Debian's Blender 3.4 crashed when a thread imported beside
-    a running transform; without a window (the bpy module, ``blender -b``) at once."""
-    if _KERNELS["loaded"]:
-        return
-    if bpy.app.background:
-        _load_kernels()
-    elif not bpy.app.timers.is_registered(_load_kernels):
-        bpy.app.timers.register(_load_kernels, first_interval=0.0)
-
-
-_KERNELS = {"loaded": False}
-
-
-def _load_kernels() -> None:
-    """numba, the kernel modules, and their machine code from numba's cache (nothing where the
-    cache is cold or ``QNAV_JIT`` is off: ``preload_kernels``); a 20 ms hover then flies the flight
-    kernel here, not in a re-plan's first compiled flight (0.7 s of it otherwise)."""
-    from qnav_core.flight.simulate import simulate
-    from qnav_core.mission.kernels import preload_kernels
-    from qnav_core.mission.run import hover
-    from qnav_core.vehicles import load_vehicle
-
-    _KERNELS["loaded"] = True
-    if preload_kernels():
-        simulate(hover(np.zeros(3), 0.02), load_vehicle())
+    kernels.preload()
 
 
 def reset() -> None:

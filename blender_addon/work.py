@@ -24,7 +24,7 @@ from qnav_core.world.maps import Map, read_map
 from qnav_core.world.margins import resolve_margins
 
 from . import draw as builders
-from . import kept_cameras, layers, names, overlay, scene_map, scene_team, views
+from . import kept_cameras, kernels, layers, names, overlay, scene_map, scene_team, views
 from . import report as reports
 from .jobs import FlightJob, Progress
 from .options import NOT_REPORTED, options_from_settings
@@ -339,6 +339,7 @@ def report_is_current(settings) -> bool:
 
 def plan_and_fly(scene, settings, progress: Progress | None = None) -> dict:
     """Prepare, fly and draw, synchronously (what Plan & Fly does, without the thread)."""
+    kernels.preload()
     return draw(scene, settings, prepare(settings).fly(progress))
 
 

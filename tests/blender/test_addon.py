@@ -316,3 +316,19 @@ def test_load_map_says_once_that_the_startup_cube_inside_the_map_is_no_block(reg
     del scene["qnav_told_foreign"]
     assert bpy.ops.qnav.load_map() == {"FINISHED"}
     assert "Cube" not in scene.qnav.status
+
+
+def test_plan_and_fly_loads_the_compiled_kernels_once(registered, monkeypatch):
+    """Without a window the first Plan & Fly loads the compiled planners and flight at once
+    (``blender_addon.kernels``), so that it plans on them; later ones do not ask again."""
+    from blender_addon import kernels
+    from qnav_core.mission import kernels as core_kernels
+
+    calls = []
+    monkeypatch.setattr(core_kernels, "preload_kernels", lambda: calls.append(True) or False)
+    monkeypatch.setitem(kernels._KERNELS, "loaded", False)
+    scene = registered
+    scene.qnav.map_path = str(maps_dir() / "window.txt")
+    work.plan_and_fly(scene, scene.qnav)
+    work.plan_and_fly(scene, scene.qnav)
+    assert calls == [True] and kernels._KERNELS["loaded"]

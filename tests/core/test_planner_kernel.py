@@ -197,3 +197,26 @@ def test_radius_queries_past_the_scan_are_the_scans_answer():
         scan = (d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]) + d[:, 2] * d[:, 2]
         assert neighbours.within(q, r).tolist() == np.flatnonzero(scan <= r * r).tolist()
         assert neighbours.nearest(q) == int(np.argmin(scan))
+
+
+def test_a_mission_loads_the_kernels_only_where_its_flight_will_load_numba(monkeypatch):
+    """Before planning, a mission loads numba (and with it the compiled planners) only where
+    even a straight flight at full speed would outlast numba's import on the plain loop
+    (``jit.pays``): the city's 160 m, not a 5 m hop."""
+    from qnav_core.flight import jit
+    from qnav_core.mission import run
+    from qnav_core.mission.options import MissionOptions
+
+    calls = []
+    monkeypatch.setattr(run, "preload_kernels", lambda: calls.append(True))
+    monkeypatch.delenv("QNAV_JIT", raising=False)
+    monkeypatch.delitem(sys.modules, "numba", raising=False)
+    options = MissionOptions()
+    v_max = options.trajectory.limits.v_max
+    run.load_kernels_for_a_long_flight(np.zeros(3), np.array([5.0, 0, 0]), options)
+    assert calls == [] and not jit.pays(5.0 / v_max * 500)
+    run.load_kernels_for_a_long_flight(np.zeros(3), np.array([160.0, 0, 0]), options)
+    assert calls == [True] and jit.pays(160.0 / v_max * 500)
+    monkeypatch.setenv("QNAV_JIT", "0")
+    run.load_kernels_for_a_long_flight(np.zeros(3), np.array([160.0, 0, 0]), options)
+    assert calls == [True]
