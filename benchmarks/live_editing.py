@@ -94,8 +94,10 @@ def plan_fly_rows(maps: list[str], before: Path) -> list[tuple]:
                 subprocess.run([sys.executable, str(Path(__file__).with_name("plan_fly_session.py")),
                                 str(root), str(root / "maps" / f"{name}.txt"), str(out)],
                                capture_output=True, timeout=900)
-                seconds[label] = json.loads(out.read_text())["seconds"] if out.exists() else None
-            rows.append((name, label, " / ".join(f"{t:.2f}" for t in seconds[label] or [])))
+                done = json.loads(out.read_text()) if out.exists() else {}
+                seconds[label] = done.get("seconds")
+            first = f" (first {done['first']:.2f})" if "first" in done else ""
+            rows.append((name, label, " / ".join(f"{t:.2f}" for t in seconds[label] or []) + first))
         if seconds["before"] and seconds["after"]:
             ratio = sorted(seconds["before"])[1] / sorted(seconds["after"])[1]
             rows.append((name, "before/after", f"{ratio:.1f}x"))

@@ -1,6 +1,7 @@
 """Run by ``benchmarks/addon.py --plan-fly`` in the bpy module: with the add-on of ROOT, Load
 Map, then Plan & Fly four times (the first warms the imports and the flight kernel, as a user's
-first click does), writing the last three wall times as JSON.
+first click does: after this change it also loads the compiled kernels, as the add-on's Load
+Map does in a window), writing the last three wall times and the first as JSON.
 
     python plan_fly_session.py ROOT MAP OUT
 """
@@ -29,6 +30,6 @@ for _ in range(4):
     work.plan_and_fly(scene, scene.qnav)
     seconds.append(time.perf_counter() - t)
     time.sleep(2.0 if not seconds[1:] else 0.0)  # the kernel's background compile, if cold
-OUT.write_text(json.dumps({"seconds": seconds[1:]}))
+OUT.write_text(json.dumps({"seconds": seconds[1:], "first": seconds[0]}))
 sys.stdout.flush()
 os._exit(0)  # bpy's own exit can hang in a process that imported it as a module

@@ -70,7 +70,7 @@ def search_compiled(world: World, start, goal, options: PlannerOptions, rng: np.
     if world.segment_free(start, goal):
         return None  # the twin's answer costs less than the kernel's call: no draw, no tree
     args = _arguments(world, start, goal, options, rng, restart_after, max_passages)
-    if chosen == "auto" and not cached(module.rrt_connect, args):
+    if chosen == "auto" and not _ready(module.rrt_connect, args):
         return None
     module.SEARCH.budget, module.SEARCH.label = budget, "rrtconnect"
     try:
@@ -95,6 +95,22 @@ def search_compiled(world: World, start, goal, options: PlannerOptions, rng: np.
         cost_history=[(elapsed, int(iterations), path_length(found))] if found is not None else [],
         stop=Stop.SOLVED if found is not None else budget.stop(int(iterations)),
     )
+
+
+_READY: set = set()
+"""The entry points found in numba's cache (or memory) in this process: every call passes the
+same argument types, so the answer holds, and asking numba again costs 0.1 ms a search."""
+
+
+def _ready(entry, args: tuple) -> bool:
+    """Whether ``entry`` has machine code for ``args``'s types without compiling (once asked,
+    remembered)."""
+    if entry in _READY:
+        return True
+    if cached(entry, args):
+        _READY.add(entry)
+        return True
+    return False
 
 
 def _arguments(world: World, start, goal, options: PlannerOptions, rng: np.random.Generator,
@@ -193,7 +209,7 @@ def warm_up(compile_here: bool) -> bool:
                  np.array([[2.0, 0.5, 2.0], [3.5, 0.5, 2.0], b]), 0, 0.0)))
     ready = True
     for entry, args in calls:
-        if not compile_here and not cached(entry, args):
+        if not compile_here and not _ready(entry, args):
             ready = False
             continue
         try:
@@ -220,7 +236,7 @@ def refine_compiled(world: World, root, goal, options: PlannerOptions, rng: np.r
         return None
     args = _refine_arguments(world, root, goal, options, rng, gamma, spheroid, done, rules, chain,
                              iteration, budget.elapsed())
-    if chosen == "auto" and not cached(module.rrt_star_refine, args):
+    if chosen == "auto" and not _ready(module.rrt_star_refine, args):
         return None
     module.SEARCH.budget, module.SEARCH.label = budget, label
     try:
