@@ -72,15 +72,10 @@ def search_compiled(world: World, start, goal, options: PlannerOptions, rng: np.
     args = _arguments(world, start, goal, options, rng, restart_after, max_passages)
     if chosen == "auto" and not _ready(module.rrt_connect, args):
         return None
-    module.SEARCH.budget, module.SEARCH.label = budget, "rrtconnect"
-    try:
-        ended, iterations, path, pos, parent, n = module.rrt_connect(*args)
-    except Exception:  # noqa: BLE001 - a typing or loading failure happens before any draw
-        if chosen == "on":
-            raise
+    done = _call(module, module.rrt_connect, args, budget, "rrtconnect", chosen)
+    if done is None:
         return None
-    finally:
-        module.SEARCH.budget = None
+    ended, iterations, path, pos, parent, n = done
     elapsed = budget.elapsed()
     n0, n1 = int(n[0]), int(n[1])
     second = parent[1, :n1]
@@ -95,6 +90,22 @@ def search_compiled(world: World, start, goal, options: PlannerOptions, rng: np.
         cost_history=[(elapsed, int(iterations), path_length(found))] if found is not None else [],
         stop=Stop.SOLVED if found is not None else budget.stop(int(iterations)),
     )
+
+
+def _call(module: ModuleType, entry, args: tuple, budget: Budget, label: str,
+          chosen: str) -> tuple | None:
+    """``entry(*args)`` with ``budget`` as the search under way (its clock and progress, for the
+    kernel's callbacks), or None where it cannot run (then nothing was drawn: a typing or
+    loading failure comes before the kernel's first line; ``QNAV_JIT=1`` raises it)."""
+    module.SEARCH.budget, module.SEARCH.label = budget, label
+    try:
+        return entry(*args)
+    except Exception:  # noqa: BLE001 - the twin searches instead
+        if chosen == "on":
+            raise
+        return None
+    finally:
+        module.SEARCH.budget = None
 
 
 _READY: set = set()
@@ -238,15 +249,10 @@ def refine_compiled(world: World, root, goal, options: PlannerOptions, rng: np.r
                              iteration, budget.elapsed())
     if chosen == "auto" and not _ready(module.rrt_star_refine, args):
         return None
-    module.SEARCH.budget, module.SEARCH.label = budget, label
-    try:
-        ended, iterations, nodes, parents, goal_node, history = module.rrt_star_refine(*args)
-    except Exception:  # noqa: BLE001 - a typing or loading failure happens before any draw
-        if chosen == "on":
-            raise
+    refined = _call(module, module.rrt_star_refine, args, budget, label, chosen)
+    if refined is None:
         return None
-    finally:
-        module.SEARCH.budget = None
+    ended, iterations, nodes, parents, goal_node, history = refined
     stop = {module.CONVERGED: Stop.CONVERGED, module.STALLED: Stop.STALLED,
             module.ITERATIONS_STOP: Stop.ITERATIONS, module.BUDGET_STOP: Stop.BUDGET}[int(ended)]
     return (stop, int(iterations), nodes[:, :3].copy(), parents, nodes[:, 3].copy(),

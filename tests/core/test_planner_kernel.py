@@ -113,9 +113,16 @@ def test_the_twin_searches_where_numba_is_not_imported_yet(monkeypatch):
     assert compiled.kernel() is None
 
 
-def test_the_kernel_repeats_the_samplers_constants():
+def test_the_kernel_repeats_the_twins_constants():
+    from qnav_core.world import space
+
     assert kernel.BATCH == sampling.BATCH
-    assert kernel.SOLVED != kernel.BUDGET_STOP != kernel.ITERATIONS_STOP
+    assert kernel.EPS == refinement._EPS
+    assert kernel.SCREEN_ALL_BLOCKS == space._SCALAR_ALL_BOXES
+    assert kernel.GRID_MAX_CELLS == space._SCALAR_MAX_CELLS
+    ends = (kernel.SOLVED, kernel.BUDGET_STOP, kernel.ITERATIONS_STOP, kernel.CONVERGED,
+            kernel.STALLED)
+    assert len(set(ends)) == len(ends)
 
 
 def test_a_time_budget_ends_the_kernels_search(monkeypatch):
