@@ -59,6 +59,15 @@ def kernel(chosen: str | None = None) -> ModuleType | None:
     return _import_kernel()
 
 
+def prepare() -> None:
+    """Where ``QNAV_JIT=1`` asks for the compiled planners, import numba and make them ready
+    (compiling them once if numba's cache lacks them) before a search's clock starts: an import
+    is no part of a search's budget (as ``neighbors.kdtree_class``). Nothing otherwise: ``auto``
+    uses them only where numba is loaded already."""
+    if mode() == "on":
+        warm_up(compile_here=True)
+
+
 def search_compiled(world: World, start, goal, options: PlannerOptions, rng: np.random.Generator,
                     budget: Budget, restart_after: int, max_passages: int) -> SearchRecord | None:
     """``rrt_connect``'s search on the kernel (the same trees as the twin for the same

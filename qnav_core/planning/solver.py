@@ -17,6 +17,7 @@ from ..base.status import Status
 from ..world.endpoints import EndKind, Endpoint, same_point
 from ..world.margins import allowance_ladder
 from ..world.space import World
+from . import compiled
 from .common import Progress, SearchRecord, Stop, path_length
 from .neighbors import kdtree_class
 from .options import PlannerOptions
@@ -103,6 +104,7 @@ def solve(problem: PlanningProblem, options: PlannerOptions | None = None,
     margin) and what its ends rest on."""
     options = options or PlannerOptions()
     kdtree_class()  # its import before the clock starts: no part of the search's budget
+    compiled.prepare()  # QNAV_JIT=1: numba and the compiled planners too, for the same reason
     deadline = Deadline(options)
     margins = problem.spaces.margins
     ladder = allowance_ladder(margins.allowance)
