@@ -60,11 +60,11 @@ STALL_CAP_ITERATIONS = 4000
 """The longest wait of the stall rule (``Done``): min(max(``STALL_ITERATIONS``, a), this).
 With the compiled refinement a second is 10,000-40,000 iterations, and "as long again as it
 had run" let a search that improved at iteration 15,000 wait 15,000 more. Measured on 14 maps
-x 4 seeds (the bundled maps and the course's; 40,000-iteration budgets, compiled): against the
-same searches run to 40,000 iterations without the stall rule, the shortened paths were
-+0.008 % (median; mean 0.12 %, worst 1.47 %) without the cap, +0.08 % (mean 0.20 %, worst
-1.45 %) with a cap of 4,000, +0.25 % (worst 1.77 %) with 2,000; the cap of 4,000 planned in
-0.52 s (median; mean 0.76 s) against 0.80 s (mean 2.0 s) without it."""
+x 4 seeds (the bundled maps, the course's, RotorPy's pillar; 40,000-iteration budgets,
+compiled): against the same searches run to 40,000 iterations without the stall rule, the
+shortened paths were +0.000 % (median; mean 0.12 %, worst 1.47 %) without the cap, +0.07 %
+(mean 0.19 %, worst 1.45 %) with a cap of 4,000, +0.21 % (worst 1.77 %) with 2,000; the cap of
+4,000 planned in 0.51 s (median; mean 0.74 s) against 0.73 s (mean 1.94 s) without it."""
 
 MAX_CHAIN_POINTS = 1000
 """Most points of the first solution entered into the tree (``_insert_chain``, which no budget
