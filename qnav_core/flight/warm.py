@@ -1,7 +1,7 @@
 """Whether the compiled kernels are ready, and their compilation in the background when they are not.
 
-The flight kernel and the compiled RRT-Connect (``planning/kernel.py``) are compiled
-and loaded together, under one ready marker whose stamp covers both sources.
+The flight kernel and the compiled planners (``planning/kernel.py``) are compiled together,
+under one ready marker whose stamp covers both sources (``mission/kernels.py`` loads both).
 
 Compiling the kernel takes numba 13-25 s of one core (measured on the project's machine), longer
 than the plain twin flies most missions. So a flight that finds numba's cache cold flies on the
@@ -33,7 +33,7 @@ from .jit import load_kernel, one_line, plain_note
 
 KERNEL_FILE = Path(__file__).with_name("kernel.py")
 PLANNER_KERNEL_FILE = Path(__file__).parents[1] / "planning" / "kernel.py"
-"""The compiled RRT-Connect: compiled and loaded with the flight kernel, under one marker."""
+"""The compiled planners: compiled with the flight kernel, under one marker."""
 TAG = f"py{sys.version_info[0]}{sys.version_info[1]}"
 """numba's caches are per Python (``kernel.fly-LINE.py311.nbi``): so are qnav's files beside them."""
 READY, LOCK, FAILED = (f"qnav-flight-kernel.{TAG}.{end}" for end in ("ready", "compiling", "failed"))

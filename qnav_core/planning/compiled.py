@@ -1,4 +1,5 @@
-"""RRT-Connect on its compiled kernel (``kernel.py``), where that kernel can run and pays.
+"""The planners on their compiled kernel (``kernel.py``), where it can run and pays: RRT-Connect
+(``search_compiled``) and informed RRT*'s refinement (``refine_compiled``).
 
 ``QNAV_JIT`` chooses, as for the flight (``base/jit.py``): ``0`` the plain twin always; ``1``
 the kernel, compiled in this process if numba's cache does not hold it; unset (``auto``), the
@@ -24,14 +25,21 @@ import numpy as np
 from ..base.jit import cached, mode
 from ..world.space import World
 from .common import MAX_CONNECT_POINTS, Budget, SearchRecord, Stop, path_length
-from .sampling import PASSAGE_REACH
+from .sampling import (
+    PASSAGE_REACH,
+    bridge_boxes,
+    bridge_fraction_in,
+    default_bridge_sigma,
+    passage_step,
+)
 
 if TYPE_CHECKING:
     from .options import PlannerOptions
 
 MAX_KERNEL_BLOCKS = 20_000
-"""Most blocks the kernel searches among: it screens every block on every query (1.3 us for
-the city's 1,213), where the twin's grid touches only nearby ones."""
+"""Most blocks the kernel searches among: a segment across more than 64 grid cells screens
+every block by its box (as ``World._long_segment_free`` does with numpy), which on larger maps
+would cost more than the twin's vectorised screen."""
 
 CAPACITY = 1024
 """Nodes per tree the kernel allocates at first (it doubles them as needed)."""
@@ -72,11 +80,8 @@ def search_compiled(world: World, start, goal, options: PlannerOptions, rng: np.
                     budget: Budget, restart_after: int, max_passages: int) -> SearchRecord | None:
     """``rrt_connect``'s search on the kernel (the same trees as the twin for the same
     generator state), or None where the twin must search (nothing drawn then)."""
-    chosen = mode()
-    module = kernel(chosen)
-    if module is None or world.n_blocks > MAX_KERNEL_BLOCKS or not isinstance(rng, np.random.Generator):
-        return None
-    if world.segment_free(start, goal):
+    chosen, module = _runnable(world, rng)
+    if module is None or world.segment_free(start, goal):
         return None  # the twin's answer costs less than the kernel's call: no draw, no tree
     args = _arguments(world, start, goal, options, rng, restart_after, max_passages)
     if chosen == "auto" and not _ready(module.rrt_connect, args):
@@ -99,6 +104,16 @@ def search_compiled(world: World, start, goal, options: PlannerOptions, rng: np.
         cost_history=[(elapsed, int(iterations), path_length(found))] if found is not None else [],
         stop=Stop.SOLVED if found is not None else budget.stop(int(iterations)),
     )
+
+
+def _runnable(world: World, rng) -> tuple[str, ModuleType | None]:
+    """``QNAV_JIT``'s mode and the kernel module, where it may search ``world`` with ``rng``
+    (a numpy ``Generator``: numba draws from its bit generator), else None."""
+    chosen = mode()
+    module = kernel(chosen)
+    if world.n_blocks > MAX_KERNEL_BLOCKS or not isinstance(rng, np.random.Generator):
+        module = None
+    return chosen, module
 
 
 def _call(module: ModuleType, entry, args: tuple, budget: Budget, label: str,
@@ -137,12 +152,12 @@ def _arguments(world: World, start, goal, options: PlannerOptions, rng: np.rando
                restart_after: int, max_passages: int) -> tuple:
     """``kernel.rrt_connect``'s arguments: the twin's numbers in the kernel's arrays."""
     bounds, lo, hi, index, clo, chi, cdf = _world_arrays(world)
-    step = max(0.02, 0.25 * world.margin)  # sampling.FreeSampler.passages
-    bridge_fraction = options.bridge_fraction if world.n_blocks else 0.0
+    step = passage_step(world)
     max_iterations = options.max_iterations or NO_ITERATION_BUDGET
     return (_floats(start), _floats(goal), bounds, lo, hi, index, rng,
-            float(options.connect_reach(world)), float(bridge_fraction),
-            float(max(2.0 * world.margin, 0.2)), clo, chi, cdf, float(step),
+            float(options.connect_reach(world)),
+            float(bridge_fraction_in(world, options.bridge_fraction)),
+            float(default_bridge_sigma(world)), clo, chi, cdf, float(step),
             int(PASSAGE_REACH / step), int(max_passages), int(restart_after),
             int(MAX_CONNECT_POINTS), int(max_iterations), CAPACITY)
 
@@ -170,15 +185,11 @@ def _world_arrays(world: World) -> tuple:
 
 
 def _bridge_boxes(world: World) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``FreeSampler._boxes``: the inflated blocks clipped to the boundary and their volumes'
-    cumulative shares (empty arrays: no volume)."""
-    lo = np.maximum(world.lo, world.map.boundary[:3])
-    hi = np.minimum(world.hi, world.map.boundary[3:])
-    volume = np.prod(np.maximum(hi - lo, 0.0), axis=1)
-    if not len(volume) or volume.sum() <= 0:
+    """``sampling.bridge_boxes`` in the kernel's arrays (empty ones: no volume)."""
+    boxes = bridge_boxes(world)
+    if boxes is None:
         return np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0)
-    cdf = (volume / volume.sum()).cumsum()
-    return _floats(lo), _floats(hi), _floats(cdf / cdf[-1])
+    return tuple(_floats(a) for a in boxes)
 
 
 def _floats(values) -> np.ndarray:
@@ -198,8 +209,8 @@ def _refine_arguments(world: World, root, goal, options: PlannerOptions, rng, ga
             if done is not None else np.zeros(6))
     return (_floats(root), _floats(goal), _floats(chain if chain is not None else np.zeros((0, 3))),
             bounds, lo, hi, index, rng, float(options.step), float(options.eta(world)), float(gamma),
-            float(options.goal_bias), float(options.bridge_fraction if world.n_blocks else 0.0),
-            float(max(2.0 * world.margin, 0.2)), clo, chi, cdf, _floats(ellipse), rotation,
+            float(options.goal_bias), float(bridge_fraction_in(world, options.bridge_fraction)),
+            float(default_bridge_sigma(world)), clo, chi, cdf, _floats(ellipse), rotation,
             stop, int(iteration), int(options.max_iterations or NO_ITERATION_BUDGET),
             int(MAX_CONNECT_POINTS), CAPACITY, float(chain_seconds))
 
@@ -241,18 +252,16 @@ def warm_up(compile_here: bool) -> bool:
     return ready
 
 
-
 def refine_compiled(world: World, root, goal, options: PlannerOptions, rng: np.random.Generator,
                     gamma: float, spheroid, done, rules: tuple, chain: np.ndarray | None,
                     budget: Budget, iteration: int, label: str) -> tuple | None:
     """``rrt_star``'s refinement on the kernel (the same tree as the twin's for the same
-    generator state): (stop, iterations, nodes, parents, costs, goal's node or None, cost
-    history), or None where the twin must refine (nothing drawn then). ``spheroid``: the
+    generator state): (stop, iterations, nodes, parents, goal's node or None, cost history),
+    or None where the twin must refine (nothing drawn then). ``spheroid``: the
     informed sampler (None: plain RRT*); ``done``: the informed stop rules (``rrt_star.Done``)
     with ``rules`` (its converged fraction, stall iterations and stall cap)."""
-    chosen = mode()
-    module = kernel(chosen)
-    if module is None or world.n_blocks > MAX_KERNEL_BLOCKS or not isinstance(rng, np.random.Generator):
+    chosen, module = _runnable(world, rng)
+    if module is None:
         return None
     args = _refine_arguments(world, root, goal, options, rng, gamma, spheroid, done, rules, chain,
                              iteration, budget.elapsed())
@@ -264,6 +273,6 @@ def refine_compiled(world: World, root, goal, options: PlannerOptions, rng: np.r
     ended, iterations, nodes, parents, goal_node, history = refined
     stop = {module.CONVERGED: Stop.CONVERGED, module.STALLED: Stop.STALLED,
             module.ITERATIONS_STOP: Stop.ITERATIONS, module.BUDGET_STOP: Stop.BUDGET}[int(ended)]
-    return (stop, int(iterations), nodes[:, :3].copy(), parents, nodes[:, 3].copy(),
+    return (stop, int(iterations), nodes[:, :3].copy(), parents,
             int(goal_node) if goal_node >= 0 else None,
             [(float(t), int(i), float(c)) for t, i, c in history])

@@ -1,18 +1,17 @@
-"""RRT-Connect compiled with numba: the whole search (sampler, bridge test, passages, both trees,
-EXTEND and CONNECT, restarts) in one kernel call.
+"""The planners compiled with numba, each search in one kernel call: RRT-Connect whole
+(``rrt_connect``: sampler, bridge test, passages, both trees, EXTEND and CONNECT, restarts) and
+informed RRT*'s refinement (``rrt_star_refine``: the first solution entered node by node, goal
+bias, the informed spheroid, connect with parent choice and rewiring, the stop rules).
 
-The plain twin is ``rrt_connect.py`` with ``sampling.FreeSampler``, ``common.connect``,
-``neighbors.NearestNeighbors`` and ``World``'s scalar queries: this module repeats their
-arithmetic operation for operation and draws from the same ``numpy.random.Generator`` in the
-same order (numba's generator methods advance the caller's own bit generator and give numpy's
-numbers), so that a seed grows the same two trees (``tests/core/test_kernel.py``).
+The plain twins are ``rrt_connect.py`` and ``rrt_star.py`` with ``sampling``, ``common.connect``,
+``tree.Tree``, ``neighbors.NearestNeighbors`` and ``World``'s scalar queries: this module repeats
+their arithmetic operation for operation and draws from the same ``numpy.random.Generator`` in
+the same order (numba's generator methods advance the caller's own bit generator and give
+numpy's numbers), so that a seed grows the same trees (``tests/core/test_planner_kernel.py``).
 Free space is the same exact rule: strictly inside the shrunk boundary, outside every closed
-inflated block; every block is screened by its bounding box (a few comparisons: 1.3 us for a
-segment against the city's 1,213 blocks) instead of through the grid.
-
-Nearest neighbours are a scan of the whole tree, as the twin's are up to
-``neighbors.BRUTE_NEAREST`` points; past that the twin asks a KD-tree, whose answer is the same
-point but where two distances differ by a rounding (then the trees may part).
+inflated block, the candidate blocks handed out by the world's own grid as ``World`` asks it.
+Nearest neighbours and radius queries give the twin's answers (the first of the smallest
+squared distances, summed x, y, z): a scan of RRT-Connect's trees, a grid of the RRT* tree's.
 
 The kernel returns to Python only at its end: every ``CHECK_EVERY`` iterations it calls ``tick``
 (in object mode) so that the caller's ``Budget`` checks the clock and reports progress. All
@@ -83,11 +82,17 @@ ORIGIN, CELL, PAD = 6, 9, 10
 
 
 @njit(cache=False)
+def _floor_cell(value, origin, size, cells):
+    """The cell of a coordinate on a row of ``cells`` cells of ``size`` from ``origin``: its
+    floor, as ``UniformGrid.cell_index`` computes it, clipped to the row."""
+    k = math.floor((value - origin) / size)
+    return 0 if k < 0 else (cells - 1 if k > cells - 1 else int(k))
+
+
+@njit(cache=False)
 def _grid_cell(bounds, index, value, axis):
-    """``UniformGrid``'s cell along ``axis`` of a coordinate (its floor), clipped to the grid."""
-    k = math.floor((value - bounds[ORIGIN + axis]) / bounds[CELL])
-    top = index[axis] - 1
-    return 0 if k < 0 else (top if k > top else int(k))
+    """The world grid's cell along ``axis`` of a coordinate."""
+    return _floor_cell(value, bounds[ORIGIN + axis], bounds[CELL], index[axis])
 
 
 @njit(cache=False)
@@ -522,14 +527,15 @@ def _take_passage(pos, parent, n, grow, passages, n_passages, rng, reach, max_po
 
 
 @njit(cache=False)
-def _budget_ended(iteration, max_iterations, n):
-    """How the budget ended the search before ``iteration`` (-1: it did not)."""
+def _budget_ended(iteration, max_iterations, nodes, best):
+    """How the budget ends a search before ``iteration`` (-1: it does not): the iterations,
+    else, every ``CHECK_EVERY`` iterations, the caller's clock (``tick``, which also reports
+    progress with the tree's ``nodes`` and ``best`` cost)."""
     if iteration >= max_iterations:
         return ITERATIONS_STOP
     if iteration % CHECK_EVERY == 0:
-        nodes = n[0] + n[1]
         with objmode(stop="boolean"):
-            stop = tick(iteration, nodes, np.inf)
+            stop = tick(iteration, nodes, best)
         if stop:
             return BUDGET_STOP
     return -1
@@ -563,7 +569,7 @@ def rrt_connect(start, goal, bounds, lo, hi, index, rng, reach, bridge_fraction,
     grow, iteration = 0, 0
     span = restart_at = restart_after
     while True:
-        ended = _budget_ended(iteration, max_iterations, n)
+        ended = _budget_ended(iteration, max_iterations, n[0] + n[1], np.inf)
         if ended >= 0:
             return ended, iteration, np.empty((0, 3)), pos, parent, n
         iteration += 1
@@ -631,10 +637,8 @@ def _grid(bounds, cell):
 
 @njit(cache=False)
 def _cell_of(grid, value, axis):
-    """The cell index along ``axis`` of a coordinate, clipped to the grid."""
-    k = int(math.floor((value - grid[axis]) / grid[3]))
-    top = int(grid[4 + axis]) - 1
-    return 0 if k < 0 else (top if k > top else k)
+    """The tree grid's cell along ``axis`` of a coordinate."""
+    return _floor_cell(value, grid[axis], grid[3], int(grid[4 + axis]))
 
 
 @njit(cache=False)
@@ -931,19 +935,6 @@ def _done(iteration, best, c_min, anchor, converged_fraction, stall_iterations, 
 
 
 @njit(cache=False)
-def _refine_budget(iteration, max_iterations, nodes, best):
-    """How the budget ends the refinement before ``iteration`` (-1: it does not)."""
-    if iteration >= max_iterations:
-        return ITERATIONS_STOP
-    if iteration % CHECK_EVERY == 0:
-        with objmode(stop="boolean"):
-            stop = tick(iteration, nodes, best)
-        if stop:
-            return BUDGET_STOP
-    return -1
-
-
-@njit(cache=False)
 def _free_sample(rng, sampler, target, gap, bounds, lo, hi, index, clo, chi, cdf, sigma):
     """``FreeSampler.sample`` into ``target`` (and a bridge's direction across its gap into
     ``gap``). ``sampler``: (bridge fraction, uniform batch, its next, bridge a, b, mid, next).
@@ -1004,7 +995,7 @@ def rrt_star_refine(root, goal, chain, bounds, lo, hi, index, rng, step, eta, ga
     batch, batch_left, batch_cost = np.empty((0, 3)), 0, np.inf
     target, gap = np.empty(3), np.empty(3)
     while True:
-        ended = _refine_budget(iteration, max_iterations, n[0], best)
+        ended = _budget_ended(iteration, max_iterations, n[0], best)
         if ended >= 0:
             break
         iteration += 1

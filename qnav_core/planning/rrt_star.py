@@ -33,7 +33,7 @@ from .compiled import refine_compiled
 from .rrt_connect import rrt_connect
 from .sampling import FreeSampler, InformedSampler
 from .shortcut import resample
-from .tree import Tree
+from .tree import Tree, path_to
 
 if TYPE_CHECKING:
     from .options import PlannerOptions
@@ -113,14 +113,8 @@ def rrt_star(
 
 def _compiled_record(refined: tuple, budget: Budget, seed_first: float | None) -> SearchRecord:
     """The compiled refinement's outcome as the twin's ``_Refinement.record`` gives it."""
-    stop, iterations, nodes, parents, _, goal_node, history = refined
-    path = None
-    if goal_node is not None:
-        chain, node = [], goal_node
-        while node >= 0:
-            chain.append(node)
-            node = int(parents[node])
-        path = nodes[chain[::-1]].copy()
+    stop, iterations, nodes, parents, goal_node, history = refined
+    path = path_to(nodes, parents, goal_node) if goal_node is not None else None
     first = seed_first if seed_first is not None else (history[0][0] if history else None)
     return SearchRecord(path=path, tree_nodes=nodes, tree_parents=parents, iterations=iterations,
                         time_s=budget.elapsed(), time_to_first_s=first,

@@ -30,6 +30,34 @@ RAY_SINGLES = 4
 rays through a gap sample leave free space within a few steps."""
 
 
+def bridge_fraction_in(world: World, fraction: float) -> float:
+    """The bridge fraction a sampler uses in ``world``: none without blocks (no gaps)."""
+    return fraction if world.n_blocks else 0.0
+
+
+def default_bridge_sigma(world: World) -> float:
+    """The bridge test's Gaussian step, metres: twice the margin, at least 0.2 m."""
+    return max(2.0 * world.margin, 0.2)
+
+
+def passage_step(world: World) -> float:
+    """The step of a passage's rays through a gap sample, metres (``FreeSampler.passages``)."""
+    return max(0.02, 0.25 * world.margin)
+
+
+def bridge_boxes(world: World) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """Where a bridge's first point is drawn: the inflated blocks clipped to the boundary, and
+    their volumes' cumulative shares (``Generator.choice``'s own cdf for p=weights); None when
+    they hold no volume."""
+    lo = np.maximum(world.lo, world.map.boundary[:3])
+    hi = np.minimum(world.hi, world.map.boundary[3:])
+    volume = np.prod(np.maximum(hi - lo, 0.0), axis=1)
+    if volume.sum() <= 0:
+        return None
+    cdf = (volume / volume.sum()).cumsum()
+    return lo, hi, cdf / cdf[-1]
+
+
 class FreeSampler:
     """Samples of the world's free space from ``rng``.
 
@@ -42,14 +70,15 @@ class FreeSampler:
                  bridge_sigma: float | None = None):
         self.world = world
         self.rng = rng
-        self.bridge_fraction = bridge_fraction if world.n_blocks else 0.0
-        self.bridge_sigma = bridge_sigma or max(2.0 * world.margin, 0.2)
+        self.bridge_fraction = bridge_fraction_in(world, bridge_fraction)
+        self.bridge_sigma = bridge_sigma or default_bridge_sigma(world)
         width = world.bound_hi - world.bound_lo
         self._box = (world.bound_lo, width, world.bound_lo.tolist(), width.tolist())
         """The free box as (lo, hi - lo), in arrays and in plain floats."""
         self._uniform: tuple[np.ndarray, _Lazy] | None = None
         self._bridge: tuple[np.ndarray, np.ndarray, _Lazy] | None = None
-        self._blocks: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._blocks: tuple[np.ndarray, np.ndarray, np.ndarray] | None | bool = False
+        """``bridge_boxes``' answer, once asked (False: not yet)."""
         self.last_gap = None
 
     def _next_uniform(self) -> list[float]:
@@ -67,17 +96,9 @@ class FreeSampler:
             self._uniform = (u, _uniform_batch(w, self._box, u))
 
     def _boxes(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
-        """The inflated blocks clipped to the boundary and their volumes' cumulative shares
-        (None: no volume), made once."""
-        if self._blocks is None:
-            w = self.world
-            lo = np.maximum(w.lo, w.map.boundary[:3])
-            hi = np.minimum(w.hi, w.map.boundary[3:])
-            volume = np.prod(np.maximum(hi - lo, 0.0), axis=1)
-            if volume.sum() <= 0:
-                return None
-            cdf = (volume / volume.sum()).cumsum()  # Generator.choice's own cdf for p=weights
-            self._blocks = (lo, hi, cdf / cdf[-1])
+        """``bridge_boxes`` of the world, made once."""
+        if self._blocks is False:
+            self._blocks = bridge_boxes(self.world)
         return self._blocks
 
     def _next_bridge(self) -> tuple[list[float], list[float]] | None:
@@ -129,7 +150,7 @@ class FreeSampler:
         the gap on both sides is a ready-made way through it."""
         w = self.world
         p = [float(v) for v in point]
-        step = max(0.02, 0.25 * w.margin)
+        step = passage_step(w)
         count = int(PASSAGE_REACH / step)
         out = []
         for axis in np.argsort(np.abs(gap))[:2].tolist():

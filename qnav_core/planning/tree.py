@@ -65,8 +65,14 @@ class Tree:
 
     def path_to(self, node: int) -> np.ndarray:
         """Positions from the root to ``node``."""
-        chain = []
-        while node >= 0:
-            chain.append(node)
-            node = int(self._parent[node])
-        return self.pos[chain[::-1]].copy()
+        return path_to(self.pos, self._parent, node)
+
+
+def path_to(positions: np.ndarray, parents: np.ndarray, node: int) -> np.ndarray:
+    """Positions from the root to ``node`` of the tree given by its nodes' positions and
+    parents (-1 for the root)."""
+    chain = []
+    while node >= 0:
+        chain.append(node)
+        node = int(parents[node])
+    return positions[chain[::-1]].copy()
