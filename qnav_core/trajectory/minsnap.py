@@ -53,9 +53,22 @@ def _constants() -> tuple[np.ndarray, np.ndarray]:
 def segment_cost_matrices(durations: np.ndarray) -> np.ndarray:
     """(M, 8, 8) matrices W_i with snap cost_i = d_i' W_i d_i (d_i: end states, physical units)."""
     _, k = _constants()
-    t = np.asarray(durations, dtype=float)[:, None, None]
-    power = ORDERS[:, None] + ORDERS[None, :] - 7
-    return k[None] * t**power
+    return k[None] * _powers(np.asarray(durations, dtype=float), -1)[:, _COST_EXPONENTS]
+
+
+_COST_EXPONENTS = 7 - (ORDERS[:, None] + ORDERS[None, :])
+"""W_i's entry (r, c) scales as T_i^-e, e = 7 - order_r - order_c: 1 to 7."""
+
+
+def _powers(durations: np.ndarray, sign: int) -> np.ndarray:
+    """(M, 8): T_i^(sign k) for k = 0..7, by repeated products, not ``**``: a power per entry
+    made the cost matrices a fifth of a time allocation's evaluation (city: 310 segments)."""
+    base = durations if sign > 0 else 1.0 / durations
+    table = np.empty((len(durations), N))
+    table[:, 0] = 1.0
+    for k in range(1, N):
+        table[:, k] = table[:, k - 1] * base
+    return table
 
 
 BANDS = 6
@@ -130,7 +143,7 @@ def solve_end_states(waypoints: np.ndarray, durations: np.ndarray) -> np.ndarray
 def coefficients(states: np.ndarray, durations: np.ndarray) -> np.ndarray:
     """(M, 3, 8) ascending coefficients in local time from the end states."""
     t = np.asarray(durations, dtype=float)
-    return np.swapaxes(_normalised(states, t), 1, 2) / t[:, None, None] ** np.arange(N)
+    return np.swapaxes(_normalised(states, t), 1, 2) * _powers(t, -1)[:, None, :]
 
 
 def _snap_factor() -> np.ndarray:
@@ -147,35 +160,74 @@ def _snap_factor() -> np.ndarray:
 _R = _snap_factor()
 
 
-def _normalised(states: np.ndarray, durations: np.ndarray, order: int = 0) -> np.ndarray:
-    """Normalised coefficients (M, 8, 3) of each segment, or (order 1) their derivative in T."""
+def _normalised(states: np.ndarray, durations: np.ndarray) -> np.ndarray:
+    """Normalised coefficients (M, 8, 3) of each segment."""
     a_inv, _ = _constants()
-    t = np.asarray(durations, dtype=float)[:, None]
-    d = np.concatenate([states[:-1], states[1:]], axis=1)  # (M, 8, 3)
-    scale = t**ORDERS if order == 0 else ORDERS * t ** np.maximum(ORDERS - 1, 0)
-    return a_inv @ (d * scale[:, :, None])  # matmul, not einsum: BLAS, 5x faster at M = 300
+    scaled = _end_states(states) * _powers(durations, 1)[:, ORDERS, None]
+    return _apply(a_inv, scaled)
+
+
+def _end_states(states: np.ndarray) -> np.ndarray:
+    """(M, 8, 3): each segment's end states, its start knot's then its end knot's."""
+    return np.concatenate([states[:-1], states[1:]], axis=1)
+
+
+def _apply(matrix: np.ndarray, per_segment: np.ndarray) -> np.ndarray:
+    """``matrix`` (R, 8) times each segment's (8, 3) block, as one matrix product over all the
+    segments (a batched matmul of 8 x 8 blocks was 3x slower at M = 300)."""
+    m = len(per_segment)
+    flat = per_segment.transpose(1, 0, 2).reshape(N, 3 * m)
+    return (matrix @ flat).reshape(len(matrix), m, 3).transpose(1, 0, 2)
+
+
+@lru_cache(maxsize=1)
+def _snap_map() -> np.ndarray:
+    """(4, 8): R A^-1 without R's zero rows: scaled end states -> the snap cost's square roots."""
+    a_inv, _ = _constants()
+    return (_R @ a_inv)[4:]
 
 
 def snap_cost(states: np.ndarray, durations: np.ndarray) -> float:
     """Integral of squared snap, summed over the three axes: sum_i T_i^-7 |R a_i|^2, a sum of
     squares of well-scaled normalised coefficients (never negative, no cancellation)."""
-    t = np.asarray(durations, dtype=float)
-    return _cost_of_normalised(_normalised(states, t), t)
+    return snap_cost_and_gradient(states, durations, gradient=False)[0]
 
 
 def _cost_of_normalised(normalised: np.ndarray, durations: np.ndarray) -> float:
-    ra = _R @ normalised
+    ra = _apply(_R, normalised)
     return float((durations**-7 * (ra**2).sum(axis=(1, 2))).sum())
 
 
 def snap_cost_gradient(states: np.ndarray, durations: np.ndarray) -> np.ndarray:
-    """d(optimal snap cost)/dT_i. By the envelope theorem the optimal free end states do not
-    move the cost to first order, so only each segment's own dependence on T_i counts:
-    d/dT [T^-7 |R a(T)|^2] = -7 T^-8 |R a|^2 + 2 T^-7 (R a).(R a')."""
+    """d(optimal snap cost)/dT_i (``snap_cost_and_gradient``)."""
+    return snap_cost_and_gradient(states, durations)[1]
+
+
+def snap_cost_and_gradient(states: np.ndarray, durations: np.ndarray,
+                           gradient: bool = True) -> tuple[float, np.ndarray | None]:
+    """The snap cost and, if asked, d(optimal snap cost)/dT_i, sharing their work (a time
+    allocation asks for both at every evaluation). By the envelope theorem the optimal free end
+    states do not move the cost to first order, so only each segment's own dependence on T_i
+    counts: d/dT [T^-7 |R a(T)|^2] = -7 T^-8 |R a|^2 + 2 T^-7 (R a).(R a'), where a(T) =
+    A^-1 (S(T) d) and a' = A^-1 (S'(T) d), S'(T) = diag(j T^(j-1)). Arrays are laid out
+    entry-major, (8, M, 3), so that each product is one matrix product without copies."""
     t = np.asarray(durations, dtype=float)
-    ra = _R @ _normalised(states, t)
-    rda = _R @ _normalised(states, t, order=1)
-    return -7.0 * t**-8 * (ra**2).sum(axis=(1, 2)) + 2.0 * t**-7 * (ra * rda).sum(axis=(1, 2))
+    knots = np.moveaxis(states, 1, 0)  # (4, M + 1, 3)
+    ends = np.concatenate([knots[:, :-1], knots[:, 1:]])  # (8, M, 3)
+    up = _powers(t, 1).T  # (8, M): T^k
+    snap_map = _snap_map()
+
+    def snap_roots(scale: np.ndarray) -> np.ndarray:  # (4, M, 3)
+        return (snap_map @ (ends * scale[:, :, None]).reshape(N, -1)).reshape(4, len(t), 3)
+
+    ra = snap_roots(up[ORDERS])
+    squares = (ra**2).sum(axis=(0, 2))
+    t_7 = _powers(t, -1)[:, 7]
+    cost = float((t_7 * squares).sum())
+    if not gradient:
+        return cost, None
+    rda = snap_roots(ORDERS[:, None] * up[np.maximum(ORDERS - 1, 0)])  # d(T^j)/dT = j T^(j-1)
+    return cost, t_7 * (2.0 * (ra * rda).sum(axis=(0, 2)) - 7.0 * squares / t)
 
 
 def minimum_snap(waypoints: np.ndarray, durations: np.ndarray) -> tuple[np.ndarray, float]:
@@ -187,5 +239,5 @@ def minimum_snap(waypoints: np.ndarray, durations: np.ndarray) -> tuple[np.ndarr
         raise ValueError("segment durations must be > 0")
     states = solve_end_states(waypoints, durations)
     normalised = _normalised(states, durations)  # once, for both the coefficients and the cost
-    coeffs = np.swapaxes(normalised, 1, 2) / durations[:, None, None] ** np.arange(N)
+    coeffs = np.swapaxes(normalised, 1, 2) * _powers(durations, -1)[:, None, :]
     return coeffs, _cost_of_normalised(normalised, durations)

@@ -28,7 +28,7 @@ import numpy as np
 from ..base.errors import OptionsError, TrajectoryError
 from ..base.settings import check_all, setting
 from ..vehicles import GRAVITY, Vehicle, load_vehicle
-from .minsnap import coefficients, snap_cost, snap_cost_gradient, solve_end_states
+from .minsnap import coefficients, snap_cost, snap_cost_and_gradient, solve_end_states
 from .polynomial import derivative_coeffs, horner
 
 TIME_METHODS = ("lbfgs", "cobyla")
@@ -142,8 +142,9 @@ def allocate_times(
                 states = solve_end_states(waypoints, times)
             except np.linalg.LinAlgError:  # a degenerate trial point: steer back to the start
                 return 1e12, 1e12 * (log_t - np.log(t0))
-            value = snap_cost(states, times) + k_time * times.sum()
-            grad = (snap_cost_gradient(states, times) + k_time) * times
+            cost, gradient = snap_cost_and_gradient(states, times)
+            value = cost + k_time * times.sum()
+            grad = (gradient + k_time) * times
             return value / scale, grad / scale
 
         if fixed.any():  # started at the known optimum: the free segments' share of the cap
@@ -171,10 +172,12 @@ def _first_guess(t_min: np.ndarray, initial: np.ndarray | None) -> tuple[np.ndar
 def _lbfgs(in_logs: Callable, t0: np.ndarray, t_min: np.ndarray, free: np.ndarray,
            max_iterations: int) -> np.ndarray:
     """L-BFGS-B over the log-durations marked ``free`` (the others stay at ``t0``); upper bounds
-    keep the line search from exp-overflowing into degenerate times."""
+    keep the line search from exp-overflowing into degenerate times. The fixed durations come
+    back as given, bit for bit (not through exp(log(t)))."""
     from scipy.optimize import minimize  # on first use: the CLI's parser needs no scipy
 
     log_t = np.log(t0)
+    times = t0.copy()
     if free.any():
         def free_part(log_free: np.ndarray) -> tuple[float, np.ndarray]:
             trial = log_t.copy()
@@ -186,8 +189,8 @@ def _lbfgs(in_logs: Callable, t0: np.ndarray, t_min: np.ndarray, free: np.ndarra
             free_part, log_t[free], jac=True, method="L-BFGS-B",
             bounds=[(np.log(lo), np.log(lo * MAX_TIME_STRETCH)) for lo in t_min[free]],
             options={"maxiter": max_iterations, "ftol": 1e-10, "gtol": 1e-7})
-        log_t[free] = result.x
-    return np.maximum(np.exp(log_t), t_min)
+        times[free] = np.maximum(np.exp(result.x), t_min[free])
+    return times
 
 
 def _near(mask: np.ndarray, reach: int) -> np.ndarray:

@@ -79,6 +79,9 @@ def test_matches_dense_kkt_solution(segments):
     scale = np.abs(ref_coeffs).max()
     assert np.abs(coeffs - ref_coeffs).max() <= 1e-6 * scale
     assert cost == pytest.approx(ref_cost, rel=1e-6)
+    # The time allocation's own cost (end states, entry-major products) against the same KKT.
+    assert snap_cost(solve_end_states(waypoints, durations), durations) == pytest.approx(
+        ref_cost, rel=1e-6)
 
 
 def poly_derivative_at(c: np.ndarray, order: int, tau: float) -> np.ndarray:
