@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import os
 import resource
 import shutil
 import statistics
@@ -33,6 +32,8 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+from installed import child_env
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -58,7 +59,7 @@ def before_checkout(path: Path, commit: str) -> Path:
 def warm_kernel(checkout: Path) -> None:
     """The checkout's compiled flight kernel into numba's cache (loaded from there if it is in)."""
     code = "from qnav_core.flight.compiled import compile_kernel; compile_kernel()"
-    subprocess.run([sys.executable, "-c", code], env={**os.environ, "PYTHONPATH": str(checkout)},
+    subprocess.run([sys.executable, "-c", code], env=child_env(PYTHONPATH=str(checkout)),
                    check=True, cwd=checkout)
 
 
@@ -66,7 +67,7 @@ def run_once(checkout: Path, env: dict[str, str], argv: list[str], scratch: Path
     """One ``qnav bench`` in a fresh process with ``checkout`` first on the path: its wall time,
     the CPU time of it and its workers, and the rows it wrote."""
     out = scratch / "bench.csv"
-    env = {**os.environ, **env, "PYTHONPATH": str(checkout)}
+    env = child_env(**env, PYTHONPATH=str(checkout))
     used = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
     done = subprocess.run([sys.executable, "-c", DRIVER, *argv, "--out", out.name, "--force"],

@@ -26,6 +26,8 @@ import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
+from installed import child_env
+
 ROOT = Path(__file__).resolve().parents[1]
 
 LIVE_EDITING_PARENT = "1242278"
@@ -93,7 +95,7 @@ def plan_fly_rows(maps: list[str], before: Path) -> list[tuple]:
                 out = Path(tmp) / "pf.json"
                 subprocess.run([sys.executable, str(Path(__file__).with_name("plan_fly_session.py")),
                                 str(root), str(root / "maps" / f"{name}.txt"), str(out)],
-                               capture_output=True, timeout=900)
+                               capture_output=True, timeout=900, env=child_env())
                 done = json.loads(out.read_text()) if out.exists() else {}
                 seconds[label] = done.get("seconds")
             first = f" (first {done['first']:.2f})" if "first" in done else ""

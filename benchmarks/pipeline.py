@@ -19,12 +19,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import statistics
 import subprocess
 import sys
 import tempfile
 from pathlib import Path
+
+from installed import bytecode_warning, child_env
 
 ROOT = Path(__file__).resolve().parents[1]
 STAGES = {
@@ -96,7 +97,7 @@ def run_once(checkout: Path, map_path: Path, out: Path, budget: float, plots: bo
     report.json's figures."""
     argv = ["fly", str(map_path), "--out", str(out), "--force", "--seed", "0",
             "--time-budget", str(budget)] + ([] if plots else ["--no-plots"])
-    env = {**os.environ, "PYTHONPATH": str(checkout)}
+    env = child_env(PYTHONPATH=str(checkout))
     done = subprocess.run([sys.executable, "-c", DRIVER, json.dumps(STAGES), *argv],
                           capture_output=True, text=True, env=env, cwd=checkout)
     line = next((x for x in done.stdout.splitlines() if x.startswith("PIPELINE ")), None)
@@ -153,6 +154,10 @@ def main() -> None:
     parser.add_argument("--json", type=Path)
     args = parser.parse_args()
     checkouts = {"before": before_checkout(args.before, args.commit), "after": ROOT}
+    before_name = subprocess.run(["git", "-C", str(checkouts["before"]), "rev-parse", "--short",
+                                  "HEAD"], capture_output=True, text=True).stdout.strip()
+    if (warning := bytecode_warning()) is not None:
+        print(warning, file=sys.stderr)
     results: dict = {}
     with tempfile.TemporaryDirectory() as scratch:
         for name in args.maps.split(","):
@@ -168,7 +173,7 @@ def main() -> None:
                     print(f"{name} {code} {repeat}: {row['wall']:.2f} s ({row['status']})",
                           file=sys.stderr)
     print(f"qnav fly, seconds (median of {args.repeats}), --time-budget {args.budget}"
-          f"{' with plots' if args.plots else ', --no-plots'}; before = {args.commit}")
+          f"{' with plots' if args.plots else ', --no-plots'}; before = {before_name or args.commit}")
     print(table(results))
     if args.json:
         args.json.write_text(json.dumps(results, indent=1))
