@@ -16,7 +16,11 @@ check, the add-on) receives the same ``FreeSpaces`` and takes the world it needs
 
 from __future__ import annotations
 
+import threading
+from collections import OrderedDict
 from dataclasses import dataclass, replace
+
+import numpy as np
 
 from .endpoints import Support, resting_blocks
 from .maps import Map
@@ -71,6 +75,37 @@ class FreeSpaces:
 
 
 def free_spaces(map_: Map | Obstacles, margins: Margins) -> FreeSpaces:
-    """The mission's worlds for ``margins`` on ``map_`` (its obstacles built once, here)."""
-    obstacles = map_ if isinstance(map_, Obstacles) else Obstacles(map_)
+    """The mission's worlds for ``margins`` on ``map_`` (its obstacles: ``obstacles_of``)."""
+    obstacles = map_ if isinstance(map_, Obstacles) else obstacles_of(map_)
     return FreeSpaces(obstacles, margins)
+
+
+KEPT_MAPS = 4
+"""How many maps' obstacles a process keeps (``obstacles_of``): the last few it flew."""
+
+_kept: OrderedDict[tuple, Obstacles] = OrderedDict()
+_kept_lock = threading.Lock()  # the add-on flies in a worker thread
+
+
+def obstacles_of(map_: Map) -> Obstacles:
+    """The obstacles of ``map_``, shared by the missions of one process on the same map (the
+    add-on's Plan & Fly after Plan & Fly, a bench worker's seeds), so that each inflated world
+    is built once: the city's four took 0.12 s a mission. Keyed on everything the worlds and
+    their messages read (not the reader's notes), so an edited map is a new one."""
+    key = _content_key(map_)
+    with _kept_lock:
+        obstacles = _kept.get(key)
+        if obstacles is None:
+            obstacles = _kept[key] = Obstacles(map_)
+            while len(_kept) > KEPT_MAPS:
+                _kept.popitem(last=False)
+        _kept.move_to_end(key)
+        return obstacles
+
+
+def _content_key(map_: Map) -> tuple:
+    def raw(array: np.ndarray | None) -> bytes | None:
+        return None if array is None else np.ascontiguousarray(array, dtype=float).tobytes()
+
+    return (raw(map_.boundary), raw(map_.blocks), raw(map_.colors), raw(map_.start),
+            raw(map_.goal), map_.margin, map_.source, tuple(map_.block_lines))

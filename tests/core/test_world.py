@@ -274,3 +274,27 @@ def test_lipschitz_min_is_exact_for_any_distance_and_any_length():
         assert lipschitz_min(distance, points) == dense
     walk = np.cumsum(rng.normal(scale=1e-3, size=(50_000, 3)), axis=0) + 5.0
     assert lipschitz_min(distance, walk) == distance(walk).min()
+
+
+def test_missions_on_the_same_map_share_its_worlds_and_an_edit_does_not():
+    """``obstacles_of``: one process's missions on equal maps get the same obstacles (each world
+    built once); a moved block, another file name or another start is another map; the cache
+    keeps only the last ``KEPT_MAPS``."""
+    from dataclasses import replace
+
+    from qnav_core.world import free_spaces as fs
+
+    room = Map(boundary=np.array([0.0, 0, 0, 10, 10, 5]),
+               blocks=np.array([[4.0, 4, 0, 6, 6, 5]]), colors=np.zeros((1, 3)),
+               start=np.array([1.0, 1, 1]), goal=np.array([9.0, 9, 1]), source="room.txt",
+               block_lines=(2,))
+    same = replace(room, blocks=room.blocks.copy())
+    first = fs.obstacles_of(room)
+    assert fs.obstacles_of(same) is first
+    assert first.free_space(0.3) is fs.obstacles_of(same).free_space(0.3)
+    for other in (replace(room, blocks=np.array([[4.0, 4, 0, 6, 6.5, 5]])),
+                  replace(room, source="other.txt"), replace(room, start=np.array([1.0, 2, 1]))):
+        assert fs.obstacles_of(other) is not first
+    for k in range(fs.KEPT_MAPS):
+        fs.obstacles_of(replace(room, source=f"filler{k}.txt"))
+    assert fs.obstacles_of(room) is not first  # pushed out by KEPT_MAPS newer maps
