@@ -1,6 +1,7 @@
 """qnav core: maps, world geometry, planning, trajectories and flight, in pure Python.
 
-Depends on numpy and scipy only; nothing here may import Blender's modules. The packages are the
+Depends on numpy and scipy (and threadpoolctl, where it is, to hold BLAS to one thread); nothing
+here may import Blender's modules. The packages are the
 layers (docs/DESIGN.md draws them): ``base`` <- ``vehicles`` <- ``world`` <- ``planning``,
 ``trajectory``, ``flight`` <- ``mission`` <- ``export``, ``batch``, ``scene`` <- ``cli``.
 

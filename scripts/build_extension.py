@@ -6,16 +6,16 @@
 Blender ships numpy but not scipy, so the extension bundles scipy (for each platform and each of
 Blender's Pythons: 3.11 in Blender 4.2-5.0, 3.13 from 5.1 on) and qnav's own core (``qnav_core``,
 built here as a pure-Python wheel from a clean copy of the sources), so that the add-on imports
-``qnav_core`` exactly as headless code does. It bundles numba and llvmlite too (the compiled
-flight loop, the ``fast`` extra), where PyPI has wheels of them: linux-x64, windows-x64 and
-macos-arm64, not macos-x64 (numba 0.62.1 was the last with Intel Mac wheels; Blender 4.5 LTS is the
-last Blender for Intel Macs), whose zip flies the plain twin, with one note. ``--no-numba`` leaves
-them out everywhere (2.2-2.8x smaller zips: ``benchmarks/extension_size.py``). Blender derives
-the Pythons an extension supports from its wheels' tags, so one zip per platform serves Blender
-4.2 to 5.x. The script stages the add-on's files in a temporary folder with a copy of
-``blender_manifest.toml`` whose ``wheels`` and ``platforms`` it fills in, then builds with
-Blender's own tool (``blender_ext.py build --split-platforms``, from the bpy wheel). The
-repository's manifest stays the wheel-less template.
+``qnav_core`` exactly as headless code does, with threadpoolctl (pure Python). It bundles numba
+and llvmlite too (the compiled flight loop, the ``fast`` extra), where PyPI has wheels of them:
+linux-x64, windows-x64 and macos-arm64, not macos-x64 (numba 0.62.1 was the last with Intel Mac
+wheels; Blender 4.5 LTS is the last Blender for Intel Macs), whose zip flies the plain twin, with
+one note. ``--no-numba`` leaves them out everywhere (2.2-2.8x smaller zips:
+``benchmarks/extension_size.py``). Blender derives the Pythons an extension supports from its
+wheels' tags, so one zip per platform serves Blender 4.2 to 5.x. The script stages the add-on's
+files in a temporary folder with a copy of ``blender_manifest.toml`` whose ``wheels`` and
+``platforms`` it fills in, then builds with Blender's own tool (``blender_ext.py build
+--split-platforms``, from the bpy wheel). The repository's manifest stays the wheel-less template.
 """
 
 from __future__ import annotations
@@ -34,6 +34,9 @@ SCIPY = "scipy==1.16.3"
 """One release with CPython 3.11 and 3.13 wheels on every platform below, accepting numpy 1.25.2
 to 2.5 (Blender 4.x ships numpy 1.26, bpy 5.3 pulls 2.5); 1.15.3 caps numpy below 2.5, and 1.17+
 ships only manylinux_2_27/2_28 Linux wheels."""
+THREADPOOLCTL = "threadpoolctl==3.8.0"
+"""Pure Python, one wheel for every platform: scipy's BLAS held to one thread in the time
+allocation (``qnav_core/base/threads.py``; without it the add-on runs, unlimited)."""
 PYTHONS = ("3.11", "3.13")
 """Blender's Pythons: 3.11 in Blender 4.2 LTS to 5.0, 3.13 from Blender 5.1 on."""
 PLATFORMS = {
@@ -96,6 +99,8 @@ def stage(platforms: list[str], staging: Path, numba: bool = True) -> list[str]:
     wheels.mkdir()
     run(sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(wheels),
         str(staging / "core"))
+    run(sys.executable, "-m", "pip", "download", "-q", "--only-binary=:all:", "--no-deps",
+        THREADPOOLCTL, "-d", str(wheels))
     for platform in platforms:
         tags = [arg for tag in PLATFORMS[platform] for arg in ("--platform", tag)]
         for python in PYTHONS:

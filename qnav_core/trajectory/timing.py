@@ -27,6 +27,7 @@ import numpy as np
 
 from ..base.errors import OptionsError, TrajectoryError
 from ..base.settings import check_all, setting
+from ..base.threads import one_blas_thread
 from ..vehicles import GRAVITY, Vehicle, load_vehicle
 from .minsnap import coefficients, snap_cost, snap_cost_and_gradient, solve_end_states
 from .polynomial import derivative_coeffs, horner
@@ -185,10 +186,11 @@ def _lbfgs(in_logs: Callable, t0: np.ndarray, t_min: np.ndarray, free: np.ndarra
             value, grad = in_logs(trial)
             return value, grad[free]
 
-        result = minimize(
-            free_part, log_t[free], jac=True, method="L-BFGS-B",
-            bounds=[(np.log(lo), np.log(lo * MAX_TIME_STRETCH)) for lo in t_min[free]],
-            options={"maxiter": max_iterations, "ftol": 1e-10, "gtol": 1e-7})
+        with one_blas_thread():
+            result = minimize(
+                free_part, log_t[free], jac=True, method="L-BFGS-B",
+                bounds=[(np.log(lo), np.log(lo * MAX_TIME_STRETCH)) for lo in t_min[free]],
+                options={"maxiter": max_iterations, "ftol": 1e-10, "gtol": 1e-7})
         times[free] = np.maximum(np.exp(result.x), t_min[free])
     return times
 
@@ -216,8 +218,9 @@ def _cobyla(objective: Callable[[np.ndarray], float], t0: np.ndarray, t_min: np.
         clipped = np.maximum(times, t_min)
         return objective(clipped) + 1e3 * float(np.sum(clipped - times))
 
-    result = minimize(guarded, t0, method="COBYLA", constraints=constraints,
-                      options={"maxiter": max_iterations, "rhobeg": 0.5 * float(t_min.min())})
+    with one_blas_thread():
+        result = minimize(guarded, t0, method="COBYLA", constraints=constraints,
+                          options={"maxiter": max_iterations, "rhobeg": 0.5 * float(t_min.min())})
     return np.maximum(result.x, t_min)
 
 

@@ -52,6 +52,7 @@ def test_built_zip_installs_enables_and_flies(tmp_path):
         assert {w for w in wheels if f"/{jit}-" in w and "-cp311-" in w}, wheels
         assert {w for w in wheels if f"/{jit}-" in w and "-cp313-" in w}, wheels
     assert [w for w in wheels if "/qnav-" in w and w.endswith("-py3-none-any.whl")], wheels
+    assert [w for w in wheels if "/threadpoolctl-" in w and w.endswith("-py3-none-any.whl")], wheels
     assert all(w.removeprefix("./") in names for w in wheels)
     home = tmp_path / "home"
     home.mkdir()

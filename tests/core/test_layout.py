@@ -12,9 +12,10 @@ ROOT = Path(__file__).resolve().parents[2]
 ALLOWED = {"numpy", "scipy", "qnav_core"}
 OPTIONAL = {"plots.py": {"matplotlib", "mpl_toolkits"}, "cluster.py": {"distributed"},
             "video.py": {"imageio_ffmpeg"}, "kernel.py": {"numba"}, "jit.py": {"numba"},
-            "viewer.py": {"plotly"}}
+            "viewer.py": {"plotly"}, "threads.py": {"threadpoolctl"}}
 """Optional dependencies, imported lazily by one module each: the plots' (the ``plot`` extra),
 the browser page's (plotly: the ``view`` extra, and ``plot``),
+threadpoolctl (a dependency, but a Blender extension may lack it),
 the cluster's (the ``cluster`` extra: Dask, and ffmpeg from imageio-ffmpeg if not on the
 PATH) and the compiled kernels' (the ``fast`` extra: numba, which ``base/jit.py`` asks
 whether a kernel's cache is warm)."""

@@ -414,3 +414,31 @@ def test_known_durations_match_segments_by_their_ends():
     known = known_durations(before, moved)
     assert np.isnan(known[[1, 2]]).all()
     assert np.array_equal(known[[0, 3]], before.info["allocated_s"][[0, 3]])
+
+
+def test_the_time_allocation_runs_blas_on_one_thread_and_restores_it(monkeypatch):
+    """scipy's OpenBLAS spins its second thread in L-BFGS-B's tiny products (a busy core made
+    the city's allocation 10x slower): while the optimiser runs, every BLAS pool has one thread;
+    after it, as many as before."""
+    from threadpoolctl import threadpool_info
+
+    from qnav_core.trajectory import timing
+
+    def threads() -> list[int]:
+        return [pool["num_threads"] for pool in threadpool_info() if pool["user_api"] == "blas"]
+
+    seen = []
+    solve = timing.solve_end_states
+
+    def watched(waypoints, durations):
+        seen.append(threads())
+        return solve(waypoints, durations)
+
+    import scipy.optimize  # noqa: F401 - its OpenBLAS loaded before counting the threads
+
+    before = threads()
+    monkeypatch.setattr(timing, "solve_end_states", watched)
+    timing.allocate_times(_zigzag(), timing.Limits())
+    inside = seen[1:-1]  # not the scale before the optimiser nor the objective reported after it
+    assert inside and all(pools and set(pools) == {1} for pools in inside)
+    assert threads() == before
