@@ -13,7 +13,8 @@ removed, recoloured) in one of three ways (``Kind``):
   legs and what they rest on were decided on the old blocks), or a repair fails.
 
 ``preview`` is the same check for while a block is dragged: the cut flags of the path and, if
-it fits in a small budget, the repaired path, without flying it.
+it fits in a small budget, the repaired path, with its trajectory where the fit is quick
+(``PREVIEW_TRAJECTORY_MAX_SEGMENTS``), without flying it.
 
 The planner is not seeded with the previous tree (its searches start from their roots); the
 repaired plan's drawn tree is the previous tree's edges still free plus the repairs' trees.
@@ -48,7 +49,15 @@ from .incremental import (
 )
 from .options import MissionOptions
 from .results import Status
-from .run import Mission, Progress, _fly, conclude, read_mission_map, run_mission
+from .run import (
+    Mission,
+    Progress,
+    _fly,
+    build_flight_trajectory,
+    conclude,
+    read_mission_map,
+    run_mission,
+)
 
 REPAIR_BUDGET_S = 0.25
 """Longest planning time of one repair (the options' budget if smaller)."""
@@ -96,7 +105,8 @@ class Preview:
     cut: np.ndarray
     """(N - 1,) True where the edit made segment i collide in the new planning world."""
     trajectory: np.ndarray | None
-    """(M, 3) positions of a re-fitted trajectory; None (no re-fit is tried here yet)."""
+    """(T, 3) positions along the repaired path's trajectory (REPAIRED, where the previous one
+    was short: ``PREVIEW_TRAJECTORY_MAX_SEGMENTS``), else None."""
     kind: Kind
     """KEPT: the previous path (``cut`` says where the edit blocks it); REPAIRED: a repaired
     path; FULL: the start or goal moved, only a full plan can say."""
@@ -511,9 +521,41 @@ def preview(previous: Mission, map_: Map, options: MissionOptions, *, budget_s: 
     repair = _quick_repair(previous, map_, spaces, edit, cut, options, t0 + budget_s)
     if repair is not None:
         path = repair.waypoints
-        return Preview(path, np.zeros(len(path) - 1, dtype=bool), None, Kind.REPAIRED,
+        return Preview(path, np.zeros(len(path) - 1, dtype=bool),
+                       _preview_trajectory(previous, spaces, path, options), Kind.REPAIRED,
                        time.perf_counter() - t0)
     return Preview(waypoints, cut, None, Kind.KEPT, time.perf_counter() - t0)
+
+
+PREVIEW_TRAJECTORY_MAX_SEGMENTS = 100
+"""A repaired preview fits its trajectory too when the previous trajectory has at most this many
+segments. Re-fitted from the previous durations, after a first fit in the process, took 22 ms
+(window, 17 segments), 25 ms (forest, 33), 56 ms (building, 53), 74 ms (the course's maze, 89)
+and 0.30 s (city, 249), which would slow the city's previews to three a second."""
+
+PREVIEW_TRAJECTORY_SPACING_S = 0.05
+"""Time between the drawn points of a preview's trajectory."""
+
+
+def _preview_trajectory(previous: Mission, spaces: FreeSpaces, path: np.ndarray,
+                        options: MissionOptions) -> np.ndarray | None:
+    """Positions (T, 3) along the repaired path's trajectory, fitted as the mission would
+    (free in the curve's world, from the previous durations), or None where the previous
+    trajectory was long (slow to fit), there was none, or no trajectory fits."""
+    if (previous.trajectory is None
+            or previous.trajectory.n_segments > PREVIEW_TRAJECTORY_MAX_SEGMENTS):
+        return None
+    vehicle = load_vehicle(options.flight.drone)
+    trajectory_options = replace(options.trajectory,
+                                 limits=options.trajectory.limits.for_vehicle(vehicle))
+    stops = replace(previous.plan, waypoints=path).rest_stops
+    try:
+        trajectory = build_flight_trajectory(path, spaces, trajectory_options, stops,
+                                             previous.trajectory)
+    except QnavError:
+        return None
+    count = max(2, int(np.ceil(trajectory.duration / PREVIEW_TRAJECTORY_SPACING_S)) + 1)
+    return trajectory.positions(np.linspace(0.0, trajectory.duration, count))
 
 
 PREVIEW_SEARCH_SHARE = 0.6

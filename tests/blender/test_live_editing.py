@@ -121,6 +121,37 @@ def test_previews_create_no_data_and_leave_nothing_once_planned(flown):
     assert "preview" not in overlay.drawn()
 
 
+def test_a_repaired_preview_draws_its_trajectory_and_no_data(flown, monkeypatch):
+    """A block dropped on the path while dragging: the preview routes round it and draws the
+    new path's trajectory (from its start to its goal, clear of the block), with no
+    data-block made."""
+    scene, before = flown
+    monkeypatch.setattr(replan, "PREVIEW_BUDGET_S", 0.5)  # a repair in time on any machine
+    replan.on_depsgraph_update(scene)
+    path = before.plan.waypoints
+    k = int(np.argmax(np.linalg.norm(np.diff(path, axis=0), axis=1)))
+    middle = (path[k] + path[k + 1]) / 2
+    cube = block(3)
+    cube.location = tuple(middle)
+    cube.scale = [s * 0.3 / d for s, d in zip(cube.scale, cube.dimensions)]
+    edit(scene)
+    assert np.allclose(cube.dimensions, 0.3)
+    data = counts()
+    replan.RUNS.preview_started = -1e9
+    replan.start_preview(scene)
+    assert replan.finish_preview(scene, timeout=30)
+    shown = overlay.drawn()
+    assert not shown["preview_cut"].any()  # repaired
+    points = shown["preview_trajectory"]
+    np.testing.assert_allclose(points[[0, -1]], shown["preview"][[0, -1]], atol=1e-9)
+    box = np.r_[middle - 0.15, middle + 0.15]
+    assert polyline_enters_box(path, box, 0.0)
+    assert not polyline_enters_box(points, box, 0.0)
+    assert counts() == data
+    replanned(scene)
+    assert "preview_trajectory" not in overlay.drawn()
+
+
 def test_undo_moves_the_overlay_with_the_drawn_key(flown):
     scene, before = flown
     replan.on_depsgraph_update(scene)

@@ -200,6 +200,32 @@ def test_preview_repairs_within_a_budget(window):
         assert shown.cut.any()
 
 
+def test_a_repaired_preview_draws_its_trajectory_where_the_fit_is_quick(window):
+    """The window's fit is quick: the repaired preview's trajectory runs from the start to the
+    goal past every waypoint, its points outside every block grown by the judged margin (brute
+    force); after a long trajectory (the city's: slow to fit) the preview has none."""
+    from copy import copy
+
+    from qnav_core.mission.replan import PREVIEW_TRAJECTORY_MAX_SEGMENTS
+
+    new, _ = block_on_path(window)
+    assert window.trajectory.n_segments <= PREVIEW_TRAJECTORY_MAX_SEGMENTS
+    shown = preview(window, new, OPTIONS, budget_s=0.5)
+    assert shown.kind == Kind.REPAIRED
+    points = shown.trajectory
+    assert points is not None and len(points) > 10
+    np.testing.assert_allclose(points[[0, -1]], shown.path[[0, -1]], atol=1e-9)
+    nearest = np.linalg.norm(shown.path[:, None] - points[None], axis=2).min(axis=1)
+    assert nearest.max() < 0.06  # 0.05 s apart at up to 2 m/s
+    margin = window.spaces.margins.judged
+    assert not brute_inside(points, new.blocks[:, :3] - margin, new.blocks[:, 3:] + margin).any()
+    long = copy(window)
+    segments = PREVIEW_TRAJECTORY_MAX_SEGMENTS + 1
+    long.trajectory = replace(window.trajectory, knots=np.linspace(0.0, 1.0, segments + 1),
+                              coeffs=np.zeros((segments, 3, 8)))
+    assert preview(long, new, OPTIONS, budget_s=0.5).trajectory is None
+
+
 def test_preview_of_a_moved_start_asks_for_a_full_plan(window):
     shown = preview(window, window.map, OPTIONS, start=[1.0, 2.5, 1.0])
     assert shown.kind == Kind.FULL
