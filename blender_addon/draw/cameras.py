@@ -38,31 +38,53 @@ def _content_top() -> float | None:
 
 
 FITTED = "qnav_fitted"
-"""Custom property of a fitted camera: the corners and resolution it was fitted to."""
+"""Custom property of a fitted camera: what it was fitted to (``_stamp``)."""
+FITS = "qnav_camera_fits"
+"""Custom property of the scene: per still camera, the last fit's ``_stamp`` and its answer
+(location, orthographic scale), so that a camera made again the same way (each Plan & Fly makes
+its cameras anew) takes the answer without a fit."""
+
+
+def _stamp(scene: bpy.types.Scene, obj: bpy.types.Object, coords: list[float]) -> list[float]:
+    """Everything a fit's answer depends on: the points, the render's shape, the camera's
+    orientation and optics."""
+    render, camera = scene.render, obj.data
+    return [*coords, render.resolution_x, render.resolution_y, render.pixel_aspect_x,
+            render.pixel_aspect_y, *obj.rotation_euler, camera.lens, camera.sensor_width,
+            camera.sensor_height, camera.shift_x, camera.shift_y, float(camera.type == "ORTHO"),
+            float(("AUTO", "HORIZONTAL", "VERTICAL").index(camera.sensor_fit))]
 
 
 def fit_cameras(scene: bpy.types.Scene, boundary, *, unless_fitted: bool = False) -> None:
     """Frame the boundary in the oblique and top cameras for the scene's current resolution
     (call again after changing it). ``unless_fitted``: leave a camera alone that was fitted to
     the same corners and resolution (a re-plan after each edit: a fit evaluates the whole
-    scene, 0.25 s on the city, and would move the camera for nothing)."""
+    scene, 0.1-0.25 s on the city, and would move the camera for nothing). A camera made anew
+    as the last one fitted (``FITS``) takes that fit's answer."""
     coords = framing_corners(boundary, _content_top()).ravel().tolist()
-    stamp = [*coords, scene.render.resolution_x, scene.render.resolution_y]
     depsgraph = None
+    fits = dict(scene.get(FITS, {}))
     for name in ("oblique", "top"):
         obj = bpy.data.objects.get(names.camera(name))
         if obj is None:
             continue
+        stamp = _stamp(scene, obj, coords)
         if unless_fitted and list(obj.get(FITTED, ())) == stamp:
             continue
         obj[FITTED] = stamp
-        depsgraph = depsgraph or bpy.context.evaluated_depsgraph_get()
-        location, ortho_scale = obj.camera_fit_coords(depsgraph, coords)
+        known = list(fits.get(name, ()))
+        if known[:-4] == stamp:
+            location, ortho_scale = Vector(known[-4:-1]), known[-1]
+        else:
+            depsgraph = depsgraph or bpy.context.evaluated_depsgraph_get()
+            location, ortho_scale = obj.camera_fit_coords(depsgraph, coords)
+            fits[name] = [*stamp, *location, ortho_scale]
         if obj.data.type == "ORTHO":
             obj.data.ortho_scale = ortho_scale
             obj.location.x, obj.location.y = location.x, location.y
         else:
             obj.location = location
+    scene[FITS] = fits
 
 
 def build_cameras(scene: bpy.types.Scene, data: Arrays) -> dict[str, bpy.types.Object]:

@@ -255,6 +255,37 @@ def test_load_map_frames_every_3d_view_on_the_map(registered):
     assert tuple(regions[0].view_location) == pytest.approx(tuple(centre), abs=1e-3)
 
 
+def test_a_repeated_plan_and_fly_frames_as_a_fresh_fit_does(registered):
+    """A second Plan & Fly takes the first one's camera fit (``FITS``), and its answer is what
+    Blender's own fit gives on the final scene; another resolution fits again."""
+    from blender_addon import names
+    from blender_addon.draw.cameras import _content_top
+    from qnav_core.scene.drawing import framing_corners
+    from qnav_core.world.maps import read_map
+
+    scene, settings = registered, registered.qnav
+    settings.map_path = str(maps_dir() / "window.txt")
+    settings.use_iterations, settings.iterations = True, 300
+    boundary = read_map(settings.map_path).boundary
+
+    def fresh_fit(view: str):
+        coords = framing_corners(boundary, _content_top()).ravel().tolist()
+        obj = bpy.data.objects[names.camera(view)]
+        return obj.camera_fit_coords(bpy.context.evaluated_depsgraph_get(), coords)
+
+    for resolution in (960, 960, 1280):
+        scene.render.resolution_x = resolution
+        work.plan_and_fly(scene, settings)
+        for view in ("oblique", "top"):
+            obj = bpy.data.objects[names.camera(view)]
+            location, ortho_scale = fresh_fit(view)
+            if obj.data.type == "ORTHO":
+                assert obj.data.ortho_scale == pytest.approx(ortho_scale, rel=1e-6)
+                assert tuple(obj.location[:2]) == pytest.approx(tuple(location[:2]), abs=1e-5)
+            else:
+                assert tuple(obj.location) == pytest.approx(tuple(location), abs=1e-5)
+
+
 def test_plan_and_fly_keeps_qnav_cameras_and_fits_the_timeline(registered):
     """A user looking through qnav's top camera stays in it after another Plan & Fly (on
     another map: the same objects, moved); the first mission drawn frames the views; the
