@@ -24,6 +24,7 @@ import importlib.util
 import os
 import sys
 import time
+import zlib
 from collections.abc import Callable
 from pathlib import Path
 from types import ModuleType
@@ -34,8 +35,10 @@ from .jit import load_kernel, one_line, plain_note
 KERNEL_FILE = Path(__file__).with_name("kernel.py")
 PLANNER_KERNEL_FILE = Path(__file__).parents[1] / "planning" / "kernel.py"
 """The compiled planners: compiled with the flight kernel, under one marker."""
-TAG = f"py{sys.version_info[0]}{sys.version_info[1]}"
-"""numba's caches are per Python (``kernel.fly-LINE.py311.nbi``): so are qnav's files beside them."""
+TAG = f"py{sys.version_info[0]}{sys.version_info[1]}-{zlib.crc32(sys.version.encode()):08x}"
+"""numba's caches are per Python (``kernel.fly-LINE.py311.nbi``), and qnav's files beside them
+per build of it too: a venv's 3.11.7 and Debian's 3.11.2 (its Blender) on one checkout each
+rewrote the one ``py311`` marker, and each then found the cache cold and compiled again."""
 READY, LOCK, FAILED = (f"qnav-flight-kernel.{TAG}.{end}" for end in ("ready", "compiling", "failed"))
 LOCK_TTL_S = 600.0
 """A lock older than this is a compiler that died: another may start."""
