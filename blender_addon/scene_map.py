@@ -16,7 +16,9 @@ them back exactly, so Load Map then Save Map writes the numbers the file had.
 
 from __future__ import annotations
 
+import functools
 import math
+import os
 from collections import Counter
 from pathlib import Path
 
@@ -204,11 +206,27 @@ def remember_saved(saved: Map, source: str) -> None:
     remember_mission(saved.start, saved.goal, saved.margin, source)
 
 
+def _file_map(path: str) -> Map:
+    """``read_map(path)``, parsed again only when the file changed (its identity, size or
+    modification time): each re-plan compares the scene with the file, and parsing the city's
+    1,213 blocks took 55 ms of a kept re-plan's 0.27 s."""
+    try:
+        info = os.stat(path)
+    except OSError:
+        return read_map(path)  # says what is wrong with it
+    return _parsed(os.path.abspath(path), info.st_ino, info.st_size, info.st_mtime_ns)
+
+
+@functools.lru_cache(maxsize=4)
+def _parsed(path: str, inode: int, size: int, mtime_ns: int) -> Map:  # noqa: ARG001 - the key
+    return read_map(path)
+
+
 def differences(edited: Map, path: str) -> str:
     """How the scene's map differs from the file at ``path`` ("" when it does not, or when the
     file cannot be read: then there is nothing to compare with)."""
     try:
-        original = read_map(path)
+        original = _file_map(path)
     except QnavError:
         return ""
     found = []

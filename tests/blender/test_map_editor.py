@@ -96,6 +96,20 @@ def test_edits_show_exactly(editor, tmp_path):
         b[5] + (b[5] - b[2]) / 2, abs=1e-5)
 
 
+def test_a_map_file_changed_by_another_program_is_compared_anew(editor, tmp_path):
+    """The scene is compared with its file as the file is now: a file rewritten behind
+    Blender's back (another editor, a git checkout) counts, however often it was read before."""
+    path = tmp_path / "room.txt"
+    path.write_text("boundary 0 0 0 10 10 5\nblock 4 4 0 6 6 5 255 0 0\n")
+    load(editor, path)
+    for _ in range(2):
+        assert work.unsaved_edits(editor.qnav) == ""
+    path.write_text("boundary 0 0 0 10 10 5\nblock 4 4 0 6 6 4 255 0 0\n")  # same size
+    assert work.unsaved_edits(editor.qnav) == "1 block changed"
+    path.write_text("boundary 0 0 0 10 10 5\nblock 4 4 0 6 6 5 255 0 0\nblock 1 1 0 2 2 1\n")
+    assert work.unsaved_edits(editor.qnav) == "1 block deleted"
+
+
 def test_a_turned_block_is_refused_by_name_and_a_quarter_turn_is_a_box(editor, tmp_path):
     original = load(editor, maps_dir() / "window.txt")
     block(1).rotation_euler.z = math.radians(90)
