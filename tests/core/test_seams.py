@@ -3,6 +3,8 @@ world built once per map and margin, and errors that are qnav's own (nothing wid
 
 from __future__ import annotations
 
+from collections import OrderedDict
+
 import numpy as np
 import pytest
 
@@ -16,6 +18,7 @@ from qnav_core.planning import PlannerOptions, PlanningProblem, solve
 from qnav_core.planning.common import SearchRecord
 from qnav_core.trajectory.analytic import Helix
 from qnav_core.vehicles import load_vehicle
+from qnav_core.world import free_spaces
 from qnav_core.world.maps import parse_text
 from qnav_core.world.space import Obstacles, World
 
@@ -83,6 +86,9 @@ def test_free_space_is_built_once_per_margin(monkeypatch):
         original(self, map_, margin, **kw)
 
     monkeypatch.setattr(World, "__init__", counting)
+    # A mission on a map this process flew before takes its worlds from ``obstacles_of``: start
+    # without any, so that this mission builds each of its own.
+    monkeypatch.setattr(free_spaces, "_kept", OrderedDict())
     m = run_mission(OPEN, MissionOptions.of(iterations=300, time_budget=None))
     assert m.status == Status.SUCCESS
     # planning, the trajectory's curve, the judged margin, and the end legs' (the drone's own
