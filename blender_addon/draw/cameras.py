@@ -63,7 +63,7 @@ def fit_cameras(scene: bpy.types.Scene, boundary, *, unless_fitted: bool = False
     as the last one fitted (``FITS``) takes that fit's answer."""
     coords = framing_corners(boundary, _content_top()).ravel().tolist()
     depsgraph = None
-    fits = dict(scene.get(FITS, {}))
+    fits, fitted = dict(scene.get(FITS, {})), False
     for name in ("oblique", "top"):
         obj = bpy.data.objects.get(names.camera(name))
         if obj is None:
@@ -78,13 +78,14 @@ def fit_cameras(scene: bpy.types.Scene, boundary, *, unless_fitted: bool = False
         else:
             depsgraph = depsgraph or bpy.context.evaluated_depsgraph_get()
             location, ortho_scale = obj.camera_fit_coords(depsgraph, coords)
-            fits[name] = [*stamp, *location, ortho_scale]
+            fits[name], fitted = [*stamp, *location, ortho_scale], True
         if obj.data.type == "ORTHO":
             obj.data.ortho_scale = ortho_scale
             obj.location.x, obj.location.y = location.x, location.y
         else:
             obj.location = location
-    scene[FITS] = fits
+    if fitted:  # a write tags the scene for the depsgraph: none when nothing new was fitted
+        scene[FITS] = fits
 
 
 def build_cameras(scene: bpy.types.Scene, data: Arrays) -> dict[str, bpy.types.Object]:

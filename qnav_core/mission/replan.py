@@ -53,10 +53,10 @@ from .run import (
     Mission,
     Progress,
     _fly,
-    build_flight_trajectory,
     conclude,
     read_mission_map,
     run_mission,
+    vehicle_trajectory,
 )
 
 REPAIR_BUDGET_S = 0.25
@@ -545,13 +545,10 @@ def _preview_trajectory(previous: Mission, spaces: FreeSpaces, path: np.ndarray,
     if (previous.trajectory is None
             or previous.trajectory.n_segments > PREVIEW_TRAJECTORY_MAX_SEGMENTS):
         return None
-    vehicle = load_vehicle(options.flight.drone)
-    trajectory_options = replace(options.trajectory,
-                                 limits=options.trajectory.limits.for_vehicle(vehicle))
     stops = replace(previous.plan, waypoints=path).rest_stops
     try:
-        trajectory = build_flight_trajectory(path, spaces, trajectory_options, stops,
-                                             previous.trajectory)
+        trajectory = vehicle_trajectory(path, spaces, options, load_vehicle(options.flight.drone),
+                                        stops, previous.trajectory)
     except QnavError:
         return None
     count = max(2, int(np.ceil(trajectory.duration / PREVIEW_TRAJECTORY_SPACING_S)) + 1)

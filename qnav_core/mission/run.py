@@ -282,17 +282,25 @@ def run_mission(
     return mission
 
 
+def vehicle_trajectory(waypoints: np.ndarray, spaces: FreeSpaces, options: MissionOptions,
+                       vehicle: Vehicle, stops: tuple[int, ...] = (),
+                       warm_from: Trajectory | None = None) -> Trajectory:
+    """``build_flight_trajectory`` under the options' limits as ``vehicle`` can fly them: the
+    mission's trajectory, and a preview's."""
+    limits = options.trajectory.limits.for_vehicle(vehicle)
+    return build_flight_trajectory(waypoints, spaces, replace(options.trajectory, limits=limits),
+                                   stops, warm_from)
+
+
 def _fly(mission: Mission, waypoints: np.ndarray, vehicle: Vehicle, options: MissionOptions,
          progress: Progress, warm_from: Trajectory | None = None) -> bool:
     """Trajectory, flight and verdict stages (``warm_from``: see ``build_flight_trajectory``);
     False (report filled in) when no trajectory is feasible."""
     report, spaces = mission.report, mission.spaces
     t0 = time.perf_counter()
-    drone_limits = options.trajectory.limits.for_vehicle(vehicle)
     try:
-        trajectory = build_flight_trajectory(waypoints, spaces,
-                                             replace(options.trajectory, limits=drone_limits),
-                                             mission.plan.rest_stops, warm_from)
+        trajectory = vehicle_trajectory(waypoints, spaces, options, vehicle,
+                                        mission.plan.rest_stops, warm_from)
     except QnavError as err:
         report.update(status=Status.INFEASIBLE, message=f"no feasible trajectory: {err}",
                       trajectory_time_s=time.perf_counter() - t0)

@@ -163,21 +163,21 @@ _R = _snap_factor()
 def _normalised(states: np.ndarray, durations: np.ndarray) -> np.ndarray:
     """Normalised coefficients (M, 8, 3) of each segment."""
     a_inv, _ = _constants()
-    scaled = _end_states(states) * _powers(durations, 1)[:, ORDERS, None]
-    return _apply(a_inv, scaled)
+    scale = _powers(np.asarray(durations, dtype=float), 1).T[ORDERS]
+    return np.moveaxis(_times_ends(a_inv, _ends(states), scale), 0, 1)
 
 
-def _end_states(states: np.ndarray) -> np.ndarray:
-    """(M, 8, 3): each segment's end states, its start knot's then its end knot's."""
-    return np.concatenate([states[:-1], states[1:]], axis=1)
+def _ends(states: np.ndarray) -> np.ndarray:
+    """(8, M, 3): each segment's end states, its start knot's then its end knot's, entry-major."""
+    knots = np.moveaxis(states, 1, 0)  # (4, M + 1, 3)
+    return np.concatenate([knots[:, :-1], knots[:, 1:]])
 
 
-def _apply(matrix: np.ndarray, per_segment: np.ndarray) -> np.ndarray:
-    """``matrix`` (R, 8) times each segment's (8, 3) block, as one matrix product over all the
-    segments (a batched matmul of 8 x 8 blocks was 3x slower at M = 300)."""
-    m = len(per_segment)
-    flat = per_segment.transpose(1, 0, 2).reshape(N, 3 * m)
-    return (matrix @ flat).reshape(len(matrix), m, 3).transpose(1, 0, 2)
+def _times_ends(matrix: np.ndarray, ends: np.ndarray, scale: np.ndarray) -> np.ndarray:
+    """(R, M, 3): ``matrix`` (R, 8) times each segment's end states scaled by ``scale`` (8, M),
+    as one matrix product over all the segments (a batched matmul of 8 x 8 blocks was 3x
+    slower at M = 300)."""
+    return (matrix @ (ends * scale[:, :, None]).reshape(N, -1)).reshape(len(matrix), -1, 3)
 
 
 @lru_cache(maxsize=1)
@@ -194,7 +194,7 @@ def snap_cost(states: np.ndarray, durations: np.ndarray) -> float:
 
 
 def _cost_of_normalised(normalised: np.ndarray, durations: np.ndarray) -> float:
-    ra = _apply(_R, normalised)
+    ra = _R @ normalised
     return float((durations**-7 * (ra**2).sum(axis=(1, 2))).sum())
 
 
@@ -212,21 +212,16 @@ def snap_cost_and_gradient(states: np.ndarray, durations: np.ndarray,
     A^-1 (S(T) d) and a' = A^-1 (S'(T) d), S'(T) = diag(j T^(j-1)). Arrays are laid out
     entry-major, (8, M, 3), so that each product is one matrix product without copies."""
     t = np.asarray(durations, dtype=float)
-    knots = np.moveaxis(states, 1, 0)  # (4, M + 1, 3)
-    ends = np.concatenate([knots[:, :-1], knots[:, 1:]])  # (8, M, 3)
+    ends = _ends(states)
     up = _powers(t, 1).T  # (8, M): T^k
-    snap_map = _snap_map()
-
-    def snap_roots(scale: np.ndarray) -> np.ndarray:  # (4, M, 3)
-        return (snap_map @ (ends * scale[:, :, None]).reshape(N, -1)).reshape(4, len(t), 3)
-
-    ra = snap_roots(up[ORDERS])
+    ra = _times_ends(_snap_map(), ends, up[ORDERS])  # (4, M, 3)
     squares = (ra**2).sum(axis=(0, 2))
     t_7 = _powers(t, -1)[:, 7]
     cost = float((t_7 * squares).sum())
     if not gradient:
         return cost, None
-    rda = snap_roots(ORDERS[:, None] * up[np.maximum(ORDERS - 1, 0)])  # d(T^j)/dT = j T^(j-1)
+    rate = ORDERS[:, None] * up[np.maximum(ORDERS - 1, 0)]  # d(T^j)/dT = j T^(j-1)
+    rda = _times_ends(_snap_map(), ends, rate)
     return cost, t_7 * (2.0 * (ra * rda).sum(axis=(0, 2)) - 7.0 * squares / t)
 
 
