@@ -113,16 +113,19 @@ RUNS = _Runs()
 
 
 def signature() -> bytes:
-    """The map's objects as bytes (names, transforms, colours): equal bytes, same map."""
-    objects = scene_map.block_objects()
-    for name in (names.BOUNDARY, *names.MARKERS):
-        if (obj := bpy.data.objects.get(name)) is not None:
-            objects.append(obj)
+    """The map's objects as bytes (names, transforms, colours): equal bytes, same map. The
+    blocks' transforms and colours are read for all at once (object by object the city's took
+    18 ms, at every change of a drag)."""
+    blocks, matrices, colors = scene_map.block_arrays()
+    objects = [obj for name in (names.BOUNDARY, *names.MARKERS)
+               if (obj := bpy.data.objects.get(name)) is not None]
     team = builders.team_markers()
     objects += [obj for name in sorted(team) for obj in team[name].values()]
     parts = [obj.name.encode() + np.array(obj.matrix_world, dtype=np.float32).tobytes()
              + np.array(obj.color, dtype=np.float32).tobytes() for obj in objects]
-    return b"|".join(parts)
+    listed = b"\0".join(obj.name.encode() for obj in blocks)  # names hold no NUL
+    return b"|".join([b"%d" % len(blocks), listed, np.ascontiguousarray(matrices).tobytes(),
+                      np.ascontiguousarray(colors).tobytes(), *parts])
 
 
 def watching(scene: bpy.types.Scene) -> bool:

@@ -36,6 +36,7 @@ from qnav_core.base.resources import maps_dir
 from qnav_core.world.maps import COORDINATE_LIMIT_M, DEFAULT_COLOR, Map, read_map, to_json, to_text
 
 from . import names
+from .draw.bpyutil import read_all, world_matrices
 from .draw.map import remember
 from .options import float32
 
@@ -58,9 +59,10 @@ def has_scene_map() -> bool:
     return bpy.data.objects.get(names.BOUNDARY) is not None
 
 
-def _world_box(obj: bpy.types.Object) -> np.ndarray:
-    """The object's axis-aligned box in world coordinates; SceneMapError if it is turned."""
-    matrix = np.array(obj.matrix_world)
+def _world_box(obj: bpy.types.Object, matrix: np.ndarray | None = None) -> np.ndarray:
+    """The object's axis-aligned box in world coordinates (``matrix``: its world matrix, if
+    already read); SceneMapError if it is turned."""
+    matrix = np.array(obj.matrix_world if matrix is None else matrix, dtype=float)
     linear = matrix[:3, :3]
     scale = np.linalg.norm(linear, axis=0)
     if np.any(scale <= 0):
@@ -94,10 +96,10 @@ in Edit Mode (its transform and size may stay the same)."""
 _BOXES_MAX = 20_000
 
 
-def _box_key(obj: bpy.types.Object) -> tuple:
-    return (obj.name, np.array(obj.matrix_world, dtype=np.float64).tobytes(),
-            obj.data.as_pointer() if obj.data is not None else 0, tuple(obj.dimensions),
-            tuple(obj.get(names.BOX, ())))
+def _box_key(obj: bpy.types.Object, matrix: np.ndarray, dimensions: np.ndarray) -> tuple:
+    return (obj.name, matrix.astype(np.float32).tobytes(),
+            obj.data.as_pointer() if obj.data is not None else 0,
+            dimensions.astype(np.float32).tobytes(), tuple(obj.get(names.BOX, ())))
 
 
 def forget_box(name: str) -> None:
@@ -106,19 +108,23 @@ def forget_box(name: str) -> None:
         del _BOXES[key]
 
 
-def _checked_box(obj: bpy.types.Object) -> np.ndarray:
-    key = _box_key(obj)
+def _checked_box(obj: bpy.types.Object, matrix: np.ndarray | None = None,
+                 dimensions: np.ndarray | None = None) -> np.ndarray:
+    """The object's box (``matrix`` and ``dimensions``: its own, if already read)."""
+    if matrix is None:
+        matrix, dimensions = np.array(obj.matrix_world), np.array(obj.dimensions)
+    key = _box_key(obj, matrix, dimensions)
     if obj.mode != "EDIT" and (box := _BOXES.get(key)) is not None:
         return box.copy()
-    box = _read_box(obj)
+    box = _read_box(obj, matrix)
     if len(_BOXES) >= _BOXES_MAX:
         _BOXES.clear()
     _BOXES[key] = box
     return box.copy()
 
 
-def _read_box(obj: bpy.types.Object) -> np.ndarray:
-    box = remembered(obj, names.BOX, _world_box(obj))
+def _read_box(obj: bpy.types.Object, matrix: np.ndarray) -> np.ndarray:
+    box = remembered(obj, names.BOX, _world_box(obj, matrix))
     if np.any(box[3:] - box[:3] <= 0):
         raise SceneMapError(f"{obj.name}: has no size along an axis")
     if np.abs(box).max() > COORDINATE_LIMIT_M:
@@ -126,27 +132,50 @@ def _read_box(obj: bpy.types.Object) -> np.ndarray:
     return box
 
 
-def _color(obj: bpy.types.Object) -> np.ndarray:
-    """0-255 RGB: the first material's colour, else the object's colour (the remembered
-    numbers when it is unchanged)."""
-    material = next((slot.material for slot in obj.material_slots if slot.material), None)
-    rgba = material.diffuse_color if material is not None else obj.color
-    rgb = np.array(rgba[:3], dtype=float) * 255.0
-    stored = obj.get(names.RGB)
-    if stored is not None and np.abs(np.array(stored) - rgb).max() <= COLOR_MATCH:
-        return np.array(stored, dtype=float)
-    return np.round(rgb, 3)
+def _colors(blocks: list[bpy.types.Object], object_rgba: np.ndarray) -> np.ndarray:
+    """0-255 RGB per block: its first material's colour, else the object's colour
+    (``object_rgba``, read for all at once); the remembered numbers where it is unchanged."""
+    material_rgb = {material.as_pointer(): np.array(material.diffuse_color[:3], dtype=float)
+                    for material in bpy.data.materials}
+    rgb = np.array(object_rgba, dtype=float).reshape(-1, 4)[:, :3].copy()
+    stored = np.full((len(blocks), 3), np.nan)
+    for i, obj in enumerate(blocks):
+        material = next((slot.material for slot in obj.material_slots if slot.material), None)
+        if material is not None:
+            rgb[i] = material_rgb[material.as_pointer()]
+        if (remembered_rgb := obj.get(names.RGB)) is not None and len(remembered_rgb) == 3:
+            stored[i] = remembered_rgb[:]
+    rgb *= 255.0
+    same = np.abs(stored - rgb).max(axis=1) <= COLOR_MATCH  # NaN (nothing remembered): False
+    return np.where(same[:, None], stored, np.round(rgb, 3))
+
+
+def _part_blocks() -> tuple[list[bpy.types.Object], np.ndarray, np.ndarray]:
+    """The map's block objects in the collection's order, with their world matrices and
+    object colours (read for all at once)."""
+    part = bpy.data.collections.get(names.MAP_PART)
+    if part is None:
+        return [], np.zeros((0, 4, 4), np.float32), np.zeros((0, 4), np.float32)
+    objects = list(part.objects)
+    keep = [i for i, obj in enumerate(objects) if obj.type == "MESH"
+            and obj.get(names.ROLE) not in (names.ROLE_BOUNDARY, names.ROLE_GROUND)]
+    return ([objects[i] for i in keep], world_matrices(part.objects)[keep],
+            read_all(part.objects, "color", 4)[keep])
+
+
+def block_arrays() -> tuple[list[bpy.types.Object], np.ndarray, np.ndarray]:
+    """The scene's blocks in the file's order (drawn blocks by their index, duplicates after
+    their original, new ones last by name), with their world matrices (rows first) and object
+    colours."""
+    blocks, matrices, colors = _part_blocks()
+    order = sorted(range(len(blocks)),
+                   key=lambda i: (blocks[i].get(names.INDEX, math.inf), blocks[i].name))
+    return [blocks[i] for i in order], matrices[order], colors[order]
 
 
 def block_objects() -> list[bpy.types.Object]:
-    """The scene's blocks, in the file's order (drawn blocks by their index, duplicates after
-    their original, new ones last by name)."""
-    part = bpy.data.collections.get(names.MAP_PART)
-    if part is None:
-        return []
-    blocks = [obj for obj in part.objects if obj.type == "MESH"
-              and obj.get(names.ROLE) not in (names.ROLE_BOUNDARY, names.ROLE_GROUND)]
-    return sorted(blocks, key=lambda o: (o.get(names.INDEX, math.inf), o.name))
+    """The scene's blocks, in the file's order (``block_arrays``)."""
+    return block_arrays()[0]
 
 
 def scene_map(settings) -> Map:
@@ -154,12 +183,15 @@ def scene_map(settings) -> Map:
     boundary = bpy.data.objects.get(names.BOUNDARY)
     if boundary is None:
         raise SceneMapError("no map in the scene: Load Map first")
-    blocks = block_objects()
+    blocks, matrices, object_rgba = block_arrays()
     for obj in blocks + [boundary]:
         if obj.mode == "EDIT":  # vertices moved in Edit Mode reach the mesh only when asked
             obj.update_from_editmode()
-    boxes = np.array([_checked_box(obj) for obj in blocks]).reshape(-1, 6)
-    colors = np.array([_color(obj) for obj in blocks]).reshape(-1, 3)
+    part = bpy.data.collections[names.MAP_PART].objects
+    dimensions = {obj.name: size for obj, size in zip(part, read_all(part, "dimensions", 3))}
+    boxes = np.array([_checked_box(obj, matrix, dimensions[obj.name])
+                      for obj, matrix in zip(blocks, matrices)]).reshape(-1, 6)
+    colors = _colors(blocks, object_rgba).reshape(-1, 3)
     markers = {name: np.array(obj.location, dtype=float) for name in names.MARKER_POINTS
                if (obj := bpy.data.objects.get(names.marker(name)))}
     markers = {name: remembered(boundary, names.remembered_point(name), point)

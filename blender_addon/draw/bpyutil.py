@@ -218,3 +218,17 @@ def keyframes(fcurve: bpy.types.FCurve, frames: np.ndarray, values: np.ndarray,
     kind = bpy.types.Keyframe.bl_rna.properties["interpolation"].enum_items[interpolation].value
     points.foreach_set("interpolation", np.full(len(frames), kind, dtype=np.int32))
     fcurve.update()
+
+
+def read_all(objects: bpy.types.bpy_prop_collection, prop: str, width: int) -> np.ndarray:
+    """Every object's float property ``prop`` (``width`` numbers each), in one call: reading
+    the city's 1,213 world matrices one object at a time took 17 ms, ``foreach_get`` 0.1 ms.
+    Matrices come back as Blender stores them (columns first): see ``world_matrices``."""
+    values = np.empty(len(objects) * width, dtype=np.float32)
+    objects.foreach_get(prop, values)
+    return values.reshape(len(objects), width)
+
+
+def world_matrices(objects: bpy.types.bpy_prop_collection) -> np.ndarray:
+    """Every object's world matrix, (n, 4, 4) rows first, float32 as Blender keeps them."""
+    return read_all(objects, "matrix_world", 16).reshape(-1, 4, 4).transpose(0, 2, 1)

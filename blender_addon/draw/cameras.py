@@ -12,7 +12,7 @@ from qnav_core.scene.follow import FOLLOW_LENS_MM, SENSOR_MM, follow_shots
 
 from .. import names
 from ..compat import fcurve
-from .bpyutil import COLLECTION, animate, collection, keyframes, link, tag
+from .bpyutil import COLLECTION, animate, collection, keyframes, link, read_all, tag, world_matrices
 
 OBLIQUE_DIRECTION = (-0.55, -0.85, 0.75)
 """Where the oblique camera looks from (towards the map's centre): south-west and above."""
@@ -26,14 +26,25 @@ def _look_at(obj: bpy.types.Object, target) -> None:
 
 
 def _content_top() -> float | None:
-    """The highest point of what qnav drew (blocks, path, flight), or None before anything."""
+    """The highest point of what qnav drew (blocks, path, flight), or None before anything.
+    Each collection's boxes and matrices are read in one call (corner by corner, the city's
+    blocks took 16 ms of each re-plan)."""
     root = bpy.data.collections.get(COLLECTION)
     if root is None:
         return None
-    tops = [(obj.matrix_world @ Vector(corner)).z for sub in root.children_recursive
-            if sub.name != names.part_collection("cameras") for obj in sub.objects
-            if obj.type in {"MESH", "CURVE"} and not obj.name.startswith(names.BOUNDARY)
-            for corner in obj.bound_box]
+    tops = []
+    for sub in root.children_recursive:
+        objects = sub.objects
+        if sub.name == names.part_collection("cameras") or not len(objects):
+            continue
+        drawn = [obj.type in {"MESH", "CURVE"} and not obj.name.startswith(names.BOUNDARY)
+                 for obj in objects]
+        if not any(drawn):
+            continue
+        corners = read_all(objects, "bound_box", 24).reshape(-1, 8, 3)[drawn].astype(float)
+        matrices = world_matrices(objects)[drawn].astype(float)
+        heights = corners @ matrices[:, 2, :3, None] + matrices[:, 2, 3, None, None]
+        tops.append(float(heights.max()))
     return max(tops) if tops else None
 
 

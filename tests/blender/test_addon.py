@@ -286,6 +286,29 @@ def test_a_repeated_plan_and_fly_frames_as_a_fresh_fit_does(registered):
                 assert tuple(obj.location) == pytest.approx(tuple(location), abs=1e-5)
 
 
+def test_the_cameras_frame_the_top_of_everything_drawn(registered):
+    """The content's top that the cameras frame (every collection's boxes read at once) is the
+    highest corner of every drawn mesh and curve but the boundary, by mathutils corner by
+    corner, with a block raised above the rest."""
+    from mathutils import Vector
+
+    from blender_addon import names
+    from blender_addon.draw.cameras import _content_top
+
+    scene, settings = registered, registered.qnav
+    settings.map_path = str(maps_dir() / "forest.txt")
+    settings.use_iterations, settings.iterations = True, 300
+    work.plan_and_fly(scene, settings)
+    bpy.data.objects["qnav block 3"].location.z += 7.5
+    bpy.context.view_layer.update()
+    tops = [(obj.matrix_world @ Vector(corner)).z for obj in bpy.data.objects
+            if obj.type in {"MESH", "CURVE"} and not obj.name.startswith(names.BOUNDARY)
+            and obj.name in bpy.data.collections[builders.COLLECTION].all_objects
+            and not obj.name.startswith("qnav camera") for corner in obj.bound_box]
+    assert _content_top() == pytest.approx(max(tops), abs=1e-5)
+    assert _content_top() > 8.0  # the raised block's top, above the 5 m boundary
+
+
 def test_plan_and_fly_keeps_qnav_cameras_and_fits_the_timeline(registered):
     """A user looking through qnav's top camera stays in it after another Plan & Fly (on
     another map: the same objects, moved); the first mission drawn frames the views; the

@@ -326,6 +326,37 @@ def test_a_cube_added_by_hand_counts_with_its_object_colour(editor):
     assert np.allclose(edited.colors[-1], [255.0, 127.5, 0.0], atol=0.01)
 
 
+def test_other_objects_in_the_map_collection_leave_every_block_its_own_box_and_colour(editor):
+    """An empty and a curve among the blocks (the map's collection lists them between), a block
+    recoloured through its material and one given a quarter turn: each block is read as the
+    file says, against the numbers parsed from the file (the blocks are read all at once)."""
+    original = load(editor, maps_dir() / "forest.txt")
+    part = bpy.data.collections[names.MAP_PART]
+    part.objects.link(bpy.data.objects.new("a helper empty", None))
+    curve = bpy.data.curves.new("a note", "CURVE")
+    part.objects.link(bpy.data.objects.new("a note", curve))
+    for i in (2, 5):  # relinked: now listed after the empty and the curve
+        part.objects.unlink(block(i))
+        part.objects.link(block(i))
+    material = block(4).material_slots[0].material.copy()
+    material.diffuse_color = (0.2, 0.4, 0.6, 1.0)
+    block(4).material_slots[0].link = "OBJECT"  # this block's own (blocks share meshes)
+    block(4).material_slots[0].material = material
+    turned = block(6)
+    centre = (original.blocks[6, :3] + original.blocks[6, 3:]) / 2
+    turned.rotation_euler.z += math.pi / 2  # about its origin, the box's centre
+    bpy.context.view_layer.update()
+    edited = scene_map.scene_map(editor.qnav)
+    half = (original.blocks[6, 3:] - original.blocks[6, :3]) / 2
+    want = original.blocks.copy()
+    want[6] = np.r_[centre - half[[1, 0, 2]], centre + half[[1, 0, 2]]]
+    assert np.allclose(edited.blocks, want, atol=2e-6)
+    want_colors = original.colors.copy()
+    want_colors[4] = [51.0, 102.0, 153.0]
+    assert np.allclose(edited.colors, want_colors, atol=1e-3)
+    assert np.array_equal(edited.colors[:4], original.colors[:4])  # the file's own numbers
+
+
 class FakeLayout:
     """Records what a panel draws (labels and operators), as Blender's UILayout would show."""
 
