@@ -10,7 +10,10 @@ removed, recoloured) in one of three ways (``Kind``):
   again; or only the trajectory is cut, and it is re-fitted on the same path;
 - **full**: ``run_mission`` on the new map, whenever the edit is more than blocks (start, goal,
   boundary, margin or options changed), a changed block lies near the start or goal (their end
-  legs and what they rest on were decided on the old blocks), or a repair fails.
+  legs and what they rest on were decided on the old blocks), or a repair fails. Its informed
+  search starts from the previous path where that still splices into a free path between the
+  new ends (``planning.hint``), so a moved start is refined from the old route, not searched
+  from nothing.
 
 ``preview`` is the same check for while a block is dragged: the cut flags of the path and, if
 it fits in a small budget, the repaired path, with its trajectory where the fit is quick
@@ -442,12 +445,12 @@ def _replan(previous: Mission | None, map_: Map, options: MissionOptions, start,
     try:
         map_ = read_mission_map(map_, start, goal)
     except QnavError:
-        return _full(map_, options, start, goal, progress, t0, "full plan: the map is not usable")
+        return _full(previous, map_, options, start, goal, progress, t0, "full plan: the map is not usable")
     reason = _full_reason(previous, map_, options)
     edit = None if reason else block_edit(previous.map, map_)
     reason = reason or _near_ends(previous, map_, edit)
     if reason:
-        return _full(map_, options, None, None, progress, t0, reason)
+        return _full(previous, map_, options, None, None, progress, t0, reason)
     spaces = _new_spaces(previous, map_, edit)
     cut = path_cuts(previous, spaces, edit)
     if cut.any():
@@ -459,11 +462,11 @@ def _replan(previous: Mission | None, map_: Map, options: MissionOptions, start,
         if mission is not None:
             return Replanned(mission, Kind.REPAIRED, time.perf_counter() - t0,
                              "re-fitted the trajectory: a block cut it, not the path")
-        return _full(map_, options, None, None, progress, t0,
+        return _full(previous, map_, options, None, None, progress, t0,
                      "full plan: the re-fitted trajectory did not fly clear")
     mission = _kept(previous, map_, spaces, edit)
     if mission is None:
-        return _full(map_, options, None, None, progress, t0,
+        return _full(previous, map_, options, None, None, progress, t0,
                      "full plan: the kept flight collides in the new map")
     what = "the edit does not touch the path" if edit.changed else "no block moved"
     return Replanned(mission, Kind.KEPT, time.perf_counter() - t0, what)
@@ -486,17 +489,22 @@ def _repair_or_full(previous: Mission, map_: Map, spaces: FreeSpaces, edit: Bloc
         plan = _repaired_plan(previous.plan, spaces, edit, repair, f"re-plan: {label}")
         mission = _flown(previous, map_, spaces, plan, options, progress, f"re-plan: {label}")
     except QnavError as err:
-        return _full(map_, options, None, None, progress, t0, f"full plan: the repair failed"
+        return _full(previous, map_, options, None, None, progress, t0, f"full plan: the repair failed"
                      f" ({err})")
     if mission is None:
-        return _full(map_, options, None, None, progress, t0,
+        return _full(previous, map_, options, None, None, progress, t0,
                      "full plan: the repaired path did not fly clear")
     return Replanned(mission, Kind.REPAIRED, time.perf_counter() - t0, label)
 
 
-def _full(map_, options: MissionOptions, start, goal, progress: Progress | None, t0: float,
-          reason: str) -> Replanned:
-    mission = run_mission(map_, options, start=start, goal=goal, progress=progress)
+def _full(previous: Mission | None, map_, options: MissionOptions, start, goal,
+          progress: Progress | None, t0: float, reason: str) -> Replanned:
+    """A whole mission, its search started from the previous path where that still splices
+    into a free one between the new ends (``PlanningProblem.hint``): a moved start or goal
+    needs no search from nothing."""
+    plan = previous.plan if previous is not None else None
+    hint = plan.waypoints if plan is not None and plan.ok else None
+    mission = run_mission(map_, options, start=start, goal=goal, progress=progress, hint=hint)
     return Replanned(mission, Kind.FULL, time.perf_counter() - t0, reason)
 
 

@@ -234,9 +234,12 @@ def run_mission(
     goal=None,
     progress: Progress | None = None,
     strict: bool = False,
+    hint: np.ndarray | None = None,
 ) -> Mission:
     """Plan, smooth, fly and judge. ``map_source`` is a path or a ``Map``; never raises for bad
-    input (the report says ``invalid_input`` and why): only qnav's own errors are caught."""
+    input (the report says ``invalid_input`` and why): only qnav's own errors are caught.
+    ``hint``: an earlier plan's waypoints for the planner to start from
+    (``PlanningProblem.hint``)."""
     options = options or MissionOptions()
     report = MissionReport(qnav_version=__version__,
                            map=str(getattr(map_source, "source", map_source)),
@@ -257,7 +260,7 @@ def run_mission(
         margins = resolve_margins(options.margin, map_, vehicle)
         if margins.note():
             mission.notes.append(margins.note())
-        problem = PlanningProblem.of(free_spaces(map_, margins), map_.start, map_.goal)
+        problem = PlanningProblem.of(free_spaces(map_, margins), map_.start, map_.goal, hint=hint)
         load_kernels_for_a_long_flight(map_.start, map_.goal, options)
         result = solve(problem, options.planner, stage("plan"))
     except QnavError as err:

@@ -33,10 +33,16 @@ class PlanningProblem:
     """How much further than the margin an end leg leaves it where there is room: the tracking
     allowance asked for (None: ``spaces.margins.allowance``), kept when ``solve`` lowers the
     allowance for a narrow gap elsewhere, so that the legs keep their room."""
+    hint: np.ndarray | None = None
+    """An earlier plan's waypoints (a re-plan after the ends moved): a planner that can
+    (``Planner.takes_hint``) starts from them where they still splice into a free path between
+    the new ends (``hint.spliced_hint``); None: plan from nothing."""
 
     @classmethod
-    def of(cls, spaces: FreeSpaces, start, goal) -> PlanningProblem:
-        return cls(spaces, _point(start, "start"), _point(goal, "goal"))
+    def of(cls, spaces: FreeSpaces, start, goal, *, hint: np.ndarray | None = None
+           ) -> PlanningProblem:
+        return cls(spaces, _point(start, "start"), _point(goal, "goal"),
+                   hint=None if hint is None else np.asarray(hint, dtype=float))
 
     @classmethod
     def in_world(cls, world: World, start, goal, *, body_half_size: float | None = None

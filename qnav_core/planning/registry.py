@@ -33,17 +33,22 @@ class Planner:
     """True: improves its path until the budget ends (anytime; the informed planner stops
     earlier once it is done, ``rrt_star.Done``); False: stops at its first solution (the
     fastest to answer "is there a path?", as ``--margin auto`` asks)."""
+    takes_hint: bool = False
+    """True: the search takes ``hint=``, a free path between its ends to start from
+    (``PlanningProblem.hint``)."""
 
 
 def informed_rrt_star(world: World, start, goal, options: PlannerOptions, rng: np.random.Generator,
-                      progress: Progress | None = None) -> SearchRecord:
-    """RRT* seeded by RRT-Connect's first solution, refined in the informed spheroid (the
-    default: it converges fastest on every bundled map)."""
-    return rrt_star(world, start, goal, options, rng, progress, informed=True)
+                      progress: Progress | None = None, *, hint: np.ndarray | None = None
+                      ) -> SearchRecord:
+    """RRT* seeded by RRT-Connect's first solution (or by ``hint``, a free path between the
+    ends, where that is shorter), refined in the informed spheroid (the default: it converges
+    fastest on every bundled map)."""
+    return rrt_star(world, start, goal, options, rng, progress, informed=True, hint=hint)
 
 
 PLANNERS: dict[str, Planner] = {
-    "informed": Planner(informed_rrt_star, refines=True),
+    "informed": Planner(informed_rrt_star, refines=True, takes_hint=True),
     "rrtstar": Planner(rrt_star, refines=True),
     "rrtconnect": Planner(rrt_connect, refines=False),
 }
@@ -53,7 +58,8 @@ def planner_for(planner: str | SearchFunction) -> Planner:
     """The planner a name stands for; a callable is a planner that refines unless it says
     otherwise (a ``refines = False`` attribute)."""
     if callable(planner):
-        return Planner(planner, refines=getattr(planner, "refines", True))
+        return Planner(planner, refines=getattr(planner, "refines", True),
+                       takes_hint=getattr(planner, "takes_hint", False))
     try:
         return PLANNERS[planner]
     except KeyError:

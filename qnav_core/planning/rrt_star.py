@@ -81,10 +81,13 @@ def rrt_star(
     progress: Progress | None = None,
     *,
     informed: bool = False,
+    hint: np.ndarray | None = None,
 ) -> SearchRecord:
     """Search from ``start`` to ``goal`` (both free); see the module docstring. ``informed``:
-    seed with RRT-Connect's first solution, then sample the informed spheroid, and stop when
-    done (``Done``) or at the budget; plain RRT* always runs to its budget."""
+    seed with RRT-Connect's first solution (or ``hint``, a free path between the ends, where it
+    is shorter or RRT-Connect found none), then sample the informed spheroid, and stop when
+    done (``Done``) or at the budget; plain RRT* always runs to its budget (and takes no
+    hint)."""
     budget = Budget(options, progress)
     gamma = DeferredGamma(world, rng, options.rewire_factor)  # not needed for a first solution
     goal = [float(v) for v in goal]
@@ -92,6 +95,9 @@ def rrt_star(
     # First solution by RRT-Connect (fastest), then refine it as RRT*: the path's points
     # enter the tree as a chain, each choosing its parent and rewiring like any new node.
     seed = rrt_connect(world, start, goal, options, rng, budget=budget) if informed else None
+    if seed is not None and hint is not None and (
+            seed.path is None or path_length(hint) < path_length(seed.path)):
+        seed = replace(seed, path=np.asarray(hint, dtype=float))
     if seed is not None and seed.path is not None:
         if done.stop(seed.iterations, path_length(seed.path)) == Stop.CONVERGED:
             return replace(seed, stop=Stop.CONVERGED)  # nothing left to refine

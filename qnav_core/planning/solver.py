@@ -19,10 +19,11 @@ from ..world.margins import allowance_ladder
 from ..world.space import World
 from . import compiled
 from .common import Progress, SearchRecord, Stop, path_length
+from .hint import spliced_hint
 from .neighbors import kdtree_class
 from .options import PlannerOptions
 from .problem import PlanningProblem, PlanResult
-from .registry import first_solution_planner, planner_name, search_function
+from .registry import first_solution_planner, planner_for, planner_name
 from .shortcut import shorten
 
 AUTO_PROBES = 6
@@ -238,8 +239,13 @@ def _plan_once(problem: PlanningProblem, options: PlannerOptions,
                 else math.inf)
     search_options = (options if options.time_budget is None else replace(
         options, time_budget=max((1.0 - SHORTCUT_SHARE) * options.time_budget, MIN_SEARCH_S)))
-    record = search_function(options.planner)(world, ends[0].plan_point, ends[1].plan_point,
-                                              search_options, rng, progress)
+    a, b = ends[0].plan_point, ends[1].plan_point
+    hint = (spliced_hint(world, a, b, problem.hint)
+            if planner_for(options.planner).takes_hint else None)
+    record = planner_for(options.planner).search(
+        world, a, b, search_options, rng, progress, **({"hint": hint} if hint is not None else {}))
+    if hint is not None:
+        common["notes"] += ("the search started from the previous path, spliced to the new ends",)
     common.update(tree_nodes=record.tree_nodes, tree_parents=record.tree_parents,
                   iterations=record.iterations)
     if record.path is None:

@@ -300,3 +300,45 @@ def test_auto_margin_without_a_path_says_so():
     auto = [note for note in result.notes if "--margin auto" in note]
     assert auto and not any("admit a path" in note for note in auto), auto
     assert "no path found at any margin" in auto[0]
+
+
+def test_a_hint_splices_into_a_free_path_between_moved_ends():
+    """The earlier path from moved ends: its ends, and every segment free by the dense check;
+    none where a new block cuts the earlier path between the points the ends see."""
+    from qnav_core.planning.hint import spliced_hint
+
+    world = World(parse_text("boundary 0 0 0 10 10 10\nblock 4 0 0 6 8 10\n"), 0.25)
+    earlier = np.array([[1, 1, 5], [3.5, 8.5, 5], [6.5, 8.5, 5], [9, 1, 5.0]])
+    assert not polyline_collides(world, earlier)
+    rng = np.random.default_rng(4)
+    for _ in range(20):
+        start = np.r_[rng.uniform(0.5, 3.5), rng.uniform(0.5, 7.5), rng.uniform(0.5, 9.5)]
+        goal = np.r_[rng.uniform(6.5, 9.5), rng.uniform(0.5, 7.5), rng.uniform(0.5, 9.5)]
+        hint = spliced_hint(world, start, goal, earlier)
+        assert hint is not None
+        assert np.array_equal(hint[0], start) and np.array_equal(hint[-1], goal)
+        assert not polyline_collides(world, hint)
+    cut = World(parse_text("boundary 0 0 0 10 10 10\nblock 4 0 0 6 8 10\nblock 4.8 8 0 5.2 10 10\n"),
+                0.25)
+    assert spliced_hint(cut, earlier[0], earlier[-1], earlier) is None
+
+
+def test_a_hinted_search_is_no_longer_than_its_hint():
+    """The informed search entered the hint into its tree: its path is at most the hint's
+    length (measured here), and the result says it started from it; a cut hint is ignored."""
+    world = load("forest")
+    rough = solve(PlanningProblem.in_world(world, [1, 1, 1], [18, 18, 4]), iterations(300))
+    start = rough.waypoints[0] + [0.3, 0.0, 0.0]
+    problem = PlanningProblem.of(PlanningProblem.in_world(world, start, rough.goal).spaces,
+                                 start, rough.goal, hint=rough.waypoints)
+    hinted = solve(problem, iterations(3000))
+    spliced = np.vstack([start, rough.waypoints[1:]])
+    assert any("previous path" in note for note in hinted.notes)
+    assert hinted.cost_m <= length(spliced) + 1e-9
+    assert not polyline_collides(world, hinted.waypoints)
+    wall = np.vstack([world.map.blocks, np.r_[rough.waypoints[1] - 0.2, rough.waypoints[1] + 0.2]])
+    walled = World(Map(boundary=world.map.boundary, blocks=wall,
+                       colors=np.full((len(wall), 3), 128.0)), world.margin)
+    ignored = solve(PlanningProblem.of(PlanningProblem.in_world(walled, start, rough.goal).spaces,
+                                       start, rough.goal, hint=rough.waypoints), iterations(500))
+    assert not any("previous path" in note for note in ignored.notes)

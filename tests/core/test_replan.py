@@ -171,6 +171,19 @@ def test_start_moved_or_options_changed_is_a_full_plan(window):
     assert replan(None, window.map, fast).kind == Kind.FULL
 
 
+def test_a_moved_start_is_planned_again_from_the_previous_path(window):
+    """The full plan's search starts from the old route: its path is free by the dense check
+    and no longer than the old one plus the start's move (the triangle inequality's bound on
+    the spliced hint, which the search's tree holds)."""
+    start = window.map.start + [0.0, 0.3, 0.0]
+    moved = replan(window, window.map, OPTIONS, start=start)
+    plan = moved.mission.plan
+    assert moved.kind == Kind.FULL and moved.mission.status == "success"
+    assert any("previous path" in note for note in plan.notes)
+    assert plan.cost_m <= window.plan.cost_m + 0.3 + 1e-9
+    assert not brute_cut(plan.waypoints, window.map, moved.mission.report.margin_m).any()
+
+
 def brute_cut(path: np.ndarray, map_: Map, margin: float) -> np.ndarray:
     """Each segment against every inflated block, by dense samples (1 mm)."""
     lo, hi = map_.blocks[:, :3] - margin, map_.blocks[:, 3:] + margin
