@@ -33,7 +33,11 @@ ROOT = Path(__file__).resolve().parents[1]
 LIVE_EDITING_PARENT = "1242278"
 """The main of the live-editing issue: re-plan on change after 0.6 s of quiet, a whole mission."""
 DRAG = ROOT / "tests" / "blender" / "drag_session.py"
-KINDS = ("kept", "repaired", "full")
+KINDS = ("kept", "repaired", "full", "repaired,kept")
+"""Each a windowed session's drags; its last drag is the row: "repaired,kept" is a kept edit
+after a re-plan (the drawing as it is while editing goes on), where "kept" is the first edit
+after Plan & Fly (whose objects the overlay then replaces)."""
+KIND_NAMES = {"repaired,kept": "kept, after a re-plan"}
 
 
 NUMBA_PATH: list[str] = []
@@ -68,17 +72,20 @@ def drag_rows(maps: list[str], before: Path, blender: str) -> list[tuple]:
         for kind in KINDS:
             for label, root in (("before", before), ("after", ROOT)):
                 done = drag_session(root, name, kind, blender)
-                drag = (done.get("drags") or [{}])[0]
+                drag = (done.get("drags") or [{}])[-1]
+                kind_name = KIND_NAMES.get(kind, kind)
                 if done.get("outcome") != "ended" or not drag:
-                    rows.append((name, kind, label, str(done.get("outcome"))[:60], "", "", "",
-                                 "", ""))
+                    rows.append((name, kind_name, label, str(done.get("outcome"))[:60], "", "",
+                                 "", "", ""))
                     continue
                 frame = drag.get("frame_ms") or [float("nan")] * 2
                 first, first_qnav = drag.get("first_preview_s"), drag.get("first_preview_qnav_s")
                 qnav = drag["drawn_s"] - drag["drag_ended_s"]
-                rows.append((name, kind, label,
+                rows.append((name, kind_name, label,
                              f"{first:.2f} ({first_qnav:.2f})" if first is not None else "-",
-                             str(drag["previews"]), f"{frame[0]:.0f} / {frame[1]:.0f}",
+                             f"{drag['previews']}" + (f" ({drag['previews_per_s']:.1f}/s)"
+                                                      if drag.get("previews_per_s") else ""),
+                             f"{frame[0]:.0f} / {frame[1]:.0f}",
                              f"{drag['drawn_s']:.2f}",
                              f"{qnav:.2f}" if qnav == qnav else "-",
                              drag.get("replan", "")[:70]))

@@ -4,8 +4,11 @@ path, drawn by a ``SpaceView3D`` draw handler with Blender's ``gpu`` module inst
 objects. A re-plan while editing then makes no data-blocks, and the viewport draws a few
 batches instead of thousands of curve and mesh objects.
 
-The state is module-level plain numpy data per layer and a version counter; the GPU batches
-are built lazily by the draw callback and kept until the data changes. In background mode (the
+The state is module-level plain numpy data per layer, each with its version; the GPU batches
+are built lazily by the draw callback, each kept until its own layer changes (a preview while
+dragging rebuilds the preview's batch, not the city's tree and 29,000 shell vertices), and a
+mission shown again keeps the layers its new arrays leave as they were (a kept re-plan: the
+same tree, path and trajectory; the shells follow the moved block). In background mode (the
 bpy module, ``blender -b``) no ``gpu`` call is ever made (there is no drawing there), but the
 data API works: tests read what would be drawn (``drawn``). The panel's Show toggles
 (``layers.LAYERS``) decide what is drawn, as they hide the objects.
@@ -16,6 +19,7 @@ Objects (``work.keep_objects``) makes from the overlay's mission.
 
 from __future__ import annotations
 
+import itertools
 import time
 import traceback
 from dataclasses import dataclass, field
@@ -93,7 +97,12 @@ class _State:
     data: dict[str, np.ndarray] = field(default_factory=dict)
     arrays: dict | None = None
     version: int = 0
-    built: int = -1
+    versions: dict[str, int] = field(default_factory=dict)
+    """Per layer, the number of its vertices' and colours' last change (``_EDITS``)."""
+    sources: dict[str, tuple] = field(default_factory=dict)
+    """Per mission layer, the arrays it was made from (``_unchanged``)."""
+    built: dict[str, int] = field(default_factory=dict)
+    """Per layer, the version its batch in ``batches`` was built from."""
     batches: dict = field(default_factory=dict)
     draws: int = 0
     seconds: float = 0.0
@@ -104,6 +113,8 @@ class _State:
 
 
 STATE = _State()
+_EDITS = itertools.count(1)
+"""Each change of a layer's vertices takes the next number as its version."""
 
 
 # --- the data API (works in background mode)
@@ -141,14 +152,36 @@ def trajectory_colors(pos: np.ndarray, vel: np.ndarray) -> np.ndarray:
 def _set(layer: str, vertices: np.ndarray, colors: Any) -> None:
     STATE.vertices[layer] = np.ascontiguousarray(vertices, dtype=np.float32).reshape(-1, 3)
     STATE.colors[layer] = colors
+    STATE.versions[layer] = next(_EDITS)
 
 
 def _drop(layers: tuple[str, ...], keys: tuple[str, ...]) -> None:
     for layer in layers:
         STATE.vertices.pop(layer, None)
         STATE.colors.pop(layer, None)
+        STATE.sources.pop(layer, None)
+        STATE.versions[layer] = next(_EDITS)
     for key in keys:
         STATE.data.pop(key, None)
+
+
+LAYER_KEYS = {"tree": ("tree",), "path": ("path", "waypoints"), "waypoints": (),
+              "trajectory": ("trajectory", "trajectory_rgba"), "shells": ("shells",)}
+"""The ``drawn`` keys each mission layer fills."""
+
+
+def _unchanged(layer: str, *sources) -> bool:
+    """Whether ``layer`` is held and was made from these very arrays (the same objects: a kept
+    re-plan's mission shares its plan, trajectory and flight with the one before) or from equal
+    ones (``sources`` that are plain numbers or small tuples compare by value); else the layer is
+    dropped and its new sources remembered, for the caller to make it again."""
+    held = STATE.sources.get(layer)
+    if held is not None and len(held) == len(sources) and all(
+            a is b or (not isinstance(a, np.ndarray) and a == b) for a, b in zip(held, sources)):
+        return True
+    _drop((layer, "waypoints") if layer == "path" else (layer,), LAYER_KEYS[layer])
+    STATE.sources[layer] = sources
+    return False
 
 
 def _changed(redraw: bool = True) -> None:
@@ -163,32 +196,43 @@ def show_mission(arrays: dict, *, tree: bool = True, path: bool = True, trajecto
     the last mission's (the preview stays): the tree's edges, the path with its corners as
     points, the trajectory coloured by speed, the blocks' shells grown by the margin. Returns
     the counts the object builders report (tree edges, waypoints, shells)."""
-    _drop(MISSION_LAYERS, ("tree", "path", "waypoints", "trajectory", "trajectory_rgba",
-                           "shells"))
     STATE.arrays = arrays
     counts: dict[str, int] = {}
-    if tree and "tree_nodes" in arrays:
-        ends = tree_segments(arrays["tree_nodes"], arrays["tree_parents"])
+    nodes, parents = arrays.get("tree_nodes"), arrays.get("tree_parents")
+    if not (tree and nodes is not None):
+        _drop(("tree",), LAYER_KEYS["tree"])
+    elif not _unchanged("tree", nodes, parents):
+        ends = tree_segments(nodes, parents)
         STATE.data["tree"] = ends
         _set("tree", ends, TREE_RGBA)
-        counts["tree_edges"] = len(ends) // 2
+    if "tree" in STATE.vertices:
+        counts["tree_edges"] = len(STATE.vertices["tree"]) // 2
     waypoints = arrays.get("waypoints")
-    if path and waypoints is not None and len(waypoints) >= 2:
+    if not (path and waypoints is not None and len(waypoints) >= 2):
+        _drop(("path", "waypoints"), LAYER_KEYS["path"])
+    elif not _unchanged("path", waypoints):
         waypoints = np.asarray(waypoints, dtype=float).reshape(-1, 3)
         corners = waypoint_corners(waypoints)
         STATE.data["path"], STATE.data["waypoints"] = waypoints.copy(), corners
         _set("path", segments(waypoints), PATH_RGBA)
         _set("waypoints", corners, WAYPOINT_RGBA)
-        counts["waypoints"] = len(corners)
-    if trajectory and "pos_des" in arrays:
+    if "waypoints" in STATE.vertices:
+        counts["waypoints"] = len(STATE.vertices["waypoints"])
+    pos, vel = arrays.get("pos_des"), arrays.get("vel_des")
+    if not (trajectory and pos is not None):
+        _drop(("trajectory",), LAYER_KEYS["trajectory"])
+    elif not _unchanged("trajectory", pos, vel, tuple(np.asarray(arrays["boundary"]).tolist())):
         _show_trajectory(arrays)
-    if shells and len(np.asarray(arrays.get("blocks", ()))):
-        margin = float(arrays.get("margin", 0.0))
-        margin = 0.0 if np.isnan(margin) else margin
-        blocks = np.asarray(arrays["blocks"], dtype=float).reshape(-1, 6)
+    blocks = np.asarray(arrays.get("blocks", ()), dtype=float).reshape(-1, 6)
+    margin = float(arrays.get("margin", 0.0))
+    margin = 0.0 if np.isnan(margin) else margin
+    if not (shells and len(blocks)):
+        _drop(("shells",), LAYER_KEYS["shells"])
+    elif not _unchanged("shells", blocks.tobytes(), margin):  # blocks by value: a moved one
         ends = box_edge_ends(np.c_[blocks[:, :3] - margin, blocks[:, 3:] + margin])
         STATE.data["shells"] = ends
         _set("shells", ends, SHELL_RGBA)
+    if "shells" in STATE.vertices:
         counts["inflated"] = len(blocks)
     _changed()
     return counts
@@ -250,9 +294,7 @@ def clear_mission() -> None:
 
 def clear() -> None:
     """Remove everything the overlay holds."""
-    STATE.vertices.clear()
-    STATE.colors.clear()
-    STATE.data.clear()
+    _drop(tuple(LAYERS), tuple(STATE.data))
     STATE.arrays = None
     _changed()
 
@@ -306,33 +348,33 @@ def visible_layers(scene) -> set[str]:
 
 
 def _batches() -> dict[str, tuple]:
-    """Per layer: (shader, batch, uniform colour or None, whether the shader sizes points),
-    built once per version."""
-    if STATE.built == STATE.version:
-        return STATE.batches
-    from gpu_extras.batch import batch_for_shader
+    """Per layer, in drawing order: (shader, batch, uniform colour or None, whether the shader
+    sizes points), each built once per version of its layer."""
+    stale = [name for name in LAYERS if STATE.built.get(name) != STATE.versions.get(name)]
+    if stale:
+        from gpu_extras.batch import batch_for_shader
 
-    start = time.perf_counter()
-    batches = {}
-    for name in LAYERS:
-        vertices = STATE.vertices.get(name)
-        if vertices is None or not len(vertices):
-            continue
-        layer, colors = LAYERS[name], STATE.colors[name]
-        uniform = not isinstance(colors, np.ndarray)
-        sized = False
-        if layer.primitive == "POINTS":
-            shader, sized = compat.point_shader()
-        else:
-            shader = compat.builtin_shader(_shader_kind(layer, uniform))
-        content: dict[str, Any] = {"pos": vertices}
-        if not uniform:
-            content["color"] = np.ascontiguousarray(colors, dtype=np.float32)
-        batches[name] = (shader, batch_for_shader(shader, layer.primitive, content),
-                         tuple(colors) if uniform else None, sized)
-    STATE.batches, STATE.built = batches, STATE.version
-    STATE.build_seconds += time.perf_counter() - start
-    return batches
+        start = time.perf_counter()
+        for name in stale:
+            STATE.built[name] = STATE.versions.get(name)
+            STATE.batches.pop(name, None)
+            vertices = STATE.vertices.get(name)
+            if vertices is None or not len(vertices):
+                continue
+            layer, colors = LAYERS[name], STATE.colors[name]
+            uniform = not isinstance(colors, np.ndarray)
+            sized = False
+            if layer.primitive == "POINTS":
+                shader, sized = compat.point_shader()
+            else:
+                shader = compat.builtin_shader(_shader_kind(layer, uniform))
+            content: dict[str, Any] = {"pos": vertices}
+            if not uniform:
+                content["color"] = np.ascontiguousarray(colors, dtype=np.float32)
+            STATE.batches[name] = (shader, batch_for_shader(shader, layer.primitive, content),
+                                   tuple(colors) if uniform else None, sized)
+        STATE.build_seconds += time.perf_counter() - start
+    return {name: STATE.batches[name] for name in LAYERS if name in STATE.batches}
 
 
 def _shader_kind(layer: Layer, uniform: bool) -> str:
@@ -425,4 +467,4 @@ def unregister() -> None:
         if handler in getattr(bpy.app.handlers, kind):
             getattr(bpy.app.handlers, kind).remove(handler)
     clear()
-    STATE.batches, STATE.built = {}, -1
+    STATE.batches, STATE.built = {}, {}

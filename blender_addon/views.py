@@ -100,15 +100,22 @@ def flight_range() -> tuple[int, int] | None:
     return min(r[0] for r in ranges), max(r[1] for r in ranges)
 
 
+_TIMELINE_FITTED: dict[int, tuple[int, int]] = {}
+"""The frame range each scene's timelines were last fitted to (``fit_timeline``)."""
+
+
 def fit_timeline(scene: bpy.types.Scene) -> tuple[int, int] | None:
     """The scene's frame range set to the flight's and, in a window, every timeline's view fitted
-    to it; returns the range (None: no flight drawn)."""
+    to it where the range changed (a kept re-plan flies the same flight: the view the user may
+    have scrolled stays, and no operator runs, each of which first evaluates the scene: 36 ms
+    on the city); returns the range (None: no flight drawn)."""
     frames = flight_range()
     if frames is None:
         return None
     scene.frame_start, scene.frame_end = frames
-    if bpy.app.background:
+    if bpy.app.background or _TIMELINE_FITTED.get(scene.as_pointer()) == frames:
         return frames
+    _TIMELINE_FITTED[scene.as_pointer()] = frames
     for window, area in view_areas("DOPESHEET_EDITOR"):
         region = next((r for r in area.regions if r.type == "WINDOW"), None)
         if window is None or region is None:

@@ -127,9 +127,25 @@ class Trajectory:
         return horner(self.coeffs[seg], clamped - self.knots[seg])
 
     def sample(self, rate_hz: float = 100.0) -> FlatOutputs:
-        """Evenly spaced samples from 0 to ``duration`` inclusive, at least ``rate_hz``."""
+        """Evenly spaced samples from 0 to ``duration`` inclusive, at least ``rate_hz``. The
+        last rate's samples are kept, read-only: a kept re-plan's mission shares this
+        trajectory, and its drawing then finds the very arrays it drew (the city's sampling
+        took 6-8 ms of each re-plan)."""
+        kept = self.__dict__.get("_sampled")
+        if kept is not None and kept[0] == rate_hz:
+            return kept[1]
         n = max(2, int(np.ceil(self.duration * rate_hz)) + 1)
-        return self.evaluate(np.linspace(0.0, self.duration, n))
+        samples = self.evaluate(np.linspace(0.0, self.duration, n))
+        for values in samples.__dict__.values():
+            values.setflags(write=False)
+        object.__setattr__(self, "_sampled", (rate_hz, samples))
+        return samples
+
+    def __getstate__(self) -> dict:
+        """Pickled without the kept samples (a process pool's result: the arrays it can make)."""
+        state = dict(self.__dict__)
+        state.pop("_sampled", None)
+        return state
 
     def update(self, t: float) -> dict:
         """RotorPy's trajectory interface: a dict of flat outputs at time ``t``."""

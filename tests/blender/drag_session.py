@@ -221,6 +221,8 @@ def drag_once(kind: str):
         yield 0.1
     yield from until(lambda: times().get("previews", 0) >= 3 or overlay is None, 10.0)
     drag["previews"] = times().get("previews", 0)
+    span = times().get("previewed", 0.0) - times().get("first_previewed", 0.0)
+    drag["previews_per_s"] = (drag["previews"] - 1) / span if span > 0 else None
     drag["first_preview_s"] = (times()["first_previewed"] - drag["started"]
                                if "first_previewed" in times() else None)
     drag["first_preview_qnav_s"] = (times()["first_previewed"] - times()["first_change"]

@@ -152,15 +152,42 @@ def test_a_repaired_preview_draws_its_trajectory_and_no_data(flown, monkeypatch)
     assert "preview_trajectory" not in overlay.drawn()
 
 
+def test_a_kept_replan_redraws_only_the_moved_shell(flown):
+    """Two far edits in a row, both kept: the second leaves the overlay's tree, path and
+    trajectory layers as they were (no new version, so no new GPU batch) and moves only the
+    shells, which then hold the moved block's inflated box (by hand from the file's numbers)."""
+    scene, before = flown
+    replan.on_depsgraph_update(scene)
+    block(3).location.y += 0.5
+    edit(scene)
+    replanned(scene)
+    versions = dict(overlay.STATE.versions)
+    block(3).location.y += 0.25
+    edit(scene)
+    built = replanned(scene)
+    assert scene.qnav.last_replan.startswith("kept:"), scene.qnav.last_replan
+    now = overlay.STATE.versions
+    assert all(now[layer] == versions[layer]
+               for layer in ("tree", "path", "waypoints", "trajectory"))
+    assert now["shells"] != versions["shells"]
+    margin = built["mission"].report.margin_m
+    box = before.map.blocks[3] + [0, 0.75, 0, 0, 0.75, 0]
+    grown = np.r_[box[:3] - margin, box[3:] + margin]
+    ends = overlay.drawn()["shells"].reshape(-1, 24, 3)[3]
+    np.testing.assert_allclose(ends.min(axis=0), grown[:3], atol=1e-5)
+    np.testing.assert_allclose(ends.max(axis=0), grown[3:], atol=1e-5)
+
+
 def test_undo_moves_the_overlay_with_the_drawn_key(flown):
     scene, before = flown
+    plan_and_fly_key = scene.qnav.drawn_key
     replan.on_depsgraph_update(scene)
     block(3).location.y += 0.5
     edit(scene)
     replanned(scene)
     drawn_key = scene.qnav.drawn_key
     assert "path" in overlay.drawn()
-    scene.qnav.drawn_key = next(k for k in replan.RUNS.drawn if k != drawn_key)  # as undo does
+    scene.qnav.drawn_key = plan_and_fly_key  # as undo does
     replan.on_undo_redo(scene)
     assert "path" not in overlay.drawn()  # Plan & Fly's mission: drawn as objects, not overlay
     scene.qnav.drawn_key = drawn_key  # as redo does
