@@ -46,6 +46,14 @@ _BRUTE_POINT_PAIRS = 2048
 calls against the grid's dozen (measured break-even: 128 points on the building's 11 blocks;
 the samplers' first chunks of 8 points cost half as much this way)."""
 
+_BRUTE_SEGMENT_PAIRS = 1024
+"""Up to this many segment/block pairs (and more than one segment), ``segments_free`` tests
+every pair at once instead of asking the grid (the same exact test on a superset of the
+grid's candidates, so the same answers). Measured: 32 segments on the window's 4 blocks 70
+against 188 us, on the building's 11 107 against 197 us, 8 on the forest's 79 117 against
+126 us; past about 1,400 pairs the grid wins (128 segments on the maze: 363 against 271 us).
+The shortening's line-of-sight passes ask in such batches."""
+
 _PAIR_CHUNK = 200_000
 """Segment/box pairs tested at once when no broad phase prunes them (bounds memory)."""
 
@@ -207,7 +215,7 @@ class World:
         if todo.size == 0 or self.n_blocks == 0:
             return free
         a, b = p0[todo], p1[todo]
-        if self.grid is None:
+        if self.grid is None or 1 < len(todo) <= _BRUTE_SEGMENT_PAIRS // self.n_blocks:
             blocked = np.zeros(len(todo), dtype=bool)
             step = max(1, _PAIR_CHUNK // self.n_blocks)
             for start in range(0, len(todo), step):

@@ -21,14 +21,16 @@ def random_map(rng: np.random.Generator, n_blocks: int, size: float = 10.0) -> M
     return Map(np.array([0, 0, 0, size, size, size]), blocks, np.full((n_blocks, 3), 100.0))
 
 
+@pytest.mark.parametrize("batch", [400, 8], ids=["through the grid", "few pairs, all tested"])
 @pytest.mark.parametrize("broad_phase", [True, False])
-def test_segments_against_dense_sampling(broad_phase):
+def test_segments_against_dense_sampling(broad_phase, batch):
     rng = np.random.default_rng(1)
     world = World(random_map(rng, 40), margin=0.1, broad_phase=broad_phase)
     a = rng.uniform(0.2, 9.8, size=(400, 3))
     b = a + rng.normal(size=(400, 3)) * rng.uniform(0.05, 2.5, size=(400, 1))
     b = np.clip(b, 0.15, 9.85)
-    free = world.segments_free(a, b)
+    free = np.concatenate([world.segments_free(a[k:k + batch], b[k:k + batch])
+                           for k in range(0, len(a), batch)])
     assert 0.2 < free.mean() < 0.95  # both answers are exercised
     for i in range(len(a)):
         samples = dense_samples(a[i], b[i])
