@@ -89,6 +89,8 @@ def main() -> int:
     parser.add_argument("--plan-fly", action="store_true", help="Plan & Fly in the bpy module")
     parser.add_argument("--numba-path", default=None,
                         help="--drag: numba for the Blender binary's Python (live_editing.py)")
+    parser.add_argument("--screen", default="1024x768",
+                        help="--drag: the virtual screen, WIDTHxHEIGHT (Blender's window fills it)")
     args = parser.parse_args()
     import live_editing
 

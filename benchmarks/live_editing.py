@@ -40,6 +40,10 @@ after Plan & Fly (whose objects the overlay then replaces)."""
 KIND_NAMES = {"repaired,kept": "kept, after a re-plan"}
 
 
+SCREEN = ["1024x768"]
+"""``--screen``: the virtual screen Blender's window fills. On software GL a frame's cost grows
+with its pixels (the empty scene's: about 180-230 ms at 1024x768, 73 ms at 640x480), and every
+drag-end and preview time holds at least one frame."""
 NUMBA_PATH: list[str] = []
 """``--numba-path DIR``: a folder with numba and llvmlite for the Blender binary's own Python
 (Debian's Blender has none; the extension bundles them), put on its path."""
@@ -54,7 +58,7 @@ def drag_session(root: Path, map_name: str, kind: str, blender: str) -> dict:
         system_env = []
         if NUMBA_PATH:
             env["PYTHONPATH"], system_env = NUMBA_PATH[0], ["--python-use-system-env"]
-        cmd = ["xvfb-run", "-a", "-s", "-screen 0 1024x768x24", blender, "--factory-startup",
+        cmd = ["xvfb-run", "-a", "-s", f"-screen 0 {SCREEN[0]}x24", blender, "--factory-startup",
                "--enable-event-simulate", *system_env, "--python", str(DRAG), "--", str(root),
                map_file, str(out), kind, "no-esc"]
         subprocess.run(cmd, capture_output=True, text=True, timeout=900, env=env)
@@ -149,6 +153,8 @@ def run(args) -> int:
             return 0
         maps = (args.maps or "window,forest,city").split(",")
         NUMBA_PATH[:] = [args.numba_path] if args.numba_path else []
+        SCREEN[:] = [args.screen]
+        print(f"a {args.screen} window on a virtual screen")
         print_table(("map", "kind", "add-on", "first preview s (qnav's)", "previews",
                      "frame ms (median / worst)", "drag end to drawn s", "of which qnav s",
                      "re-plan"), drag_rows(maps, before, args.blender))

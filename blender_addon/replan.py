@@ -322,7 +322,11 @@ def start_preview(scene: bpy.types.Scene) -> None:
     job = _job(scene, noted=False)
     if job is None or not job.incremental:
         return
-    RUNS.preview = PreviewRun(job, PREVIEW_BUDGET_S, publish).start()
+    run = PreviewRun(job, PREVIEW_BUDGET_S, publish)
+    RUNS.preview = run  # before its worker starts: a quick preview (a kept path's cut flags,
+    # under a millisecond) publishes itself only as the newest; else the timer's next tick
+    # showed it, a frame later
+    run.start()
 
 
 PREVIEW_LOCK = threading.Lock()

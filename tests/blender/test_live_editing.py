@@ -121,6 +121,28 @@ def test_previews_create_no_data_and_leave_nothing_once_planned(flown):
     assert "preview" not in overlay.drawn()
 
 
+def test_a_preview_done_at_once_shows_itself(flown, monkeypatch):
+    """A preview whose worker is done before ``start`` returns (a kept path's cut flags take
+    under a millisecond) is in the overlay without the timer's next tick: its worker published
+    it as the newest preview."""
+    from blender_addon.jobs import PreviewRun
+
+    scene, before = flown
+
+    def at_once(run):  # the fastest worker: all of it before the caller goes on
+        run._run()
+        return run
+
+    monkeypatch.setattr(PreviewRun, "start", at_once)
+    replan.on_depsgraph_update(scene)
+    block(3).location.y += 0.2
+    edit(scene)
+    replan.RUNS.preview_started = -1e9
+    replan.start_preview(scene)
+    assert replan.RUNS.preview.shown
+    assert np.array_equal(overlay.drawn()["preview"], before.plan.waypoints)
+
+
 def test_a_repaired_preview_draws_its_trajectory_and_no_data(flown, monkeypatch):
     """A block dropped on the path while dragging: the preview routes round it and draws the
     new path's trajectory (from its start to its goal, clear of the block), with no
