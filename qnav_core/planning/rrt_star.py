@@ -66,6 +66,13 @@ shortened paths were +0.000 % (median; mean 0.12 %, worst 1.47 %) without the ca
 (mean 0.19 %, worst 1.45 %) with a cap of 4,000, +0.21 % (worst 1.77 %) with 2,000; the cap of
 4,000 planned in 0.51 s (median; mean 0.74 s) against 0.73 s (mean 1.94 s) without it."""
 
+HINT_STALL_ITERATIONS = 500
+"""K of the stall rule for a search that starts from a hint (``hint``: an earlier plan's path,
+refined already): its tree holds that path from the first iterations, and more waiting buys
+nothing. Measured on the city and the forest, the start moved by +-0.3 and +-0.6 m: the same
+shortened paths after K = 500 as after 2,000 (one of eight 0.01 m longer), the city's search
+0.1 s instead of 0.4 s."""
+
 MAX_CHAIN_POINTS = 1000
 """Most points of the first solution entered into the tree (``_insert_chain``, which no budget
 interrupts): every ``step`` along the path, or every 1/1000 of it where that is longer. The
@@ -98,6 +105,7 @@ def rrt_star(
     if seed is not None and hint is not None and (
             seed.path is None or path_length(hint) < path_length(seed.path)):
         seed = replace(seed, path=np.asarray(hint, dtype=float))
+        done.stall_iterations = HINT_STALL_ITERATIONS
     if seed is not None and seed.path is not None:
         if done.stop(seed.iterations, path_length(seed.path)) == Stop.CONVERGED:
             return replace(seed, stop=Stop.CONVERGED)  # nothing left to refine
@@ -107,7 +115,8 @@ def rrt_star(
     chain = _chain_points(seed.path, options.step) if seed is not None and seed.path is not None else None
     refined = refine_compiled(world, search.tree.pos[0], goal, options, rng, gamma(),
                               search.spheroid, done,
-                              (CONVERGED_FRACTION, STALL_ITERATIONS, STALL_CAP_ITERATIONS),
+                              (CONVERGED_FRACTION, done.stall_iterations if done else
+                               STALL_ITERATIONS, STALL_CAP_ITERATIONS),
                               chain, budget, iteration, search.label)
     if refined is not None:  # the compiled refinement (``compiled.py``): the same tree
         return _compiled_record(refined, budget, seed_first)
@@ -201,10 +210,12 @@ class Done:
     gives the same plan on any machine (and a time budget stops at the same iteration on any
     machine fast enough to reach it)."""
 
-    def __init__(self, start, goal):
+    def __init__(self, start, goal, stall_iterations: int = STALL_ITERATIONS):
         self.c_min = math.dist([float(v) for v in start], [float(v) for v in goal])
         self.anchor_cost = math.inf
         self.anchor_iteration = 0
+        self.stall_iterations = stall_iterations
+        """K of the stall rule (``HINT_STALL_ITERATIONS`` for a search from a hint)."""
 
     def stop(self, iteration: int, best: float) -> Stop | None:
         """The rule that ends the search after ``iteration`` with best cost ``best``, if any."""
@@ -212,7 +223,7 @@ class Done:
             return Stop.CONVERGED
         if best < (1.0 - CONVERGED_FRACTION) * self.anchor_cost:
             self.anchor_cost, self.anchor_iteration = best, iteration
-        wait = min(max(STALL_ITERATIONS, self.anchor_iteration), STALL_CAP_ITERATIONS)
+        wait = min(max(self.stall_iterations, self.anchor_iteration), STALL_CAP_ITERATIONS)
         if iteration - self.anchor_iteration >= wait:
             return Stop.STALLED
         return None

@@ -140,17 +140,17 @@ def test_a_time_budget_ends_the_kernels_search(monkeypatch):
     assert 0.05 <= record.time_s < 0.5 and record.iterations > 100
 
 
-def _refine(monkeypatch, jit: str, world, a, b, options, seed: int, informed: bool):
+def _refine(monkeypatch, jit: str, world, a, b, options, seed: int, informed: bool, hint=None):
     monkeypatch.setenv("QNAV_JIT", jit)
     rng = np.random.default_rng(seed)
-    record = refinement.rrt_star(world, a, b, options, rng, informed=informed)
+    record = refinement.rrt_star(world, a, b, options, rng, informed=informed, hint=hint)
     return record, rng.random(4)
 
 
-def assert_same_refinement(monkeypatch, world, a, b, options, seed, informed=True):
+def assert_same_refinement(monkeypatch, world, a, b, options, seed, informed=True, hint=None):
     """The same tree, path, iterations, stop rule and cost history (but its clock times)."""
-    plain, after_plain = _refine(monkeypatch, "0", world, a, b, options, seed, informed)
-    fast, after_fast = _refine(monkeypatch, "1", world, a, b, options, seed, informed)
+    plain, after_plain = _refine(monkeypatch, "0", world, a, b, options, seed, informed, hint)
+    fast, after_fast = _refine(monkeypatch, "1", world, a, b, options, seed, informed, hint)
     assert (fast.iterations, fast.stop) == (plain.iterations, plain.stop)
     np.testing.assert_array_equal(fast.tree_nodes, plain.tree_nodes)
     np.testing.assert_array_equal(fast.tree_parents, plain.tree_parents)
@@ -178,6 +178,22 @@ def test_the_compiled_refinement_stops_where_the_twin_stalls(monkeypatch):
     options = PlannerOptions(time_budget=None, max_iterations=20_000)
     plain = assert_same_refinement(monkeypatch, world, a, b, options, 0)
     assert plain.stop in ("stalled", "converged") and plain.iterations < 20_000
+
+
+def test_a_search_from_a_hint_grows_the_twins_tree_and_stalls_sooner(monkeypatch):
+    """The forest from a hint (an earlier refined path, its start moved): both codes enter it,
+    refine alike and stop at the hint's shorter stall wait, long before the plain one's."""
+    from qnav_core.planning.rrt_star import HINT_STALL_ITERATIONS, STALL_ITERATIONS
+
+    world, a, b = _problem(MAPS / "forest.txt")
+    options = PlannerOptions(time_budget=None, max_iterations=20_000)
+    earlier = assert_same_refinement(monkeypatch, world, a, b, options, 0)
+    start = np.asarray(a, dtype=float) + [0.3, 0.0, 0.0]
+    hint = np.vstack([start, earlier.path[1:]])
+    assert world.path_free(hint)
+    plain = assert_same_refinement(monkeypatch, world, start, b, options, 1, hint=hint)
+    assert plain.stop == "stalled"
+    assert plain.iterations < HINT_STALL_ITERATIONS + STALL_ITERATIONS // 2
 
 
 def test_plain_rrt_star_compiled_grows_the_twins_tree(monkeypatch):
