@@ -1,7 +1,7 @@
 """An earlier plan's path as a start for a new search between moved ends (a full re-plan after
 the user moved the start or goal): the informed planner refines it instead of a first solution
 that is usually longer, and stops as soon as it no longer improves
-(``HINT_STALL_ITERATIONS`` in ``rrt_star``; on the city a moved start planned in 0.1-0.3 s
+(``HINT_STALL_ITERATIONS`` in ``rrt_star``; on the city a moved start planned in 0.2-0.5 s
 instead of the 1 s budget, 0.3-0.7 % shorter). Path reuse as in anytime re-planners
 (Ferguson & Stentz's anytime RRTs; OMPL's experience-based planners)."""
 
