@@ -187,7 +187,7 @@ def scene_map(settings) -> Map:
     for obj in blocks + [boundary]:
         if obj.mode == "EDIT":  # vertices moved in Edit Mode reach the mesh only when asked
             obj.update_from_editmode()
-    part = bpy.data.collections[names.MAP_PART].objects
+    part = bpy.data.collections[names.MAP_PART].objects  # sizes after Edit Mode's update
     dimensions = {obj.name: size for obj, size in zip(part, read_all(part, "dimensions", 3))}
     boxes = np.array([_checked_box(obj, matrix, dimensions[obj.name])
                       for obj, matrix in zip(blocks, matrices)]).reshape(-1, 6)

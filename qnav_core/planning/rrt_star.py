@@ -70,8 +70,8 @@ HINT_STALL_ITERATIONS = 500
 """K of the stall rule for a search that starts from a hint (``hint``: an earlier plan's path,
 refined already): its tree holds that path from the first iterations, and more waiting buys
 nothing. Measured on the city and the forest, the start moved by +-0.3 and +-0.6 m: the same
-shortened paths after K = 500 as after 2,000 (one of eight 0.01 m longer), the city's search
-0.1 s instead of 0.4 s."""
+shortened paths after K = 500 as after 2,000 (one of eight 0.01 m longer, with an iteration
+budget and with a time budget), the city's search 561 iterations instead of 2,061."""
 
 MAX_CHAIN_POINTS = 1000
 """Most points of the first solution entered into the tree (``_insert_chain``, which no budget

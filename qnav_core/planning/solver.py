@@ -240,10 +240,10 @@ def _plan_once(problem: PlanningProblem, options: PlannerOptions,
     search_options = (options if options.time_budget is None else replace(
         options, time_budget=max((1.0 - SHORTCUT_SHARE) * options.time_budget, MIN_SEARCH_S)))
     a, b = ends[0].plan_point, ends[1].plan_point
-    hint = (spliced_hint(world, a, b, problem.hint)
-            if planner_for(options.planner).takes_hint else None)
-    record = planner_for(options.planner).search(
-        world, a, b, search_options, rng, progress, **({"hint": hint} if hint is not None else {}))
+    planner = planner_for(options.planner)
+    hint = spliced_hint(world, a, b, problem.hint) if planner.takes_hint else None
+    record = planner.search(world, a, b, search_options, rng, progress,
+                            **({"hint": hint} if hint is not None else {}))
     if hint is not None:
         common["notes"] += ("the search started from the previous path, spliced to the new ends",)
     common.update(tree_nodes=record.tree_nodes, tree_parents=record.tree_parents,
